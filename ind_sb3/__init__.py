@@ -1,0 +1,1 @@
+"""Independent multi-agent learners on highway-env, one Stable-Baselines3 model per vehicle."""
