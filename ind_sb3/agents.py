@@ -1,0 +1,155 @@
+"""One Stable-Baselines3 model per agent: the algorithm registry, default hyperparameters and their validation.
+
+Adding an algorithm is one entry in :data:`ALGORITHMS` and one in :data:`DEFAULT_HYPERPARAMS`: the coordinator
+drives any SB3 algorithm through its own ``learn()``.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Mapping
+from typing import Any
+
+from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import VecEnv
+
+from ind_sb3.config import ConfigError, closest
+from ind_sb3.features import policy_kwargs
+
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"dqn": DQN, "ppo": PPO}
+
+#: Defaults follow highway-env's own Stable-Baselines3 examples for highway-v0 (short horizon gamma=0.8, small
+#: replay buffer, frequent target updates), which learn within a few thousand steps; SB3's generic defaults
+#: (1M buffer, target update every 10k steps) are made for Atari-length runs. DQN explores over 30% of the
+#: budget rather than SB3's 10%: with several agents, each one's early experience is noisier.
+DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
+    "dqn": {
+        "learning_rate": 5e-4,
+        "buffer_size": 15_000,
+        "learning_starts": 200,
+        "batch_size": 32,
+        "gamma": 0.8,
+        "train_freq": 1,
+        "gradient_steps": 1,
+        "target_update_interval": 50,
+        "exploration_fraction": 0.3,
+        "exploration_final_eps": 0.05,
+    },
+    "ppo": {
+        "learning_rate": 5e-4,
+        "n_steps": 512,
+        "batch_size": 64,
+        "n_epochs": 10,
+        "gamma": 0.8,
+        "gae_lambda": 0.95,
+        "clip_range": 0.2,
+        "ent_coef": 0.0,
+    },
+}
+
+# Set by the harness, not by the user.
+_RESERVED = {"self", "policy", "env", "seed", "verbose", "tensorboard_log", "_init_setup_model", "device"}
+
+# (low, high, low inclusive, high inclusive) for the hyperparameters whose range SB3 does not check itself.
+_RANGES: dict[str, tuple[float, float, bool, bool]] = {
+    "learning_rate": (0, float("inf"), False, True),
+    "gamma": (0, 1, False, True),
+    "gae_lambda": (0, 1, True, True),
+    "tau": (0, 1, False, True),
+    "buffer_size": (1, float("inf"), True, True),
+    "batch_size": (1, float("inf"), True, True),
+    "learning_starts": (0, float("inf"), True, True),
+    "n_steps": (1, float("inf"), True, True),
+    "n_epochs": (1, float("inf"), True, True),
+    "target_update_interval": (1, float("inf"), True, True),
+    "exploration_fraction": (0, 1, True, True),
+    "exploration_initial_eps": (0, 1, True, True),
+    "exploration_final_eps": (0, 1, True, True),
+    "clip_range": (0, float("inf"), False, True),
+    "ent_coef": (0, float("inf"), True, True),
+    "vf_coef": (0, float("inf"), True, True),
+    "max_grad_norm": (0, float("inf"), False, True),
+    "stats_window_size": (1, float("inf"), True, True),
+}
+
+
+def accepted_hyperparams(algo: str) -> dict[str, Any]:
+    """The constructor kwargs a user may set for ``algo``, with SB3's defaults."""
+    signature = inspect.signature(ALGORITHMS[algo].__init__)
+    return {name: p.default for name, p in signature.parameters.items() if name not in _RESERVED}
+
+
+def _check_type(algo: str, key: str, value: Any, default: Any) -> None:
+    where = f"{algo}.{key}"
+    if key == "train_freq":
+        ok = (isinstance(value, int) and not isinstance(value, bool) and value >= 1) or (
+            isinstance(value, list | tuple) and len(value) == 2 and isinstance(value[0], int) and value[0] >= 1
+            and value[1] in ("step", "episode"))
+        if not ok:
+            raise ConfigError(f"invalid hyperparameter {where}={value!r}: an integer >= 1 or [n, 'step'|'episode']")
+        return
+    if key == "gradient_steps":
+        if isinstance(value, bool) or not isinstance(value, int) or (value < 1 and value != -1):
+            raise ConfigError(f"invalid hyperparameter {where}={value!r}: an integer >= 1, or -1 (as many as steps)")
+        return
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"invalid hyperparameter {where}={value!r}: true or false")
+    elif isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value:
+            raise ConfigError(f"invalid hyperparameter {where}={value!r}: an integer")
+    elif isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"invalid hyperparameter {where}={value!r}: a number")
+    elif key == "policy_kwargs" and not isinstance(value, Mapping):
+        raise ConfigError(f"invalid hyperparameter {where}={value!r}: a mapping")
+    if key in _RANGES and isinstance(value, int | float):
+        low, high, low_in, high_in = _RANGES[key]
+        if value < low or value > high or (value == low and not low_in) or (value == high and not high_in):
+            lo, hi = ("[" if low_in else "(") + f"{low:g}", f"{high:g}" + ("]" if high_in else ")")
+            raise ConfigError(f"invalid hyperparameter {where}={value!r}: must be in {lo}, {hi}")
+
+
+def validate_hyperparams(algo: str, hyperparams: Mapping[str, Any]) -> None:
+    """Reject unknown, mistyped or out-of-range SB3 constructor kwargs with one clear line."""
+    accepted = accepted_hyperparams(algo)
+    for key, value in hyperparams.items():
+        if key not in accepted:
+            reserved = " (set by ind_sb3: use the run's --seed / --out)" if key in _RESERVED else ""
+            raise ConfigError(f"unknown {algo} hyperparameter {key!r}{reserved}{closest(key, accepted)}; accepted: "
+                              + ", ".join(sorted(accepted)))
+        _check_type(algo, key, value, accepted[key])
+
+
+def model_kwargs(algo: str, hyperparams: Mapping[str, Any] | None = None,
+                 extractor: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The SB3 constructor kwargs of one agent: ind_sb3's defaults, the user's overrides, the paper's CNN."""
+    kwargs = {**DEFAULT_HYPERPARAMS[algo], **(hyperparams or {})}
+    for key in ("buffer_size", "batch_size", "learning_starts", "n_steps", "n_epochs", "target_update_interval"):
+        if key in kwargs:
+            kwargs[key] = int(kwargs[key])
+    if isinstance(kwargs.get("train_freq"), list):
+        kwargs["train_freq"] = tuple(kwargs["train_freq"])
+    user_policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
+    kwargs["policy_kwargs"] = {**policy_kwargs(extractor), **user_policy_kwargs}
+    return kwargs
+
+
+def build_model(algo: str, env: VecEnv, seed: int, hyperparams: Mapping[str, Any] | None = None,
+                extractor: Mapping[str, Any] | None = None, verbose: int = 0) -> BaseAlgorithm:
+    """Build one agent's SB3 model on its own single-agent view of the shared env.
+
+    :param algo: a key of :data:`ALGORITHMS`
+    :param env: the agent's VecEnv (one env)
+    :param seed: the model's seed (the run seed plus the agent index)
+    :param hyperparams: constructor kwargs over :data:`DEFAULT_HYPERPARAMS`
+    :param extractor: :class:`ind_sb3.features.KinematicsCNN` kwargs
+    :raises ConfigError: when SB3 itself rejects the hyperparameters
+    """
+    kwargs = model_kwargs(algo, hyperparams, extractor)
+    try:
+        return ALGORITHMS[algo]("MlpPolicy", env, seed=seed, verbose=verbose, device="cpu", **kwargs)
+    except (AssertionError, ValueError, TypeError) as exc:
+        raise ConfigError(f"invalid {algo} hyperparameters: {str(exc).strip().splitlines()[0] if str(exc) else exc!r}"
+                          ) from None

@@ -1,0 +1,318 @@
+"""Experiment configuration: defaults, YAML loading, ``--set`` overrides and validation with clear messages.
+
+Every user-facing mistake raises :class:`ConfigError` with one line that says what is wrong and what is
+accepted; the entry points turn it into ``error: ...`` and exit code 2.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import difflib
+import inspect
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A user-facing configuration mistake; its message is one line meant for the terminal."""
+
+
+#: The paper's setup (Abi Hana, "Multi-Agent RL Benchmark on Highway Environment"): 3 autonomous vehicles among
+#: 10 human-driven ones at density 5, Kinematics observation with the heading feature, discrete meta-actions.
+#: ``observation`` and ``action`` are the *per-agent* highway-env configs; the env wraps them in highway-env's
+#: MultiAgentObservation / MultiAgentAction.
+DEFAULT_ENV_CONFIG: dict[str, Any] = {
+    "controlled_vehicles": 3,
+    "vehicles_count": 10,
+    "vehicles_density": 5,
+    "observation": {
+        "type": "Kinematics",
+        "features": ["presence", "x", "y", "vx", "vy", "cos_h"],
+    },
+    "action": {"type": "DiscreteMetaAction"},
+}
+
+SUPPORTED_ENV_IDS = ("highway-v0", "highway-fast-v0")
+
+
+def closest(name: str, accepted: Iterable[str]) -> str:
+    """Return ``" (did you mean 'x'?)"`` for the closest accepted names, or an empty string."""
+    matches = difflib.get_close_matches(name, list(accepted), n=3, cutoff=0.6)
+    if not matches:
+        return ""
+    return " (did you mean " + " or ".join(repr(m) for m in matches) + "?)"
+
+
+def deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
+    """Merge ``update`` into a copy of ``base``; nested dicts are merged key by key, not replaced."""
+    merged = copy.deepcopy(dict(base))
+    for key, value in update.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = deep_merge(merged[key], value)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def _env_class(env_id: str) -> type:
+    import gymnasium
+    import highway_env  # noqa: F401  (registers the highway-env ids)
+
+    if env_id not in SUPPORTED_ENV_IDS:
+        raise ConfigError(f"unknown env id {env_id!r}{closest(env_id, SUPPORTED_ENV_IDS)}; accepted: "
+                          + ", ".join(SUPPORTED_ENV_IDS))
+    entry_point = gymnasium.spec(env_id).entry_point
+    module_name, class_name = str(entry_point).split(":")
+    module = __import__(module_name, fromlist=[class_name])
+    return getattr(module, class_name)  # type: ignore[no-any-return]
+
+
+def _check_keys(given: Mapping[str, Any], accepted: Iterable[str], where: str) -> None:
+    accepted = sorted(accepted)
+    for key in given:
+        if key not in accepted:
+            raise ConfigError(f"unknown {where} key {key!r}{closest(key, accepted)}; accepted: " + ", ".join(accepted))
+
+
+def _init_params(cls: type) -> set[str]:
+    params: set[str] = set()
+    for klass in cls.__mro__:
+        if "__init__" in vars(klass):
+            params |= {p for p in inspect.signature(klass.__init__).parameters if p not in ("self", "env", "kwargs")}
+    return params
+
+
+def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
+    """Merge ``config`` over :data:`DEFAULT_ENV_CONFIG` and reject unknown keys with the closest valid ones.
+
+    highway-env itself silently ignores unknown keys, so a typo such as ``vehicle_density`` would otherwise run
+    the default traffic without a word.
+
+    :param env_id: a supported highway-env id
+    :param config: highway-env config deltas (``observation`` / ``action`` are per-agent configs)
+    :return: the full highway-env config (every key of the env's ``default_config()``)
+    """
+    from highway_env.envs.common.action import DiscreteMetaAction
+    from highway_env.envs.common.observation import KinematicObservation
+
+    env_cls = _env_class(env_id)
+    _check_keys(config, env_cls.default_config(), f"{env_id} config")
+    merged = deep_merge(deep_merge(env_cls.default_config(), DEFAULT_ENV_CONFIG), config)
+    obs_cfg, act_cfg = merged["observation"], merged["action"]
+    if not isinstance(obs_cfg, Mapping) or obs_cfg.get("type") != "Kinematics":
+        raise ConfigError("observation.type must be 'Kinematics' (the per-agent observation; ind_sb3 wraps it for "
+                          f"every agent), got {obs_cfg.get('type') if isinstance(obs_cfg, Mapping) else obs_cfg!r}")
+    if not isinstance(act_cfg, Mapping) or act_cfg.get("type") != "DiscreteMetaAction":
+        raise ConfigError("action.type must be 'DiscreteMetaAction' (the per-agent action; ind_sb3 wraps it for "
+                          f"every agent), got {act_cfg.get('type') if isinstance(act_cfg, Mapping) else act_cfg!r}")
+    _check_keys(obs_cfg, _init_params(KinematicObservation) | {"type"}, "observation")
+    _check_keys(act_cfg, _init_params(DiscreteMetaAction) | {"type"}, "action")
+    unknown = set(obs_cfg.get("features", [])) - set(_KINEMATICS_FEATURES)
+    if unknown:
+        name = sorted(unknown)[0]
+        raise ConfigError(f"unknown observation feature {name!r}{closest(name, _KINEMATICS_FEATURES)}; accepted: "
+                          + ", ".join(_KINEMATICS_FEATURES))
+    n = merged["controlled_vehicles"]
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        raise ConfigError(f"controlled_vehicles (agents) must be an integer >= 1, got {n!r}")
+    for key in ("vehicles_count", "duration", "lanes_count"):
+        value = merged.get(key)
+        if not isinstance(value, int | float) or isinstance(value, bool) or value < (0 if key == "vehicles_count" else 1):
+            raise ConfigError(f"{key} must be a number >= {0 if key == 'vehicles_count' else 1}, got {value!r}")
+    if not isinstance(merged["vehicles_density"], int | float) or merged["vehicles_density"] <= 0:
+        raise ConfigError(f"vehicles_density must be a number > 0, got {merged['vehicles_density']!r}")
+    return merged
+
+
+_KINEMATICS_FEATURES = ("presence", "x", "y", "vx", "vy", "heading", "cos_h", "sin_h", "cos_d", "sin_d",
+                        "long_off", "lat_off", "ang_off")
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Experiment
+# --------------------------------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class ExperimentConfig:
+    """Everything needed to (re)run one training run: written back as the run folder's ``config.yaml``."""
+
+    name: str = "default"
+    """Experiment name: names run folders and the leaderboard file."""
+    env_id: str = "highway-v0"
+    """A highway-env id whose reward is highway-env's HighwayEnv reward."""
+    env: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """highway-env config deltas over :data:`DEFAULT_ENV_CONFIG` (``observation`` / ``action`` merged per key)."""
+    algo: list[str] = dataclasses.field(default_factory=lambda: ["dqn"])
+    """One algorithm per agent (a single name applies to every agent)."""
+    episodes: int | None = None
+    """Training budget in shared episodes (the paper used 1000); exclusive with ``timesteps``."""
+    timesteps: int | None = None
+    """Training budget per model, as in SB3's ``learn(total_timesteps=...)``; exclusive with ``episodes``."""
+    seed: int = 0
+    """Run seed: the shared env's first reset uses it; agent i's model is built with ``seed + i``."""
+    hyperparams: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    """Per-algorithm SB3 constructor kwargs over ind_sb3's defaults, e.g. ``{"dqn": {"learning_rate": 1e-3}}``."""
+    extractor: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """Keyword arguments of the CNN features extractor (``n_filters``, ``kernel_size``, ``features_dim``)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+EXPERIMENT_KEYS = tuple(f.name for f in dataclasses.fields(ExperimentConfig))
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping; any read or parse problem becomes one :class:`ConfigError` line."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror or exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or "invalid YAML"
+        raise ConfigError(f"bad YAML in {str(path)!r}{where}: {problem}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file {str(path)!r} must hold a YAML mapping of experiment keys, "
+                          f"got {type(data).__name__}; accepted keys: " + ", ".join(EXPERIMENT_KEYS))
+    return data
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Parse one ``--set key.path=value`` override; the value is read as YAML (numbers, lists, booleans)."""
+    if "=" not in text:
+        raise ConfigError(f"--set expects key=value (e.g. env.vehicles_density=2 or dqn.learning_rate=1e-3), "
+                          f"got {text!r}")
+    key, raw = text.split("=", 1)
+    path = [part for part in key.strip().split(".") if part]
+    if not path:
+        raise ConfigError(f"--set has an empty key in {text!r}")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        value = raw
+    # YAML 1.1 reads "1e-3" as a string; a user writing a number means a number.
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            pass
+    return path, value
+
+
+def apply_override(data: dict[str, Any], path: list[str], value: Any) -> None:
+    """Apply an override to raw experiment data.
+
+    ``env.X``, ``extractor.X``, top-level experiment keys, and ``<algo>.X`` (shorthand for
+    ``hyperparams.<algo>.X``) are accepted.
+    """
+    from ind_sb3.agents import ALGORITHMS
+
+    head = path[0]
+    if head in ALGORITHMS:
+        path = ["hyperparams", *path]
+        head = "hyperparams"
+    if head not in EXPERIMENT_KEYS:
+        accepted = [*EXPERIMENT_KEYS, *ALGORITHMS]
+        raise ConfigError(f"unknown --set key {'.'.join(path)!r}{closest(head, accepted)}; accepted: env.<key>, "
+                          f"<algo>.<hyperparameter> for algo in {', '.join(ALGORITHMS)}, extractor.<key>, "
+                          "or one of " + ", ".join(EXPERIMENT_KEYS))
+    node = data
+    for part in path[:-1]:
+        if not isinstance(node.get(part), dict):
+            node[part] = {}
+        node = node[part]
+    node[path[-1]] = value
+
+
+def _as_int(value: Any, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value or value < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
+    """Validate raw experiment data (YAML + overrides) into an :class:`ExperimentConfig`.
+
+    :raises ConfigError: on any unknown key, wrong type or inconsistent value
+    """
+    from ind_sb3.agents import ALGORITHMS, validate_hyperparams
+
+    _check_keys(data, EXPERIMENT_KEYS, "experiment")
+    exp = ExperimentConfig()
+    exp.name = str(data.get("name", exp.name))
+    exp.env_id = str(data.get("env_id", exp.env_id))
+    env = data.get("env") or {}
+    if not isinstance(env, Mapping):
+        raise ConfigError(f"env must be a mapping of highway-env config keys, got {env!r}")
+    exp.env = validate_env_config(exp.env_id, env)
+    n_agents = exp.env["controlled_vehicles"]
+
+    algo = data.get("algo", exp.algo)
+    names = [a.strip().lower() for a in algo.split(",")] if isinstance(algo, str) else [str(a).lower() for a in algo]
+    for name in names:
+        if name not in ALGORITHMS:
+            raise ConfigError(f"unknown algorithm {name!r}{closest(name, ALGORITHMS)}; accepted: "
+                              + ", ".join(ALGORITHMS) + " (one name, or a comma list with one per agent)")
+    if len(names) == 1:
+        names = names * n_agents
+    if len(names) != n_agents:
+        raise ConfigError(f"algo list has {len(names)} entries ({','.join(names)}) but there are {n_agents} agents; "
+                          "give one algorithm, or exactly one per agent")
+    exp.algo = names
+
+    episodes, timesteps = data.get("episodes"), data.get("timesteps")
+    if episodes is not None and timesteps is not None:
+        raise ConfigError("give either episodes or timesteps as the training budget, not both")
+    if episodes is None and timesteps is None:
+        raise ConfigError("no training budget: set episodes (shared episodes) or timesteps (per model)")
+    exp.episodes = None if episodes is None else _as_int(episodes, "episodes", 1)
+    exp.timesteps = None if timesteps is None else _as_int(timesteps, "timesteps", 1)
+    exp.seed = _as_int(data.get("seed", 0), "seed", 0)
+
+    hyperparams = data.get("hyperparams") or {}
+    if not isinstance(hyperparams, Mapping):
+        raise ConfigError(f"hyperparams must map an algorithm name to SB3 kwargs, got {hyperparams!r}")
+    for name, kwargs in hyperparams.items():
+        if name not in ALGORITHMS:
+            raise ConfigError(f"unknown algorithm {name!r} in hyperparams{closest(str(name), ALGORITHMS)}; "
+                              "accepted: " + ", ".join(ALGORITHMS))
+        if not isinstance(kwargs, Mapping):
+            raise ConfigError(f"hyperparams.{name} must be a mapping of SB3 {name.upper()} kwargs, got {kwargs!r}")
+        validate_hyperparams(name, kwargs)
+    exp.hyperparams = {k: dict(v) for k, v in hyperparams.items()}
+
+    extractor = data.get("extractor") or {}
+    if not isinstance(extractor, Mapping):
+        raise ConfigError(f"extractor must be a mapping, got {extractor!r}")
+    from ind_sb3.features import validate_extractor_kwargs
+
+    validate_extractor_kwargs(extractor)
+    exp.extractor = dict(extractor)
+    return exp
+
+
+def load_experiment(path: str | Path | None = None, overrides: Iterable[str] = (),
+                    base: Mapping[str, Any] | None = None) -> ExperimentConfig:
+    """Load an experiment YAML (or ``base``), apply ``--set`` overrides, validate.
+
+    :param path: YAML experiment file, or None for ``base``
+    :param overrides: ``key.path=value`` strings
+    :param base: raw experiment data used when ``path`` is None
+    """
+    data: dict[str, Any] = load_yaml(path) if path is not None else copy.deepcopy(dict(base or {}))
+    for text in overrides:
+        keys, value = parse_override(text)
+        apply_override(data, keys, value)
+    return build_experiment(data)

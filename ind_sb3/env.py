@@ -1,0 +1,197 @@
+"""highway-env with several controlled vehicles as a PettingZoo ``ParallelEnv`` with per-agent rewards.
+
+highway-env's ``highway-v0`` computes reward, termination and info for controlled vehicle 0 only. This env steps
+the same simulation but evaluates highway-env's *own* ``_reward`` / ``_rewards`` / ``_is_terminated`` once per
+agent, with that agent's vehicle in the ego slot, so every agent gets exactly the formula (coefficients,
+normalisation, on-road factor) highway-env gives vehicle 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from ind_sb3.config import validate_env_config
+
+AgentID = str
+
+
+def agent_name(index: int) -> AgentID:
+    """Name of the agent driving controlled vehicle ``index``."""
+    return f"agent_{index}"
+
+
+def highway_config(env_config: Mapping[str, Any]) -> dict[str, Any]:
+    """Turn ind_sb3's env config (per-agent observation/action) into highway-env's multi-agent config."""
+    config = dict(env_config)
+    config["observation"] = {"type": "MultiAgentObservation", "observation_config": dict(env_config["observation"])}
+    config["action"] = {"type": "MultiAgentAction", "action_config": dict(env_config["action"])}
+    return config
+
+
+class HighwayMultiAgentEnv(ParallelEnv):  # type: ignore[misc]
+    """Several learning vehicles on one highway-env road, each with its own reward and termination.
+
+    An agent is done when its vehicle crashes (or leaves the road with ``offroad_terminal``); every agent still
+    driving is truncated at the time limit; the shared episode ends when every agent is done. A finished agent
+    leaves :attr:`agents`, while its vehicle stays in the simulation (highway-env brakes a crashed vehicle to a
+    stop, an obstacle for the others).
+
+    :param env_id: a supported highway-env id
+    :param config: full env config, as returned by :func:`ind_sb3.config.validate_env_config`
+    :param render_mode: None or ``"rgb_array"``
+    :param fast_observation: compute the Kinematics observation with ind_sb3's vectorised observer (identical
+        values, several times faster); False uses highway-env's own pandas implementation
+    """
+
+    metadata = {"name": "ind_sb3_highway_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
+
+    def __init__(self, env_id: str, config: Mapping[str, Any], render_mode: str | None = None,
+                 fast_observation: bool = True) -> None:
+        import highway_env  # noqa: F401  (registers the ids)
+
+        self.env_id = env_id
+        self.env_config = dict(config)
+        self.render_mode = render_mode
+        self.core = gymnasium.make(env_id, config=highway_config(config), render_mode=render_mode).unwrapped
+        n_agents = int(config["controlled_vehicles"])
+        self.possible_agents: list[AgentID] = [agent_name(i) for i in range(n_agents)]
+        self.agents: list[AgentID] = []
+        self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
+        obs_space = self.core.observation_space[0]
+        act_space = self.core.action_space[0]
+        self.observation_spaces = {a: obs_space for a in self.possible_agents}
+        self.action_spaces = {a: act_space for a in self.possible_agents}
+        self._idle_action = self.core.action_type.agents_action_types[0].actions_indexes["IDLE"]
+        self._observer = None
+        if fast_observation:
+            from ind_sb3.observation import KinematicsObserver
+
+            self._observer = KinematicsObserver(self.core, dict(config["observation"]))
+        self._distance = np.zeros(n_agents)
+        self._steps = 0
+
+    # PettingZoo requires these to return the same object every call.
+    def observation_space(self, agent: AgentID) -> spaces.Space:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: AgentID) -> spaces.Space:
+        return self.action_spaces[agent]
+
+    @property
+    def vehicles(self) -> list[Any]:
+        """The controlled vehicles, vehicle i driven by ``agent_i``."""
+        return list(self.core.controlled_vehicles)
+
+    def _observe(self) -> tuple[np.ndarray, ...]:
+        if self._observer is None:
+            return tuple(self.core.observation_type.observe())
+        return tuple(self._observer.observe(self.core.controlled_vehicles))
+
+    def reset(self, seed: int | None = None, options: dict | None = None
+              ) -> tuple[dict[AgentID, np.ndarray], dict[AgentID, dict]]:
+        if self._observer is not None:
+            self._observer.reset()
+        stock_obs, _ = self.core.reset(seed=seed, options=options)
+        observations = stock_obs if self._observer is None else self._observe()
+        self.agents = list(self.possible_agents)
+        self._distance[:] = 0.0
+        self._steps = 0
+        obs = {a: observations[i] for i, a in enumerate(self.agents)}
+        infos = {a: self._agent_info(i) for i, a in enumerate(self.agents)}
+        return obs, infos
+
+    def step(self, actions: Mapping[AgentID, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        core = self.core
+        joint = tuple(int(actions[a]) if a in actions and a in self.agents else self._idle_action
+                      for a in self.possible_agents)
+        before = np.array([v.position for v in core.controlled_vehicles], dtype=float)
+        # AbstractEnv.step without its own observation/reward/info, which would be computed for vehicle 0 only
+        # (and the stock observation alone is half the cost of a step).
+        core.time += 1 / core.config["policy_frequency"]
+        core._simulate(joint)
+        self._steps += 1
+        after = np.array([v.position for v in core.controlled_vehicles], dtype=float)
+        self._distance += np.linalg.norm(after - before, axis=1)
+
+        observations = self._observe()
+        truncated_now = bool(core._is_truncated())
+        obs, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
+        for agent in self.agents:
+            i = self._index[agent]
+            with self._as_ego(i):
+                reward = float(core._reward(joint[i]))
+                terminated = bool(core._is_terminated())
+            obs[agent] = observations[i]
+            rewards[agent] = reward
+            terminations[agent] = terminated
+            truncations[agent] = truncated_now and not terminated
+            infos[agent] = self._agent_info(i)
+        self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
+        return obs, rewards, terminations, truncations, infos
+
+    @contextmanager
+    def _as_ego(self, index: int) -> Iterator[None]:
+        """Put controlled vehicle ``index`` in highway-env's ego slot (``env.vehicle``) for the duration."""
+        vehicles = self.core.controlled_vehicles
+        if index == 0:
+            yield
+            return
+        vehicles[0], vehicles[index] = vehicles[index], vehicles[0]
+        try:
+            yield
+        finally:
+            vehicles[0], vehicles[index] = vehicles[index], vehicles[0]
+
+    def _agent_info(self, index: int) -> dict[str, Any]:
+        vehicle = self.core.controlled_vehicles[index]
+        lanes = self.core.road.network.all_side_lanes(vehicle.lane_index)
+        crashed = bool(vehicle.crashed)
+        return {
+            "speed": float(vehicle.speed),
+            "forward_speed": float(vehicle.speed * np.cos(vehicle.heading)),
+            "crashed": crashed,
+            # A crash in the first step of an episode is a spawn collision: at density 5 vehicles start about one
+            # car length apart, and no policy can avoid some of these.
+            "spawn_crash": crashed and self._steps == 1,
+            "distance": float(self._distance[index]),
+            "lane": int(vehicle.lane_index[2]),
+            "right_lane": int(vehicle.lane_index[2]) == len(lanes) - 1,
+            "on_road": bool(vehicle.on_road),
+        }
+
+    def render(self) -> np.ndarray | None:
+        return self.core.render()  # type: ignore[no-any-return]
+
+    def close(self) -> None:
+        self.core.close()
+
+    def state(self) -> np.ndarray:
+        return np.stack(self._observe())
+
+
+def make_env(env_id: str = "highway-v0", config: Mapping[str, Any] | None = None,
+             render_mode: str | None = None, fast_observation: bool = True) -> HighwayMultiAgentEnv:
+    """Build the multi-agent highway env, the paper's setup by default.
+
+    :param env_id: ``highway-v0`` (default) or ``highway-fast-v0``
+    :param config: highway-env config merged over the defaults (3 agents, 10 vehicles, density 5, Kinematics
+        with ``cos_h``, DiscreteMetaAction); nested ``observation`` / ``action`` dicts are merged per key and
+        unknown keys are rejected with the closest valid ones
+    :param render_mode: None or ``"rgb_array"``
+    :param fast_observation: use ind_sb3's vectorised Kinematics observation (identical values)
+    :raises ind_sb3.config.ConfigError: on an unknown env id or config key
+    """
+    full = validate_env_config(env_id, config or {})
+    return HighwayMultiAgentEnv(env_id, full, render_mode=render_mode, fast_observation=fast_observation)
+
+
+def max_episode_steps(env_config: Mapping[str, Any]) -> int:
+    """Decision steps in a full-length episode (highway-env truncates once ``time >= duration``)."""
+    return int(np.ceil(env_config["duration"] * env_config["policy_frequency"] - 1e-9))

@@ -1,0 +1,91 @@
+"""Per-agent episode statistics, shared by training (the coordinator) and evaluation."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+
+@dataclasses.dataclass
+class EpisodeRecord:
+    """One agent's episode: one row of ``episodes.csv`` / ``eval.csv``."""
+
+    episode: int
+    """Index of the shared episode (0-based)."""
+    agent: str
+    algo: str
+    score: float
+    """Sum of the agent's rewards over its episode (the paper's score)."""
+    length: int
+    """Decision steps the agent drove before it was done."""
+    crashed: bool
+    spawn_crash: bool
+    """Crashed in the first step: at high density an unavoidable spawn collision."""
+    truncated: bool
+    """Still driving at the time limit."""
+    mean_speed: float
+    """Mean speed [m/s] over the agent's steps."""
+    distance: float
+    """Distance travelled [m]."""
+    right_lane_share: float
+    """Share of the agent's steps that ended in the rightmost lane."""
+    seed: int | None = None
+    """The env seed of this episode when it was reset with one (evaluation), else None."""
+
+    @property
+    def avg_reward(self) -> float:
+        """Mean reward per step."""
+        return self.score / self.length if self.length else 0.0
+
+
+EPISODE_COLUMNS = tuple(f.name for f in dataclasses.fields(EpisodeRecord))
+
+
+class EpisodeTracker:
+    """Accumulates one shared episode's per-agent statistics from the env's step outputs."""
+
+    def __init__(self, agents: list[str], algos: Mapping[str, str]) -> None:
+        self.agents = list(agents)
+        self.algos = dict(algos)
+        self.episode = -1
+        self.seed: int | None = None
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start the next shared episode."""
+        self.episode += 1
+        self.seed = seed
+        self._score = dict.fromkeys(self.agents, 0.0)
+        self._length = dict.fromkeys(self.agents, 0)
+        self._speed = dict.fromkeys(self.agents, 0.0)
+        self._right = dict.fromkeys(self.agents, 0)
+        self._done: dict[str, EpisodeRecord] = {}
+
+    def step(self, rewards: Mapping[str, float], terminations: Mapping[str, bool],
+             truncations: Mapping[str, bool], infos: Mapping[str, Mapping[str, Any]]) -> list[EpisodeRecord]:
+        """Add one env step; return the records of the agents whose episode ended in it."""
+        finished = []
+        for agent, reward in rewards.items():
+            info = infos[agent]
+            self._score[agent] += float(reward)
+            self._length[agent] += 1
+            self._speed[agent] += float(info["speed"])
+            self._right[agent] += int(bool(info["right_lane"]))
+            if terminations[agent] or truncations[agent]:
+                length = self._length[agent]
+                record = EpisodeRecord(
+                    episode=self.episode, agent=agent, algo=self.algos[agent], score=self._score[agent],
+                    length=length, crashed=bool(info["crashed"]), spawn_crash=bool(info["spawn_crash"]),
+                    truncated=bool(truncations[agent]) and not bool(terminations[agent]),
+                    mean_speed=self._speed[agent] / length, distance=float(info["distance"]),
+                    right_lane_share=self._right[agent] / length, seed=self.seed,
+                )
+                self._done[agent] = record
+                finished.append(record)
+        return finished
+
+    @property
+    def records(self) -> list[EpisodeRecord]:
+        """The records of the agents done so far in this episode, in agent order."""
+        return [self._done[a] for a in self.agents if a in self._done]
