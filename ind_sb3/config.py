@@ -160,11 +160,48 @@ class ExperimentConfig:
     extractor: dict[str, Any] = dataclasses.field(default_factory=dict)
     """Keyword arguments of the CNN features extractor (``n_filters``, ``kernel_size``, ``features_dim``)."""
 
+    @property
+    def n_agents(self) -> int:
+        return int(self.env["controlled_vehicles"])
+
+    def agent_specs(self) -> list[dict[str, Any]]:
+        """Each agent's algorithm, model seed and exact SB3 constructor kwargs, in a YAML-friendly form."""
+        from ind_sb3.agents import model_kwargs
+
+        specs = []
+        for i, algo in enumerate(self.algo):
+            kwargs = model_kwargs(algo, self.hyperparams.get(algo), self.extractor)
+            policy = dict(kwargs["policy_kwargs"])
+            extractor_class = policy["features_extractor_class"]
+            policy["features_extractor_class"] = f"{extractor_class.__module__}.{extractor_class.__qualname__}"
+            kwargs["policy_kwargs"] = policy
+            kwargs = {k: list(v) if isinstance(v, tuple) else v for k, v in kwargs.items()}
+            specs.append({"agent": f"agent_{i}", "algo": algo, "seed": self.seed + i, "policy": "MlpPolicy",
+                          "kwargs": kwargs})
+        return specs
+
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The experiment as written to a run folder's ``config.yaml``: loadable again with ``--config``.
+
+        ``agents`` is derived (each agent's algorithm, seed and SB3 constructor kwargs), written for the record.
+        """
+        data = dataclasses.asdict(self)
+        data["agents"] = self.agent_specs()
+        return data
 
 
-EXPERIMENT_KEYS = tuple(f.name for f in dataclasses.fields(ExperimentConfig))
+EXPERIMENT_KEYS = (*(f.name for f in dataclasses.fields(ExperimentConfig)), "agents")
+
+#: The built-in default of ``python -m ind_sb3.run`` with no arguments: three DQN agents in light traffic, where
+#: driving skill (not spawn luck) decides the score, on a budget that finishes in about two minutes on 2 cores.
+DEFAULT_EXPERIMENT: dict[str, Any] = {
+    "name": "default",
+    "env_id": "highway-v0",
+    "env": {"vehicles_density": 1, "duration": 30},
+    "algo": "dqn",
+    "episodes": 60,
+    "seed": 0,
+}
 
 
 def load_yaml(path: str | Path) -> dict[str, Any]:
@@ -300,6 +337,9 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
 
     validate_extractor_kwargs(extractor)
     exp.extractor = dict(extractor)
+    if "agents" in data and data["agents"] != exp.agent_specs():
+        raise ConfigError("'agents' is derived from algo, seed, hyperparams and extractor (it records each agent's "
+                          "SB3 kwargs); edit those keys instead, or delete 'agents'")
     return exp
 
 

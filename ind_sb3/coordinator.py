@@ -196,7 +196,7 @@ class Coordinator:
         self.callbacks = dict(callbacks or {})
 
     def learn(self, episodes: int | None = None, timesteps: int | None = None,
-              on_episode: EpisodeCallback | None = None) -> Progress:
+              on_episode: EpisodeCallback | None = None, progress: Progress | None = None) -> Progress:
         """Train every model until the budget is spent.
 
         :param episodes: number of shared episodes; SB3's schedules (exploration, learning rate) then run over
@@ -205,6 +205,7 @@ class Coordinator:
             rollout); a model that is done drives on with its deterministic policy, without learning, until
             every model is done
         :param on_episode: called with the per-agent records of every finished shared episode
+        :param progress: counters to update in place (so a caller keeps them if training is interrupted)
         :return: the final progress counters
         """
         if (episodes is None) == (timesteps is None):
@@ -216,7 +217,9 @@ class Coordinator:
             total = timesteps
         env = self.env
         workers = {a: _Worker(a, m, total, self.callbacks.get(a)) for a, m in self.models.items()}
-        progress = Progress(agent_steps=dict.fromkeys(env.possible_agents, 0))
+        progress = progress if progress is not None else Progress()
+        progress.agent_steps = dict.fromkeys(env.possible_agents, 0)
+        progress.start_time = time.perf_counter()
         tracker = EpisodeTracker(env.possible_agents, self.algos)
         try:
             for worker in workers.values():

@@ -1,0 +1,167 @@
+"""The run folder: the one place that writes a training run's files.
+
+Layout::
+
+    <out>/<experiment>__<algos>__s<seed>__<time>/
+        config.yaml        the experiment (loadable with --config), with each agent's SB3 kwargs
+        command.txt        the exact command
+        versions.yaml      Python, package versions, git commit
+        episodes.csv       one row per episode per agent, appended as episodes finish
+        summary.yaml       budget used, wall time, steps/s
+        models/agent_<i>.zip
+        logs/agent_<i>/    SB3 logger output (progress.csv, TensorBoard events)
+        learning_curve.png
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import datetime
+import hashlib
+import io
+import os
+import platform
+import subprocess
+import sys
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ind_sb3.config import ConfigError
+from ind_sb3.metrics import EPISODE_COLUMNS, EpisodeRecord
+
+PACKAGES = ("ind_sb3", "stable_baselines3", "highway_env", "gymnasium", "torch", "numpy", "pettingzoo", "supersuit",
+            "optuna", "pandas")
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages a result depends on."""
+    from importlib import metadata
+
+    versions = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name.replace("_", "-"))
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def git_commit() -> str:
+    """The commit of the ind_sb3 checkout (with ``-dirty`` when it has uncommitted changes), or ``unknown``."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                                timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + ("-dirty" if dirty else "")
+
+
+def config_hash(config: Mapping[str, Any]) -> str:
+    """A short stable hash of an experiment config (seed excluded), to group runs of the same setup."""
+    data = {k: v for k, v in config.items() if k not in ("seed", "agents", "name")}
+    text = yaml.safe_dump(data, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write a file so that a crash leaves either the old or the new content, never half of it."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "w") as handle:
+        handle.write(text)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+def _csv_text(rows: Iterable[Mapping[str, Any]], columns: Iterable[str], header: bool) -> str:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(columns), lineterminator="\n")
+    if header:
+        writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def record_row(record: EpisodeRecord) -> dict[str, Any]:
+    row = dataclasses.asdict(record)
+    return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()}
+
+
+class RunFolder:
+    """Creates a new run folder (never reusing one) and writes every file in it.
+
+    :param out: parent folder
+    :param name: folder name stem; a suffix is added when a folder of that name already exists
+    """
+
+    def __init__(self, out: str | Path, name: str) -> None:
+        out = Path(out)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"cannot create output folder {str(out)!r}: {exc.strerror or exc}") from None
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise ConfigError(f"output folder {str(out)!r} is not writable; give a writable --out")
+        for attempt in range(1000):
+            path = out / (name if attempt == 0 else f"{name}-{attempt}")
+            try:
+                path.mkdir()
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                raise ConfigError(f"cannot create run folder in {str(out)!r}: {exc.strerror or exc}") from None
+            break
+        else:
+            raise ConfigError(f"too many run folders named {name!r} in {str(out)!r}")
+        self.path = path
+        (path / "models").mkdir()
+        (path / "logs").mkdir()
+        self._episodes_header = True
+
+    @staticmethod
+    def stem(experiment: str, algos: list[str], seed: int) -> str:
+        algo = algos[0] if len(set(algos)) == 1 else "-".join(algos)
+        return f"{experiment}__{algo}__s{seed}__{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+
+    def log_dir(self, agent: str) -> Path:
+        return self.path / "logs" / agent
+
+    def model_path(self, agent: str) -> Path:
+        return self.path / "models" / f"{agent}.zip"
+
+    @property
+    def episodes_csv(self) -> Path:
+        return self.path / "episodes.csv"
+
+    def write_start(self, config: Mapping[str, Any], argv: list[str]) -> None:
+        atomic_write_text(self.path / "config.yaml", yaml.safe_dump(dict(config), sort_keys=False))
+        atomic_write_text(self.path / "command.txt", " ".join([sys.executable, "-m", "ind_sb3.run", *argv]) + "\n")
+        versions = {**package_versions(), "git_commit": git_commit()}
+        atomic_write_text(self.path / "versions.yaml", yaml.safe_dump(versions, sort_keys=False))
+
+    def append_episodes(self, records: Iterable[EpisodeRecord]) -> None:
+        """Append finished episodes; each call is one write of whole lines, flushed to disk."""
+        text = _csv_text((record_row(r) for r in records), EPISODE_COLUMNS, header=self._episodes_header)
+        self._episodes_header = False
+        with open(self.episodes_csv, "a") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+
+    def save_model(self, agent: str, model: Any) -> Path:
+        """Save an SB3 model atomically (a temporary file, then a rename)."""
+        path = self.model_path(agent)
+        tmp = path.with_name(f".{agent}.tmp.zip")
+        model.save(tmp)
+        os.replace(tmp, path)
+        return path
+
+    def write_summary(self, summary: Mapping[str, Any]) -> None:
+        atomic_write_text(self.path / "summary.yaml", yaml.safe_dump(dict(summary), sort_keys=False))

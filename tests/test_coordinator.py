@@ -1,0 +1,149 @@
+"""The coordinator: exact SB3 fidelity with one agent, determinism, per-agent transitions and schedules."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from stable_baselines3 import DQN, PPO
+
+from ind_sb3.agents import model_kwargs
+from ind_sb3.config import load_experiment
+from ind_sb3.training import build_models, train
+
+from .conftest import stock_single_agent_config
+
+FAST_HYPERPARAMS = {
+    "dqn": {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500},
+    "ppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2},
+}
+ONE_AGENT_ENV = {"controlled_vehicles": 1, "vehicles_count": 5, "vehicles_density": 2, "duration": 10}
+
+
+def experiment(algo, env, **budget):
+    return load_experiment(base={"name": "t", "env": env, "algo": algo, "seed": 3,
+                                 "hyperparams": FAST_HYPERPARAMS, **budget})
+
+
+def state_dicts_equal(a: torch.nn.Module, b: torch.nn.Module) -> bool:
+    sa, sb = a.state_dict(), b.state_dict()
+    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
+@pytest.mark.parametrize(("algo", "timesteps"), [("dqn", 100), ("ppo", 70)])
+def test_one_agent_run_is_sb3_learn_on_stock_highway_env(algo, timesteps):
+    """The coordinator with one agent computes exactly what SB3's own learn() computes on stock highway-env."""
+    exp = experiment(algo, ONE_AGENT_ENV, timesteps=timesteps)
+    result = train(exp)
+    ours = result.models["agent_0"]
+    assert result.progress.episodes >= 3  # episodes ended (crashes or time limit) and the env was reset
+
+    stock_env = gymnasium.make("highway-v0", config=stock_single_agent_config(exp.env))
+    algo_class = {"dqn": DQN, "ppo": PPO}[algo]
+    stock = algo_class("MlpPolicy", stock_env, seed=exp.seed, device="cpu",
+                       **model_kwargs(algo, FAST_HYPERPARAMS[algo]))
+    stock.learn(total_timesteps=timesteps)
+
+    assert ours.num_timesteps == stock.num_timesteps
+    if algo == "ppo":
+        assert ours.num_timesteps == 96  # finishes its current 32-step rollout past 70
+    assert ours._n_updates == stock._n_updates > 0
+    assert state_dicts_equal(ours.policy, stock.policy)
+    # Something was learned: the weights moved away from their initialisation.
+    fresh = algo_class("MlpPolicy", stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo]))
+    assert not state_dicts_equal(ours.policy, fresh.policy)
+
+
+def test_same_command_twice_gives_same_episodes():
+    env = {"vehicles_count": 6, "vehicles_density": 2, "duration": 8}
+    runs = [train(experiment("dqn,ppo,dqn", env, episodes=4)) for _ in range(2)]
+    a, b = ([r.__dict__ for r in run.records] for run in runs)
+    assert a == b and len(a) == 12
+    assert state_dicts_equal(runs[0].models["agent_1"].policy, runs[1].models["agent_1"].policy)
+    other_seed = load_experiment(base={"name": "t", "env": env, "algo": "dqn,ppo,dqn", "seed": 4,
+                                       "hyperparams": FAST_HYPERPARAMS, "episodes": 4})
+    assert [r.__dict__ for r in train(other_seed).records] != a
+
+
+def test_each_model_gets_only_its_own_transitions():
+    """A crashed agent adds nothing until the next shared episode: buffer size == steps it actually drove."""
+    env = {"vehicles_count": 8, "vehicles_density": 3, "duration": 10}
+    result = train(experiment("dqn", env, episodes=5))
+    df = pd.DataFrame([r.__dict__ for r in result.records])
+    assert df["crashed"].any() and (df["length"] < 10).any()
+    for agent, model in result.models.items():
+        driven = int(df[df["agent"] == agent]["length"].sum())
+        assert model.num_timesteps == driven == result.progress.agent_steps[agent]
+        assert model.replay_buffer.size() == driven
+        # One episode end per episode; time-limit ends are flagged as timeouts (SB3 then bootstraps them).
+        assert int(model.replay_buffer.dones[:driven, 0].sum()) == int((df["agent"] == agent).sum())
+        timeouts = model.replay_buffer.timeouts[:driven, 0]
+        assert int(timeouts.sum()) == int(df[df["agent"] == agent]["truncated"].sum())
+    assert len({m.num_timesteps for m in result.models.values()}) > 1
+
+
+def test_episode_budget_runs_dqn_schedules():
+    env = {"vehicles_count": 6, "vehicles_density": 1, "duration": 10}
+    exp = load_experiment(base={"name": "t", "env": env, "algo": "dqn", "episodes": 6, "seed": 0,
+                                "hyperparams": {"dqn": {**FAST_HYPERPARAMS["dqn"], "exploration_fraction": 0.5}}})
+    result = train(exp)
+    assert result.progress.episodes == 6
+    for model in result.models.values():
+        # exploration decays over episodes * max_episode_steps = 60 steps, so it has moved from 1.0
+        assert model._total_timesteps == 60
+        assert model.exploration_rate < 1.0
+        assert model._n_updates > 0
+
+
+def test_timestep_budget_is_per_model():
+    env = {"vehicles_count": 6, "vehicles_density": 3, "duration": 10}
+    result = train(experiment("ppo,dqn", {**env, "controlled_vehicles": 2}, timesteps=40))
+    assert result.models["agent_0"].num_timesteps == 64  # PPO finishes its 32-step rollout
+    assert result.models["agent_1"].num_timesteps == 40
+
+
+def test_models_log_through_sb3_logger(tmp_path):
+    env = {"vehicles_count": 6, "vehicles_density": 2, "duration": 8, "controlled_vehicles": 2}
+    exp = experiment("dqn,ppo", env, episodes=8)
+    train(exp, log_dir=lambda agent: tmp_path / agent)
+    for agent in ("agent_0", "agent_1"):
+        progress = pd.read_csv(tmp_path / agent / "progress.csv")
+        assert "rollout/ep_rew_mean" in progress.columns
+        assert progress["rollout/ep_rew_mean"].notna().any()
+        assert list((tmp_path / agent).glob("events.out.tfevents.*"))
+
+
+def test_models_are_seeded_by_agent_index():
+    exp = experiment("dqn", {"vehicles_count": 4}, episodes=1)
+    from ind_sb3.env import HighwayMultiAgentEnv
+
+    models = build_models(exp, HighwayMultiAgentEnv(exp.env_id, exp.env))
+    assert [m.seed for m in models.values()] == [3, 4, 5]
+    weights = [next(iter(m.policy.state_dict().values())) for m in models.values()]
+    assert not torch.equal(weights[0], weights[1])
+
+
+def test_model_error_reaches_the_caller():
+    class Boom(RuntimeError):
+        pass
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Explode(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 5:
+                raise Boom("diverged")
+            return True
+
+    from ind_sb3.coordinator import Coordinator
+    from ind_sb3.env import HighwayMultiAgentEnv
+
+    exp = experiment("dqn", {"vehicles_count": 4, "controlled_vehicles": 2}, episodes=3)
+    env = HighwayMultiAgentEnv(exp.env_id, exp.env)
+    models = build_models(exp, env)
+    coordinator = Coordinator(env, models, seed=0, callbacks={"agent_1": Explode()})
+    with pytest.raises(Boom, match="diverged"):
+        coordinator.learn(episodes=3)
+    assert np.isfinite(models["agent_0"].num_timesteps)
