@@ -1,0 +1,593 @@
+"""Tests of ind_sb3.leaderboard: concurrent-safe appends, validation, summaries, plots and the CLI."""
+
+from __future__ import annotations
+
+import csv
+import multiprocessing
+import os
+import re
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ind_sb3.leaderboard import (
+    LEADERBOARD_COLUMNS,
+    LeaderboardError,
+    append_row,
+    main,
+    plot_intervals,
+    plot_learning_curves,
+    read_leaderboard,
+    summarize,
+    to_markdown,
+)
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+def make_row(**overrides: Any) -> dict[str, Any]:
+    """A complete, plausible leaderboard row; keyword arguments replace fields."""
+    row: dict[str, Any] = {
+        "experiment": "highway3",
+        "algo": "dqn",
+        "seed": 0,
+        "train_episodes": 500,
+        "train_timesteps": 20000,
+        "eval_episodes": 10,
+        "score": 21.5,
+        "score_std": 3.25,
+        "avg_reward": 0.71,
+        "length": 38.5,
+        "crash_rate": 0.2,
+        "spawn_crash_rate": 0.0333,
+        "mean_speed": 24.8,
+        "distance": 950.0,
+        "right_lane_share": 0.41,
+        "wall_time_s": 812.4,
+        "steps_per_s": 24.6,
+        "versions": "stable-baselines3=2.7.0;highway-env=1.12.0",
+        "git_commit": "1a6b2f5",
+        "config_hash": "c0ffee",
+        "run_dir": "",
+        "finished_at": "2025-06-01T12:00:00+00:00",
+    }
+    row.update(overrides)
+    return row
+
+
+def lines_of(path: Path) -> list[str]:
+    return path.read_text(encoding="utf-8").splitlines()
+
+
+def run_cli(*args: str | Path, cwd: Path) -> subprocess.CompletedProcess[str]:
+    """Run ``python -m ind_sb3.leaderboard`` in a fresh interpreter, as a user would."""
+    env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+    return subprocess.run(
+        [sys.executable, "-m", "ind_sb3.leaderboard", *map(str, args)],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# Columns and appending
+# ----------------------------------------------------------------------------------------------
+
+
+def test_columns_are_the_documented_fixed_order() -> None:
+    assert LEADERBOARD_COLUMNS == [
+        "experiment",
+        "algo",
+        "seed",
+        "train_episodes",
+        "train_timesteps",
+        "eval_episodes",
+        "score",
+        "score_std",
+        "avg_reward",
+        "length",
+        "crash_rate",
+        "spawn_crash_rate",
+        "mean_speed",
+        "distance",
+        "right_lane_share",
+        "wall_time_s",
+        "steps_per_s",
+        "versions",
+        "git_commit",
+        "config_hash",
+        "run_dir",
+        "finished_at",
+    ]
+
+
+def test_round_trip(tmp_path: Path) -> None:
+    path = tmp_path / "deep" / "er" / "lb.csv"  # parent dirs do not exist yet
+    rows = [
+        make_row(seed=0, score=0.1 + 0.2),  # needs full float precision to come back equal
+        make_row(algo="ppo", seed=1, versions='torch=2.3, "cpu"\nbuild', score=np.float64(-3.5)),
+        make_row(algo="random", seed=2, train_timesteps=None, wall_time_s=None, run_dir=None),
+    ]
+    for row in rows:
+        append_row(path, row)
+    df = read_leaderboard(path)
+    assert list(df.columns) == LEADERBOARD_COLUMNS
+    assert len(df) == 3
+    assert df["seed"].tolist() == [0, 1, 2]
+    assert df["seed"].dtype == np.int64
+    assert df["score"].tolist() == [0.1 + 0.2, -3.5, 21.5]
+    assert df["algo"].tolist() == ["dqn", "ppo", "random"]
+    assert df.loc[1, "versions"] == 'torch=2.3, "cpu"\nbuild'  # commas, quotes and newlines survive
+    assert np.isnan(df.loc[2, "train_timesteps"]) and np.isnan(df.loc[2, "wall_time_s"])
+    assert df.loc[2, "run_dir"] == ""
+    assert df.attrs["source"] == str(path.resolve())
+
+
+def test_header_is_written_once(tmp_path: Path) -> None:
+    path = tmp_path / "lb.csv"
+    path.write_text("")  # an existing but empty file counts as new
+    for seed in range(3):
+        append_row(path, make_row(seed=seed))
+    lines = lines_of(path)
+    header = ",".join(LEADERBOARD_COLUMNS)
+    assert lines[0] == header
+    assert lines.count(header) == 1
+    assert len(lines) == 4
+
+
+def test_unknown_key_is_named_and_accepted_keys_listed(tmp_path: Path) -> None:
+    path = tmp_path / "lb.csv"
+    with pytest.raises(ValueError, match=r"unknown keys \['scroe'\]") as info:
+        append_row(path, {**make_row(), "scroe": 1.0})
+    assert "accepted keys" in str(info.value)
+    assert "finished_at" in str(info.value)
+    assert not path.exists()
+
+
+def test_missing_key_is_named(tmp_path: Path) -> None:
+    row = make_row()
+    del row["crash_rate"]
+    with pytest.raises(ValueError, match=r"missing keys \['crash_rate'\]"):
+        append_row(tmp_path / "lb.csv", row)
+    assert not (tmp_path / "lb.csv").exists()
+
+
+def test_refuses_to_append_under_a_different_header(tmp_path: Path) -> None:
+    path = tmp_path / "lb.csv"
+    path.write_text("algo,score\ndqn,1.0\n")
+    with pytest.raises(ValueError, match="header"):
+        append_row(path, make_row())
+    assert path.read_text() == "algo,score\ndqn,1.0\n"
+
+
+def _append_many(path: str, worker: int, count: int, barrier: Any) -> None:
+    barrier.wait()  # start together, so the appends really contend for the file
+    for i in range(count):
+        append_row(path, make_row(algo=f"w{worker}", seed=worker * 1000 + i, score=float(i)))
+
+
+def test_concurrent_processes_lose_no_row(tmp_path: Path) -> None:
+    path = tmp_path / "lb.csv"
+    workers, per_worker = 4, 25
+    ctx = multiprocessing.get_context("fork")
+    barrier = ctx.Barrier(workers)
+    procs = [
+        ctx.Process(target=_append_many, args=(str(path), w, per_worker, barrier)) for w in range(workers)
+    ]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(timeout=120)
+    assert [p.exitcode for p in procs] == [0] * workers
+    df = read_leaderboard(path)  # validates that every row is complete
+    assert len(df) == workers * per_worker
+    expected = {(f"w{w}", w * 1000 + i) for w in range(workers) for i in range(per_worker)}
+    assert set(zip(df["algo"], df["seed"], strict=True)) == expected
+    assert len(lines_of(path)) == 1 + workers * per_worker
+
+
+def test_concurrent_threads_lose_no_row(tmp_path: Path) -> None:
+    path = tmp_path / "lb.csv"
+    barrier = threading.Barrier(6)
+    threads = [threading.Thread(target=_append_many, args=(str(path), w, 10, barrier)) for w in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    df = read_leaderboard(path)
+    assert len(df) == 60
+    assert df["seed"].nunique() == 60
+
+
+_KILLED_WRITER = textwrap.dedent(
+    """
+    import sys
+    from ind_sb3.leaderboard import LEADERBOARD_COLUMNS, append_row
+    path, start = sys.argv[1], int(sys.argv[2])
+    blob = "x" * 50_000  # large rows make each write slow, so the kill is likely to land mid-write
+    seed = start
+    while True:
+        row = dict.fromkeys(LEADERBOARD_COLUMNS, "")
+        row.update(experiment="kill", algo="dqn", seed=seed, score=float(seed), versions=blob)
+        append_row(path, row)
+        seed += 1
+    """
+)
+
+
+def _assert_complete(text: str) -> int:
+    """Assert that ``text`` is a header plus whole kill-test rows with seeds counting up; return the count."""
+    if not text:
+        return 0
+    assert text.endswith("\n")
+    records = list(csv.reader(text.splitlines()))
+    assert records[0] == LEADERBOARD_COLUMNS
+    assert all(len(r) == len(LEADERBOARD_COLUMNS) for r in records[1:])
+    seeds = [int(r[LEADERBOARD_COLUMNS.index("seed")]) for r in records[1:]]
+    assert seeds == list(range(len(seeds)))
+    assert all(len(r[LEADERBOARD_COLUMNS.index("versions")]) == 50_000 for r in records[1:])
+    return len(seeds)
+
+
+def test_sigkill_mid_append_leaves_only_complete_rows(tmp_path: Path) -> None:
+    path = tmp_path / "lb.csv"
+    env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+    rows_so_far = 0
+    snapshots = 0
+    for delay in (0.0, 0.013, 0.171):  # kills at different points of the write cycle
+        proc = subprocess.Popen([sys.executable, "-c", _KILLED_WRITER, str(path), str(rows_so_far)], env=env)
+        try:
+            deadline = time.monotonic() + 60
+            # Meanwhile, a reader must only ever see whole rows too (the file is replaced, never
+            # rewritten in place); then the writer is killed at an arbitrary moment.
+            while time.monotonic() < deadline:
+                if path.exists():
+                    if _assert_complete(path.read_text(encoding="utf-8")) >= rows_so_far + 5:
+                        break
+                    snapshots += 1
+                time.sleep(0.002)
+            time.sleep(delay)
+        finally:
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(timeout=30)
+        assert proc.returncode == -signal.SIGKILL
+        count = _assert_complete(path.read_text(encoding="utf-8"))
+        df = read_leaderboard(path)
+        assert len(df) == count
+        assert count > rows_so_far  # seeds 0..count-1 without gaps: no row lost or written twice
+        rows_so_far = count
+    assert snapshots > 10  # the reader really looked while the writer was busy
+    # The killed writer's lock died with it: the next writer gets in at once.
+    append_row(path, make_row(experiment="kill", seed=rows_so_far), timeout=5)
+    assert len(read_leaderboard(path)) == rows_so_far + 1
+
+
+# ----------------------------------------------------------------------------------------------
+# Reading malformed files
+# ----------------------------------------------------------------------------------------------
+
+HEADER = ",".join(LEADERBOARD_COLUMNS)
+
+
+def _good_line(**overrides: Any) -> str:
+    return ",".join("" if v is None else str(v) for v in make_row(**overrides).values())
+
+
+@pytest.mark.parametrize(
+    ("content", "match"),
+    [
+        (None, "no such file"),
+        ("", "file is empty"),
+        (b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe", "not a text CSV"),
+        ("name,value\na,1\n", "missing required columns experiment, algo, seed"),
+        (HEADER.replace(",crash_rate", "") + "\n", "missing required columns crash_rate"),
+        (f"{HEADER}\n{_good_line(score='abc')}\n", "column score has non-numeric value 'abc' on line 2"),
+        (f"{HEADER}\n{_good_line()}\n{_good_line()[:40]}\n", "line 3 has .* fields but the header has 22"),
+        (f"{HEADER}\n{_good_line()},extra\n", "line 2 has 23 fields"),
+        (f"{HEADER}\n{_good_line(seed=1.5)}\n", "seed on line 2 is '1.5'; expected an integer"),
+        (f"{HEADER}\n{_good_line(seed='')}\n", "seed on line 2 is empty; expected an integer"),
+        (f"{HEADER}\n{_good_line(algo='')}\n", "algo is empty on line 2"),
+    ],
+    ids=[
+        "missing",
+        "empty",
+        "binary",
+        "not-a-leaderboard",
+        "missing-column",
+        "non-numeric",
+        "torn-row",
+        "extra-field",
+        "fractional-seed",
+        "empty-seed",
+        "empty-algo",
+    ],
+)
+def test_malformed_files_raise_one_clear_line(
+    tmp_path: Path, content: str | bytes | None, match: str
+) -> None:
+    path = tmp_path / "lb.csv"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    elif content is not None:
+        path.write_text(content)
+    with pytest.raises(LeaderboardError, match=match) as info:
+        read_leaderboard(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert "expected" in message
+    assert isinstance(info.value, ValueError)
+
+
+def test_directory_is_not_a_leaderboard(tmp_path: Path) -> None:
+    with pytest.raises(LeaderboardError, match="not a regular file"):
+        read_leaderboard(tmp_path)
+
+
+def test_empty_metric_cells_are_missing_values(tmp_path: Path) -> None:
+    path = tmp_path / "lb.csv"
+    path.write_text(f"{HEADER}\n{_good_line(wall_time_s='')}\n")
+    df = read_leaderboard(path)
+    assert np.isnan(df.loc[0, "wall_time_s"])
+    assert df["wall_time_s"].dtype == np.float64
+
+
+# ----------------------------------------------------------------------------------------------
+# Summaries and markdown
+# ----------------------------------------------------------------------------------------------
+
+
+def _frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
+    return pd.DataFrame([make_row(**r) for r in rows], columns=LEADERBOARD_COLUMNS)
+
+
+def test_summarize_ranks_by_iqm_not_mean() -> None:
+    # "lucky" has the higher mean only thanks to one outlier seed; its IQM is lower.
+    lucky = [{"algo": "lucky", "seed": s, "score": v} for s, v in enumerate([1, 2, 3, 4, 5, 6, 7, 500])]
+    steady = [{"algo": "steady", "seed": s, "score": v} for s, v in enumerate([8, 9, 10, 11, 12, 13, 14, 15])]
+    summary = summarize(_frame(lucky + steady), reps=500)
+    assert summary["algo"].tolist() == ["steady", "lucky"]
+    assert summary["rank"].tolist() == [1, 2]
+    lucky_row = summary.set_index("algo").loc["lucky"]
+    assert lucky_row["mean"] == pytest.approx(66.0)
+    assert lucky_row["iqm"] == pytest.approx(4.5)
+    assert lucky_row["n_seeds"] == 8
+    assert lucky_row["std"] == pytest.approx(np.std([1, 2, 3, 4, 5, 6, 7, 500], ddof=1))
+    for r in summary.itertuples():
+        assert r.iqm_ci_low <= r.iqm <= r.iqm_ci_high
+        assert r.mean_ci_low <= r.mean <= r.mean_ci_high
+    assert summary.attrs["metric"] == "score"
+
+
+def test_summarize_is_deterministic_and_per_experiment() -> None:
+    rows = [
+        {"experiment": e, "algo": a, "seed": s, "score": base + s}
+        for e, offset in (("highway", 0.0), ("merge", 100.0))
+        for a, base in (("dqn", 10.0 + offset), ("ppo", 20.0 + offset))
+        for s in range(5)
+    ]
+    df = _frame(rows)
+    summary = summarize(df, reps=300, seed=3)
+    pd.testing.assert_frame_equal(summary, summarize(df, reps=300, seed=3))
+    assert list(zip(summary["experiment"], summary["algo"], summary["rank"], strict=True)) == [
+        ("highway", "ppo", 1),
+        ("highway", "dqn", 2),
+        ("merge", "ppo", 1),
+        ("merge", "dqn", 2),
+    ]
+    # Means are per experiment, not pooled over both.
+    assert summary["mean"].tolist() == pytest.approx([22.0, 12.0, 122.0, 112.0])
+    assert summary["n_seeds"].tolist() == [5, 5, 5, 5]
+
+
+def test_summarize_counts_a_rerun_seed_once_and_skips_missing_values() -> None:
+    rows = [
+        {"algo": "dqn", "seed": 0, "score": 1.0},
+        {"algo": "dqn", "seed": 0, "score": 3.0},  # re-run of seed 0: the last row wins
+        {"algo": "dqn", "seed": 1, "score": 5.0},
+        {"algo": "dqn", "seed": 2, "score": float("nan")},  # no value: not a run to aggregate
+    ]
+    row = summarize(_frame(rows), reps=200).iloc[0]
+    assert row["n_seeds"] == 2
+    assert row["mean"] == pytest.approx(4.0)
+
+
+def test_summarize_puts_the_lowest_crash_rate_first() -> None:
+    rows = [
+        {"algo": a, "seed": s, "crash_rate": c}
+        for a, c in (("safe", 0.1), ("reckless", 0.6))
+        for s in range(3)
+    ]
+    summary = summarize(_frame(rows), metric="crash_rate", reps=200)
+    assert summary["algo"].tolist() == ["safe", "reckless"]
+    assert summary.attrs["higher_is_better"] is False
+
+
+def test_summarize_rejects_unknown_metric() -> None:
+    with pytest.raises(LeaderboardError, match="missing columns nope"):
+        summarize(_frame([{}]), metric="nope")
+
+
+def test_to_markdown_formats_point_and_interval() -> None:
+    rows = [
+        {"algo": a, "seed": s, "score": base + s}
+        for a, base in (("dqn", 10.0), ("pp|o", 30.0))
+        for s in range(4)
+    ]
+    table = to_markdown(summarize(_frame(rows), reps=300))
+    lines = table.splitlines()
+    assert lines[0] == "| rank | algo | seeds | IQM score [95% CI] | mean score [95% CI] | std |"
+    assert lines[1] == "| ---: | :--- | ---: | ---: | ---: | ---: |"
+    assert len(lines) == 4
+    interval = r"-?\d+\.\d \[-?\d+\.\d, -?\d+\.\d\]"
+    assert re.fullmatch(rf"\| 1 \| pp\\\|o \| 4 \| {interval} \| {interval} \| \d+\.\d \|", lines[2])
+    assert lines[3].startswith("| 2 | dqn | 4 | 11.5 [")
+    assert "experiment" not in lines[0]  # shown only when there are several experiments
+
+
+def test_to_markdown_shows_experiment_when_several() -> None:
+    rows = [
+        {"experiment": e, "algo": "dqn", "seed": s, "crash_rate": 0.05} for e in ("a", "b") for s in range(2)
+    ]
+    table = to_markdown(summarize(_frame(rows), metric="crash_rate", reps=50))
+    assert table.splitlines()[0].startswith("| rank | experiment | algo |")
+    assert "| 1 | a | dqn | 2 | 0.050 [0.050, 0.050] |" in table  # small values get more decimals
+
+
+# ----------------------------------------------------------------------------------------------
+# Plots
+# ----------------------------------------------------------------------------------------------
+
+
+def _write_episodes(run_dir: Path, level: float, episodes: int = 60, agents: int = 3, seed: int = 0) -> None:
+    rng = np.random.default_rng(seed)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    records = [
+        {
+            "episode": ep,
+            "agent": f"agent_{a}",
+            "algo": "x",
+            "score": level * ep / episodes + rng.normal(0.0, 1.0),
+            "length": 40,
+            "crashed": False,
+            "spawn_crash": False,
+            "mean_speed": 25.0,
+        }
+        for ep in range(episodes)
+        for a in range(agents)
+    ]
+    pd.DataFrame(records).to_csv(run_dir / "episodes.csv", index=False)
+
+
+def _make_project(root: Path) -> Path:
+    """A project with a leaderboard of dqn, ppo (with episodes.csv) and a random baseline (without)."""
+    lb = root / "leaderboards" / "synthetic.csv"
+    for algo, level in (("dqn", 10.0), ("ppo", 30.0), ("random", 0.0)):
+        for seed in range(3):
+            run_dir = "" if algo == "random" else f"runs/{algo}_s{seed}"  # relative to the project root
+            if run_dir:
+                _write_episodes(root / run_dir, level, seed=seed)
+            append_row(lb, make_row(algo=algo, seed=seed, score=level + seed, run_dir=run_dir))
+    return lb
+
+
+def _assert_png(path: Path) -> None:
+    from matplotlib.image import imread
+
+    assert path.read_bytes()[:8] == PNG_SIGNATURE
+    image = imread(path)
+    assert image.shape[0] > 200 and image.shape[1] > 400
+    assert image.std() > 0.01  # not a blank canvas
+
+
+def test_plot_intervals_writes_a_png(tmp_path: Path) -> None:
+    rows = [{"algo": a, "seed": s, "score": b + s} for a, b in (("dqn", 1.0), ("ppo", 5.0)) for s in range(3)]
+    out = plot_intervals(summarize(_frame(rows), reps=100), tmp_path / "plots" / "iv.png")
+    assert out == tmp_path / "plots" / "iv.png"
+    _assert_png(out)
+
+
+def test_plot_intervals_refuses_an_empty_summary(tmp_path: Path) -> None:
+    with pytest.raises(LeaderboardError, match="nothing to plot"):
+        plot_intervals(summarize(_frame([])), tmp_path / "iv.png")
+
+
+def test_learning_curves_resolve_relative_run_dirs_and_skip_baselines(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    lb = _make_project(tmp_path / "proj")
+    monkeypatch.chdir(tmp_path)  # "runs/..." does not exist relative to here, only to the project root
+    out = tmp_path / "curves.png"
+    assert plot_learning_curves(read_leaderboard(lb), out, window=5) == ["dqn", "ppo"]
+    _assert_png(out)
+
+
+def test_learning_curves_with_only_baselines_still_write_a_png(tmp_path: Path) -> None:
+    out = tmp_path / "curves.png"
+    assert plot_learning_curves(_frame([{"algo": "idle"}, {"algo": "idm"}]), out) == []
+    _assert_png(out)
+
+
+def test_learning_curves_report_a_malformed_episodes_csv(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "episodes.csv").write_text("episode,agent\n0,a\n")
+    with pytest.raises(LeaderboardError, match="missing columns score"):
+        plot_learning_curves(_frame([{"run_dir": str(run_dir)}]), tmp_path / "c.png")
+
+
+# ----------------------------------------------------------------------------------------------
+# Command line
+# ----------------------------------------------------------------------------------------------
+
+
+def test_cli_prints_ranked_table_and_writes_both_pngs(tmp_path: Path) -> None:
+    lb = _make_project(tmp_path / "proj")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    result = run_cli(lb, "--reps", "300", "--seed", "1", cwd=elsewhere)
+    assert result.returncode == 0, result.stderr
+    table = [line for line in result.stdout.splitlines() if line.startswith("| ")]
+    assert [line.split(" | ")[1] for line in table[2:]] == ["ppo", "dqn", "random"]
+    assert table[2].startswith("| 1 | ppo | 3 | 31.0 [")
+    intervals = lb.parent / "synthetic_intervals.png"
+    curves = lb.parent / "synthetic_curves.png"
+    assert str(intervals) in result.stdout and str(curves) in result.stdout
+    _assert_png(intervals)
+    _assert_png(curves)
+
+
+def test_cli_out_directory(tmp_path: Path) -> None:
+    lb = _make_project(tmp_path / "proj")
+    out = tmp_path / "report"
+    assert main([str(lb), "--out", str(out), "--reps", "100", "--metric", "crash_rate"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["synthetic_curves.png", "synthetic_intervals.png"]
+
+
+@pytest.mark.parametrize(
+    ("case", "accepted"),
+    [
+        ("missing-file", "expected a leaderboard CSV"),
+        ("malformed-csv", "expected one field per column"),
+        ("header-only", "expected at least one row"),
+        ("unknown-metric", "choose from"),
+        ("negative-reps", "expected a positive integer"),
+        ("zero-reps", "expected a positive integer"),
+    ],
+)
+def test_cli_errors_are_one_line_with_exit_code_2(tmp_path: Path, case: str, accepted: str) -> None:
+    lb = tmp_path / "lb.csv"
+    args: list[str | Path] = [lb]
+    if case == "malformed-csv":
+        lb.write_text(f"{HEADER}\n{_good_line()[:30]}\n")
+    elif case == "header-only":
+        lb.write_text(HEADER + "\n")
+    elif case != "missing-file":
+        append_row(lb, make_row())
+    if case == "unknown-metric":
+        args += ["--metric", "sccore"]
+    elif case == "negative-reps":
+        args += ["--reps", "-3"]
+    elif case == "zero-reps":
+        args += ["--reps", "0"]
+    result = run_cli(*args, cwd=tmp_path)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    err_lines = result.stderr.strip().splitlines()
+    assert len(err_lines) == 1, result.stderr
+    assert err_lines[0].startswith("error: ")
+    assert accepted in err_lines[0]
+    assert result.stdout == ""
+    assert not list(tmp_path.glob("*.png"))
