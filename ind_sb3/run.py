@@ -125,7 +125,10 @@ class _ProgressBar:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, or a bad command line already reported in one line
+        return int(exc.code or 0)
     try:
         exp = experiment_from_args(args)
         from ind_sb3.run_folder import RunFolder, config_hash

@@ -1,0 +1,133 @@
+"""``python -m ind_sb3.run``: run folder contents, loadable models, rerun from config.yaml, bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from stable_baselines3 import DQN, PPO
+
+from ind_sb3.run import main
+
+TINY = ["--set", "env.vehicles_count=5", "--set", "env.duration=6", "--set", "dqn.learning_starts=10",
+        "--set", "ppo.n_steps=16", "--set", "ppo.batch_size=8", "--no-progress"]
+
+
+def run_folder(out: Path) -> Path:
+    (folder,) = [p for p in out.iterdir() if p.is_dir()]
+    return folder
+
+
+def test_paper_config_mixed_algorithms_writes_complete_run_folder(tmp_path, capsys):
+    code = main(["--config", "experiments/paper.yaml", "--algo", "dqn,ppo,dqn", "--episodes", "3",
+                 "--out", str(tmp_path), *TINY])
+    assert code == 0
+    folder = run_folder(tmp_path)
+    assert folder.name.startswith("paper__dqn-ppo-dqn__s0__")
+    for name in ("config.yaml", "command.txt", "versions.yaml", "episodes.csv", "summary.yaml",
+                 "learning_curve.png", "models/agent_0.zip", "models/agent_1.zip", "models/agent_2.zip"):
+        assert (folder / name).is_file(), name
+    config = yaml.safe_load((folder / "config.yaml").read_text())
+    assert config["env_id"] == "highway-v0" and config["env"]["vehicles_density"] == 5
+    assert config["env"]["vehicles_count"] == 5 and config["env"]["collision_reward"] == -1  # full config
+    assert config["algo"] == ["dqn", "ppo", "dqn"] and config["episodes"] == 3 and config["seed"] == 0
+    assert [a["seed"] for a in config["agents"]] == [0, 1, 2]
+    assert config["agents"][1]["kwargs"]["n_steps"] == 16
+    assert "stable_baselines3" in yaml.safe_load((folder / "versions.yaml").read_text())
+    assert "--algo dqn,ppo,dqn" in (folder / "command.txt").read_text()
+
+    episodes = pd.read_csv(folder / "episodes.csv")
+    assert {"episode", "agent", "algo", "score", "length", "crashed", "spawn_crash", "mean_speed"} <= set(episodes)
+    assert len(episodes) == 9 and sorted(episodes["episode"].unique()) == [0, 1, 2]
+    assert list(episodes.groupby("agent")["algo"].first()) == ["dqn", "ppo", "dqn"]
+    for agent in ("agent_0", "agent_1", "agent_2"):
+        assert (folder / "logs" / agent / "progress.csv").is_file()
+
+    obs = np.zeros((5, 6), dtype=np.float32)
+    for agent, cls in (("agent_0", DQN), ("agent_1", PPO), ("agent_2", DQN)):
+        model = cls.load(folder / "models" / f"{agent}.zip", device="cpu")
+        action, _ = model.predict(obs, deterministic=True)
+        assert 0 <= int(action) < 5
+
+    out = capsys.readouterr().out
+    assert "agent_1   ppo" in out and str(folder / "learning_curve.png") in out
+
+
+def test_rerun_from_config_yaml_reproduces_episodes(tmp_path):
+    first, second = tmp_path / "a", tmp_path / "b"
+    assert main(["--episodes", "2", "--out", str(first), *TINY]) == 0
+    config = run_folder(first) / "config.yaml"
+    assert main(["--config", str(config), "--out", str(second), "--no-progress"]) == 0
+    a = pd.read_csv(run_folder(first) / "episodes.csv")
+    b = pd.read_csv(run_folder(second) / "episodes.csv")
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_run_folder_is_never_reused(tmp_path):
+    args = ["--episodes", "1", "--out", str(tmp_path), *TINY]
+    assert main(args) == 0 and main(args) == 0
+    assert len([p for p in tmp_path.iterdir() if p.is_dir()]) == 2
+
+
+def test_timesteps_budget(tmp_path):
+    assert main(["--algo", "ppo", "--agents", "1", "--timesteps", "20", "--out", str(tmp_path), *TINY]) == 0
+    summary = yaml.safe_load((run_folder(tmp_path) / "summary.yaml").read_text())
+    assert summary["agent_timesteps"] == {"agent_0": 32}  # two 16-step rollouts
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--algo", "sac"], "unknown algorithm 'sac'; accepted: dqn, ppo"),
+    (["--algo", "dqm"], "unknown algorithm 'dqm' (did you mean 'dqn'?)"),
+    (["--agents", "0"], "--agents must be an integer >= 1, got 0"),
+    (["--episodes", "-3"], "episodes must be an integer >= 1, got -3"),
+    (["--timesteps", "0"], "timesteps must be an integer >= 1, got 0"),
+    (["--algo", "dqn,ppo"], "algo list has 2 entries (dqn,ppo) but there are 3 agents"),
+    (["--set", "env.vehicle_density=2"], "unknown highway-v0 config key 'vehicle_density' (did you mean"),
+    (["--set", "dqn.learning_rat=0.1"], "unknown dqn hyperparameter 'learning_rat' (did you mean 'learning_rate'"),
+    (["--set", "dqn.learning_rate=-1"], "invalid hyperparameter dqn.learning_rate=-1: must be in (0, inf]"),
+    (["--set", "ppo.n_steps=abc"], "invalid hyperparameter ppo.n_steps='abc': an integer"),
+    (["--set", "dqn.gamma=1.5"], "invalid hyperparameter dqn.gamma=1.5: must be in (0, 1]"),
+    (["--set", "extractor.n_filters=0"], "extractor.n_filters must be an integer >= 1"),
+    (["--set", "nonsense"], "--set expects key=value"),
+    (["--set", "foo.bar=1"], "unknown --set key 'foo.bar'"),
+    (["--config", "missing.yaml"], "cannot read config file 'missing.yaml'"),
+    (["--set", "env_id=merge-v0"], "unknown env id 'merge-v0'"),
+    (["--episodes", "2", "--timesteps", "3"], "not allowed with argument"),
+    (["--bogus"], "unrecognized arguments: --bogus"),
+])
+def test_bad_input_gets_one_line_and_exit_2(args, message, tmp_path, capsys):
+    code = main([*args, "--out", str(tmp_path / "runs")] if "--out" not in args else args)
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err
+    assert err.startswith("error: ") and err.count("\n") == 1
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
+
+
+def test_bad_yaml_and_unwritable_out(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("env: {vehicles_density: 2\nalgo: dqn\n")
+    assert main(["--config", str(bad)]) == 2
+    assert "bad YAML in" in capsys.readouterr().err
+    listing = tmp_path / "list.yaml"
+    listing.write_text("- 1\n- 2\n")
+    assert main(["--config", str(listing)]) == 2
+    assert "must hold a YAML mapping" in capsys.readouterr().err
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["--out", str(blocker / "runs"), "--episodes", "1"]) == 2
+    assert "cannot create output folder" in capsys.readouterr().err
+
+
+def test_cli_errors_have_no_traceback(tmp_path):
+    for args in (["--algo", "sac"], ["--set", "dqn.batch_size=0"], ["--config", str(tmp_path)]):
+        proc = subprocess.run([sys.executable, "-m", "ind_sb3.run", *args, "--out", str(tmp_path / "r")],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2, proc.stderr
+        assert "Traceback" not in proc.stderr and proc.stderr.startswith("error: ")
+        assert proc.stderr.count("\n") == 1
