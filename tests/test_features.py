@@ -1,0 +1,68 @@
+"""The paper's CNN extractor: shapes, use inside SB3's DQN and PPO policies, save and load."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+from stable_baselines3 import DQN, PPO
+
+from ind_sb3.agents import build_model
+from ind_sb3.coordinator import AgentVecEnv
+from ind_sb3.features import KinematicsCNN
+
+OBS = spaces.Box(-np.inf, np.inf, shape=(5, 6), dtype=np.float32)
+ACT = spaces.Discrete(5)
+
+
+def test_paper_architecture_and_shapes():
+    cnn = KinematicsCNN(OBS)
+    conv, act, flat = cnn.cnn
+    assert isinstance(conv, torch.nn.Conv2d) and conv.in_channels == 1 and conv.out_channels == 64
+    assert conv.kernel_size == (2, 2) and isinstance(act, torch.nn.LeakyReLU) and isinstance(flat, torch.nn.Flatten)
+    linear, relu = cnn.linear
+    assert linear.in_features == 64 * 4 * 5 and linear.out_features == 64 and isinstance(relu, torch.nn.ReLU)
+    out = cnn(torch.zeros(7, 5, 6))
+    assert out.shape == (7, 64) and (out >= 0).all()
+
+
+@pytest.mark.parametrize(("kwargs", "flat"), [({"n_filters": 16, "features_dim": 32}, 16 * 4 * 5),
+                                              ({"kernel_size": 3}, 64 * 3 * 4)])
+def test_configurable_width(kwargs, flat):
+    cnn = KinematicsCNN(OBS, **kwargs)
+    assert cnn.linear[0].in_features == flat
+    assert cnn(torch.zeros(2, 5, 6)).shape == (2, kwargs.get("features_dim", 64))
+
+
+def test_kernel_larger_than_observation_is_rejected():
+    with pytest.raises(ValueError, match="kernel_size 7 exceeds"):
+        KinematicsCNN(OBS, kernel_size=7)
+
+
+def test_dqn_q_head_and_ppo_policy_head(tmp_path):
+    obs = np.random.default_rng(0).normal(size=(3, 5, 6)).astype(np.float32)
+    dqn = build_model("dqn", AgentVecEnv(OBS, ACT), seed=0)
+    assert isinstance(dqn.q_net.features_extractor, KinematicsCNN)
+    assert isinstance(dqn.q_net_target.features_extractor, KinematicsCNN)
+    assert dqn.q_net.features_extractor is not dqn.q_net_target.features_extractor
+    q_values = dqn.q_net(torch.as_tensor(obs))
+    assert q_values.shape == (3, 5)
+    assert dqn.q_net.q_net[0].in_features == 64  # Q head directly on the 64 ReLU units
+
+    ppo = build_model("ppo", AgentVecEnv(OBS, ACT), seed=0)
+    assert isinstance(ppo.policy.features_extractor, KinematicsCNN)
+    distribution = ppo.policy.get_distribution(torch.as_tensor(obs))
+    probs = distribution.distribution.probs
+    assert probs.shape == (3, 5) and torch.allclose(probs.sum(-1), torch.ones(3))
+    assert ppo.policy.predict_values(torch.as_tensor(obs)).shape == (3, 1)
+
+    for model, cls in ((dqn, DQN), (ppo, PPO)):
+        path = tmp_path / f"{cls.__name__}.zip"
+        model.save(path)
+        loaded = cls.load(path, device="cpu")
+        extractor = loaded.q_net.features_extractor if cls is DQN else loaded.policy.features_extractor
+        assert isinstance(extractor, KinematicsCNN)
+        expected, _ = model.predict(obs, deterministic=True)
+        got, _ = loaded.predict(obs, deterministic=True)
+        assert np.array_equal(expected, got)
