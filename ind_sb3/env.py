@@ -8,7 +8,7 @@ normalisation, on-road factor) highway-env gives vehicle 0.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any
 
@@ -165,6 +165,21 @@ class HighwayMultiAgentEnv(ParallelEnv):  # type: ignore[misc]
             "right_lane": int(vehicle.lane_index[2]) == len(lanes) - 1,
             "on_road": bool(vehicle.on_road),
         }
+
+    def replace_controlled_vehicles(self, factory: Callable[[Any], Any]) -> None:
+        """Swap every controlled vehicle for ``factory(vehicle)`` (same state, other driver), after a reset.
+
+        The new vehicles take the old ones' places on the road, in ``controlled_vehicles`` and in the
+        observation and action types, so rewards and observations follow them.
+        """
+        core = self.core
+        for i, old in enumerate(core.controlled_vehicles):
+            new = factory(old)
+            core.road.vehicles[core.road.vehicles.index(old)] = new
+            core.controlled_vehicles[i] = new
+        core.define_spaces()
+        if self._observer is not None:
+            self._observer.reset()
 
     def render(self) -> np.ndarray | None:
         return self.core.render()  # type: ignore[no-any-return]

@@ -1,0 +1,424 @@
+"""Held-out evaluation of trained runs and of baselines, with per-episode rows and a summary.
+
+``python -m ind_sb3.evaluate RUN_DIR`` evaluates a run folder's saved models; ``--baseline NAME --config YAML``
+evaluates a baseline policy on an experiment's env without training.
+
+Evaluation seeds: episode ``e`` of an evaluation with seed ``s`` resets the env with
+``EVAL_SEED_BASE + s * EVAL_SEED_STRIDE + e``. Training uses the run seed (below :data:`EVAL_SEED_BASE`, checked by
+the config) for its first reset and the env's own RNG afterwards, so evaluation scenes are held out. Runs and
+baselines with the same seed are evaluated on the same scenes (paired comparisons); different seeds see different
+scenes, so a confidence interval over seeds covers both training and scene sampling.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, NoReturn, Protocol
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from ind_sb3.config import ConfigError, ExperimentConfig, build_experiment, load_experiment
+from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.metrics import EpisodeRecord, EpisodeTracker
+
+EVAL_SEED_BASE = 1_000_000
+EVAL_SEED_STRIDE = 10_000
+DEFAULT_EVAL_EPISODES = 100
+
+
+def evaluation_seeds(seed: int, episodes: int) -> list[int]:
+    """The env seeds of an evaluation: a fixed block per evaluation seed, disjoint from training seeds."""
+    if episodes > EVAL_SEED_STRIDE:
+        raise ConfigError(f"at most {EVAL_SEED_STRIDE} evaluation episodes per seed, got {episodes}")
+    start = EVAL_SEED_BASE + seed * EVAL_SEED_STRIDE
+    return list(range(start, start + episodes))
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Policies
+# --------------------------------------------------------------------------------------------------------------
+
+
+class Policy(Protocol):
+    """Chooses every driving agent's action; ``reset`` is called after each env reset."""
+
+    name: str
+
+    def reset(self, env: HighwayMultiAgentEnv) -> None: ...
+
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]: ...
+
+
+class ModelPolicy:
+    """Each agent's own SB3 model, acting deterministically (greedy Q for DQN, the policy's mode for PPO).
+
+    :param models: agent -> SB3 model (several agents may share one model: parameter sharing)
+    :param name: leaderboard name
+    """
+
+    def __init__(self, models: Mapping[str, Any], name: str) -> None:
+        self.models = dict(models)
+        self.name = name
+
+    def reset(self, env: HighwayMultiAgentEnv) -> None:
+        pass
+
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+        actions = {}
+        for agent, obs in observations.items():
+            action, _ = self.models[agent].predict(obs[None], deterministic=True)
+            actions[agent] = int(np.asarray(action).reshape(-1)[0])
+        return actions
+
+
+class ConstantPolicy:
+    """Every agent always takes the same meta-action (IDLE keeps lane and speed, SLOWER brakes)."""
+
+    def __init__(self, action_name: str) -> None:
+        self.action_name = action_name
+        self.name = action_name.lower()
+
+    def reset(self, env: HighwayMultiAgentEnv) -> None:
+        pass
+
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+        index = env.core.action_type.agents_action_types[0].actions_indexes[self.action_name]
+        return dict.fromkeys(observations, int(index))
+
+
+class RandomPolicy:
+    """Uniformly random meta-actions from a seeded generator."""
+
+    name = "random"
+
+    def __init__(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, env: HighwayMultiAgentEnv) -> None:
+        pass
+
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+        n_actions = int(env.action_space(env.possible_agents[0]).n)
+        return {agent: int(self.rng.integers(n_actions)) for agent in observations}
+
+
+class IDMPolicy:
+    """highway-env's rule-based driver: IDM (longitudinal) + MOBIL (lane changes) drives every controlled vehicle.
+
+    At each reset every controlled vehicle is replaced by highway-env's ``IDMVehicle`` in the same state, with
+    the top speed of the discrete meta-actions (the reward's full speed) as its desired speed; it then drives
+    itself inside the simulation and the meta-actions passed to it are ignored.
+    """
+
+    name = "idm"
+
+    def reset(self, env: HighwayMultiAgentEnv) -> None:
+        from highway_env.vehicle.behavior import IDMVehicle
+
+        top_speed = float(np.max(env.core.action_type.agents_action_types[0].target_speeds))
+
+        def to_idm(vehicle: Any) -> Any:
+            idm = IDMVehicle.create_from(vehicle)
+            idm.target_speed = top_speed
+            return idm
+
+        env.replace_controlled_vehicles(to_idm)
+
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+        idle = env.core.action_type.agents_action_types[0].actions_indexes["IDLE"]
+        return dict.fromkeys(observations, int(idle))
+
+
+BASELINES: dict[str, Callable[[int], Policy]] = {
+    "random": RandomPolicy,
+    "idle": lambda seed: ConstantPolicy("IDLE"),
+    "slower": lambda seed: ConstantPolicy("SLOWER"),
+    "idm": lambda seed: IDMPolicy(),
+}
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Evaluation
+# --------------------------------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class EvalResult:
+    records: list[EpisodeRecord]
+    wall_time_s: float
+    env_steps: int
+
+    def frame(self) -> pd.DataFrame:
+        return pd.DataFrame([dataclasses.asdict(r) for r in self.records])
+
+
+class _FrameRecorder:
+    """Collects a frame of every simulation step, one panel per controlled vehicle stacked vertically.
+
+    Plugged into highway-env's video hook (``set_record_video_wrapper``), so the frames between two decisions are
+    captured too and the video is smooth.
+    """
+
+    def __init__(self, env: HighwayMultiAgentEnv) -> None:
+        self.env = env
+        self.frames: list[np.ndarray] = []
+        self.frames_per_sec = 15
+
+    def _capture_frame(self) -> None:
+        core = self.env.core
+        panels = []
+        for vehicle in core.controlled_vehicles:
+            core.viewer.observer_vehicle = vehicle
+            panels.append(core.render())
+        core.viewer.observer_vehicle = None
+        self.frames.append(np.concatenate(panels, axis=0))
+
+
+def evaluate_policy(policy: Policy, env: HighwayMultiAgentEnv, seeds: Sequence[int],
+                    algos: Mapping[str, str] | None = None, video_path: str | Path | None = None,
+                    progress: Callable[[int], None] | None = None) -> EvalResult:
+    """Run one episode per seed with ``policy`` and record every agent's episode.
+
+    :param policy: the policy of every agent
+    :param env: the env (built with ``render_mode="rgb_array"`` when a video is wanted)
+    :param seeds: one env seed per episode
+    :param algos: agent -> name for the records (default: the policy's name)
+    :param video_path: MP4 of the first episode, every controlled vehicle in its own panel
+    :param progress: called with the number of finished episodes
+    """
+    algos = dict(algos or dict.fromkeys(env.possible_agents, policy.name))
+    tracker = EpisodeTracker(env.possible_agents, algos)
+    tracker.episode = -1
+    records: list[EpisodeRecord] = []
+    recorder = None
+    steps = 0
+    start = time.perf_counter()
+    for n, seed in enumerate(seeds):
+        obs, _ = env.reset(seed=int(seed))
+        tracker.reset(seed=int(seed))
+        policy.reset(env)
+        if video_path is not None and n == 0:
+            recorder = _FrameRecorder(env)
+            env.render()
+            env.core.set_record_video_wrapper(recorder)
+            recorder._capture_frame()
+        while env.agents:
+            actions = policy.act(env, obs)
+            obs, rewards, terminations, truncations, infos = env.step(actions)
+            steps += 1
+            tracker.step(rewards, terminations, truncations, infos)
+            if recorder is not None:
+                recorder._capture_frame()
+        records.extend(tracker.records)
+        if recorder is not None:
+            env.core._record_video_wrapper = None
+            _write_video(recorder.frames, Path(video_path), fps=env.core.config["simulation_frequency"])  # type: ignore[arg-type]
+            recorder = None
+        if progress is not None:
+            progress(n + 1)
+    return EvalResult(records=records, wall_time_s=time.perf_counter() - start, env_steps=steps)
+
+
+def _write_video(frames: list[np.ndarray], path: Path, fps: int) -> None:
+    import imageio.v2 as imageio
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Even sizes for the H.264 encoder.
+    height, width = (frames[0].shape[0] // 2) * 2, (frames[0].shape[1] // 2) * 2
+    with imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=1) as writer:
+        for frame in frames:
+            writer.append_data(np.ascontiguousarray(frame[:height, :width]))
+
+
+METRICS = ("score", "avg_reward", "length", "crash_rate", "spawn_crash_rate", "mean_speed", "distance",
+           "right_lane_share")
+
+
+def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, float]]:
+    """Per agent and joint means of the evaluation metrics.
+
+    The joint score of an episode is the mean of the agents' scores (the paper's score summed the agents' mean
+    reward over the episode); ``joint`` averages it over episodes, with ``score_std`` its spread.
+    """
+    df = records.copy()
+    df["avg_reward"] = df["score"] / df["length"].clip(lower=1)
+    df["crash_rate"] = df["crashed"].astype(float)
+    df["spawn_crash_rate"] = df["spawn_crash"].astype(float)
+    columns = {"score": "score", "avg_reward": "avg_reward", "length": "length", "crash_rate": "crash_rate",
+               "spawn_crash_rate": "spawn_crash_rate", "mean_speed": "mean_speed", "distance": "distance",
+               "right_lane_share": "right_lane_share"}
+    summary: dict[str, dict[str, float]] = {}
+    for agent, group in df.groupby("agent", sort=True):
+        summary[str(agent)] = {name: float(group[col].mean()) for name, col in columns.items()}
+        summary[str(agent)]["algo"] = group["algo"].iloc[0]
+    per_episode = df.groupby("episode")[list(columns.values())].mean()
+    joint = {name: float(per_episode[col].mean()) for name, col in columns.items()}
+    joint["score_std"] = float(per_episode["score"].std(ddof=1)) if len(per_episode) > 1 else 0.0
+    joint["episodes"] = int(len(per_episode))
+    summary["joint"] = joint
+    return summary
+
+
+def summary_markdown(summary: Mapping[str, Mapping[str, Any]]) -> str:
+    header = "| agent | algo | " + " | ".join(METRICS) + " |"
+    lines = [header, "|" + "---|" * (len(METRICS) + 2)]
+    for agent, values in summary.items():
+        cells = [f"{values[m]:.3f}" if m in ("avg_reward", "crash_rate", "spawn_crash_rate", "right_lane_share")
+                 else f"{values[m]:.2f}" for m in METRICS]
+        lines.append(f"| {agent} | {values.get('algo', '')} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Run folders
+# --------------------------------------------------------------------------------------------------------------
+
+
+def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
+    """The experiment and the saved models of a training run folder.
+
+    :raises ConfigError: when the folder is missing or is not an ind_sb3 run folder
+    """
+    from ind_sb3.agents import ALGORITHMS
+
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise ConfigError(f"run folder {str(run_dir)!r} does not exist")
+    config_path = run_dir / "config.yaml"
+    if not config_path.is_file():
+        raise ConfigError(f"{str(run_dir)!r} is not an ind_sb3 run folder: no config.yaml (expected the folder "
+                          "written by python -m ind_sb3.run or the benchmark)")
+    try:
+        data = yaml.safe_load(config_path.read_text())
+    except (OSError, yaml.YAMLError):
+        raise ConfigError(f"cannot read {str(config_path)!r} as YAML") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{str(config_path)!r} is not an ind_sb3 experiment config")
+    shared = data.pop("shared", None)
+    exp = build_experiment({k: v for k, v in data.items() if k != "agents"})
+    models: dict[str, Any] = {}
+    for i, algo in enumerate(exp.algo):
+        agent = f"agent_{i}"
+        path = run_dir / "models" / (f"{shared}.zip" if shared else f"{agent}.zip")
+        if not path.is_file():
+            raise ConfigError(f"{str(run_dir)!r} has no saved model {str(path.relative_to(run_dir))!r} "
+                              "(did the training finish?)")
+        try:
+            models[agent] = ALGORITHMS[algo].load(path, device="cpu")
+        except Exception as exc:  # noqa: BLE001  (any unreadable zip is one user-facing line)
+            raise ConfigError(f"cannot load {str(path)!r} with SB3 {algo.upper()}: {exc}") from None
+    name = f"ps-{exp.algo[0]}" if shared else _learner_name(exp.algo)
+    return exp, ModelPolicy(models, name)
+
+
+def _learner_name(algos: Sequence[str]) -> str:
+    """Leaderboard name of independent learners: idqn, ippo, or the per-agent list."""
+    if len(set(algos)) == 1:
+        return f"i{algos[0]}"
+    return "-".join(algos)
+
+
+def write_evaluation(out_dir: Path, result: EvalResult, summary: Mapping[str, Any], meta: Mapping[str, Any]) -> None:
+    from ind_sb3.run_folder import atomic_write_text, record_row
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = pd.DataFrame([record_row(r) for r in result.records])
+    atomic_write_text(out_dir / "eval.csv", rows.to_csv(index=False))
+    atomic_write_text(out_dir / "eval_summary.yaml",
+                      yaml.safe_dump({**meta, "summary": dict(summary)}, sort_keys=False))
+
+
+def evaluate_run_dir(run_dir: str | Path, episodes: int = DEFAULT_EVAL_EPISODES, seed: int | None = None,
+                     video: bool = False, fast_observation: bool = True) -> tuple[EvalResult, dict[str, Any]]:
+    """Evaluate a run folder's models on held-out seeds; write ``eval.csv`` and ``eval_summary.yaml`` into it."""
+    run_dir = Path(run_dir)
+    exp, policy = load_run(run_dir)
+    seed = exp.seed if seed is None else seed
+    env = HighwayMultiAgentEnv(exp.env_id, exp.env, render_mode="rgb_array" if video else None,
+                               fast_observation=fast_observation)
+    algos = dict(zip(env.possible_agents, exp.algo, strict=True))
+    result = evaluate_policy(policy, env, evaluation_seeds(seed, episodes), algos=algos,
+                             video_path=run_dir / "eval.mp4" if video else None)
+    env.close()
+    summary = summarize_episodes(result.frame())
+    write_evaluation(run_dir, result, summary, {"policy": policy.name, "eval_seed": seed, "episodes": episodes,
+                                                "seeds": f"{evaluation_seeds(seed, 1)[0]}.."})
+    return result, summary
+
+
+def evaluate_baseline(name: str, exp: ExperimentConfig, episodes: int = DEFAULT_EVAL_EPISODES,
+                      seed: int | None = None, video_path: str | Path | None = None,
+                      fast_observation: bool = True) -> tuple[EvalResult, dict[str, Any]]:
+    """Evaluate a baseline policy (no training) on the experiment's env."""
+    if name not in BASELINES:
+        raise ConfigError(f"unknown baseline {name!r}; accepted: " + ", ".join(BASELINES))
+    seed = exp.seed if seed is None else seed
+    env = HighwayMultiAgentEnv(exp.env_id, exp.env, render_mode="rgb_array" if video_path else None,
+                               fast_observation=fast_observation)
+    result = evaluate_policy(BASELINES[name](seed), env, evaluation_seeds(seed, episodes), video_path=video_path)
+    env.close()
+    return result, summarize_episodes(result.frame())
+
+
+# --------------------------------------------------------------------------------------------------------------
+# CLI
+# --------------------------------------------------------------------------------------------------------------
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _Parser(prog="python -m ind_sb3.evaluate", description=__doc__,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run_dir", nargs="?", help="a run folder written by python -m ind_sb3.run")
+    parser.add_argument("--baseline", help="evaluate a baseline instead: " + ", ".join(BASELINES))
+    parser.add_argument("--config", help="with --baseline: the experiment YAML (default: the paper's setup)")
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EVAL_EPISODES, help="evaluation episodes")
+    parser.add_argument("--seed", type=int, help="evaluation seed (default: the run's seed)")
+    parser.add_argument("--out", help="with --baseline: folder for eval.csv and eval_summary.yaml")
+    parser.add_argument("--video", action="store_true", help="write eval.mp4 of the first evaluation episode")
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    try:
+        if args.episodes < 1:
+            raise ConfigError(f"--episodes must be an integer >= 1, got {args.episodes}")
+        if args.seed is not None and args.seed < 0:
+            raise ConfigError(f"--seed must be an integer >= 0, got {args.seed}")
+        if (args.run_dir is None) == (args.baseline is None):
+            raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
+        if args.baseline is not None:
+            # Without --config: the built-in env defaults, which are the paper's setup.
+            exp = load_experiment(args.config) if args.config else load_experiment(base={"name": "paper",
+                                                                                      "episodes": 1})
+            out = Path(args.out or f"runs/{exp.name}__{args.baseline}__eval")
+            result, summary = evaluate_baseline(args.baseline, exp, args.episodes, args.seed,
+                                                video_path=out / "eval.mp4" if args.video else None)
+            seed = exp.seed if args.seed is None else args.seed
+            write_evaluation(out, result, summary, {"policy": args.baseline, "eval_seed": seed,
+                                                    "episodes": args.episodes})
+        else:
+            out = Path(args.run_dir)
+            result, summary = evaluate_run_dir(out, args.episodes, args.seed, video=args.video)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(summary_markdown(summary))
+    print(f"\n{len(result.records)} agent-episodes, {result.env_steps} env steps in {result.wall_time_s:.1f} s")
+    print(f"wrote: {out / 'eval.csv'}, {out / 'eval_summary.yaml'}" + (f", {out / 'eval.mp4'}" if args.video else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
