@@ -38,6 +38,9 @@ DEFAULT_ENV_CONFIG: dict[str, Any] = {
 
 SUPPORTED_ENV_IDS = ("highway-v0", "highway-fast-v0")
 
+#: Run seeds stay below this; env seeds from it upwards are evaluation scenes (see ind_sb3.evaluate).
+TRAINING_SEED_LIMIT = 1_000_000
+
 
 def closest(name: str, accepted: Iterable[str]) -> str:
     """Return ``" (did you mean 'x'?)"`` for the closest accepted names, or an empty string."""
@@ -317,6 +320,9 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
     exp.episodes = None if episodes is None else _as_int(episodes, "episodes", 1)
     exp.timesteps = None if timesteps is None else _as_int(timesteps, "timesteps", 1)
     exp.seed = _as_int(data.get("seed", 0), "seed", 0)
+    if exp.seed >= TRAINING_SEED_LIMIT:
+        raise ConfigError(f"seed must be below {TRAINING_SEED_LIMIT} (higher env seeds are held out for "
+                          f"evaluation), got {exp.seed}")
 
     hyperparams = data.get("hyperparams") or {}
     if not isinstance(hyperparams, Mapping):

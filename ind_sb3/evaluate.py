@@ -24,11 +24,11 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from ind_sb3.config import ConfigError, ExperimentConfig, build_experiment, load_experiment
+from ind_sb3.config import TRAINING_SEED_LIMIT, ConfigError, ExperimentConfig, build_experiment, load_experiment
 from ind_sb3.env import HighwayMultiAgentEnv
 from ind_sb3.metrics import EpisodeRecord, EpisodeTracker
 
-EVAL_SEED_BASE = 1_000_000
+EVAL_SEED_BASE = TRAINING_SEED_LIMIT
 EVAL_SEED_STRIDE = 10_000
 DEFAULT_EVAL_EPISODES = 100
 

@@ -1,0 +1,172 @@
+"""Evaluation: metrics against hand-computed episodes, baselines, run folders, video, CLI errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ind_sb3.config import load_experiment
+from ind_sb3.env import make_env
+from ind_sb3.evaluate import (
+    EVAL_SEED_BASE,
+    IDMPolicy,
+    RandomPolicy,
+    evaluate_baseline,
+    evaluate_policy,
+    evaluation_seeds,
+    main,
+    summarize_episodes,
+)
+from ind_sb3.metrics import EpisodeTracker
+from ind_sb3.run import main as run_main
+
+SMALL = {"vehicles_count": 5, "duration": 6}
+
+
+def _info(speed, crashed=False, spawn=False, distance=0.0, right=False):
+    return {"speed": speed, "crashed": crashed, "spawn_crash": spawn, "distance": distance, "right_lane": right}
+
+
+def test_tracker_and_summary_match_a_hand_computed_episode():
+    tracker = EpisodeTracker(["agent_0", "agent_1"], {"agent_0": "dqn", "agent_1": "ppo"})
+    # agent_1 crashes in the first step (a spawn crash); agent_0 drives 3 steps to the time limit.
+    done = tracker.step({"agent_0": 0.5, "agent_1": 0.0}, {"agent_0": False, "agent_1": True},
+                        {"agent_0": False, "agent_1": False},
+                        {"agent_0": _info(20, right=True), "agent_1": _info(10, True, True, 3.0)})
+    assert [r.agent for r in done] == ["agent_1"]
+    tracker.step({"agent_0": 0.7}, {"agent_0": False}, {"agent_0": False}, {"agent_0": _info(24, right=True)})
+    tracker.step({"agent_0": 0.9}, {"agent_0": False}, {"agent_0": True}, {"agent_0": _info(28, distance=70.0)})
+    a0, a1 = tracker.records
+    assert (a0.score, a0.length, a0.crashed, a0.truncated) == (pytest.approx(2.1), 3, False, True)
+    assert a0.mean_speed == pytest.approx(24.0) and a0.right_lane_share == pytest.approx(2 / 3)
+    assert a0.distance == 70.0 and a0.avg_reward == pytest.approx(0.7)
+    assert (a1.score, a1.length, a1.crashed, a1.spawn_crash, a1.truncated) == (0.0, 1, True, True, False)
+
+    second = EpisodeTracker(["agent_0", "agent_1"], {"agent_0": "dqn", "agent_1": "ppo"})
+    second.episode = 1
+    second.step({"agent_0": 1.0, "agent_1": 0.4}, {"agent_0": True, "agent_1": True},
+                {"agent_0": False, "agent_1": False}, {"agent_0": _info(30, True), "agent_1": _info(22, True)})
+    frame = pd.DataFrame([r.__dict__ for r in [a0, a1, *second.records]])
+    summary = summarize_episodes(frame)
+    # joint score: mean over agents per episode, then over episodes: ((2.1 + 0) / 2 + (1.0 + 0.4) / 2) / 2
+    assert summary["joint"]["score"] == pytest.approx(0.875)
+    assert summary["joint"]["crash_rate"] == pytest.approx(0.75)
+    assert summary["joint"]["spawn_crash_rate"] == pytest.approx(0.25)
+    assert summary["agent_0"]["score"] == pytest.approx(1.55) and summary["agent_1"]["algo"] == "ppo"
+    assert summary["agent_0"]["avg_reward"] == pytest.approx((0.7 + 1.0) / 2)
+    assert summary["joint"]["episodes"] == 2
+
+
+def test_evaluation_seeds_are_held_out_and_paired():
+    assert evaluation_seeds(0, 3) == [EVAL_SEED_BASE, EVAL_SEED_BASE + 1, EVAL_SEED_BASE + 2]
+    assert set(evaluation_seeds(0, 100)).isdisjoint(evaluation_seeds(1, 100))
+    with pytest.raises(ValueError, match="seed must be below 1000000"):
+        load_experiment(base={"episodes": 1, "seed": EVAL_SEED_BASE})
+
+
+@pytest.mark.parametrize(("name", "action"), [("idle", 1), ("slower", 4)])
+def test_constant_baselines_send_their_action(name, action, monkeypatch):
+    env = make_env(config=SMALL)
+    sent = []
+    original = env.step
+    monkeypatch.setattr(env, "step", lambda actions: sent.append(dict(actions)) or original(actions))
+    exp = load_experiment(base={"episodes": 1, "env": SMALL})
+    from ind_sb3.evaluate import BASELINES
+
+    evaluate_policy(BASELINES[name](0), env, evaluation_seeds(0, 2))
+    assert sent and all(set(step.values()) == {action} for step in sent)
+    result, summary = evaluate_baseline(name, exp, episodes=2)
+    assert len(result.records) == 6 and summary["joint"]["episodes"] == 2
+
+
+def test_slower_brakes_and_idle_keeps_speed():
+    exp = load_experiment(base={"episodes": 1, "env": {**SMALL, "vehicles_density": 1}})
+    _, slower = evaluate_baseline("slower", exp, episodes=2)
+    _, idle = evaluate_baseline("idle", exp, episodes=2)
+    assert slower["joint"]["mean_speed"] < idle["joint"]["mean_speed"] - 1
+
+
+def test_random_baseline_is_seeded():
+    env = make_env(config=SMALL)
+    runs = [evaluate_policy(RandomPolicy(5), env, evaluation_seeds(0, 2)).frame() for _ in range(2)]
+    pd.testing.assert_frame_equal(*runs)
+    other = evaluate_policy(RandomPolicy(6), env, evaluation_seeds(0, 2)).frame()
+    assert not runs[0][["score", "length"]].equals(other[["score", "length"]])
+
+
+def test_idm_baseline_drives_with_highway_env_driver():
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    env = make_env(config={**SMALL, "vehicles_density": 1, "duration": 8})
+    env.reset(seed=EVAL_SEED_BASE)
+    policy = IDMPolicy()
+    policy.reset(env)
+    assert all(type(v) is IDMVehicle for v in env.core.controlled_vehicles)
+    assert all(v in env.core.road.vehicles for v in env.core.controlled_vehicles)
+    speeds = []
+    obs = {a: None for a in env.agents}
+    while env.agents:
+        obs, rewards, *_ = env.step(policy.act(env, obs))
+        speeds.append(np.mean([v.speed for v in env.core.controlled_vehicles]))
+    assert speeds[-1] > 26  # accelerates toward the 30 m/s top speed
+    # Observations and rewards follow the new vehicles.
+    assert env.core.observation_type.agents_observation_types[0].observer_vehicle is env.core.controlled_vehicles[0]
+
+
+def test_evaluate_run_folder_writes_rows_and_summary(tmp_path, capsys):
+    args = ["--episodes", "1", "--out", str(tmp_path), "--set", "env.vehicles_count=5", "--set", "env.duration=6",
+            "--no-progress"]
+    assert run_main(args) == 0
+    (run_dir,) = tmp_path.iterdir()
+    assert main([str(run_dir), "--episodes", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "| joint |" in out and "agent_2" in out
+    rows = pd.read_csv(run_dir / "eval.csv")
+    assert len(rows) == 9 and set(rows["seed"]) == set(evaluation_seeds(0, 3))
+    assert (run_dir / "eval_summary.yaml").is_file()
+    first = rows.copy()
+    assert main([str(run_dir), "--episodes", "3"]) == 0
+    pd.testing.assert_frame_equal(first, pd.read_csv(run_dir / "eval.csv"))  # deterministic
+
+
+def test_video_shows_every_controlled_vehicle(tmp_path):
+    import imageio.v2 as imageio
+
+    exp = load_experiment(base={"episodes": 1, "env": {**SMALL, "duration": 2}})
+    path = tmp_path / "eval.mp4"
+    evaluate_baseline("idle", exp, episodes=1, video_path=path)
+    reader = imageio.get_reader(path)
+    frame = reader.get_data(0)
+    n_frames = reader.count_frames()
+    reader.close()
+    assert frame.shape[0] == 3 * 150 and frame.shape[1] == 600  # one 600x150 panel per controlled vehicle
+    assert n_frames >= 2 * 15  # every simulation step of a 2 s episode
+    assert frame.std() > 5  # not a blank frame
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["does/not/exist"], "run folder 'does/not/exist' does not exist"),
+    (["--baseline", "expert"], "unknown baseline 'expert'; accepted: random, idle, slower, idm"),
+    (["--baseline", "idle", "--episodes", "0"], "--episodes must be an integer >= 1"),
+    ([], "give a run folder, or --baseline NAME"),
+])
+def test_cli_errors(args, message, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_foreign_folder_is_rejected_without_traceback(tmp_path):
+    (tmp_path / "notes.txt").write_text("hello")
+    proc = subprocess.run([sys.executable, "-m", "ind_sb3.evaluate", str(tmp_path)], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2 and "is not an ind_sb3 run folder" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    (tmp_path / "config.yaml").write_text("episodes: 1\n")
+    proc = subprocess.run([sys.executable, "-m", "ind_sb3.evaluate", str(tmp_path)], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2 and "has no saved model" in proc.stderr and "Traceback" not in proc.stderr
