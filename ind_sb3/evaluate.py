@@ -171,12 +171,22 @@ class _FrameRecorder:
         self.frames: list[np.ndarray] = []
         self.frames_per_sec = 15
 
+    # Panel's own vehicle orange, the other controlled vehicles green, crashed ones darker; traffic keeps
+    # highway-env's colours (blue, crashed red).
+    OWN, OWN_CRASHED, OTHER, OTHER_CRASHED = (255, 140, 0), (160, 60, 0), (50, 200, 0), (20, 90, 0)
+
     def _capture_frame(self) -> None:
         core = self.env.core
         panels = []
         for vehicle in core.controlled_vehicles:
+            for other in core.controlled_vehicles:
+                own = other is vehicle
+                other.color = ((self.OWN_CRASHED if own else self.OTHER_CRASHED) if other.crashed
+                               else (self.OWN if own else self.OTHER))
             core.viewer.observer_vehicle = vehicle
             panels.append(core.render())
+        for other in core.controlled_vehicles:
+            other.color = None
         core.viewer.observer_vehicle = None
         self.frames.append(np.concatenate(panels, axis=0))
 
