@@ -162,6 +162,8 @@ class ExperimentConfig:
     """Per-algorithm SB3 constructor kwargs over ind_sb3's defaults, e.g. ``{"dqn": {"learning_rate": 1e-3}}``."""
     extractor: dict[str, Any] = dataclasses.field(default_factory=dict)
     """Keyword arguments of the CNN features extractor (``n_filters``, ``kernel_size``, ``features_dim``)."""
+    tag: str = ""
+    """Variant label appended to the method's leaderboard name (e.g. ``tuned`` gives ``idqn-tuned``)."""
 
     @property
     def n_agents(self) -> int:
@@ -292,6 +294,7 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
     _check_keys(data, EXPERIMENT_KEYS, "experiment")
     exp = ExperimentConfig()
     exp.name = str(data.get("name", exp.name))
+    exp.tag = str(data.get("tag") or "")
     exp.env_id = str(data.get("env_id", exp.env_id))
     env = data.get("env") or {}
     if not isinstance(env, Mapping):
