@@ -84,8 +84,12 @@ def _check_type(algo: str, key: str, value: Any, default: Any) -> None:
     where = f"{algo}.{key}"
     if key == "train_freq":
         ok = (isinstance(value, int) and not isinstance(value, bool) and value >= 1) or (
-            isinstance(value, list | tuple) and len(value) == 2 and isinstance(value[0], int) and value[0] >= 1
-            and value[1] in ("step", "episode"))
+            isinstance(value, list | tuple)
+            and len(value) == 2
+            and isinstance(value[0], int)
+            and value[0] >= 1
+            and value[1] in ("step", "episode")
+        )
         if not ok:
             raise ConfigError(f"invalid hyperparameter {where}={value!r}: an integer >= 1 or [n, 'step'|'episode']")
         return
@@ -117,16 +121,26 @@ def validate_hyperparams(algo: str, hyperparams: Mapping[str, Any]) -> None:
     for key, value in hyperparams.items():
         if key not in accepted:
             reserved = " (set by ind_sb3: use the run's --seed / --out)" if key in _RESERVED else ""
-            raise ConfigError(f"unknown {algo} hyperparameter {key!r}{reserved}{closest(key, accepted)}; accepted: "
-                              + ", ".join(sorted(accepted)))
+            raise ConfigError(
+                f"unknown {algo} hyperparameter {key!r}{reserved}{closest(key, accepted)}; accepted: "
+                + ", ".join(sorted(accepted))
+            )
         _check_type(algo, key, value, accepted[key])
 
 
-def model_kwargs(algo: str, hyperparams: Mapping[str, Any] | None = None,
-                 extractor: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def model_kwargs(
+    algo: str, hyperparams: Mapping[str, Any] | None = None, extractor: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """The SB3 constructor kwargs of one agent: ind_sb3's defaults, the user's overrides, the paper's CNN."""
     kwargs = {**DEFAULT_HYPERPARAMS[algo], **(hyperparams or {})}
-    for key in ("buffer_size", "batch_size", "learning_starts", "n_steps", "n_epochs", "target_update_interval"):
+    for key in (
+        "buffer_size",
+        "batch_size",
+        "learning_starts",
+        "n_steps",
+        "n_epochs",
+        "target_update_interval",
+    ):
         if key in kwargs:
             kwargs[key] = int(kwargs[key])
     if isinstance(kwargs.get("train_freq"), list):
@@ -136,8 +150,14 @@ def model_kwargs(algo: str, hyperparams: Mapping[str, Any] | None = None,
     return kwargs
 
 
-def build_model(algo: str, env: VecEnv, seed: int, hyperparams: Mapping[str, Any] | None = None,
-                extractor: Mapping[str, Any] | None = None, verbose: int = 0) -> BaseAlgorithm:
+def build_model(
+    algo: str,
+    env: VecEnv,
+    seed: int,
+    hyperparams: Mapping[str, Any] | None = None,
+    extractor: Mapping[str, Any] | None = None,
+    verbose: int = 0,
+) -> BaseAlgorithm:
     """Build one agent's SB3 model on its own single-agent view of the shared env.
 
     :param algo: a key of :data:`ALGORITHMS`
@@ -151,5 +171,6 @@ def build_model(algo: str, env: VecEnv, seed: int, hyperparams: Mapping[str, Any
     try:
         return ALGORITHMS[algo]("MlpPolicy", env, seed=seed, verbose=verbose, device="cpu", **kwargs)
     except (AssertionError, ValueError, TypeError) as exc:
-        raise ConfigError(f"invalid {algo} hyperparameters: {str(exc).strip().splitlines()[0] if str(exc) else exc!r}"
-                          ) from None
+        raise ConfigError(
+            f"invalid {algo} hyperparameters: {str(exc).strip().splitlines()[0] if str(exc) else exc!r}"
+        ) from None

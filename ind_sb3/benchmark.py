@@ -70,8 +70,11 @@ def parse_method(method: str) -> tuple[str, list[str] | str]:
     parts = method.split(",")
     if len(parts) > 1 and all(p in ALGORITHMS for p in parts):
         return "learner", parts
-    raise ConfigError(f"unknown method {method!r}{closest(method, method_names())}; accepted: "
-                      + ", ".join(method_names()) + ", or a per-agent list such as dqn,ppo,dqn")
+    raise ConfigError(
+        f"unknown method {method!r}{closest(method, method_names())}; accepted: "
+        + ", ".join(method_names())
+        + ", or a per-agent list such as dqn,ppo,dqn"
+    )
 
 
 def cell_experiment(cell: Cell) -> ExperimentConfig:
@@ -96,7 +99,7 @@ def cell_experiment(cell: Cell) -> ExperimentConfig:
 
 
 def cell_algo_name(cell: Cell, exp: ExperimentConfig) -> str:
-    kind, algos = parse_method(cell.method)
+    kind, _algos = parse_method(cell.method)
     name = cell.method.replace(",", "-")
     return f"{name}-{exp.tag}" if exp.tag and kind != "baseline" else name
 
@@ -135,8 +138,12 @@ def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
     steps_per_s: float | None = None
     if kind == "baseline":
         result, summary = evaluate_baseline(cell.method, exp, episodes=cell.eval_episodes, seed=cell.seed)
-        write_evaluation(folder.path, result, summary, {"policy": cell.method, "eval_seed": cell.seed,
-                                                        "episodes": cell.eval_episodes})
+        write_evaluation(
+            folder.path,
+            result,
+            summary,
+            {"policy": cell.method, "eval_seed": cell.seed, "episodes": cell.eval_episodes},
+        )
     else:
         from ind_sb3.training import TrainResult
 
@@ -148,15 +155,33 @@ def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
         result, summary = evaluate_run_dir(folder.path, episodes=cell.eval_episodes, seed=cell.seed)
     joint = summary["joint"]
     row = {
-        "experiment": exp.name, "algo": algo_name, "seed": cell.seed,
-        "train_episodes": train_episodes, "train_timesteps": train_steps, "eval_episodes": cell.eval_episodes,
-        **{k: round(float(joint[k]), 6) for k in ("score", "score_std", "avg_reward", "length", "crash_rate",
-                                                   "spawn_crash_rate", "mean_speed", "distance",
-                                                   "right_lane_share")},
-        "wall_time_s": round(time.perf_counter() - start, 2), "steps_per_s": steps_per_s,
-        "versions": _versions(), "git_commit": git_commit(), "config_hash": cell_hash(cell, exp),
-        "run_dir": str(folder.path), "finished_at": datetime.datetime.now(datetime.timezone.utc).isoformat(
-            timespec="seconds"),
+        "experiment": exp.name,
+        "algo": algo_name,
+        "seed": cell.seed,
+        "train_episodes": train_episodes,
+        "train_timesteps": train_steps,
+        "eval_episodes": cell.eval_episodes,
+        **{
+            k: round(float(joint[k]), 6)
+            for k in (
+                "score",
+                "score_std",
+                "avg_reward",
+                "length",
+                "crash_rate",
+                "spawn_crash_rate",
+                "mean_speed",
+                "distance",
+                "right_lane_share",
+            )
+        },
+        "wall_time_s": round(time.perf_counter() - start, 2),
+        "steps_per_s": steps_per_s,
+        "versions": _versions(),
+        "git_commit": git_commit(),
+        "config_hash": cell_hash(cell, exp),
+        "run_dir": str(folder.path),
+        "finished_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
     append_row(Path(leaderboards) / f"{exp.name}.csv", row)
     return row
@@ -181,14 +206,22 @@ def _train_into(folder: Any, exp: ExperimentConfig, kind: str, method: str) -> A
     wall = time.perf_counter() - start
     for agent, model in result.models.items():
         folder.save_model(agent, model)
-    folder.write_summary({"experiment": exp.name, "episodes": result.progress.episodes,
-                          "env_steps": result.progress.env_steps,
-                          "agent_timesteps": {a: int(m.num_timesteps) for a, m in result.models.items()},
-                          "wall_time_s": round(wall, 2),
-                          "steps_per_s": round(result.progress.env_steps / wall, 2) if wall > 0 else 0.0})
+    folder.write_summary(
+        {
+            "experiment": exp.name,
+            "episodes": result.progress.episodes,
+            "env_steps": result.progress.env_steps,
+            "agent_timesteps": {a: int(m.num_timesteps) for a, m in result.models.items()},
+            "wall_time_s": round(wall, 2),
+            "steps_per_s": round(result.progress.env_steps / wall, 2) if wall > 0 else 0.0,
+        }
+    )
     if result.records:
-        plot_learning_curve(pd.DataFrame([r.__dict__ for r in result.records]), folder.path / "learning_curve.png",
-                            f"{exp.name}: {method}, seed {exp.seed}")
+        plot_learning_curve(
+            pd.DataFrame([r.__dict__ for r in result.records]),
+            folder.path / "learning_curve.png",
+            f"{exp.name}: {method}, seed {exp.seed}",
+        )
     return result
 
 
@@ -208,9 +241,12 @@ def finished_cells(cells: Sequence[Cell], leaderboards: Path) -> set[Cell]:
             tables[cell.experiment] = read_leaderboard(path)
         table = tables[cell.experiment]
         exp = cell_experiment(cell)
-        match = table[(table["algo"] == cell_algo_name(cell, exp)) & (table["seed"] == cell.seed)
-                      & (table["eval_episodes"] == cell.eval_episodes)
-                      & (table["config_hash"].astype(str) == cell_hash(cell, exp))]
+        match = table[
+            (table["algo"] == cell_algo_name(cell, exp))
+            & (table["seed"] == cell.seed)
+            & (table["eval_episodes"] == cell.eval_episodes)
+            & (table["config_hash"].astype(str) == cell_hash(cell, exp))
+        ]
         if len(match):
             done.add(cell)
     return done
@@ -222,19 +258,34 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m ind_sb3.benchmark", description=__doc__,
-                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(
+        prog="python -m ind_sb3.benchmark",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--config", nargs="+", required=True, help="experiment YAML file(s)")
-    parser.add_argument("--algos", nargs="+", default=["idqn", "ippo", "ps-dqn", "ps-ppo", *BASELINES],
-                        help="methods (default: all): " + " ".join(method_names()))
+    parser.add_argument(
+        "--algos",
+        nargs="+",
+        default=["idqn", "ippo", "ps-dqn", "ps-ppo", *BASELINES],
+        help="methods (default: all): " + " ".join(method_names()),
+    )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="seeds (default: 0 1 2)")
     budget = parser.add_mutually_exclusive_group()
     budget.add_argument("--episodes", type=int, help="learners' budget in shared episodes (default: the YAML's)")
     budget.add_argument("--timesteps", type=int, help="learners' budget per model in timesteps")
-    parser.add_argument("--eval-episodes", type=int, default=DEFAULT_EVAL_EPISODES,
-                        help=f"evaluation episodes per cell (default {DEFAULT_EVAL_EPISODES})")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                        help="parallel worker processes (default: number of cores)")
+    parser.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=DEFAULT_EVAL_EPISODES,
+        help=f"evaluation episodes per cell (default {DEFAULT_EVAL_EPISODES})",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="parallel worker processes (default: number of cores)",
+    )
     parser.add_argument("--out", default="runs/benchmark", help="parent of the cells' run folders")
     parser.add_argument("--leaderboards", default="leaderboards", help="folder of the leaderboard CSVs")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -243,8 +294,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def plan(args: argparse.Namespace) -> list[Cell]:
     """Validate the command line into the list of cells."""
-    for name, value, low in (("--workers", args.workers, 1), ("--eval-episodes", args.eval_episodes, 1),
-                             ("--episodes", args.episodes, 1), ("--timesteps", args.timesteps, 1)):
+    for name, value, low in (
+        ("--workers", args.workers, 1),
+        ("--eval-episodes", args.eval_episodes, 1),
+        ("--episodes", args.episodes, 1),
+        ("--timesteps", args.timesteps, 1),
+    ):
         if value is not None and value < low:
             raise ConfigError(f"{name} must be an integer >= {low}, got {value}")
     if any(seed < 0 for seed in args.seeds):
@@ -256,8 +311,7 @@ def plan(args: argparse.Namespace) -> list[Cell]:
         name = str(load_experiment(base={**load_yaml(config_path), "episodes": 1, "timesteps": None}).name)
         for method in args.algos:
             for seed in args.seeds:
-                cell = Cell(str(config_path), name, method, seed, args.episodes, args.timesteps,
-                            args.eval_episodes)
+                cell = Cell(str(config_path), name, method, seed, args.episodes, args.timesteps, args.eval_episodes)
                 cell_experiment(cell)  # every cell's config is valid before anything runs
                 cells.append(cell)
     return cells
@@ -276,8 +330,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     todo = [c for c in cells if c not in done]
-    print(f"{len(cells)} cells, {len(done)} already on the leaderboard, {len(todo)} to run "
-          f"with {args.workers} workers", file=sys.stderr)
+    print(
+        f"{len(cells)} cells, {len(done)} already on the leaderboard, {len(todo)} to run with {args.workers} workers",
+        file=sys.stderr,
+    )
     failures = _run_all(todo, args)
     _print_leaderboards(sorted({c.experiment for c in cells}), leaderboards)
     return 1 if failures else 0
@@ -297,7 +353,7 @@ def _run_all(todo: list[Cell], args: argparse.Namespace) -> int:
                 try:
                     row = future.result()
                     bar.set_postfix_str(f"{cell.label}: score {row['score']:.2f}, crash {row['crash_rate']:.0%}")
-                except Exception as exc:  # noqa: BLE001  (one failed cell must not stop the others)
+                except Exception as exc:
                     failures += 1
                     tqdm.write(f"cell {cell.label} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
                 bar.update(1)

@@ -6,6 +6,7 @@ accepted; the entry points turn it into ``error: ...`` and exit code 2.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import difflib
@@ -61,17 +62,18 @@ def deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, 
     return merged
 
 
-def _env_class(env_id: str) -> type:
+def _env_class(env_id: str) -> Any:
     import gymnasium
     import highway_env  # noqa: F401  (registers the highway-env ids)
 
     if env_id not in SUPPORTED_ENV_IDS:
-        raise ConfigError(f"unknown env id {env_id!r}{closest(env_id, SUPPORTED_ENV_IDS)}; accepted: "
-                          + ", ".join(SUPPORTED_ENV_IDS))
+        raise ConfigError(
+            f"unknown env id {env_id!r}{closest(env_id, SUPPORTED_ENV_IDS)}; accepted: " + ", ".join(SUPPORTED_ENV_IDS)
+        )
     entry_point = gymnasium.spec(env_id).entry_point
     module_name, class_name = str(entry_point).split(":")
     module = __import__(module_name, fromlist=[class_name])
-    return getattr(module, class_name)  # type: ignore[no-any-return]
+    return getattr(module, class_name)
 
 
 def _check_keys(given: Mapping[str, Any], accepted: Iterable[str], where: str) -> None:
@@ -85,7 +87,7 @@ def _init_params(cls: type) -> set[str]:
     params: set[str] = set()
     for klass in cls.__mro__:
         if "__init__" in vars(klass):
-            params |= {p for p in inspect.signature(klass.__init__).parameters if p not in ("self", "env", "kwargs")}
+            params |= {p for p in inspect.signature(vars(klass)["__init__"]).parameters if p not in ("self", "env", "kwargs")}
     return params
 
 
@@ -107,32 +109,55 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     merged = deep_merge(deep_merge(env_cls.default_config(), DEFAULT_ENV_CONFIG), config)
     obs_cfg, act_cfg = merged["observation"], merged["action"]
     if not isinstance(obs_cfg, Mapping) or obs_cfg.get("type") != "Kinematics":
-        raise ConfigError("observation.type must be 'Kinematics' (the per-agent observation; ind_sb3 wraps it for "
-                          f"every agent), got {obs_cfg.get('type') if isinstance(obs_cfg, Mapping) else obs_cfg!r}")
+        raise ConfigError(
+            "observation.type must be 'Kinematics' (the per-agent observation; ind_sb3 wraps it for "
+            f"every agent), got {obs_cfg.get('type') if isinstance(obs_cfg, Mapping) else obs_cfg!r}"
+        )
     if not isinstance(act_cfg, Mapping) or act_cfg.get("type") != "DiscreteMetaAction":
-        raise ConfigError("action.type must be 'DiscreteMetaAction' (the per-agent action; ind_sb3 wraps it for "
-                          f"every agent), got {act_cfg.get('type') if isinstance(act_cfg, Mapping) else act_cfg!r}")
+        raise ConfigError(
+            "action.type must be 'DiscreteMetaAction' (the per-agent action; ind_sb3 wraps it for "
+            f"every agent), got {act_cfg.get('type') if isinstance(act_cfg, Mapping) else act_cfg!r}"
+        )
     _check_keys(obs_cfg, _init_params(KinematicObservation) | {"type"}, "observation")
     _check_keys(act_cfg, _init_params(DiscreteMetaAction) | {"type"}, "action")
     unknown = set(obs_cfg.get("features", [])) - set(_KINEMATICS_FEATURES)
     if unknown:
         name = sorted(unknown)[0]
-        raise ConfigError(f"unknown observation feature {name!r}{closest(name, _KINEMATICS_FEATURES)}; accepted: "
-                          + ", ".join(_KINEMATICS_FEATURES))
+        raise ConfigError(
+            f"unknown observation feature {name!r}{closest(name, _KINEMATICS_FEATURES)}; accepted: "
+            + ", ".join(_KINEMATICS_FEATURES)
+        )
     n = merged["controlled_vehicles"]
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
         raise ConfigError(f"controlled_vehicles (agents) must be an integer >= 1, got {n!r}")
     for key in ("vehicles_count", "duration", "lanes_count"):
         value = merged.get(key)
-        if not isinstance(value, int | float) or isinstance(value, bool) or value < (0 if key == "vehicles_count" else 1):
+        if (
+            not isinstance(value, int | float)
+            or isinstance(value, bool)
+            or value < (0 if key == "vehicles_count" else 1)
+        ):
             raise ConfigError(f"{key} must be a number >= {0 if key == 'vehicles_count' else 1}, got {value!r}")
     if not isinstance(merged["vehicles_density"], int | float) or merged["vehicles_density"] <= 0:
         raise ConfigError(f"vehicles_density must be a number > 0, got {merged['vehicles_density']!r}")
     return merged
 
 
-_KINEMATICS_FEATURES = ("presence", "x", "y", "vx", "vy", "heading", "cos_h", "sin_h", "cos_d", "sin_d",
-                        "long_off", "lat_off", "ang_off")
+_KINEMATICS_FEATURES = (
+    "presence",
+    "x",
+    "y",
+    "vx",
+    "vy",
+    "heading",
+    "cos_h",
+    "sin_h",
+    "cos_d",
+    "sin_d",
+    "long_off",
+    "lat_off",
+    "ang_off",
+)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -181,8 +206,15 @@ class ExperimentConfig:
             policy["features_extractor_class"] = f"{extractor_class.__module__}.{extractor_class.__qualname__}"
             kwargs["policy_kwargs"] = policy
             kwargs = {k: list(v) if isinstance(v, tuple) else v for k, v in kwargs.items()}
-            specs.append({"agent": f"agent_{i}", "algo": algo, "seed": self.seed + i, "policy": "MlpPolicy",
-                          "kwargs": kwargs})
+            specs.append(
+                {
+                    "agent": f"agent_{i}",
+                    "algo": algo,
+                    "seed": self.seed + i,
+                    "policy": "MlpPolicy",
+                    "kwargs": kwargs,
+                }
+            )
         return specs
 
     def to_dict(self) -> dict[str, Any]:
@@ -226,16 +258,19 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     if data is None:
         return {}
     if not isinstance(data, dict):
-        raise ConfigError(f"config file {str(path)!r} must hold a YAML mapping of experiment keys, "
-                          f"got {type(data).__name__}; accepted keys: " + ", ".join(EXPERIMENT_KEYS))
+        raise ConfigError(
+            f"config file {str(path)!r} must hold a YAML mapping of experiment keys, "
+            f"got {type(data).__name__}; accepted keys: " + ", ".join(EXPERIMENT_KEYS)
+        )
     return data
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
     """Parse one ``--set key.path=value`` override; the value is read as YAML (numbers, lists, booleans)."""
     if "=" not in text:
-        raise ConfigError(f"--set expects key=value (e.g. env.vehicles_density=2 or dqn.learning_rate=1e-3), "
-                          f"got {text!r}")
+        raise ConfigError(
+            f"--set expects key=value (e.g. env.vehicles_density=2 or dqn.learning_rate=1e-3), got {text!r}"
+        )
     key, raw = text.split("=", 1)
     path = [part for part in key.strip().split(".") if part]
     if not path:
@@ -246,10 +281,8 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         value = raw
     # YAML 1.1 reads "1e-3" as a string; a user writing a number means a number.
     if isinstance(value, str):
-        try:
+        with contextlib.suppress(ValueError):
             value = float(value)
-        except ValueError:
-            pass
     return path, value
 
 
@@ -267,9 +300,11 @@ def apply_override(data: dict[str, Any], path: list[str], value: Any) -> None:
         head = "hyperparams"
     if head not in EXPERIMENT_KEYS:
         accepted = [*EXPERIMENT_KEYS, *ALGORITHMS]
-        raise ConfigError(f"unknown --set key {'.'.join(path)!r}{closest(head, accepted)}; accepted: env.<key>, "
-                          f"<algo>.<hyperparameter> for algo in {', '.join(ALGORITHMS)}, extractor.<key>, "
-                          "or one of " + ", ".join(EXPERIMENT_KEYS))
+        raise ConfigError(
+            f"unknown --set key {'.'.join(path)!r}{closest(head, accepted)}; accepted: env.<key>, "
+            f"<algo>.<hyperparameter> for algo in {', '.join(ALGORITHMS)}, extractor.<key>, "
+            "or one of " + ", ".join(EXPERIMENT_KEYS)
+        )
     node = data
     for part in path[:-1]:
         if not isinstance(node.get(part), dict):
@@ -306,13 +341,18 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
     names = [a.strip().lower() for a in algo.split(",")] if isinstance(algo, str) else [str(a).lower() for a in algo]
     for name in names:
         if name not in ALGORITHMS:
-            raise ConfigError(f"unknown algorithm {name!r}{closest(name, ALGORITHMS)}; accepted: "
-                              + ", ".join(ALGORITHMS) + " (one name, or a comma list with one per agent)")
+            raise ConfigError(
+                f"unknown algorithm {name!r}{closest(name, ALGORITHMS)}; accepted: "
+                + ", ".join(ALGORITHMS)
+                + " (one name, or a comma list with one per agent)"
+            )
     if len(names) == 1:
         names = names * n_agents
     if len(names) != n_agents:
-        raise ConfigError(f"algo list has {len(names)} entries ({','.join(names)}) but there are {n_agents} agents; "
-                          "give one algorithm, or exactly one per agent")
+        raise ConfigError(
+            f"algo list has {len(names)} entries ({','.join(names)}) but there are {n_agents} agents; "
+            "give one algorithm, or exactly one per agent"
+        )
     exp.algo = names
 
     episodes, timesteps = data.get("episodes"), data.get("timesteps")
@@ -324,16 +364,19 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
     exp.timesteps = None if timesteps is None else _as_int(timesteps, "timesteps", 1)
     exp.seed = _as_int(data.get("seed", 0), "seed", 0)
     if exp.seed >= TRAINING_SEED_LIMIT:
-        raise ConfigError(f"seed must be below {TRAINING_SEED_LIMIT} (higher env seeds are held out for "
-                          f"evaluation), got {exp.seed}")
+        raise ConfigError(
+            f"seed must be below {TRAINING_SEED_LIMIT} (higher env seeds are held out for evaluation), got {exp.seed}"
+        )
 
     hyperparams = data.get("hyperparams") or {}
     if not isinstance(hyperparams, Mapping):
         raise ConfigError(f"hyperparams must map an algorithm name to SB3 kwargs, got {hyperparams!r}")
     for name, kwargs in hyperparams.items():
         if name not in ALGORITHMS:
-            raise ConfigError(f"unknown algorithm {name!r} in hyperparams{closest(str(name), ALGORITHMS)}; "
-                              "accepted: " + ", ".join(ALGORITHMS))
+            raise ConfigError(
+                f"unknown algorithm {name!r} in hyperparams{closest(str(name), ALGORITHMS)}; "
+                "accepted: " + ", ".join(ALGORITHMS)
+            )
         if not isinstance(kwargs, Mapping):
             raise ConfigError(f"hyperparams.{name} must be a mapping of SB3 {name.upper()} kwargs, got {kwargs!r}")
         validate_hyperparams(name, kwargs)
@@ -347,13 +390,16 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
     validate_extractor_kwargs(extractor)
     exp.extractor = dict(extractor)
     if "agents" in data and data["agents"] != exp.agent_specs():
-        raise ConfigError("'agents' is derived from algo, seed, hyperparams and extractor (it records each agent's "
-                          "SB3 kwargs); edit those keys instead, or delete 'agents'")
+        raise ConfigError(
+            "'agents' is derived from algo, seed, hyperparams and extractor (it records each agent's "
+            "SB3 kwargs); edit those keys instead, or delete 'agents'"
+        )
     return exp
 
 
-def load_experiment(path: str | Path | None = None, overrides: Iterable[str] = (),
-                    base: Mapping[str, Any] | None = None) -> ExperimentConfig:
+def load_experiment(
+    path: str | Path | None = None, overrides: Iterable[str] = (), base: Mapping[str, Any] | None = None
+) -> ExperimentConfig:
     """Load an experiment YAML (or ``base``), apply ``--set`` overrides, validate.
 
     :param path: YAML experiment file, or None for ``base``

@@ -43,7 +43,7 @@ class _StopLearning(BaseException):
 _STOP = object()
 
 
-class AgentVecEnv(VecEnv):  # type: ignore[misc]
+class AgentVecEnv(VecEnv):
     """One agent's view of the shared env as a single-env SB3 ``VecEnv``.
 
     Called from the agent's thread: ``reset`` and ``step_wait`` post a request to the coordinator and block until
@@ -69,19 +69,19 @@ class AgentVecEnv(VecEnv):  # type: ignore[misc]
         return reply
 
     def reset(self) -> np.ndarray:
-        return self._ask("reset", None)  # type: ignore[no-any-return]
+        return self._ask("reset", None)
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
-        return self._ask("step", self._actions)  # type: ignore[no-any-return]
+        return self._ask("step", self._actions)
 
     def close(self) -> None:
         pass
 
     # The shared env is the coordinator's: seeding and attribute access do not reach it from a model.
-    def seed(self, seed: int | None = None) -> Sequence[None | int]:
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
         return [seed]
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
@@ -116,7 +116,7 @@ class _Worker:
             self.model.learn(total_timesteps=self.total_timesteps, callback=self.callback)
         except _StopLearning:
             self.env._requests.put(("stopped", None))
-        except BaseException as exc:  # noqa: BLE001  (re-raised in the coordinator's thread)
+        except BaseException as exc:
             self.env._requests.put(("error", exc))
         else:
             self.env._requests.put(("finished", None))
@@ -184,8 +184,14 @@ class Coordinator:
     :param callbacks: optional SB3 callback per agent, passed to its ``learn()``
     """
 
-    def __init__(self, env: HighwayMultiAgentEnv, models: Mapping[str, BaseAlgorithm], seed: int,
-                 algos: Mapping[str, str] | None = None, callbacks: Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        env: HighwayMultiAgentEnv,
+        models: Mapping[str, BaseAlgorithm],
+        seed: int,
+        algos: Mapping[str, str] | None = None,
+        callbacks: Mapping[str, Any] | None = None,
+    ) -> None:
         missing = set(env.possible_agents) - set(models)
         if missing:
             raise ValueError(f"no model for agents {sorted(missing)}")
@@ -195,8 +201,13 @@ class Coordinator:
         self.algos = dict(algos or {a: type(m).__name__.lower() for a, m in self.models.items()})
         self.callbacks = dict(callbacks or {})
 
-    def learn(self, episodes: int | None = None, timesteps: int | None = None,
-              on_episode: EpisodeCallback | None = None, progress: Progress | None = None) -> Progress:
+    def learn(
+        self,
+        episodes: int | None = None,
+        timesteps: int | None = None,
+        on_episode: EpisodeCallback | None = None,
+        progress: Progress | None = None,
+    ) -> Progress:
         """Train every model until the budget is spent.
 
         :param episodes: number of shared episodes; SB3's schedules (exploration, learning rate) then run over
@@ -249,10 +260,17 @@ class Coordinator:
                     if done:
                         info["terminal_observation"] = obs[agent]
                         record = finished[agent]
-                        info["episode"] = {"r": round(record.score, 6), "l": record.length,
-                                           "t": round(time.perf_counter() - episode_start, 6)}
-                    replies[agent] = (obs[agent][None], np.array([reward], dtype=np.float32),
-                                      np.array([done]), [info])
+                        info["episode"] = {
+                            "r": round(record.score, 6),
+                            "l": record.length,
+                            "t": round(time.perf_counter() - episode_start, 6),
+                        }
+                    replies[agent] = (
+                        obs[agent][None],
+                        np.array([reward], dtype=np.float32),
+                        np.array([done]),
+                        [info],
+                    )
                 if env.agents:
                     continue
                 # Shared episode over: every agent's terminal transition waits for the next episode's first

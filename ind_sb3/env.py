@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, ClassVar, cast
 
 import gymnasium
 import numpy as np
@@ -35,7 +35,7 @@ def highway_config(env_config: Mapping[str, Any]) -> dict[str, Any]:
     return config
 
 
-class HighwayMultiAgentEnv(ParallelEnv):  # type: ignore[misc]
+class HighwayMultiAgentEnv(ParallelEnv):
     """Several learning vehicles on one highway-env road, each with its own reward and termination.
 
     An agent is done when its vehicle crashes (or leaves the road with ``offroad_terminal``); every agent still
@@ -50,7 +50,7 @@ class HighwayMultiAgentEnv(ParallelEnv):  # type: ignore[misc]
         values, several times faster); False uses highway-env's own pandas implementation
     """
 
-    metadata = {"name": "ind_sb3_highway_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
+    metadata: ClassVar[dict[str, Any]] = {"name": "ind_sb3_highway_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
 
     def __init__(self, env_id: str, config: Mapping[str, Any], render_mode: str | None = None,
                  fast_observation: bool = True) -> None:
@@ -59,7 +59,8 @@ class HighwayMultiAgentEnv(ParallelEnv):  # type: ignore[misc]
         self.env_id = env_id
         self.env_config = dict(config)
         self.render_mode = render_mode
-        self.core = gymnasium.make(env_id, config=highway_config(config), render_mode=render_mode).unwrapped
+        stock = gymnasium.make(env_id, config=highway_config(config), render_mode=render_mode)
+        self.core: Any = cast(Any, stock).unwrapped
         n_agents = int(config["controlled_vehicles"])
         self.possible_agents: list[AgentID] = [agent_name(i) for i in range(n_agents)]
         self.agents: list[AgentID] = []
@@ -182,7 +183,7 @@ class HighwayMultiAgentEnv(ParallelEnv):  # type: ignore[misc]
             self._observer.reset()
 
     def render(self) -> np.ndarray | None:
-        return self.core.render()  # type: ignore[no-any-return]
+        return self.core.render()
 
     def close(self) -> None:
         self.core.close()

@@ -23,8 +23,15 @@ from typing import Any, NoReturn, Protocol
 import numpy as np
 import pandas as pd
 import yaml
+from gymnasium import spaces
 
-from ind_sb3.config import TRAINING_SEED_LIMIT, ConfigError, ExperimentConfig, build_experiment, load_experiment
+from ind_sb3.config import (
+    TRAINING_SEED_LIMIT,
+    ConfigError,
+    ExperimentConfig,
+    build_experiment,
+    load_experiment,
+)
 from ind_sb3.env import HighwayMultiAgentEnv
 from ind_sb3.metrics import EpisodeRecord, EpisodeTracker
 
@@ -105,7 +112,9 @@ class RandomPolicy:
         pass
 
     def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
-        n_actions = int(env.action_space(env.possible_agents[0]).n)
+        space = env.action_space(env.possible_agents[0])
+        assert isinstance(space, spaces.Discrete)
+        n_actions = int(space.n)
         return {agent: int(self.rng.integers(n_actions)) for agent in observations}
 
 
@@ -181,8 +190,11 @@ class _FrameRecorder:
         for vehicle in core.controlled_vehicles:
             for other in core.controlled_vehicles:
                 own = other is vehicle
-                other.color = ((self.OWN_CRASHED if own else self.OTHER_CRASHED) if other.crashed
-                               else (self.OWN if own else self.OTHER))
+                other.color = (
+                    (self.OWN_CRASHED if own else self.OTHER_CRASHED)
+                    if other.crashed
+                    else (self.OWN if own else self.OTHER)
+                )
             core.viewer.observer_vehicle = vehicle
             panels.append(core.render())
         for other in core.controlled_vehicles:
@@ -191,9 +203,14 @@ class _FrameRecorder:
         self.frames.append(np.concatenate(panels, axis=0))
 
 
-def evaluate_policy(policy: Policy, env: HighwayMultiAgentEnv, seeds: Sequence[int],
-                    algos: Mapping[str, str] | None = None, video_path: str | Path | None = None,
-                    progress: Callable[[int], None] | None = None) -> EvalResult:
+def evaluate_policy(
+    policy: Policy,
+    env: HighwayMultiAgentEnv,
+    seeds: Sequence[int],
+    algos: Mapping[str, str] | None = None,
+    video_path: str | Path | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> EvalResult:
     """Run one episode per seed with ``policy`` and record every agent's episode.
 
     :param policy: the policy of every agent
@@ -242,13 +259,22 @@ def _write_video(frames: list[np.ndarray], path: Path, fps: int) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     # Even sizes for the H.264 encoder.
     height, width = (frames[0].shape[0] // 2) * 2, (frames[0].shape[1] // 2) * 2
+    writer: Any
     with imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=1) as writer:
         for frame in frames:
             writer.append_data(np.ascontiguousarray(frame[:height, :width]))
 
 
-METRICS = ("score", "avg_reward", "length", "crash_rate", "spawn_crash_rate", "mean_speed", "distance",
-           "right_lane_share")
+METRICS = (
+    "score",
+    "avg_reward",
+    "length",
+    "crash_rate",
+    "spawn_crash_rate",
+    "mean_speed",
+    "distance",
+    "right_lane_share",
+)
 
 
 def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, float]]:
@@ -261,9 +287,16 @@ def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, float]]:
     df["avg_reward"] = df["score"] / df["length"].clip(lower=1)
     df["crash_rate"] = df["crashed"].astype(float)
     df["spawn_crash_rate"] = df["spawn_crash"].astype(float)
-    columns = {"score": "score", "avg_reward": "avg_reward", "length": "length", "crash_rate": "crash_rate",
-               "spawn_crash_rate": "spawn_crash_rate", "mean_speed": "mean_speed", "distance": "distance",
-               "right_lane_share": "right_lane_share"}
+    columns = {
+        "score": "score",
+        "avg_reward": "avg_reward",
+        "length": "length",
+        "crash_rate": "crash_rate",
+        "spawn_crash_rate": "spawn_crash_rate",
+        "mean_speed": "mean_speed",
+        "distance": "distance",
+        "right_lane_share": "right_lane_share",
+    }
     summary: dict[str, dict[str, float]] = {}
     for agent, group in df.groupby("agent", sort=True):
         summary[str(agent)] = {name: float(group[col].mean()) for name, col in columns.items()}
@@ -271,7 +304,7 @@ def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, float]]:
     per_episode = df.groupby("episode")[list(columns.values())].mean()
     joint = {name: float(per_episode[col].mean()) for name, col in columns.items()}
     joint["score_std"] = float(per_episode["score"].std(ddof=1)) if len(per_episode) > 1 else 0.0
-    joint["episodes"] = int(len(per_episode))
+    joint["episodes"] = len(per_episode)
     summary["joint"] = joint
     return summary
 
@@ -280,8 +313,12 @@ def summary_markdown(summary: Mapping[str, Mapping[str, Any]]) -> str:
     header = "| agent | algo | " + " | ".join(METRICS) + " |"
     lines = [header, "|" + "---|" * (len(METRICS) + 2)]
     for agent, values in summary.items():
-        cells = [f"{values[m]:.3f}" if m in ("avg_reward", "crash_rate", "spawn_crash_rate", "right_lane_share")
-                 else f"{values[m]:.2f}" for m in METRICS]
+        cells = [
+            f"{values[m]:.3f}"
+            if m in ("avg_reward", "crash_rate", "spawn_crash_rate", "right_lane_share")
+            else f"{values[m]:.2f}"
+            for m in METRICS
+        ]
         lines.append(f"| {agent} | {values.get('algo', '')} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -303,8 +340,10 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
         raise ConfigError(f"run folder {str(run_dir)!r} does not exist")
     config_path = run_dir / "config.yaml"
     if not config_path.is_file():
-        raise ConfigError(f"{str(run_dir)!r} is not an ind_sb3 run folder: no config.yaml (expected the folder "
-                          "written by python -m ind_sb3.run or the benchmark)")
+        raise ConfigError(
+            f"{str(run_dir)!r} is not an ind_sb3 run folder: no config.yaml (expected the folder "
+            "written by python -m ind_sb3.run or the benchmark)"
+        )
     try:
         data = yaml.safe_load(config_path.read_text())
     except (OSError, yaml.YAMLError):
@@ -318,11 +357,12 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
         agent = f"agent_{i}"
         path = run_dir / "models" / (f"{shared}.zip" if shared else f"{agent}.zip")
         if not path.is_file():
-            raise ConfigError(f"{str(run_dir)!r} has no saved model {str(path.relative_to(run_dir))!r} "
-                              "(did the training finish?)")
+            raise ConfigError(
+                f"{str(run_dir)!r} has no saved model {str(path.relative_to(run_dir))!r} (did the training finish?)"
+            )
         try:
             models[agent] = ALGORITHMS[algo].load(path, device="cpu")
-        except Exception as exc:  # noqa: BLE001  (any unreadable zip is one user-facing line)
+        except Exception as exc:
             raise ConfigError(f"cannot load {str(path)!r} with SB3 {algo.upper()}: {exc}") from None
     name = f"ps-{exp.algo[0]}" if shared else _learner_name(exp.algo)
     return exp, ModelPolicy(models, name)
@@ -341,37 +381,67 @@ def write_evaluation(out_dir: Path, result: EvalResult, summary: Mapping[str, An
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = pd.DataFrame([record_row(r) for r in result.records])
     atomic_write_text(out_dir / "eval.csv", rows.to_csv(index=False))
-    atomic_write_text(out_dir / "eval_summary.yaml",
-                      yaml.safe_dump({**meta, "summary": dict(summary)}, sort_keys=False))
+    atomic_write_text(
+        out_dir / "eval_summary.yaml", yaml.safe_dump({**meta, "summary": dict(summary)}, sort_keys=False)
+    )
 
 
-def evaluate_run_dir(run_dir: str | Path, episodes: int = DEFAULT_EVAL_EPISODES, seed: int | None = None,
-                     video: bool = False, fast_observation: bool = True) -> tuple[EvalResult, dict[str, Any]]:
+def evaluate_run_dir(
+    run_dir: str | Path,
+    episodes: int = DEFAULT_EVAL_EPISODES,
+    seed: int | None = None,
+    video: bool = False,
+    fast_observation: bool = True,
+) -> tuple[EvalResult, dict[str, Any]]:
     """Evaluate a run folder's models on held-out seeds; write ``eval.csv`` and ``eval_summary.yaml`` into it."""
     run_dir = Path(run_dir)
     exp, policy = load_run(run_dir)
     seed = exp.seed if seed is None else seed
-    env = HighwayMultiAgentEnv(exp.env_id, exp.env, render_mode="rgb_array" if video else None,
-                               fast_observation=fast_observation)
+    env = HighwayMultiAgentEnv(
+        exp.env_id, exp.env, render_mode="rgb_array" if video else None, fast_observation=fast_observation
+    )
     algos = dict(zip(env.possible_agents, exp.algo, strict=True))
-    result = evaluate_policy(policy, env, evaluation_seeds(seed, episodes), algos=algos,
-                             video_path=run_dir / "eval.mp4" if video else None)
+    result = evaluate_policy(
+        policy,
+        env,
+        evaluation_seeds(seed, episodes),
+        algos=algos,
+        video_path=run_dir / "eval.mp4" if video else None,
+    )
     env.close()
     summary = summarize_episodes(result.frame())
-    write_evaluation(run_dir, result, summary, {"policy": policy.name, "eval_seed": seed, "episodes": episodes,
-                                                "seeds": f"{evaluation_seeds(seed, 1)[0]}.."})
+    write_evaluation(
+        run_dir,
+        result,
+        summary,
+        {
+            "policy": policy.name,
+            "eval_seed": seed,
+            "episodes": episodes,
+            "seeds": f"{evaluation_seeds(seed, 1)[0]}..",
+        },
+    )
     return result, summary
 
 
-def evaluate_baseline(name: str, exp: ExperimentConfig, episodes: int = DEFAULT_EVAL_EPISODES,
-                      seed: int | None = None, video_path: str | Path | None = None,
-                      fast_observation: bool = True) -> tuple[EvalResult, dict[str, Any]]:
+def evaluate_baseline(
+    name: str,
+    exp: ExperimentConfig,
+    episodes: int = DEFAULT_EVAL_EPISODES,
+    seed: int | None = None,
+    video_path: str | Path | None = None,
+    fast_observation: bool = True,
+) -> tuple[EvalResult, dict[str, Any]]:
     """Evaluate a baseline policy (no training) on the experiment's env."""
     if name not in BASELINES:
         raise ConfigError(f"unknown baseline {name!r}; accepted: " + ", ".join(BASELINES))
     seed = exp.seed if seed is None else seed
-    env = HighwayMultiAgentEnv(exp.env_id, exp.env, render_mode="rgb_array" if video_path else None,
-                               fast_observation=fast_observation)
+    env = HighwayMultiAgentEnv(
+        exp.env_id,
+        exp.env,
+        render_mode="rgb_array" if video_path else None,
+        fast_observation=fast_observation,
+    )
     result = evaluate_policy(BASELINES[name](seed), env, evaluation_seeds(seed, episodes), video_path=video_path)
     env.close()
     return result, summarize_episodes(result.frame())
@@ -388,8 +458,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = _Parser(prog="python -m ind_sb3.evaluate", description=__doc__,
-                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(
+        prog="python -m ind_sb3.evaluate",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("run_dir", nargs="?", help="a run folder written by python -m ind_sb3.run")
     parser.add_argument("--baseline", help="evaluate a baseline instead: " + ", ".join(BASELINES))
     parser.add_argument("--config", help="with --baseline: the experiment YAML (default: the paper's setup)")
@@ -410,14 +483,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
         if args.baseline is not None:
             # Without --config: the built-in env defaults, which are the paper's setup.
-            exp = load_experiment(args.config) if args.config else load_experiment(base={"name": "paper",
-                                                                                      "episodes": 1})
+            exp = (
+                load_experiment(args.config) if args.config else load_experiment(base={"name": "paper", "episodes": 1})
+            )
             out = Path(args.out or f"runs/{exp.name}__{args.baseline}__eval")
-            result, summary = evaluate_baseline(args.baseline, exp, args.episodes, args.seed,
-                                                video_path=out / "eval.mp4" if args.video else None)
+            result, summary = evaluate_baseline(
+                args.baseline,
+                exp,
+                args.episodes,
+                args.seed,
+                video_path=out / "eval.mp4" if args.video else None,
+            )
             seed = exp.seed if args.seed is None else args.seed
-            write_evaluation(out, result, summary, {"policy": args.baseline, "eval_seed": seed,
-                                                    "episodes": args.episodes})
+            write_evaluation(
+                out, result, summary, {"policy": args.baseline, "eval_seed": seed, "episodes": args.episodes}
+            )
         else:
             out = Path(args.run_dir)
             result, summary = evaluate_run_dir(out, args.episodes, args.seed, video=args.video)

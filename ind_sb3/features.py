@@ -10,10 +10,15 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-EXTRACTOR_DEFAULTS: dict[str, Any] = {"n_filters": 64, "kernel_size": 2, "features_dim": 64, "negative_slope": 0.01}
+EXTRACTOR_DEFAULTS: dict[str, Any] = {
+    "n_filters": 64,
+    "kernel_size": 2,
+    "features_dim": 64,
+    "negative_slope": 0.01,
+}
 
 
-class KinematicsCNN(BaseFeaturesExtractor):  # type: ignore[misc]
+class KinematicsCNN(BaseFeaturesExtractor):
     """Conv2d(1 -> n_filters, kernel k x k), LeakyReLU, Flatten, Linear(-> features_dim), ReLU.
 
     Abi Hana, "Multi-Agent Reinforcement Learning Benchmark on Highway Environment for Autonomous Driving":
@@ -27,8 +32,14 @@ class KinematicsCNN(BaseFeaturesExtractor):  # type: ignore[misc]
     :param negative_slope: LeakyReLU slope
     """
 
-    def __init__(self, observation_space: spaces.Box, n_filters: int = 64, kernel_size: int = 2,
-                 features_dim: int = 64, negative_slope: float = 0.01) -> None:
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        n_filters: int = 64,
+        kernel_size: int = 2,
+        features_dim: int = 64,
+        negative_slope: float = 0.01,
+    ) -> None:
         super().__init__(observation_space, features_dim)
         vehicles, features = observation_space.shape
         if kernel_size > min(vehicles, features):
@@ -52,8 +63,10 @@ def validate_extractor_kwargs(kwargs: Mapping[str, Any]) -> None:
 
     for key, value in kwargs.items():
         if key not in EXTRACTOR_DEFAULTS:
-            raise ConfigError(f"unknown extractor key {key!r}{closest(key, EXTRACTOR_DEFAULTS)}; accepted: "
-                              + ", ".join(EXTRACTOR_DEFAULTS))
+            raise ConfigError(
+                f"unknown extractor key {key!r}{closest(key, EXTRACTOR_DEFAULTS)}; accepted: "
+                + ", ".join(EXTRACTOR_DEFAULTS)
+            )
         if key == "negative_slope":
             if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
                 raise ConfigError(f"extractor.negative_slope must be a number >= 0, got {value!r}")

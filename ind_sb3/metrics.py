@@ -62,8 +62,13 @@ class EpisodeTracker:
         self._right = dict.fromkeys(self.agents, 0)
         self._done: dict[str, EpisodeRecord] = {}
 
-    def step(self, rewards: Mapping[str, float], terminations: Mapping[str, bool],
-             truncations: Mapping[str, bool], infos: Mapping[str, Mapping[str, Any]]) -> list[EpisodeRecord]:
+    def step(
+        self,
+        rewards: Mapping[str, float],
+        terminations: Mapping[str, bool],
+        truncations: Mapping[str, bool],
+        infos: Mapping[str, Mapping[str, Any]],
+    ) -> list[EpisodeRecord]:
         """Add one env step; return the records of the agents whose episode ended in it."""
         finished = []
         for agent, reward in rewards.items():
@@ -75,11 +80,18 @@ class EpisodeTracker:
             if terminations[agent] or truncations[agent]:
                 length = self._length[agent]
                 record = EpisodeRecord(
-                    episode=self.episode, agent=agent, algo=self.algos[agent], score=self._score[agent],
-                    length=length, crashed=bool(info["crashed"]), spawn_crash=bool(info["spawn_crash"]),
+                    episode=self.episode,
+                    agent=agent,
+                    algo=self.algos[agent],
+                    score=self._score[agent],
+                    length=length,
+                    crashed=bool(info["crashed"]),
+                    spawn_crash=bool(info["spawn_crash"]),
                     truncated=bool(truncations[agent]) and not bool(terminations[agent]),
-                    mean_speed=self._speed[agent] / length, distance=float(info["distance"]),
-                    right_lane_share=self._right[agent] / length, seed=self.seed,
+                    mean_speed=self._speed[agent] / length,
+                    distance=float(info["distance"]),
+                    right_lane_share=self._right[agent] / length,
+                    seed=self.seed,
                 )
                 self._done[agent] = record
                 finished.append(record)

@@ -13,7 +13,6 @@ import argparse
 import sys
 import time
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any, NoReturn
 
 import pandas as pd
@@ -31,8 +30,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m ind_sb3.run", description=__doc__,
-                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(
+        prog="python -m ind_sb3.run",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--config", help="experiment YAML (default: the built-in default experiment)")
     parser.add_argument("--algo", help="dqn or ppo, or a comma list with one per agent (e.g. dqn,ppo,dqn)")
     parser.add_argument("--agents", type=int, help="number of controlled vehicles (agents)")
@@ -40,12 +42,20 @@ def build_parser() -> argparse.ArgumentParser:
     budget.add_argument("--episodes", type=int, help="training budget in shared episodes")
     budget.add_argument("--timesteps", type=int, help="training budget per model, as SB3's learn(total_timesteps)")
     parser.add_argument("--seed", type=int, help="run seed (agent i's model uses seed + i)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override: env.<key>=..., <algo>.<hyperparameter>=..., extractor.<key>=... "
-                             "(repeatable, applied last)")
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override: env.<key>=..., <algo>.<hyperparameter>=..., extractor.<key>=... (repeatable, applied last)",
+    )
     parser.add_argument("--out", default="runs", help="parent folder of the run folder (default: runs)")
-    parser.add_argument("--stock-observation", action="store_true",
-                        help="use highway-env's own (slower, identical) Kinematics observation")
+    parser.add_argument(
+        "--stock-observation",
+        action="store_true",
+        help="use highway-env's own (slower, identical) Kinematics observation",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -81,18 +91,24 @@ def summary_table(records: list[EpisodeRecord], steps: dict[str, int]) -> str:
     df = pd.DataFrame([r.__dict__ for r in records])
     n_episodes = df["episode"].nunique()
     tail = max(1, n_episodes // 10)
-    lines = [f"{'agent':<9} {'algo':<5} {'steps':>7} {'score first ' + str(tail):>15} {'score last ' + str(tail):>14} "
-             f"{'crash':>6} {'spawn':>6} {'speed':>6}"]
+    lines = [
+        f"{'agent':<9} {'algo':<5} {'steps':>7} {'score first ' + str(tail):>15} {'score last ' + str(tail):>14} "
+        f"{'crash':>6} {'spawn':>6} {'speed':>6}"
+    ]
     for agent, group in df.groupby("agent", sort=True):
         group = group.sort_values("episode")
-        lines.append(f"{agent:<9} {group['algo'].iloc[0]:<5} {steps.get(agent, 0):>7} "
-                     f"{group['score'].head(tail).mean():>15.2f} {group['score'].tail(tail).mean():>14.2f} "
-                     f"{_rate(group['crashed']):>6} {_rate(group['spawn_crash']):>6} "
-                     f"{group['mean_speed'].mean():>6.1f}")
+        lines.append(
+            f"{agent:<9} {group['algo'].iloc[0]:<5} {steps.get(agent, 0):>7} "
+            f"{group['score'].head(tail).mean():>15.2f} {group['score'].tail(tail).mean():>14.2f} "
+            f"{_rate(group['crashed']):>6} {_rate(group['spawn_crash']):>6} "
+            f"{group['mean_speed'].mean():>6.1f}"
+        )
     joint = df.groupby("episode")["score"].mean()
-    lines.append(f"{'all':<9} {'':<5} {sum(steps.values()):>7} {joint.head(tail).mean():>15.2f} "
-                 f"{joint.tail(tail).mean():>14.2f} {_rate(df['crashed']):>6} {_rate(df['spawn_crash']):>6} "
-                 f"{df['mean_speed'].mean():>6.1f}")
+    lines.append(
+        f"{'all':<9} {'':<5} {sum(steps.values()):>7} {joint.head(tail).mean():>15.2f} "
+        f"{joint.tail(tail).mean():>14.2f} {_rate(df['crashed']):>6} {_rate(df['spawn_crash']):>6} "
+        f"{df['mean_speed'].mean():>6.1f}"
+    )
     return "\n".join(lines)
 
 
@@ -116,8 +132,10 @@ class _ProgressBar:
         spawn = sum(r.spawn_crash for r in flat) / len(flat)
         done = progress.episodes if self.exp.episodes is not None else min(progress.agent_steps.values())
         self.bar.n = min(done, self.bar.total)
-        self.bar.set_postfix_str(f"episode {progress.episodes} | score(20) {score:.2f} | crash {100 * crash:.0f}% "
-                                 f"(spawn {100 * spawn:.0f}%) | {progress.steps_per_second:.1f} steps/s")
+        self.bar.set_postfix_str(
+            f"episode {progress.episodes} | score(20) {score:.2f} | crash {100 * crash:.0f}% "
+            f"(spawn {100 * spawn:.0f}%) | {progress.steps_per_second:.1f} steps/s"
+        )
 
     def close(self) -> None:
         self.bar.close()
@@ -143,12 +161,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     from ind_sb3.training import train
 
     # The run folder records the full hyperparameters, so it reruns the same even if ind_sb3's defaults change.
-    exp.hyperparams = {algo: {**DEFAULT_HYPERPARAMS[algo], **exp.hyperparams.get(algo, {})}
-                       for algo in sorted(set(exp.algo))}
+    exp.hyperparams = {
+        algo: {**DEFAULT_HYPERPARAMS[algo], **exp.hyperparams.get(algo, {})} for algo in sorted(set(exp.algo))
+    }
     folder.write_start(exp.to_dict(), argv)
     budget = f"{exp.episodes} episodes" if exp.episodes is not None else f"{exp.timesteps} timesteps per model"
-    print(f"ind_sb3: {exp.name} | {exp.env_id} | {exp.n_agents} agents ({','.join(exp.algo)}) | {budget} | "
-          f"seed {exp.seed}\nrun folder: {folder.path}", file=sys.stderr)
+    print(
+        f"ind_sb3: {exp.name} | {exp.env_id} | {exp.n_agents} agents ({','.join(exp.algo)}) | {budget} | "
+        f"seed {exp.seed}\nrun folder: {folder.path}",
+        file=sys.stderr,
+    )
     bar = _ProgressBar(exp, enabled=not args.no_progress)
 
     def on_episode(records: list[EpisodeRecord], progress: Progress) -> None:
@@ -157,8 +179,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     start = time.perf_counter()
     try:
-        result = train(exp, log_dir=folder.log_dir, on_episode=on_episode,
-                       fast_observation=not args.stock_observation)
+        result = train(exp, log_dir=folder.log_dir, on_episode=on_episode, fast_observation=not args.stock_observation)
     except ConfigError as exc:
         bar.close()
         print(f"error: {exc}", file=sys.stderr)
@@ -168,21 +189,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     wall = time.perf_counter() - start
     model_paths = [folder.save_model(agent, model) for agent, model in result.models.items()]
     steps = {agent: int(model.num_timesteps) for agent, model in result.models.items()}
-    folder.write_summary({
-        "experiment": exp.name, "config_hash": config_hash(exp.to_dict()), "interrupted": result.interrupted,
-        "episodes": result.progress.episodes, "env_steps": result.progress.env_steps, "agent_timesteps": steps,
-        "wall_time_s": round(wall, 2),
-        "steps_per_s": round(result.progress.env_steps / wall, 2) if wall > 0 else 0.0,
-    })
+    folder.write_summary(
+        {
+            "experiment": exp.name,
+            "config_hash": config_hash(exp.to_dict()),
+            "interrupted": result.interrupted,
+            "episodes": result.progress.episodes,
+            "env_steps": result.progress.env_steps,
+            "agent_timesteps": steps,
+            "wall_time_s": round(wall, 2),
+            "steps_per_s": round(result.progress.env_steps / wall, 2) if wall > 0 else 0.0,
+        }
+    )
     written = [folder.path / "config.yaml", folder.episodes_csv, *model_paths]
     if result.records:
         episodes = pd.DataFrame([r.__dict__ for r in result.records])
         title = f"{exp.name}: {exp.n_agents} agents ({','.join(exp.algo)}), {exp.env_id}, seed {exp.seed}"
         written.append(plot_learning_curve(episodes, folder.path / "learning_curve.png", title))
     print(f"\n{summary_table(result.records, steps)}\n")
-    print(f"{result.progress.episodes} episodes, {result.progress.env_steps} env steps in {wall:.1f} s "
-          f"({result.progress.env_steps / max(wall, 1e-9):.1f} steps/s)"
-          + (" -- interrupted, models saved as trained so far" if result.interrupted else ""))
+    print(
+        f"{result.progress.episodes} episodes, {result.progress.env_steps} env steps in {wall:.1f} s "
+        f"({result.progress.env_steps / max(wall, 1e-9):.1f} steps/s)"
+        + (" -- interrupted, models saved as trained so far" if result.interrupted else "")
+    )
     print("wrote:")
     for path in written:
         print(f"  {path}")

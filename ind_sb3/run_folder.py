@@ -33,8 +33,18 @@ import yaml
 from ind_sb3.config import ConfigError
 from ind_sb3.metrics import EPISODE_COLUMNS, EpisodeRecord
 
-PACKAGES = ("ind_sb3", "stable_baselines3", "highway_env", "gymnasium", "torch", "numpy", "pettingzoo", "supersuit",
-            "optuna", "pandas")
+PACKAGES = (
+    "ind_sb3",
+    "stable_baselines3",
+    "highway_env",
+    "gymnasium",
+    "torch",
+    "numpy",
+    "pettingzoo",
+    "supersuit",
+    "optuna",
+    "pandas",
+)
 
 
 def package_versions() -> dict[str, str]:
@@ -54,10 +64,17 @@ def git_commit() -> str:
     """The commit of the ind_sb3 checkout (with ``-dirty`` when it has uncommitted changes), or ``unknown``."""
     root = Path(__file__).resolve().parent.parent
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
-                                timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return commit + ("-dirty" if dirty else "")

@@ -25,8 +25,9 @@ class TrainResult:
     """True when Ctrl-C ended training early: the models are those trained so far."""
 
 
-def build_models(exp: ExperimentConfig, env: HighwayMultiAgentEnv,
-                 log_dir: Callable[[str], Any] | None = None) -> dict[str, BaseAlgorithm]:
+def build_models(
+    exp: ExperimentConfig, env: HighwayMultiAgentEnv, log_dir: Callable[[str], Any] | None = None
+) -> dict[str, BaseAlgorithm]:
     """One SB3 model per agent, agent i seeded with ``exp.seed + i``, built in agent order.
 
     :param log_dir: agent name -> folder for its SB3 logger (CSV and TensorBoard); None logs nothing
@@ -34,8 +35,9 @@ def build_models(exp: ExperimentConfig, env: HighwayMultiAgentEnv,
     models = {}
     for i, (agent, algo) in enumerate(zip(env.possible_agents, exp.algo, strict=True)):
         vec_env = AgentVecEnv(env.observation_space(agent), env.action_space(agent))
-        model = build_model(algo, vec_env, seed=exp.seed + i, hyperparams=exp.hyperparams.get(algo),
-                            extractor=exp.extractor)
+        model = build_model(
+            algo, vec_env, seed=exp.seed + i, hyperparams=exp.hyperparams.get(algo), extractor=exp.extractor
+        )
         if log_dir is None:
             model.set_logger(Logger(folder=None, output_formats=[]))
         else:
@@ -44,8 +46,12 @@ def build_models(exp: ExperimentConfig, env: HighwayMultiAgentEnv,
     return models
 
 
-def train(exp: ExperimentConfig, log_dir: Callable[[str], Any] | None = None,
-          on_episode: EpisodeCallback | None = None, fast_observation: bool = True) -> TrainResult:
+def train(
+    exp: ExperimentConfig,
+    log_dir: Callable[[str], Any] | None = None,
+    on_episode: EpisodeCallback | None = None,
+    fast_observation: bool = True,
+) -> TrainResult:
     """Train one model per agent on the experiment's shared env.
 
     :param exp: a validated experiment
@@ -67,8 +73,7 @@ def train(exp: ExperimentConfig, log_dir: Callable[[str], Any] | None = None,
         coordinator = Coordinator(env, models, seed=exp.seed, algos=algos)
         last = Progress()
         try:
-            last = coordinator.learn(episodes=exp.episodes, timesteps=exp.timesteps, on_episode=collect,
-                                     progress=last)
+            last = coordinator.learn(episodes=exp.episodes, timesteps=exp.timesteps, on_episode=collect, progress=last)
         except KeyboardInterrupt:
             return TrainResult(models=models, progress=last, records=records, interrupted=True)
     finally:

@@ -13,22 +13,52 @@ from ind_sb3.leaderboard import read_leaderboard
 @pytest.fixture
 def tiny_experiment(tmp_path):
     path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump({
-        "name": "tiny", "env": {"vehicles_count": 5, "duration": 5, "controlled_vehicles": 2},
-        "algo": "dqn", "episodes": 2, "hyperparams": {"dqn": {"learning_starts": 5}},
-    }))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "name": "tiny",
+                "env": {"vehicles_count": 5, "duration": 5, "controlled_vehicles": 2},
+                "algo": "dqn",
+                "episodes": 2,
+                "hyperparams": {"dqn": {"learning_starts": 5}},
+            }
+        )
+    )
     return path
 
 
 def test_cells_fill_the_leaderboard_and_rerun_resumes(tiny_experiment, tmp_path, capsys):
-    args = ["--config", str(tiny_experiment), "--algos", "idqn", "idle", "idm", "--seeds", "0", "1",
-            "--eval-episodes", "2", "--workers", "2", "--out", str(tmp_path / "runs"),
-            "--leaderboards", str(tmp_path / "lb"), "--no-progress"]
+    args = [
+        "--config",
+        str(tiny_experiment),
+        "--algos",
+        "idqn",
+        "idle",
+        "idm",
+        "--seeds",
+        "0",
+        "1",
+        "--eval-episodes",
+        "2",
+        "--workers",
+        "2",
+        "--out",
+        str(tmp_path / "runs"),
+        "--leaderboards",
+        str(tmp_path / "lb"),
+        "--no-progress",
+    ]
     assert main(args) == 0
     board = read_leaderboard(tmp_path / "lb" / "tiny.csv")
     assert len(board) == 6
     assert sorted(zip(board["algo"], board["seed"], strict=True)) == [
-        ("idle", 0), ("idle", 1), ("idm", 0), ("idm", 1), ("idqn", 0), ("idqn", 1)]
+        ("idle", 0),
+        ("idle", 1),
+        ("idm", 0),
+        ("idm", 1),
+        ("idqn", 0),
+        ("idqn", 1),
+    ]
     learners = board[board["algo"] == "idqn"]
     assert (learners["train_episodes"] == 2).all() and (learners["train_timesteps"] > 0).all()
     assert (board[board["algo"] != "idqn"]["train_episodes"] == 0).all()
@@ -51,12 +81,15 @@ def test_cells_fill_the_leaderboard_and_rerun_resumes(tiny_experiment, tmp_path,
     assert len(read_leaderboard(tmp_path / "lb" / "tiny.csv")) == 7  # other settings make a new cell
 
 
-@pytest.mark.parametrize(("extra", "message"), [
-    (["--algos", "idqm"], "unknown method 'idqm' (did you mean"),
-    (["--workers", "0"], "--workers must be an integer >= 1"),
-    (["--seeds", "-1"], "--seeds must be integers >= 0"),
-    (["--episodes", "0"], "--episodes must be an integer >= 1"),
-])
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--algos", "idqm"], "unknown method 'idqm' (did you mean"),
+        (["--workers", "0"], "--workers must be an integer >= 1"),
+        (["--seeds", "-1"], "--seeds must be integers >= 0"),
+        (["--episodes", "0"], "--episodes must be an integer >= 1"),
+    ],
+)
 def test_bad_input(extra, message, tiny_experiment, tmp_path, capsys):
     args = ["--config", str(tiny_experiment), "--leaderboards", str(tmp_path / "lb"), *extra]
     assert main(args) == 2

@@ -23,8 +23,9 @@ ONE_AGENT_ENV = {"controlled_vehicles": 1, "vehicles_count": 5, "vehicles_densit
 
 
 def experiment(algo, env, **budget):
-    return load_experiment(base={"name": "t", "env": env, "algo": algo, "seed": 3,
-                                 "hyperparams": FAST_HYPERPARAMS, **budget})
+    return load_experiment(
+        base={"name": "t", "env": env, "algo": algo, "seed": 3, "hyperparams": FAST_HYPERPARAMS, **budget}
+    )
 
 
 def state_dicts_equal(a: torch.nn.Module, b: torch.nn.Module) -> bool:
@@ -42,8 +43,9 @@ def test_one_agent_run_is_sb3_learn_on_stock_highway_env(algo, timesteps):
 
     stock_env = gymnasium.make("highway-v0", config=stock_single_agent_config(exp.env))
     algo_class = {"dqn": DQN, "ppo": PPO}[algo]
-    stock = algo_class("MlpPolicy", stock_env, seed=exp.seed, device="cpu",
-                       **model_kwargs(algo, FAST_HYPERPARAMS[algo]))
+    stock = algo_class(
+        "MlpPolicy", stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo])
+    )
     stock.learn(total_timesteps=timesteps)
 
     assert ours.num_timesteps == stock.num_timesteps
@@ -52,7 +54,9 @@ def test_one_agent_run_is_sb3_learn_on_stock_highway_env(algo, timesteps):
     assert ours._n_updates == stock._n_updates > 0
     assert state_dicts_equal(ours.policy, stock.policy)
     # Something was learned: the weights moved away from their initialisation.
-    fresh = algo_class("MlpPolicy", stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo]))
+    fresh = algo_class(
+        "MlpPolicy", stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo])
+    )
     assert not state_dicts_equal(ours.policy, fresh.policy)
 
 
@@ -62,8 +66,16 @@ def test_same_command_twice_gives_same_episodes():
     a, b = ([r.__dict__ for r in run.records] for run in runs)
     assert a == b and len(a) == 12
     assert state_dicts_equal(runs[0].models["agent_1"].policy, runs[1].models["agent_1"].policy)
-    other_seed = load_experiment(base={"name": "t", "env": env, "algo": "dqn,ppo,dqn", "seed": 4,
-                                       "hyperparams": FAST_HYPERPARAMS, "episodes": 4})
+    other_seed = load_experiment(
+        base={
+            "name": "t",
+            "env": env,
+            "algo": "dqn,ppo,dqn",
+            "seed": 4,
+            "hyperparams": FAST_HYPERPARAMS,
+            "episodes": 4,
+        }
+    )
     assert [r.__dict__ for r in train(other_seed).records] != a
 
 
@@ -86,8 +98,16 @@ def test_each_model_gets_only_its_own_transitions():
 
 def test_episode_budget_runs_dqn_schedules():
     env = {"vehicles_count": 6, "vehicles_density": 1, "duration": 10}
-    exp = load_experiment(base={"name": "t", "env": env, "algo": "dqn", "episodes": 6, "seed": 0,
-                                "hyperparams": {"dqn": {**FAST_HYPERPARAMS["dqn"], "exploration_fraction": 0.5}}})
+    exp = load_experiment(
+        base={
+            "name": "t",
+            "env": env,
+            "algo": "dqn",
+            "episodes": 6,
+            "seed": 0,
+            "hyperparams": {"dqn": {**FAST_HYPERPARAMS["dqn"], "exploration_fraction": 0.5}},
+        }
+    )
     result = train(exp)
     assert result.progress.episodes == 6
     for model in result.models.values():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import gymnasium
 import numpy as np
 import pytest
@@ -22,8 +24,11 @@ def hand_reward(env, index: int) -> float:
     scaled_speed = min(max((forward_speed - low) / (high - low), 0.0), 1.0)
     lanes = env.core.road.network.all_side_lanes(vehicle.lane_index)
     right_lane = vehicle.target_lane_index[2] / max(len(lanes) - 1, 1)
-    raw = (cfg["collision_reward"] * float(vehicle.crashed) + cfg["right_lane_reward"] * right_lane
-           + cfg["high_speed_reward"] * scaled_speed)
+    raw = (
+        cfg["collision_reward"] * float(vehicle.crashed)
+        + cfg["right_lane_reward"] * right_lane
+        + cfg["high_speed_reward"] * scaled_speed
+    )
     best = cfg["high_speed_reward"] + cfg["right_lane_reward"]
     normalized = (raw - cfg["collision_reward"]) / (best - cfg["collision_reward"])
     return normalized * float(vehicle.on_road)
@@ -72,7 +77,7 @@ def _find_non_first_crash(max_seed: int = 60):
 
 
 def test_non_first_agent_crash_terminates_only_that_agent():
-    env, agent, (obs, rewards, terminations, truncations, infos) = _find_non_first_crash()
+    env, agent, (_obs, rewards, terminations, truncations, infos) = _find_non_first_crash()
     index = int(agent.split("_")[1])
     vehicle = env.core.controlled_vehicles[index]
     assert terminations[agent] and not truncations[agent]
@@ -86,7 +91,7 @@ def test_non_first_agent_crash_terminates_only_that_agent():
         env.step(dict.fromkeys(env.agents, 1))
         speeds.append(vehicle.speed)
     assert speeds[-1] < 1.0
-    assert all(b <= a + 1e-9 for a, b in zip(speeds, speeds[1:], strict=False))
+    assert all(b <= a + 1e-9 for a, b in itertools.pairwise(speeds))
 
 
 @pytest.mark.parametrize("fast", [True, False])
@@ -160,13 +165,22 @@ def test_nested_config_is_merged_not_replaced():
     assert len(env.possible_agents) == 3 and env.core.config["vehicles_density"] == 5
 
 
-@pytest.mark.parametrize(("config", "message"), [
-    ({"vehicle_density": 2}, "unknown highway-v0 config key 'vehicle_density' (did you mean 'vehicles_density'"),
-    ({"observation": {"vehicle_count": 3}}, "unknown observation key 'vehicle_count' (did you mean 'vehicles_count'"),
-    ({"observation": {"features": ["presence", "cosh"]}}, "unknown observation feature 'cosh'"),
-    ({"controlled_vehicles": 0}, "controlled_vehicles (agents) must be an integer >= 1"),
-    ({"observation": {"type": "OccupancyGrid"}}, "observation.type must be 'Kinematics'"),
-])
+@pytest.mark.parametrize(
+    ("config", "message"),
+    [
+        (
+            {"vehicle_density": 2},
+            "unknown highway-v0 config key 'vehicle_density' (did you mean 'vehicles_density'",
+        ),
+        (
+            {"observation": {"vehicle_count": 3}},
+            "unknown observation key 'vehicle_count' (did you mean 'vehicles_count'",
+        ),
+        ({"observation": {"features": ["presence", "cosh"]}}, "unknown observation feature 'cosh'"),
+        ({"controlled_vehicles": 0}, "controlled_vehicles (agents) must be an integer >= 1"),
+        ({"observation": {"type": "OccupancyGrid"}}, "observation.type must be 'Kinematics'"),
+    ],
+)
 def test_bad_env_config_is_rejected(config, message):
     with pytest.raises(ConfigError) as info:
         validate_env_config("highway-v0", config)
@@ -175,5 +189,5 @@ def test_bad_env_config_is_rejected(config, message):
 
 
 def test_unknown_env_id():
-    with pytest.raises(ConfigError, match="unknown env id 'highway-v1'.*accepted: highway-v0, highway-fast-v0"):
+    with pytest.raises(ConfigError, match=r"unknown env id 'highway-v1'.*accepted: highway-v0, highway-fast-v0"):
         make_env("highway-v1")

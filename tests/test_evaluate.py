@@ -28,15 +28,24 @@ SMALL = {"vehicles_count": 5, "duration": 6}
 
 
 def _info(speed, crashed=False, spawn=False, distance=0.0, right=False):
-    return {"speed": speed, "crashed": crashed, "spawn_crash": spawn, "distance": distance, "right_lane": right}
+    return {
+        "speed": speed,
+        "crashed": crashed,
+        "spawn_crash": spawn,
+        "distance": distance,
+        "right_lane": right,
+    }
 
 
 def test_tracker_and_summary_match_a_hand_computed_episode():
     tracker = EpisodeTracker(["agent_0", "agent_1"], {"agent_0": "dqn", "agent_1": "ppo"})
     # agent_1 crashes in the first step (a spawn crash); agent_0 drives 3 steps to the time limit.
-    done = tracker.step({"agent_0": 0.5, "agent_1": 0.0}, {"agent_0": False, "agent_1": True},
-                        {"agent_0": False, "agent_1": False},
-                        {"agent_0": _info(20, right=True), "agent_1": _info(10, True, True, 3.0)})
+    done = tracker.step(
+        {"agent_0": 0.5, "agent_1": 0.0},
+        {"agent_0": False, "agent_1": True},
+        {"agent_0": False, "agent_1": False},
+        {"agent_0": _info(20, right=True), "agent_1": _info(10, True, True, 3.0)},
+    )
     assert [r.agent for r in done] == ["agent_1"]
     tracker.step({"agent_0": 0.7}, {"agent_0": False}, {"agent_0": False}, {"agent_0": _info(24, right=True)})
     tracker.step({"agent_0": 0.9}, {"agent_0": False}, {"agent_0": True}, {"agent_0": _info(28, distance=70.0)})
@@ -48,8 +57,12 @@ def test_tracker_and_summary_match_a_hand_computed_episode():
 
     second = EpisodeTracker(["agent_0", "agent_1"], {"agent_0": "dqn", "agent_1": "ppo"})
     second.episode = 1
-    second.step({"agent_0": 1.0, "agent_1": 0.4}, {"agent_0": True, "agent_1": True},
-                {"agent_0": False, "agent_1": False}, {"agent_0": _info(30, True), "agent_1": _info(22, True)})
+    second.step(
+        {"agent_0": 1.0, "agent_1": 0.4},
+        {"agent_0": True, "agent_1": True},
+        {"agent_0": False, "agent_1": False},
+        {"agent_0": _info(30, True), "agent_1": _info(22, True)},
+    )
     frame = pd.DataFrame([r.__dict__ for r in [a0, a1, *second.records]])
     summary = summarize_episodes(frame)
     # joint score: mean over agents per episode, then over episodes: ((2.1 + 0) / 2 + (1.0 + 0.4) / 2) / 2
@@ -110,7 +123,7 @@ def test_idm_baseline_drives_with_highway_env_driver():
     speeds = []
     obs = {a: None for a in env.agents}
     while env.agents:
-        obs, rewards, *_ = env.step(policy.act(env, obs))
+        obs, _rewards, *_ = env.step(policy.act(env, obs))
         speeds.append(np.mean([v.speed for v in env.core.controlled_vehicles]))
     assert speeds[-1] > 26  # accelerates toward the 30 m/s top speed
     # Observations and rewards follow the new vehicles.
@@ -118,8 +131,17 @@ def test_idm_baseline_drives_with_highway_env_driver():
 
 
 def test_evaluate_run_folder_writes_rows_and_summary(tmp_path, capsys):
-    args = ["--episodes", "1", "--out", str(tmp_path), "--set", "env.vehicles_count=5", "--set", "env.duration=6",
-            "--no-progress"]
+    args = [
+        "--episodes",
+        "1",
+        "--out",
+        str(tmp_path),
+        "--set",
+        "env.vehicles_count=5",
+        "--set",
+        "env.duration=6",
+        "--no-progress",
+    ]
     assert run_main(args) == 0
     (run_dir,) = tmp_path.iterdir()
     assert main([str(run_dir), "--episodes", "3"]) == 0
@@ -148,12 +170,15 @@ def test_video_shows_every_controlled_vehicle(tmp_path):
     assert frame.std() > 5  # not a blank frame
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["does/not/exist"], "run folder 'does/not/exist' does not exist"),
-    (["--baseline", "expert"], "unknown baseline 'expert'; accepted: random, idle, slower, idm"),
-    (["--baseline", "idle", "--episodes", "0"], "--episodes must be an integer >= 1"),
-    ([], "give a run folder, or --baseline NAME"),
-])
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["does/not/exist"], "run folder 'does/not/exist' does not exist"),
+        (["--baseline", "expert"], "unknown baseline 'expert'; accepted: random, idle, slower, idm"),
+        (["--baseline", "idle", "--episodes", "0"], "--episodes must be an integer >= 1"),
+        ([], "give a run folder, or --baseline NAME"),
+    ],
+)
 def test_cli_errors(args, message, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
@@ -162,11 +187,13 @@ def test_cli_errors(args, message, capsys):
 
 def test_foreign_folder_is_rejected_without_traceback(tmp_path):
     (tmp_path / "notes.txt").write_text("hello")
-    proc = subprocess.run([sys.executable, "-m", "ind_sb3.evaluate", str(tmp_path)], capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ind_sb3.evaluate", str(tmp_path)], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 2 and "is not an ind_sb3 run folder" in proc.stderr
     assert "Traceback" not in proc.stderr
     (tmp_path / "config.yaml").write_text("episodes: 1\n")
-    proc = subprocess.run([sys.executable, "-m", "ind_sb3.evaluate", str(tmp_path)], capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ind_sb3.evaluate", str(tmp_path)], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 2 and "has no saved model" in proc.stderr and "Traceback" not in proc.stderr

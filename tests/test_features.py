@@ -27,8 +27,10 @@ def test_paper_architecture_and_shapes():
     assert out.shape == (7, 64) and (out >= 0).all()
 
 
-@pytest.mark.parametrize(("kwargs", "flat"), [({"n_filters": 16, "features_dim": 32}, 16 * 4 * 5),
-                                              ({"kernel_size": 3}, 64 * 3 * 4)])
+@pytest.mark.parametrize(
+    ("kwargs", "flat"),
+    [({"n_filters": 16, "features_dim": 32}, 16 * 4 * 5), ({"kernel_size": 3}, 64 * 3 * 4)],
+)
 def test_configurable_width(kwargs, flat):
     cnn = KinematicsCNN(OBS, **kwargs)
     assert cnn.linear[0].in_features == flat

@@ -14,8 +14,19 @@ from stable_baselines3 import DQN, PPO
 
 from ind_sb3.run import main
 
-TINY = ["--set", "env.vehicles_count=5", "--set", "env.duration=6", "--set", "dqn.learning_starts=10",
-        "--set", "ppo.n_steps=16", "--set", "ppo.batch_size=8", "--no-progress"]
+TINY = [
+    "--set",
+    "env.vehicles_count=5",
+    "--set",
+    "env.duration=6",
+    "--set",
+    "dqn.learning_starts=10",
+    "--set",
+    "ppo.n_steps=16",
+    "--set",
+    "ppo.batch_size=8",
+    "--no-progress",
+]
 
 
 def run_folder(out: Path) -> Path:
@@ -24,13 +35,33 @@ def run_folder(out: Path) -> Path:
 
 
 def test_paper_config_mixed_algorithms_writes_complete_run_folder(tmp_path, capsys):
-    code = main(["--config", "experiments/paper.yaml", "--algo", "dqn,ppo,dqn", "--episodes", "3",
-                 "--out", str(tmp_path), *TINY])
+    code = main(
+        [
+            "--config",
+            "experiments/paper.yaml",
+            "--algo",
+            "dqn,ppo,dqn",
+            "--episodes",
+            "3",
+            "--out",
+            str(tmp_path),
+            *TINY,
+        ]
+    )
     assert code == 0
     folder = run_folder(tmp_path)
     assert folder.name.startswith("paper__dqn-ppo-dqn__s0__")
-    for name in ("config.yaml", "command.txt", "versions.yaml", "episodes.csv", "summary.yaml",
-                 "learning_curve.png", "models/agent_0.zip", "models/agent_1.zip", "models/agent_2.zip"):
+    for name in (
+        "config.yaml",
+        "command.txt",
+        "versions.yaml",
+        "episodes.csv",
+        "summary.yaml",
+        "learning_curve.png",
+        "models/agent_0.zip",
+        "models/agent_1.zip",
+        "models/agent_2.zip",
+    ):
         assert (folder / name).is_file(), name
     config = yaml.safe_load((folder / "config.yaml").read_text())
     assert config["env_id"] == "highway-v0" and config["env"]["vehicles_density"] == 5
@@ -80,26 +111,35 @@ def test_timesteps_budget(tmp_path):
     assert summary["agent_timesteps"] == {"agent_0": 32}  # two 16-step rollouts
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["--algo", "sac"], "unknown algorithm 'sac'; accepted: dqn, ppo"),
-    (["--algo", "dqm"], "unknown algorithm 'dqm' (did you mean 'dqn'?)"),
-    (["--agents", "0"], "--agents must be an integer >= 1, got 0"),
-    (["--episodes", "-3"], "episodes must be an integer >= 1, got -3"),
-    (["--timesteps", "0"], "timesteps must be an integer >= 1, got 0"),
-    (["--algo", "dqn,ppo"], "algo list has 2 entries (dqn,ppo) but there are 3 agents"),
-    (["--set", "env.vehicle_density=2"], "unknown highway-v0 config key 'vehicle_density' (did you mean"),
-    (["--set", "dqn.learning_rat=0.1"], "unknown dqn hyperparameter 'learning_rat' (did you mean 'learning_rate'"),
-    (["--set", "dqn.learning_rate=-1"], "invalid hyperparameter dqn.learning_rate=-1: must be in (0, inf]"),
-    (["--set", "ppo.n_steps=abc"], "invalid hyperparameter ppo.n_steps='abc': an integer"),
-    (["--set", "dqn.gamma=1.5"], "invalid hyperparameter dqn.gamma=1.5: must be in (0, 1]"),
-    (["--set", "extractor.n_filters=0"], "extractor.n_filters must be an integer >= 1"),
-    (["--set", "nonsense"], "--set expects key=value"),
-    (["--set", "foo.bar=1"], "unknown --set key 'foo.bar'"),
-    (["--config", "missing.yaml"], "cannot read config file 'missing.yaml'"),
-    (["--set", "env_id=merge-v0"], "unknown env id 'merge-v0'"),
-    (["--episodes", "2", "--timesteps", "3"], "not allowed with argument"),
-    (["--bogus"], "unrecognized arguments: --bogus"),
-])
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--algo", "sac"], "unknown algorithm 'sac'; accepted: dqn, ppo"),
+        (["--algo", "dqm"], "unknown algorithm 'dqm' (did you mean 'dqn'?)"),
+        (["--agents", "0"], "--agents must be an integer >= 1, got 0"),
+        (["--episodes", "-3"], "episodes must be an integer >= 1, got -3"),
+        (["--timesteps", "0"], "timesteps must be an integer >= 1, got 0"),
+        (["--algo", "dqn,ppo"], "algo list has 2 entries (dqn,ppo) but there are 3 agents"),
+        (["--set", "env.vehicle_density=2"], "unknown highway-v0 config key 'vehicle_density' (did you mean"),
+        (
+            ["--set", "dqn.learning_rat=0.1"],
+            "unknown dqn hyperparameter 'learning_rat' (did you mean 'learning_rate'",
+        ),
+        (
+            ["--set", "dqn.learning_rate=-1"],
+            "invalid hyperparameter dqn.learning_rate=-1: must be in (0, inf]",
+        ),
+        (["--set", "ppo.n_steps=abc"], "invalid hyperparameter ppo.n_steps='abc': an integer"),
+        (["--set", "dqn.gamma=1.5"], "invalid hyperparameter dqn.gamma=1.5: must be in (0, 1]"),
+        (["--set", "extractor.n_filters=0"], "extractor.n_filters must be an integer >= 1"),
+        (["--set", "nonsense"], "--set expects key=value"),
+        (["--set", "foo.bar=1"], "unknown --set key 'foo.bar'"),
+        (["--config", "missing.yaml"], "cannot read config file 'missing.yaml'"),
+        (["--set", "env_id=merge-v0"], "unknown env id 'merge-v0'"),
+        (["--episodes", "2", "--timesteps", "3"], "not allowed with argument"),
+        (["--bogus"], "unrecognized arguments: --bogus"),
+    ],
+)
 def test_bad_input_gets_one_line_and_exit_2(args, message, tmp_path, capsys):
     code = main([*args, "--out", str(tmp_path / "runs")] if "--out" not in args else args)
     err = capsys.readouterr().err
@@ -126,8 +166,12 @@ def test_bad_yaml_and_unwritable_out(tmp_path, capsys):
 
 def test_cli_errors_have_no_traceback(tmp_path):
     for args in (["--algo", "sac"], ["--set", "dqn.batch_size=0"], ["--config", str(tmp_path)]):
-        proc = subprocess.run([sys.executable, "-m", "ind_sb3.run", *args, "--out", str(tmp_path / "r")],
-                              capture_output=True, text=True, timeout=120)
+        proc = subprocess.run(
+            [sys.executable, "-m", "ind_sb3.run", *args, "--out", str(tmp_path / "r")],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert proc.returncode == 2, proc.stderr
         assert "Traceback" not in proc.stderr and proc.stderr.startswith("error: ")
         assert proc.stderr.count("\n") == 1
