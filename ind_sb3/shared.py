@@ -1,0 +1,380 @@
+"""Parameter-sharing baselines (ps-dqn, ps-ppo): one Stable-Baselines3 model drives every vehicle.
+
+This is the route SB3's documentation points to for multi-agent work: SuperSuit turns the PettingZoo env into one
+SB3 ``VecEnv`` with one slot per agent, and a single model learns from all of them. The stack, inside out::
+
+    HighwayMultiAgentEnv            per-agent rewards and terminations (ind_sb3.env)
+    EpisodeRecorder                 real per-agent episode records, first-reset seed, per-agent end flags in infos
+    supersuit.black_death_v3        fixed agent set: a finished agent sees zeros, reward 0
+    pettingzoo_env_to_vec_env_v1    one VecEnv slot per agent
+    concat_vec_envs_v1(..., base_class="stable_baselines3")
+    VecMonitor                      rollout/ep_rew_mean: each agent's score over the shared episode
+    AgentEndVecEnv                  per-agent dones, TimeLimit.truncated, terminal_observation, seeding
+
+Behaviour of the standard route that the baseline keeps: our agents leave ``env.agents`` when they crash, and
+SuperSuit's vector conversion needs a fixed agent set, so with ``black_death`` a finished agent keeps its slot
+and sees a zero observation with reward 0 until the shared episode ends. The shared model still acts in those
+slots (the actions are discarded) and learns from these absorbing zero-state transitions; they count towards
+``num_timesteps``. Every vec step is therefore ``n_agents`` agent steps, alive or not.
+
+SuperSuit 3.11 pitfalls worked around here (each checked against its source):
+
+- ``black_death`` ends the shared episode only when every agent reports terminated *and* truncated
+  (``(terminations & truncations).all()``; fixed upstream to ``|`` in SuperSuit PR #265). With our env that is
+  never true while an agent drives, so the shared episode would end one extra, empty simulation step after the
+  last agent finished, with all-zero terminal observations. It also replaces every agent's flags by that one
+  shared flag. :class:`EpisodeRecorder` therefore reports both flags on the step the last agent finishes (the
+  episode then ends on that step, with either operator) and passes the real per-agent flags in the infos.
+- The SB3 wrapper folds terminated and truncated into one ``done`` and never sets ``TimeLimit.truncated``; with
+  black death an agent's own end is not a ``done`` at all. :class:`AgentEndVecEnv` restores both per agent.
+- ``concat_vec_envs_v1`` builds its env from a cloudpickle *copy* of the one it is given: the live recorder must
+  be looked up inside the result (:func:`make_shared_vec_env`), and callbacks attached after the copy.
+- The SB3 wrapper cannot be seeded (``seed()`` raises AttributeError: SuperSuit's ConcatVecEnv has none) and its
+  ``reset(seed)`` drops the seed; :class:`AgentEndVecEnv` hands SB3's seed to the recorder's next reset.
+
+Budget, as for the independent learners: ``exp.episodes`` shared episodes (a callback stops ``learn()`` on the
+step the last one ends; SB3's schedules run over ``episodes * max_episode_steps * n_agents``), or
+``exp.timesteps`` steps per agent (``learn(total_timesteps=timesteps * n_agents)``; PPO finishes its rollout).
+The hyperparameters are the independent learners' literally, which gives them other effective values for one
+model fed by ``n_agents`` slots: PPO's ``n_steps`` is per slot (a rollout holds ``n_steps * n_agents``
+transitions), DQN's ``buffer_size`` and ``learning_starts`` count transitions of all agents, and ``train_freq``
+counts vec steps (one gradient step per ``n_agents`` transitions with the defaults).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import warnings
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from pettingzoo.utils.wrappers import BaseParallelWrapper
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger, configure
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
+
+from ind_sb3.config import ConfigError, ExperimentConfig, closest
+from ind_sb3.coordinator import EpisodeCallback, Progress
+from ind_sb3.env import AgentID, HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.metrics import EpisodeRecord, EpisodeTracker
+from ind_sb3.run_folder import RunFolder, config_hash
+from ind_sb3.training import TrainResult
+
+#: Name of the shared model in a run folder (``models/shared.zip``, ``logs/shared/``).
+SHARED_MODEL = "shared"
+
+#: Info key set by :class:`EpisodeRecorder` on the step an agent's own episode ends: "terminated" or "truncated".
+AGENT_END = "ind_sb3.agent_end"
+
+
+class EpisodeRecorder(BaseParallelWrapper):
+    """Records every agent's real episode and annotates its end, before SuperSuit's black death hides both.
+
+    Scores are sums of the env's own rewards while the agent drove (never black death's zeros). When the last
+    agent finishes, both flags of every agent that stepped are reported True, so that SuperSuit's black death ends
+    the shared episode on that step (see the module docstring); the real flags travel in the infos under
+    :data:`AGENT_END`.
+
+    :param env: the multi-agent highway env
+    :param algo: algorithm name written in the records
+    """
+
+    def __init__(self, env: HighwayMultiAgentEnv, algo: str) -> None:
+        super().__init__(env)
+        self.tracker = EpisodeTracker(env.possible_agents, dict.fromkeys(env.possible_agents, algo))
+        self.tracker.episode = -1  # the first reset starts episode 0
+        self.next_seed: int | None = None
+        """Seed for the next reset that gets none (SB3's ``VecEnv.seed`` semantics); used once."""
+        self.records: list[EpisodeRecord] = []
+        """Records of every finished shared episode, in order."""
+        self.progress = Progress(agent_steps=dict.fromkeys(env.possible_agents, 0))
+        self.on_episode: EpisodeCallback | None = None
+
+    @property
+    def agents(self) -> list[AgentID]:
+        return self.env.agents
+
+    @property
+    def possible_agents(self) -> list[AgentID]:
+        return self.env.possible_agents
+
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[AgentID, np.ndarray], dict[AgentID, dict]]:
+        if seed is None:
+            seed, self.next_seed = self.next_seed, None
+        observations, infos = self.env.reset(seed=seed, options=options)
+        self.tracker.reset()
+        return observations, infos
+
+    def step(self, actions: Mapping[AgentID, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        observations, rewards, terminations, truncations, infos = self.env.step(actions)
+        self.progress.env_steps += 1
+        # Every slot of the shared model gets one transition per vec step, driving or not.
+        for agent in self.possible_agents:
+            self.progress.agent_steps[agent] += 1
+        self.tracker.step(rewards, terminations, truncations, infos)
+        infos = {agent: dict(info) for agent, info in infos.items()}
+        for agent in rewards:
+            if terminations[agent]:
+                infos[agent][AGENT_END] = "terminated"
+            elif truncations[agent]:
+                infos[agent][AGENT_END] = "truncated"
+        if self.env.agents:
+            return observations, rewards, terminations, truncations, infos
+        records = self.tracker.records
+        self.records.extend(records)
+        self.progress.episodes += 1
+        if self.on_episode is not None:
+            self.on_episode(records, self.progress)
+        done = dict.fromkeys(rewards, True)
+        return observations, rewards, done, dict(done), infos
+
+
+class AgentEndVecEnv(VecEnvWrapper):
+    """Gives SB3 each agent's own episode end, with ``TimeLimit.truncated`` from the PettingZoo truncation.
+
+    On the step an agent's episode ends (:data:`AGENT_END` in its info) its slot gets ``done``, its real last
+    observation as ``terminal_observation``, and ``TimeLimit.truncated`` True for a time-limit end, False for a
+    crash, so SB3 bootstraps time-limit ends (DQN's replay ``timeouts``, PPO's ``gamma * V(terminal)``) and not
+    crashes. Until the shared episode ends the slot then shows black death's zero observation. At the shared end
+    the slots of agents that finished earlier keep SuperSuit's ``done`` with a zero terminal observation: the
+    absorbing zero state, worth 0.
+
+    Also the seeding point: ``seed(s)`` makes the next reset of the shared env use ``s``, as SB3 expects of a
+    ``VecEnv`` (``model.set_random_seed`` calls ``env.seed``), which SuperSuit's own wrapper cannot do.
+
+    :param venv: SuperSuit's SB3 VecEnv (optionally inside a VecMonitor)
+    :param recorder: the live :class:`EpisodeRecorder` inside ``venv``
+    """
+
+    def __init__(self, venv: VecEnv, recorder: EpisodeRecorder) -> None:
+        super().__init__(venv)
+        self.recorder = recorder
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        # One shared env behind all slots: one seed, not SB3's seed + slot index.
+        self.recorder.next_seed = seed
+        return [seed] * self.num_envs
+
+    def reset(self) -> VecEnvObs:
+        return self.venv.reset()
+
+    def step_wait(self) -> VecEnvStepReturn:
+        observations, rewards, dones, infos = self.venv.step_wait()
+        observations = np.array(observations)
+        dones = np.array(dones, dtype=bool)
+        for i, info in enumerate(infos):
+            end = info.get(AGENT_END)
+            if end is None:
+                continue
+            info["TimeLimit.truncated"] = end == "truncated"
+            if not dones[i]:  # the shared episode goes on: SuperSuit would end this agent's episode later
+                dones[i] = True
+                info["terminal_observation"] = observations[i].copy()
+                observations[i] = 0.0
+        return observations, rewards, dones, infos
+
+
+def make_shared_vec_env(
+    env_id: str, env_config: Mapping[str, Any], algo: str, fast_observation: bool = True
+) -> tuple[AgentEndVecEnv, EpisodeRecorder]:
+    """The shared env as one SB3 VecEnv with a slot per agent, through SuperSuit's standard conversion.
+
+    :param env_id: highway-env id
+    :param env_config: full env config (:func:`ind_sb3.config.validate_env_config`)
+    :param algo: algorithm name for the episode records
+    :param fast_observation: use the vectorised Kinematics observation (identical values)
+    :return: the VecEnv and the live recorder inside it (records, progress, next reset seed)
+    """
+    import supersuit
+
+    env = HighwayMultiAgentEnv(env_id, env_config, fast_observation=fast_observation)
+    vec = supersuit.pettingzoo_env_to_vec_env_v1(supersuit.black_death_v3(EpisodeRecorder(env, algo)))
+    with warnings.catch_warnings():
+        # SB3's VecEnv asks SuperSuit's ConcatVecEnv for render_mode, which it lacks; None is right here.
+        warnings.filterwarnings("ignore", message=".*render_mode.*")
+        sb3_vec = supersuit.concat_vec_envs_v1(vec, 1, num_cpus=0, base_class="stable_baselines3")
+        recorder = _live_recorder(sb3_vec)
+        env.close()  # concat_vec_envs_v1 runs a cloudpickle copy; this original is never stepped
+        return AgentEndVecEnv(VecMonitor(sb3_vec), recorder), recorder
+
+
+def _live_recorder(sb3_vec: Any) -> EpisodeRecorder:
+    """The recorder inside SuperSuit's SB3 VecEnv (SB3VecEnvWrapper -> ConcatVecEnv -> MarkovVectorEnv -> ...)."""
+    try:
+        recorder = sb3_vec.venv.vec_envs[0].par_env.env
+    except AttributeError:
+        recorder = None
+    if not isinstance(recorder, EpisodeRecorder):
+        raise RuntimeError(
+            "unexpected SuperSuit VecEnv layout: cannot find the episode recorder inside it "
+            "(ind_sb3.shared was written against supersuit 3.11)"
+        )
+    return recorder
+
+
+class SharedEpisodeBudget(BaseCallback):
+    """Ends ``learn()`` on the step the given number of shared episodes has ended.
+
+    Like SB3's own ``StopTrainingOnMaxEpisodes``, the stopping step's transitions are not stored (SB3 asks its
+    callbacks before it stores the step).
+
+    :param recorder: the live recorder counting shared episodes
+    :param episodes: number of shared episodes
+    """
+
+    def __init__(self, recorder: EpisodeRecorder, episodes: int) -> None:
+        super().__init__()
+        self.recorder = recorder
+        self.episodes = episodes
+
+    def _on_step(self) -> bool:
+        return bool(self.recorder.progress.episodes < self.episodes)
+
+
+def shared_config(exp: ExperimentConfig, algo: str) -> dict[str, Any]:
+    """The run folder's ``config.yaml`` of a parameter-sharing run: loadable by :func:`ind_sb3.evaluate.load_run`.
+
+    The experiment with ``algo`` for every agent and its full hyperparameters (so the run reruns the same if the
+    defaults change), plus ``shared: "shared"`` naming the one model; every agent's recorded seed is the run seed,
+    the shared model's seed.
+    """
+    from ind_sb3.agents import DEFAULT_HYPERPARAMS
+
+    full = {**DEFAULT_HYPERPARAMS[algo], **exp.hyperparams.get(algo, {})}
+    data = dataclasses.replace(exp, algo=[algo] * exp.n_agents, hyperparams={algo: full}).to_dict()
+    for spec in data["agents"]:
+        spec["seed"] = exp.seed
+    data["shared"] = SHARED_MODEL
+    return data
+
+
+def _check_algo(algo: str) -> str:
+    from ind_sb3.agents import ALGORITHMS
+
+    name = str(algo).strip().lower()
+    if name not in ALGORITHMS:
+        raise ConfigError(
+            f"unknown algorithm {algo!r} for parameter sharing{closest(name, ALGORITHMS)}; accepted: "
+            + ", ".join(ALGORITHMS)
+        )
+    return name
+
+
+def train_shared(
+    exp: ExperimentConfig,
+    algo: str,
+    folder: RunFolder | None = None,
+    on_episode: EpisodeCallback | None = None,
+    fast_observation: bool = True,
+    argv: Sequence[str] = (),
+) -> TrainResult:
+    """Train one SB3 model shared by every agent (ps-dqn / ps-ppo) on the experiment's env.
+
+    The model is built like an independent learner's (:func:`ind_sb3.agents.build_model`: same extractor and
+    hyperparameters) with the run seed, and the shared env's first reset uses the run seed; later resets continue
+    the env's own RNG, as for the independent learners.
+
+    :param exp: a validated experiment (its ``algo`` list is ignored: ``algo`` drives every agent)
+    :param algo: ``dqn`` or ``ppo``
+    :param folder: run folder to write (config, command, versions, episodes.csv, SB3 logs, ``models/shared.zip``,
+        summary, learning curve), or None to write nothing
+    :param on_episode: called with each finished shared episode's records and the progress counters
+    :param fast_observation: use the vectorised Kinematics observation (identical values)
+    :param argv: the entry point's command line, recorded in ``command.txt``
+    :return: every agent mapped to the one shared model, the progress and the training records
+    :raises ConfigError: on an unknown algorithm, a missing budget, or hyperparameters SB3 rejects
+    """
+    from ind_sb3.agents import build_model
+
+    algo = _check_algo(algo)
+    if (exp.episodes is None) == (exp.timesteps is None):
+        raise ConfigError("give exactly one training budget: episodes (shared episodes) or timesteps (per agent)")
+    n_agents = exp.n_agents
+    if exp.episodes is not None:
+        total_timesteps = exp.episodes * max_episode_steps(exp.env) * n_agents
+    else:
+        assert exp.timesteps is not None
+        total_timesteps = exp.timesteps * n_agents
+    config = shared_config(exp, algo)
+    if folder is not None:
+        folder.write_start(config, list(argv))
+
+    vec_env, recorder = make_shared_vec_env(exp.env_id, exp.env, algo, fast_observation=fast_observation)
+    try:
+        # Seeds Python, NumPy, torch and the action space, and (through AgentEndVecEnv.seed) the first reset.
+        model = build_model(
+            algo, vec_env, seed=exp.seed, hyperparams=exp.hyperparams.get(algo), extractor=exp.extractor
+        )
+        if folder is None:
+            model.set_logger(Logger(folder=None, output_formats=[]))
+        else:
+            model.set_logger(configure(str(folder.log_dir(SHARED_MODEL)), ["csv", "tensorboard"]))
+
+        def finished(records: list[EpisodeRecord], progress: Progress) -> None:
+            if folder is not None:
+                folder.append_episodes(records)
+            if on_episode is not None:
+                on_episode(records, progress)
+
+        # Attached to the live recorder: SuperSuit's pickled copy would have copied the callback's closure.
+        recorder.on_episode = finished
+        callback = SharedEpisodeBudget(recorder, exp.episodes) if exp.episodes is not None else None
+        interrupted = False
+        recorder.progress.start_time = start = time.perf_counter()
+        try:
+            model.learn(total_timesteps=total_timesteps, callback=callback)
+        except KeyboardInterrupt:
+            interrupted = True
+        wall = time.perf_counter() - start
+    finally:
+        vec_env.close()
+
+    progress = recorder.progress
+    result = TrainResult(
+        models=dict.fromkeys(recorder.possible_agents, model),
+        progress=progress,
+        records=list(recorder.records),
+        interrupted=interrupted,
+    )
+    if folder is not None:
+        _write_results(folder, exp, algo, config, result, model, wall)
+    return result
+
+
+def _write_results(
+    folder: RunFolder,
+    exp: ExperimentConfig,
+    algo: str,
+    config: Mapping[str, Any],
+    result: TrainResult,
+    model: BaseAlgorithm,
+    wall: float,
+) -> None:
+    from ind_sb3.plots import plot_learning_curve
+
+    folder.save_model(SHARED_MODEL, model)
+    progress = result.progress
+    folder.write_summary(
+        {
+            "experiment": exp.name,
+            "policy": f"ps-{algo}",
+            "config_hash": config_hash(config),
+            "interrupted": result.interrupted,
+            "episodes": progress.episodes,
+            "env_steps": progress.env_steps,
+            "agent_timesteps": {SHARED_MODEL: int(model.num_timesteps)},
+            "wall_time_s": round(wall, 2),
+            "steps_per_s": round(progress.env_steps / wall, 2) if wall > 0 else 0.0,
+        }
+    )
+    if result.records:
+        episodes = pd.DataFrame([dataclasses.asdict(r) for r in result.records])
+        title = f"{exp.name}: ps-{algo}, one model for {exp.n_agents} agents, {exp.env_id}, seed {exp.seed}"
+        plot_learning_curve(episodes, folder.path / "learning_curve.png", title)
