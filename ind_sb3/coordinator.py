@@ -97,6 +97,21 @@ class AgentVecEnv(VecEnv):
         return [False]
 
 
+def _follow_episode_budget(model: BaseAlgorithm, fraction_done: float) -> None:
+    """Make an off-policy model's schedules (exploration, learning rate) run over the episode budget.
+
+    SB3 schedules progress as ``num_timesteps / _total_timesteps``, and the steps an agent takes in K episodes are
+    unknown in advance (crashes end episodes early). After every shared episode the total is re-projected from
+    the steps so far, so that progress equals the share of episodes done, never moving backwards. On-policy
+    models take their total from ``learn()``'s argument; their schedules are constant in ind_sb3's configs.
+    """
+    # Called at the end of a shared episode, before each model has received its terminal transition.
+    steps = model.num_timesteps + 1
+    current = steps / max(model._total_timesteps, 1)
+    target = min(1.0, max(fraction_done, current))
+    model._total_timesteps = max(steps, round(steps / target))
+
+
 class _Worker:
     """Runs one model's ``learn()`` in its own thread, in lock-step with the coordinator."""
 
@@ -210,8 +225,9 @@ class Coordinator:
     ) -> Progress:
         """Train every model until the budget is spent.
 
-        :param episodes: number of shared episodes; SB3's schedules (exploration, learning rate) then run over
-            ``episodes * max_episode_steps``, the most steps an agent can take in that many episodes
+        :param episodes: number of shared episodes; ``learn()`` is given ``episodes * max_episode_steps`` (the
+            most steps an agent can take) and off-policy schedules (DQN's exploration) follow the share of
+            episodes done (see :func:`_follow_episode_budget`)
         :param timesteps: per model, what ``learn(total_timesteps=timesteps)`` means in SB3 (PPO finishes its
             rollout); a model that is done drives on with its deterministic policy, without learning, until
             every model is done
@@ -276,6 +292,10 @@ class Coordinator:
                 # Shared episode over: every agent's terminal transition waits for the next episode's first
                 # observation, as in a VecEnv that auto-resets.
                 progress.episodes += 1
+                if episodes is not None:
+                    for worker in workers.values():
+                        if worker.learning:
+                            _follow_episode_budget(worker.model, progress.episodes / episodes)
                 if on_episode is not None:
                     on_episode(tracker.records, progress)
                 if episodes is not None and progress.episodes >= episodes:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import gymnasium
 import numpy as np
 import pandas as pd
@@ -96,25 +98,30 @@ def test_each_model_gets_only_its_own_transitions():
     assert len({m.num_timesteps for m in result.models.values()}) > 1
 
 
-def test_episode_budget_runs_dqn_schedules():
-    env = {"vehicles_count": 6, "vehicles_density": 1, "duration": 10}
+def test_episode_budget_drives_dqn_exploration_by_episodes():
+    from ind_sb3.coordinator import Coordinator
+    from ind_sb3.env import HighwayMultiAgentEnv
+
+    env_config = {"vehicles_count": 6, "vehicles_density": 3, "duration": 10}
+    hyperparams = {"dqn": {**FAST_HYPERPARAMS["dqn"], "exploration_fraction": 0.5, "exploration_final_eps": 0.1}}
     exp = load_experiment(
-        base={
-            "name": "t",
-            "env": env,
-            "algo": "dqn",
-            "episodes": 6,
-            "seed": 0,
-            "hyperparams": {"dqn": {**FAST_HYPERPARAMS["dqn"], "exploration_fraction": 0.5}},
-        }
+        base={"name": "t", "env": env_config, "algo": "dqn", "episodes": 8, "seed": 0, "hyperparams": hyperparams}
     )
-    result = train(exp)
-    assert result.progress.episodes == 6
-    for model in result.models.values():
-        # exploration decays over episodes * max_episode_steps = 60 steps, so it has moved from 1.0
-        assert model._total_timesteps == 60
-        assert model.exploration_rate < 1.0
+    env = HighwayMultiAgentEnv(exp.env_id, exp.env)
+    models = build_models(exp, env)
+    rates: list[float] = []
+    Coordinator(env, models, seed=0).learn(
+        episodes=8, on_episode=lambda records, progress: rates.append(models["agent_0"].exploration_rate)
+    )
+    for model in models.values():
+        # Crashes end episodes early: far fewer steps than 8 x 10, yet the schedule ran to its end.
+        assert model.num_timesteps < 80
+        assert model._total_timesteps == model.num_timesteps
         assert model._n_updates > 0
+    assert len(rates) == 8 and rates[0] < 1.0
+    assert all(b <= a + 1e-12 for a, b in itertools.pairwise(rates)), rates
+    # Half of the episodes done = the end of exploration (fraction 0.5), give or take the steps of one episode.
+    assert rates[4] < 0.3 and rates[-1] == pytest.approx(0.1)
 
 
 def test_timestep_budget_is_per_model():
