@@ -1,0 +1,340 @@
+"""``python -m ind_sb3.tune`` on the embedded journal storage: outputs, resume, pruning, NaN, bad input."""
+
+from __future__ import annotations
+
+import math
+import socket
+import subprocess
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+import optuna
+import pandas as pd
+import pytest
+import yaml
+from optuna.trial import TrialState
+
+from ind_sb3 import tune
+from ind_sb3.agents import ALGORITHMS, validate_hyperparams
+from ind_sb3.config import load_experiment
+from tuning import spaces
+
+TINY_EXPERIMENT: dict[str, Any] = {
+    "name": "tiny",
+    # highway-fast-v0 keeps the tests fast; the tuning code is the same for every env id.
+    "env_id": "highway-fast-v0",
+    "env": {"controlled_vehicles": 2, "vehicles_count": 5, "duration": 5, "vehicles_density": 1},
+    "algo": "dqn",
+    "episodes": 4,
+    "seed": 0,
+}
+
+
+def tiny_dqn(trial: spaces.Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A two-parameter DQN space that learns within a few steps (learning_starts 5, small batches)."""
+    hyperparams = {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-4, 1e-2, log=True),
+        "gamma": round(1 - trial.suggest_float("one_minus_gamma", 1e-3, 0.3, log=True), 6),
+        "learning_starts": 5,
+        "batch_size": 8,
+    }
+    return hyperparams, {"n_filters": 8, "features_dim": 16}
+
+
+def tiny_ppo(trial: spaces.Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A PPO space whose rollouts fill within the tiny budget (n_steps 8)."""
+    hyperparams = {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-4, 1e-2, log=True),
+        "n_steps": 8,
+        "batch_size": 4,
+        "n_epochs": 2,
+    }
+    return hyperparams, {"n_filters": 8, "features_dim": 16}
+
+
+@pytest.fixture
+def paths(tmp_path: Path) -> dict[str, Path]:
+    """The tiny experiment's YAML, and where a test's study, outputs and export go."""
+    config = tmp_path / "tiny.yaml"
+    config.write_text("# a tiny experiment\n" + yaml.safe_dump(TINY_EXPERIMENT, sort_keys=False))
+    return {
+        "config": config,
+        "storage": tmp_path / "study.log",
+        "out": tmp_path / "out",
+        "export": tmp_path / "tuned.yaml",
+    }
+
+
+@pytest.fixture
+def tiny(paths: dict[str, Path], monkeypatch: pytest.MonkeyPatch) -> dict[str, Path]:
+    """``paths``, with the tiny search spaces in place of the real ones."""
+    monkeypatch.setitem(spaces.SPACES, "dqn", tiny_dqn)
+    monkeypatch.setitem(spaces.SPACES, "ppo", tiny_ppo)
+    return paths
+
+
+def tune_args(paths: dict[str, Path], *extra: str, algo: str = "dqn") -> list[str]:
+    return [
+        "--algo",
+        algo,
+        "--config",
+        str(paths["config"]),
+        "--storage",
+        str(paths["storage"]),
+        "--out",
+        str(paths["out"]),
+        "--export",
+        str(paths["export"]),
+        "--eval-episodes",
+        "2",
+        "--evals",
+        "2",
+        "--sampler-seed",
+        "0",
+        *extra,
+    ]
+
+
+def load(paths: dict[str, Path], name: str = "tiny-dqn") -> optuna.Study:
+    storage = optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(paths["storage"]))
+    )
+    return optuna.load_study(study_name=name, storage=storage)
+
+
+def finished(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
+    return study.get_trials(states=(TrialState.COMPLETE, TrialState.PRUNED))
+
+
+def model_threads() -> list[threading.Thread]:
+    return [t for t in threading.enumerate() if t.name.startswith("ind_sb3-")]
+
+
+def test_study_end_to_end_outputs_export_and_resume(tiny, capsys):
+    args = tune_args(tiny, "--trials", "3")
+    assert tune.main(args) == 0
+    study = load(tiny)
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 3
+    for trial in study.trials:
+        assert sorted(trial.intermediate_values) == [2, 4]  # evaluations at half and all of the 4 episodes
+        assert trial.value == trial.user_attrs["scores"][-1] == trial.intermediate_values[4]
+        assert trial.user_attrs["train_episodes"] == 4 and trial.user_attrs["wall_time_s"] > 0
+        assert 0 <= trial.user_attrs["crash_rate"] <= 1
+        assert trial.user_attrs["hyperparams"]["learning_starts"] == 5
+        assert trial.user_attrs["hyperparams"]["buffer_size"] == 15_000  # ind_sb3's default, recorded in full
+    trials_csv = pd.read_csv(tiny["out"] / "trials.csv")
+    assert len(trials_csv) == 3 and {"params_learning_rate", "user_attrs_scores", "state"} <= set(trials_csv)
+    assert (tiny["out"] / "history.png").stat().st_size > 0
+    assert (tiny["out"] / "importance.png").stat().st_size > 0
+
+    text = tiny["export"].read_text()
+    assert text.startswith("# Tuned idqn hyperparameters") and "tiny-dqn" in text and "--trials 3" in text
+    exp = load_experiment(tiny["export"])
+    best = study.best_trial
+    assert exp.tag == "tuned" and exp.algo == ["dqn", "dqn"] and exp.episodes == 4
+    assert exp.hyperparams == {"dqn": best.user_attrs["hyperparams"]}
+    assert exp.extractor == best.user_attrs["extractor"] and exp.extractor["n_filters"] == 8
+    assert exp.env["vehicles_count"] == 5 and exp.env_id == "highway-fast-v0"
+
+    # The exported experiment trains as is.
+    from ind_sb3.run import main as run_main
+
+    assert (
+        run_main(
+            [
+                "--config",
+                str(tiny["export"]),
+                "--episodes",
+                "1",
+                "--out",
+                str(tiny["out"] / "runs"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+
+    # Same command again: the budget is the study's total, so nothing runs.
+    capsys.readouterr()
+    assert tune.main(args) == 0
+    assert len(load(tiny).trials) == 3
+    assert "3 of 3 trials" in capsys.readouterr().err
+    # A larger budget continues the study.
+    assert tune.main(tune_args(tiny, "--trials", "4")) == 0
+    assert [t.number for t in finished(load(tiny))] == [0, 1, 2, 3]
+
+
+def test_worker_processes_share_the_journal_study_and_its_budget(paths):
+    # A spawned worker would not see a monkeypatched space: this test runs the real DQN space.
+    assert tune.main(tune_args(paths, "--trials", "3", "--workers", "2")) == 0
+    trials = load(paths).trials
+    assert [t.number for t in trials] == [0, 1, 2]
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 3
+    assert "buffer_size" in trials[0].params  # the real space
+    assert pd.read_csv(paths["out"] / "trials.csv")["number"].tolist() == [0, 1, 2]
+
+
+def test_resume_with_other_settings_is_refused(tiny, capsys):
+    assert tune.main(tune_args(tiny, "--trials", "1")) == 0
+    capsys.readouterr()
+    assert tune.main(tune_args(tiny, "--trials", "2", "--episodes", "6")) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: study 'tiny-dqn' was created with episodes=4, this command has episodes=6")
+    assert len(load(tiny).trials) == 1
+
+
+def test_pruned_trials_stop_training_early(tiny, monkeypatch):
+    calls: list[int] = []
+
+    def decreasing(policy, env, seeds, algos):
+        calls.append(len(calls))
+        return {"joint": {"score": 100.0 - len(calls), "crash_rate": 0.0}}
+
+    monkeypatch.setattr(tune, "evaluate_models", decreasing)
+    threads_before = model_threads()
+    assert tune.main(tune_args(tiny, "--trials", "3", "--pruner", "median", "--startup-trials", "1")) == 0
+    trials = load(tiny).trials
+    assert [t.state for t in trials] == [TrialState.COMPLETE, TrialState.PRUNED, TrialState.PRUNED]
+    # Trial 0 reported 99 then 98; the later ones report less at episode 2, below the median: pruned there.
+    for trial in trials[1:]:
+        assert list(trial.intermediate_values) == [2]
+        assert trial.user_attrs["train_episodes"] == 2 < TINY_EXPERIMENT["episodes"]
+        assert trial.user_attrs["pruned_reason"] == "median pruner at step 2"
+    assert len(calls) == 2 + 1 + 1
+    assert model_threads() == threads_before  # the coordinator stopped every model's learn() thread
+
+
+def test_nan_score_prunes_instead_of_crashing(tiny, monkeypatch, capsys):
+    monkeypatch.setattr(
+        tune, "evaluate_models", lambda *args: {"joint": {"score": math.nan, "crash_rate": 0.0}}
+    )
+    assert tune.main(tune_args(tiny, "--trials", "2")) == 0
+    trials = load(tiny).trials
+    assert [t.state for t in trials] == [TrialState.PRUNED, TrialState.PRUNED]
+    assert trials[0].user_attrs["pruned_reason"] == "non-finite score nan at step 2"
+    assert trials[0].user_attrs["train_episodes"] == 2
+    assert not tiny["export"].exists()
+    assert "nothing exported" in capsys.readouterr().out
+    assert model_threads() == []
+
+
+@pytest.mark.parametrize("failure", ["raises", "nan_weights"])
+def test_diverged_training_prunes(tiny, monkeypatch, failure):
+    from stable_baselines3 import DQN
+
+    original = DQN.train
+
+    def diverging_train(self, gradient_steps, batch_size=100):
+        if failure == "raises":  # what torch raises when a policy's logits went NaN
+            raise ValueError(
+                "Expected parameter probs (Tensor of shape (1, 5)) of distribution "
+                "Categorical(probs: torch.Size([1, 5])) to satisfy the constraint Simplex(), but "
+                "found invalid values:\ntensor([[nan, nan, nan, nan, nan]])"
+            )
+        original(self, gradient_steps, batch_size)
+        for parameter in self.policy.parameters():
+            parameter.data.fill_(math.nan)
+
+    monkeypatch.setattr(DQN, "train", diverging_train)
+    assert tune.main(tune_args(tiny, "--trials", "1")) == 0
+    (trial,) = load(tiny).trials
+    assert trial.state == TrialState.PRUNED
+    assert trial.user_attrs["pruned_reason"].startswith("diverged: ")
+    expected = "invalid values" if failure == "raises" else "non-finite values"
+    assert expected in trial.user_attrs["pruned_reason"]
+    assert model_threads() == []
+
+
+def test_per_agent_ppo_samples_one_set_per_agent(tiny):
+    assert tune.main(tune_args(tiny, "--trials", "2", "--per-agent", algo="ppo")) == 0
+    study = load(tiny, "tiny-ppo-per-agent")
+    trial = study.trials[0]
+    assert set(trial.params) == {"agent_0.learning_rate", "agent_1.learning_rate"}
+    per_agent = trial.user_attrs["per_agent_hyperparams"]
+    assert per_agent["agent_0"]["learning_rate"] == trial.params["agent_0.learning_rate"]
+    assert per_agent["agent_1"]["learning_rate"] == trial.params["agent_1.learning_rate"]
+    exp = load_experiment(tiny["export"])
+    best = study.best_trial
+    assert exp.tag == "tuned-per-agent" and exp.algo == ["ppo", "ppo"]
+    assert exp.hyperparams["ppo"] == best.user_attrs["per_agent_hyperparams"]["agent_0"]
+    assert "so every agent gets\n# agent_0's set below" in tiny["export"].read_text()
+
+
+def test_trial_of_a_dead_local_worker_is_failed_and_retried(tiny):
+    # A journal file has no heartbeats: a running trial whose process is gone on this host is released.
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tiny["storage"])))
+    assert tune.main(tune_args(tiny, "--trials", "1")) == 0
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    study = optuna.load_study(study_name="tiny-dqn", storage=storage)
+    orphan = study.ask({"learning_rate": optuna.distributions.FloatDistribution(1e-4, 1e-2, log=True)})
+    orphan.set_user_attr("worker", f"{socket.gethostname()}:{dead.pid}")
+    orphan.set_user_attr("worker_trial", orphan.number)
+    assert tune.main(tune_args(tiny, "--trials", "2")) == 0
+    trials = load(tiny).trials
+    assert trials[1].state == TrialState.FAIL
+    (retry,) = [t for t in trials if t.system_attrs.get("failed_trial") == 1]
+    assert retry.state == TrialState.COMPLETE
+    assert retry.params["learning_rate"] == orphan.params["learning_rate"]
+    assert len(finished(load(tiny))) == 2
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--algo", "dqm"], "error: unknown algorithm 'dqm' (did you mean 'dqn'?); accepted: dqn, ppo"),
+        (["--storage", "foo://x"], "error: unsupported storage URL 'foo://x': give sqlite:///FILE.db"),
+        (
+            ["--storage", "postgresql://postgres@127.0.0.1:1/test"],
+            "error: cannot connect to storage postgresql://postgres@127.0.0.1:1/test: connection to server",
+        ),
+        (["--storage", "mystudy.db"], "error: unsupported storage 'mystudy.db'"),
+        (["--trials", "-1"], "error: --trials must be an integer >= 1, got -1"),
+        (["--workers", "0"], "error: --workers must be an integer >= 1, got 0"),
+        (["--timeout", "-5"], "error: --timeout must be a number of seconds > 0, got -5"),
+        (["--evals", "9"], "error: --evals (9) exceeds the per-trial budget (4)"),
+        (["--pruner", "medain"], "error: unknown pruner 'medain' (did you mean 'median'?)"),
+        (
+            ["--heartbeat", "5", "--grace-period", "5"],
+            "error: --grace-period must be longer than --heartbeat",
+        ),
+        (["--config", "missing.yaml"], "error: cannot read config file 'missing.yaml'"),
+        (["--study", "a/b"], "error: study name 'a/b' must be letters"),
+        (["--episodes", "x"], "error: argument --episodes: invalid int value: 'x'"),
+    ],
+)
+def test_bad_input_is_one_error_line(tiny, capsys, argv, message):
+    args = tune_args(tiny, "--trials", "1")
+    args += argv
+    if "--algo" in argv:
+        args = args[2:]  # the argv's --algo replaces the default one
+    assert tune.main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message), err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not tiny["storage"].exists()  # rejected before any storage was opened
+
+
+@pytest.mark.parametrize("algo", sorted(ALGORITHMS))
+def test_search_spaces_only_produce_valid_hyperparameters(algo):
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    for _ in range(200):
+        trial = study.ask()
+        hyperparams, extractor = spaces.SPACES[algo](trial)
+        validate_hyperparams(algo, hyperparams)
+        assert set(extractor) == {"n_filters", "features_dim"}
+        if algo == "ppo":
+            assert hyperparams["batch_size"] <= hyperparams["n_steps"]
+            assert hyperparams["n_steps"] % hyperparams["batch_size"] == 0
+        if algo == "dqn":
+            assert 1 <= hyperparams["gradient_steps"] <= hyperparams["train_freq"]
+        assert 0.7 <= hyperparams["gamma"] <= 0.999
+        study.tell(trial, 0.0)
+
+
+def test_evaluation_points_are_evenly_spaced_and_end_at_the_budget():
+    assert tune.evaluation_points(1000, 4) == [250, 500, 750, 1000]
+    assert tune.evaluation_points(5, 2) == [2, 5]
+    assert tune.evaluation_points(3, 3) == [1, 2, 3]
