@@ -148,7 +148,7 @@ def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
         from ind_sb3.training import TrainResult
 
         train_start = time.perf_counter()
-        trained: TrainResult = _train_into(folder, exp, kind, cell.method)
+        trained: TrainResult = _train_into(folder, exp, kind, cell)
         train_time = time.perf_counter() - train_start
         train_episodes, train_steps = trained.progress.episodes, trained.progress.env_steps
         steps_per_s = round(train_steps / train_time, 2) if train_time > 0 else None
@@ -187,41 +187,15 @@ def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
     return row
 
 
-def _train_into(folder: Any, exp: ExperimentConfig, kind: str, method: str) -> Any:
-    """Train a learner into its run folder exactly as ``python -m ind_sb3.run`` would."""
-    import pandas as pd
+def _train_into(folder: Any, exp: ExperimentConfig, kind: str, cell: Cell) -> Any:
+    """Train a learner into its run folder exactly as the ``python -m ind_sb3.run`` command it records."""
+    from ind_sb3.training import train_into
 
-    from ind_sb3.plots import plot_learning_curve
-
-    if kind == "shared":
-        from ind_sb3.shared import train_shared
-
-        return train_shared(exp, SHARED[method], folder=folder)
-    from ind_sb3.training import train
-
-    argv = ["--config", "<benchmark cell>", "--algo", ",".join(exp.algo), "--seed", str(exp.seed)]
-    folder.write_start(exp.to_dict(), argv)
-    start = time.perf_counter()
-    result = train(exp, log_dir=folder.log_dir, on_episode=lambda records, _: folder.append_episodes(records))
-    wall = time.perf_counter() - start
-    for agent, model in result.models.items():
-        folder.save_model(agent, model)
-    folder.write_summary(
-        {
-            "experiment": exp.name,
-            "episodes": result.progress.episodes,
-            "env_steps": result.progress.env_steps,
-            "agent_timesteps": {a: int(m.num_timesteps) for a, m in result.models.items()},
-            "wall_time_s": round(wall, 2),
-            "steps_per_s": round(result.progress.env_steps / wall, 2) if wall > 0 else 0.0,
-        }
-    )
-    if result.records:
-        plot_learning_curve(
-            pd.DataFrame([r.__dict__ for r in result.records]),
-            folder.path / "learning_curve.png",
-            f"{exp.name}: {method}, seed {exp.seed}",
-        )
+    shared = kind == "shared"
+    budget = ["--episodes", str(exp.episodes)] if exp.episodes is not None else ["--timesteps", str(exp.timesteps)]
+    argv = ["--config", cell.config_path, "--algo", exp.algo[0] if shared else ",".join(exp.algo)]
+    argv += ["--seed", str(exp.seed), *budget, *(["--shared"] if shared else [])]
+    result, _ = train_into(folder, exp, argv, shared=shared)
     return result
 
 

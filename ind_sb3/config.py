@@ -87,7 +87,9 @@ def _init_params(cls: type) -> set[str]:
     params: set[str] = set()
     for klass in cls.__mro__:
         if "__init__" in vars(klass):
-            params |= {p for p in inspect.signature(vars(klass)["__init__"]).parameters if p not in ("self", "env", "kwargs")}
+            params |= {
+                p for p in inspect.signature(vars(klass)["__init__"]).parameters if p not in ("self", "env", "kwargs")
+            }
     return params
 
 

@@ -169,8 +169,7 @@ def _check_keys(row: Mapping[str, Any]) -> None:
         if missing:
             parts.append(f"missing keys {missing}")
         raise ValueError(
-            f"leaderboard row has {' and '.join(parts)}; accepted keys (all required): "
-            f"{', '.join(LEADERBOARD_COLUMNS)}"
+            f"leaderboard row has {' and '.join(parts)}; accepted keys (all required): {', '.join(LEADERBOARD_COLUMNS)}"
         )
 
 
@@ -305,9 +304,7 @@ def read_leaderboard(path: str | os.PathLike[str]) -> pd.DataFrame:
     try:
         text = p.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
-        raise LeaderboardError(
-            f"{p}: not a text CSV (invalid UTF-8 at byte {exc.start}); {expected}"
-        ) from None
+        raise LeaderboardError(f"{p}: not a text CSV (invalid UTF-8 at byte {exc.start}); {expected}") from None
     if not text.strip():
         raise LeaderboardError(f"{p}: file is empty; {expected}")
 
@@ -321,9 +318,7 @@ def read_leaderboard(path: str | os.PathLike[str]) -> pd.DataFrame:
                 records.append(record)
                 line_numbers.append(reader.line_num)
     except csv.Error as exc:
-        raise LeaderboardError(
-            f"{p}: not a valid CSV near line {reader.line_num} ({exc}); {expected}"
-        ) from None
+        raise LeaderboardError(f"{p}: not a valid CSV near line {reader.line_num} ({exc}); {expected}") from None
 
     missing = [c for c in LEADERBOARD_COLUMNS if c not in header]
     if missing:
@@ -338,11 +333,7 @@ def read_leaderboard(path: str | os.PathLike[str]) -> pd.DataFrame:
                 "expected one field per column (the row is torn or hand-edited)"
             )
 
-    df = (
-        pd.DataFrame(records, columns=header, dtype=str)
-        if records
-        else pd.DataFrame(columns=header, dtype=str)
-    )
+    df = pd.DataFrame(records, columns=header, dtype=str) if records else pd.DataFrame(columns=header, dtype=str)
     for col in NUMERIC_COLUMNS:
         text_values = df[col].str.strip()
         empty = text_values == ""
@@ -565,9 +556,7 @@ def _group_label(experiment: Any, algo: Any, several_experiments: bool) -> str:
     return f"{experiment} / {algo}" if several_experiments else str(algo)
 
 
-def plot_intervals(
-    summary_df: pd.DataFrame, path: str | os.PathLike[str], *, title: str | None = None
-) -> Path:
+def plot_intervals(summary_df: pd.DataFrame, path: str | os.PathLike[str], *, title: str | None = None) -> Path:
     """Draw an rliable-style interval plot: per group, the IQM and mean with their CIs.
 
     Two panels share the y axis (IQM left, mean right). Each group is one row, best first: the
@@ -608,8 +597,7 @@ def plot_intervals(
         ax.grid(axis="x", alpha=0.3)
         ax.set_axisbelow(True)
     labels = [
-        f"{_group_label(r.experiment, r.algo, several)}  (n={r.n_seeds})"
-        for r in summary_df.itertuples(index=False)
+        f"{_group_label(r.experiment, r.algo, several)}  (n={r.n_seeds})" for r in summary_df.itertuples(index=False)
     ]
     axes[0].set_yticks(ys, labels)
     axes[0].set_ylim(-0.7, n - 0.3)
@@ -719,9 +707,7 @@ def plot_learning_curves(
         center = matrix.mean(axis=0)
         n = matrix.shape[0]
         color = f"C{i % 10}"
-        (line,) = ax.plot(
-            x, center, color=color, linewidth=1.8, label=f"{label} (n={n} seed{'s' if n > 1 else ''})"
-        )
+        (line,) = ax.plot(x, center, color=color, linewidth=1.8, label=f"{label} (n={n} seed{'s' if n > 1 else ''})")
         handles.append(line)
         if n > 1:
             half = 1.96 * matrix.std(axis=0, ddof=1) / math.sqrt(n)
@@ -787,18 +773,10 @@ def _build_parser() -> _ArgumentParser:
         prog="python -m ind_sb3.leaderboard",
         description="Rank the runs of a leaderboard CSV by IQM with stratified-bootstrap CIs and plot them.",
     )
-    parser.add_argument(
-        "leaderboard", type=Path, help="leaderboard CSV written by ind_sb3.leaderboard.append_row"
-    )
-    parser.add_argument(
-        "--metric", default="score", choices=METRIC_COLUMNS, help="column to rank by (default: score)"
-    )
-    parser.add_argument(
-        "--out", type=Path, default=None, help="directory for the PNGs (default: next to the CSV)"
-    )
-    parser.add_argument(
-        "--reps", type=_positive_int, default=2000, help="bootstrap replicates (default: 2000)"
-    )
+    parser.add_argument("leaderboard", type=Path, help="leaderboard CSV written by ind_sb3.leaderboard.append_row")
+    parser.add_argument("--metric", default="score", choices=METRIC_COLUMNS, help="column to rank by (default: score)")
+    parser.add_argument("--out", type=Path, default=None, help="directory for the PNGs (default: next to the CSV)")
+    parser.add_argument("--reps", type=_positive_int, default=2000, help="bootstrap replicates (default: 2000)")
     parser.add_argument("--seed", type=int, default=0, help="bootstrap seed (default: 0)")
     parser.add_argument(
         "--window",
@@ -826,9 +804,7 @@ def main(argv: list[str] | None = None) -> int:
             raise LeaderboardError(f"{source}: has a header but no runs; expected at least one row")
         summary = summarize(df, metric=args.metric, reps=args.reps, seed=args.seed)
         if summary.empty:
-            raise LeaderboardError(
-                f"{source}: no run has a value for {args.metric}; expected at least one number"
-            )
+            raise LeaderboardError(f"{source}: no run has a value for {args.metric}; expected at least one number")
         out_dir: Path = args.out if args.out is not None else source.parent
         intervals_png = plot_intervals(summary, out_dir / f"{source.stem}_intervals.png")
         curves_png = out_dir / f"{source.stem}_curves.png"

@@ -228,9 +228,7 @@ class KinematicsObserver:
 
         :return: an unbounded float32 box of shape ``(vehicles_count, len(features))``
         """
-        return spaces.Box(
-            shape=(self.vehicles_count, len(self.features)), low=-np.inf, high=np.inf, dtype=np.float32
-        )
+        return spaces.Box(shape=(self.vehicles_count, len(self.features)), low=-np.inf, high=np.inf, dtype=np.float32)
 
     def reset(self) -> None:
         """Forget per-episode state; call at every env reset.
@@ -270,9 +268,7 @@ class KinematicsObserver:
         base = self._entity_features(state, selections)
         ego = self._ego_features(observers, vehicles)
         custom_params = (
-            self._normalisation_params(self.features_range)
-            if self.normalize and self.features_range
-            else None
+            self._normalisation_params(self.features_range) if self.normalize and self.features_range else None
         )
 
         results: list[np.ndarray] = []
@@ -304,9 +300,7 @@ class KinematicsObserver:
     # Perception: which entities each observer sees, in which order (Road.close_objects_to)
     # ------------------------------------------------------------------------------------------------------
 
-    def _select(
-        self, state: _Gathered, observers: _Gathered, vehicles: Sequence[Vehicle]
-    ) -> list[np.ndarray]:
+    def _select(self, state: _Gathered, observers: _Gathered, vehicles: Sequence[Vehicle]) -> list[np.ndarray]:
         """Indices into ``state.entities`` of the observed entities of each observer, in observation order.
 
         :param state: gathered road entities
@@ -344,9 +338,7 @@ class KinematicsObserver:
             tol = np.zeros(n)
             if need_key.any():
                 lane = observer.lane
-                if type(lane) is StraightLane and (
-                    type(observer).lane_distance_to is RoadObject.lane_distance_to
-                ):
+                if type(lane) is StraightLane and (type(observer).lane_distance_to is RoadObject.lane_distance_to):
                     origin_long = lane.local_coordinates(observer.position)[0]
                     rel_start = state.positions - lane.start
                     direction = lane.direction
@@ -458,9 +450,7 @@ class KinematicsObserver:
         base = self._vector_features(state)
         if self._property_features and selections:
             for i in np.unique(np.concatenate(selections)):
-                values = self._property_values(
-                    state.entities[i], bool(state.is_object[i]), self.observe_intentions
-                )
+                values = self._property_values(state.entities[i], bool(state.is_object[i]), self.observe_intentions)
                 for feature in self._property_features:
                     base[i, self._column[feature]] = values[feature]
         return base

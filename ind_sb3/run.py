@@ -56,6 +56,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="use highway-env's own (slower, identical) Kinematics observation",
     )
+    parser.add_argument(
+        "--shared",
+        action="store_true",
+        help="parameter sharing: one model for all agents, trained through SuperSuit (a baseline)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -141,6 +146,15 @@ class _ProgressBar:
         self.bar.close()
 
 
+def resolve_hyperparams(exp: ExperimentConfig) -> None:
+    """Write ind_sb3's defaults into ``exp.hyperparams``, so a run folder reruns the same if the defaults change."""
+    from ind_sb3.agents import DEFAULT_HYPERPARAMS
+
+    exp.hyperparams = {
+        algo: {**DEFAULT_HYPERPARAMS[algo], **exp.hyperparams.get(algo, {})} for algo in sorted(set(exp.algo))
+    }
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
@@ -149,63 +163,39 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     try:
         exp = experiment_from_args(args)
-        from ind_sb3.run_folder import RunFolder, config_hash
+        if args.shared and len(set(exp.algo)) != 1:
+            raise ConfigError(f"--shared trains one model for all agents: give one algorithm, got {','.join(exp.algo)}")
+        from ind_sb3.run_folder import RunFolder
 
-        folder = RunFolder(args.out, RunFolder.stem(exp.name, exp.algo, exp.seed))
+        names = [f"ps-{exp.algo[0]}"] if args.shared else exp.algo
+        folder = RunFolder(args.out, RunFolder.stem(exp.name, names, exp.seed))
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 
-    from ind_sb3.agents import DEFAULT_HYPERPARAMS
-    from ind_sb3.plots import plot_learning_curve
-    from ind_sb3.training import train
+    from ind_sb3.training import train_into
 
-    # The run folder records the full hyperparameters, so it reruns the same even if ind_sb3's defaults change.
-    exp.hyperparams = {
-        algo: {**DEFAULT_HYPERPARAMS[algo], **exp.hyperparams.get(algo, {})} for algo in sorted(set(exp.algo))
-    }
-    folder.write_start(exp.to_dict(), argv)
+    resolve_hyperparams(exp)
     budget = f"{exp.episodes} episodes" if exp.episodes is not None else f"{exp.timesteps} timesteps per model"
+    learners = f"one shared {exp.algo[0]} model" if args.shared else ",".join(exp.algo)
     print(
-        f"ind_sb3: {exp.name} | {exp.env_id} | {exp.n_agents} agents ({','.join(exp.algo)}) | {budget} | "
+        f"ind_sb3: {exp.name} | {exp.env_id} | {exp.n_agents} agents ({learners}) | {budget} | "
         f"seed {exp.seed}\nrun folder: {folder.path}",
         file=sys.stderr,
     )
     bar = _ProgressBar(exp, enabled=not args.no_progress)
-
-    def on_episode(records: list[EpisodeRecord], progress: Progress) -> None:
-        folder.append_episodes(records)
-        bar(records, progress)
-
     start = time.perf_counter()
     try:
-        result = train(exp, log_dir=folder.log_dir, on_episode=on_episode, fast_observation=not args.stock_observation)
+        result, written = train_into(
+            folder, exp, argv, shared=args.shared, on_episode=bar, fast_observation=not args.stock_observation
+        )
     except ConfigError as exc:
-        bar.close()
         print(f"error: {exc}", file=sys.stderr)
         return 2
     finally:
         bar.close()
     wall = time.perf_counter() - start
-    model_paths = [folder.save_model(agent, model) for agent, model in result.models.items()]
     steps = {agent: int(model.num_timesteps) for agent, model in result.models.items()}
-    folder.write_summary(
-        {
-            "experiment": exp.name,
-            "config_hash": config_hash(exp.to_dict()),
-            "interrupted": result.interrupted,
-            "episodes": result.progress.episodes,
-            "env_steps": result.progress.env_steps,
-            "agent_timesteps": steps,
-            "wall_time_s": round(wall, 2),
-            "steps_per_s": round(result.progress.env_steps / wall, 2) if wall > 0 else 0.0,
-        }
-    )
-    written = [folder.path / "config.yaml", folder.episodes_csv, *model_paths]
-    if result.records:
-        episodes = pd.DataFrame([r.__dict__ for r in result.records])
-        title = f"{exp.name}: {exp.n_agents} agents ({','.join(exp.algo)}), {exp.env_id}, seed {exp.seed}"
-        written.append(plot_learning_curve(episodes, folder.path / "learning_curve.png", title))
     print(f"\n{summary_table(result.records, steps)}\n")
     print(
         f"{result.progress.episodes} episodes, {result.progress.env_steps} env steps in {wall:.1f} s "
@@ -213,7 +203,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         + (" -- interrupted, models saved as trained so far" if result.interrupted else "")
     )
     print("wrote:")
-    for path in written:
+    for path in [folder.path / "config.yaml", folder.episodes_csv, *written]:
         print(f"  {path}")
     return 130 if result.interrupted else 0
 

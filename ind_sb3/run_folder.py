@@ -182,3 +182,40 @@ class RunFolder:
 
     def write_summary(self, summary: Mapping[str, Any]) -> None:
         atomic_write_text(self.path / "summary.yaml", yaml.safe_dump(dict(summary), sort_keys=False))
+
+    def write_results(
+        self, result: Any, wall_time_s: float, title: str, summary: Mapping[str, Any] | None = None
+    ) -> list[Path]:
+        """Write what a finished (or interrupted) training leaves: models, ``summary.yaml``, the learning curve.
+
+        :param result: an :class:`ind_sb3.training.TrainResult`; agents that share one model object (parameter
+            sharing) get one file, ``models/shared.zip``
+        :param wall_time_s: training wall time
+        :param title: learning-curve title
+        :param summary: extra ``summary.yaml`` entries
+        :return: the model files and the curve, as written
+        """
+        import pandas as pd
+
+        from ind_sb3.plots import plot_learning_curve
+
+        models = result.models
+        shared = len(models) > 1 and len({id(m) for m in models.values()}) == 1
+        named = {"shared": next(iter(models.values()))} if shared else dict(models)
+        written = [self.save_model(name, model) for name, model in named.items()]
+        progress = result.progress
+        self.write_summary(
+            {
+                **(summary or {}),
+                "interrupted": result.interrupted,
+                "episodes": progress.episodes,
+                "env_steps": progress.env_steps,
+                "agent_timesteps": {name: int(model.num_timesteps) for name, model in named.items()},
+                "wall_time_s": round(wall_time_s, 2),
+                "steps_per_s": round(progress.env_steps / wall_time_s, 2) if wall_time_s > 0 else 0.0,
+            }
+        )
+        if result.records:
+            episodes = pd.DataFrame([dataclasses.asdict(r) for r in result.records])
+            written.append(plot_learning_curve(episodes, self.path / "learning_curve.png", title))
+        return written

@@ -50,7 +50,6 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-import pandas as pd
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
@@ -357,24 +356,7 @@ def _write_results(
     model: BaseAlgorithm,
     wall: float,
 ) -> None:
-    from ind_sb3.plots import plot_learning_curve
-
-    folder.save_model(SHARED_MODEL, model)
-    progress = result.progress
-    folder.write_summary(
-        {
-            "experiment": exp.name,
-            "policy": f"ps-{algo}",
-            "config_hash": config_hash(config),
-            "interrupted": result.interrupted,
-            "episodes": progress.episodes,
-            "env_steps": progress.env_steps,
-            "agent_timesteps": {SHARED_MODEL: int(model.num_timesteps)},
-            "wall_time_s": round(wall, 2),
-            "steps_per_s": round(progress.env_steps / wall, 2) if wall > 0 else 0.0,
-        }
+    title = f"{exp.name}: ps-{algo}, one model for {exp.n_agents} agents, {exp.env_id}, seed {exp.seed}"
+    folder.write_results(
+        result, wall, title, {"experiment": exp.name, "policy": f"ps-{algo}", "config_hash": config_hash(config)}
     )
-    if result.records:
-        episodes = pd.DataFrame([dataclasses.asdict(r) for r in result.records])
-        title = f"{exp.name}: ps-{algo}, one model for {exp.n_agents} agents, {exp.env_id}, seed {exp.seed}"
-        plot_learning_curve(episodes, folder.path / "learning_curve.png", title)

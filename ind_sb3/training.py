@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -14,6 +16,7 @@ from ind_sb3.config import ExperimentConfig
 from ind_sb3.coordinator import AgentVecEnv, Coordinator, EpisodeCallback, Progress
 from ind_sb3.env import HighwayMultiAgentEnv
 from ind_sb3.metrics import EpisodeRecord
+from ind_sb3.run_folder import RunFolder, config_hash
 
 
 @dataclasses.dataclass
@@ -79,3 +82,45 @@ def train(
     finally:
         env.close()
     return TrainResult(models=models, progress=last, records=records)
+
+
+def train_into(
+    folder: RunFolder,
+    exp: ExperimentConfig,
+    argv: Sequence[str],
+    shared: bool = False,
+    on_episode: EpisodeCallback | None = None,
+    fast_observation: bool = True,
+) -> tuple[TrainResult, list[Path]]:
+    """Train and fill a run folder: config and command first, episodes as they finish, then the results.
+
+    :param folder: a new run folder
+    :param exp: the experiment, hyperparameters resolved
+    :param argv: the command line, recorded in ``command.txt``
+    :param shared: one model shared by all agents (parameter sharing, ``exp.algo[0]``) instead of one per agent
+    :param on_episode: called after each shared episode's rows are written
+    :return: the training result and the files written at the end (models, learning curve)
+    """
+
+    def record(records: list[EpisodeRecord], progress: Progress) -> None:
+        if not shared:  # the shared trainer appends its own rows
+            folder.append_episodes(records)
+        if on_episode is not None:
+            on_episode(records, progress)
+
+    start = time.perf_counter()
+    if shared:
+        from ind_sb3.shared import train_shared
+
+        result = train_shared(
+            exp, exp.algo[0], folder=folder, on_episode=record, argv=argv, fast_observation=fast_observation
+        )
+        curve = folder.path / "learning_curve.png"
+        return result, [*sorted(folder.path.glob("models/*.zip")), *([curve] if curve.exists() else [])]
+    folder.write_start(exp.to_dict(), list(argv))
+    result = train(exp, log_dir=folder.log_dir, on_episode=record, fast_observation=fast_observation)
+    title = f"{exp.name}: {exp.n_agents} agents ({','.join(exp.algo)}), {exp.env_id}, seed {exp.seed}"
+    written = folder.write_results(
+        result, time.perf_counter() - start, title, {"experiment": exp.name, "config_hash": config_hash(exp.to_dict())}
+    )
+    return result, written
