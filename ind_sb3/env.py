@@ -48,12 +48,24 @@ class HighwayMultiAgentEnv(ParallelEnv):
     :param render_mode: None or ``"rgb_array"``
     :param fast_observation: compute the Kinematics observation with ind_sb3's vectorised observer (identical
         values, several times faster); False uses highway-env's own pandas implementation
+    :param fast_simulation: install :mod:`ind_sb3.fast_sim` on the highway-env instance (bit-identical
+        trajectories, several times faster simulation step); False runs highway-env's own ``Road.act``/``step``
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"name": "ind_sb3_highway_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
+    metadata: ClassVar[dict[str, Any]] = {
+        "name": "ind_sb3_highway_v0",
+        "render_modes": ["rgb_array"],
+        "is_parallelizable": True,
+    }
 
-    def __init__(self, env_id: str, config: Mapping[str, Any], render_mode: str | None = None,
-                 fast_observation: bool = True) -> None:
+    def __init__(
+        self,
+        env_id: str,
+        config: Mapping[str, Any],
+        render_mode: str | None = None,
+        fast_observation: bool = True,
+        fast_simulation: bool = True,
+    ) -> None:
         import highway_env  # noqa: F401  (registers the ids)
 
         self.env_id = env_id
@@ -61,6 +73,10 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self.render_mode = render_mode
         stock = gymnasium.make(env_id, config=highway_config(config), render_mode=render_mode)
         self.core: Any = cast(Any, stock).unwrapped
+        if fast_simulation:
+            from ind_sb3 import fast_sim
+
+            fast_sim.install(self.core)
         n_agents = int(config["controlled_vehicles"])
         self.possible_agents: list[AgentID] = [agent_name(i) for i in range(n_agents)]
         self.agents: list[AgentID] = []
@@ -95,8 +111,9 @@ class HighwayMultiAgentEnv(ParallelEnv):
             return tuple(self.core.observation_type.observe())
         return tuple(self._observer.observe(self.core.controlled_vehicles))
 
-    def reset(self, seed: int | None = None, options: dict | None = None
-              ) -> tuple[dict[AgentID, np.ndarray], dict[AgentID, dict]]:
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[AgentID, np.ndarray], dict[AgentID, dict]]:
         if self._observer is not None:
             self._observer.reset()
         stock_obs, _ = self.core.reset(seed=seed, options=options)
@@ -110,8 +127,9 @@ class HighwayMultiAgentEnv(ParallelEnv):
 
     def step(self, actions: Mapping[AgentID, Any]) -> tuple[dict, dict, dict, dict, dict]:
         core = self.core
-        joint = tuple(int(actions[a]) if a in actions and a in self.agents else self._idle_action
-                      for a in self.possible_agents)
+        joint = tuple(
+            int(actions[a]) if a in actions and a in self.agents else self._idle_action for a in self.possible_agents
+        )
         before = np.array([v.position for v in core.controlled_vehicles], dtype=float)
         # AbstractEnv.step without its own observation/reward/info, which would be computed for vehicle 0 only
         # (and the stock observation alone is half the cost of a step).
@@ -192,8 +210,13 @@ class HighwayMultiAgentEnv(ParallelEnv):
         return np.stack(self._observe())
 
 
-def make_env(env_id: str = "highway-v0", config: Mapping[str, Any] | None = None,
-             render_mode: str | None = None, fast_observation: bool = True) -> HighwayMultiAgentEnv:
+def make_env(
+    env_id: str = "highway-v0",
+    config: Mapping[str, Any] | None = None,
+    render_mode: str | None = None,
+    fast_observation: bool = True,
+    fast_simulation: bool = True,
+) -> HighwayMultiAgentEnv:
     """Build the multi-agent highway env, the paper's setup by default.
 
     :param env_id: ``highway-v0`` (default) or ``highway-fast-v0``
@@ -202,10 +225,13 @@ def make_env(env_id: str = "highway-v0", config: Mapping[str, Any] | None = None
         unknown keys are rejected with the closest valid ones
     :param render_mode: None or ``"rgb_array"``
     :param fast_observation: use ind_sb3's vectorised Kinematics observation (identical values)
+    :param fast_simulation: use ind_sb3's faster simulation step (bit-identical trajectories)
     :raises ind_sb3.config.ConfigError: on an unknown env id or config key
     """
     full = validate_env_config(env_id, config or {})
-    return HighwayMultiAgentEnv(env_id, full, render_mode=render_mode, fast_observation=fast_observation)
+    return HighwayMultiAgentEnv(
+        env_id, full, render_mode=render_mode, fast_observation=fast_observation, fast_simulation=fast_simulation
+    )
 
 
 def max_episode_steps(env_config: Mapping[str, Any]) -> int:
