@@ -27,10 +27,11 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
+from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, ExperimentConfig, closest, load_experiment, load_yaml
-from ind_sb3.evaluate import BASELINES, DEFAULT_EVAL_EPISODES
+from ind_sb3.evaluate import BASELINES, DEFAULT_EVAL_EPISODES, METRICS
 
 LEARNERS = {"idqn": "dqn", "ippo": "ppo"}
 SHARED = {"ps-dqn": "dqn", "ps-ppo": "ppo"}
@@ -161,20 +162,7 @@ def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
         "train_episodes": train_episodes,
         "train_timesteps": train_steps,
         "eval_episodes": cell.eval_episodes,
-        **{
-            k: round(float(joint[k]), 6)
-            for k in (
-                "score",
-                "score_std",
-                "avg_reward",
-                "length",
-                "crash_rate",
-                "spawn_crash_rate",
-                "mean_speed",
-                "distance",
-                "right_lane_share",
-            )
-        },
+        **{k: round(float(joint[k]), 6) for k in (*METRICS, "score_std")},
         "wall_time_s": round(time.perf_counter() - start, 2),
         "steps_per_s": steps_per_s,
         "versions": _versions(),
@@ -226,13 +214,8 @@ def finished_cells(cells: Sequence[Cell], leaderboards: Path) -> set[Cell]:
     return done
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = ArgumentParser(
         prog="python -m ind_sb3.benchmark",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,

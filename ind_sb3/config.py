@@ -106,6 +106,8 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     from highway_env.envs.common.action import DiscreteMetaAction
     from highway_env.envs.common.observation import KinematicObservation
 
+    from ind_sb3.observation import KINEMATICS_FEATURES
+
     env_cls = _env_class(env_id)
     _check_keys(config, env_cls.default_config(), f"{env_id} config")
     merged = deep_merge(deep_merge(env_cls.default_config(), DEFAULT_ENV_CONFIG), config)
@@ -122,12 +124,12 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
         )
     _check_keys(obs_cfg, _init_params(KinematicObservation) | {"type"}, "observation")
     _check_keys(act_cfg, _init_params(DiscreteMetaAction) | {"type"}, "action")
-    unknown = set(obs_cfg.get("features", [])) - set(_KINEMATICS_FEATURES)
+    unknown = set(obs_cfg.get("features", [])) - set(KINEMATICS_FEATURES)
     if unknown:
         name = sorted(unknown)[0]
         raise ConfigError(
-            f"unknown observation feature {name!r}{closest(name, _KINEMATICS_FEATURES)}; accepted: "
-            + ", ".join(_KINEMATICS_FEATURES)
+            f"unknown observation feature {name!r}{closest(name, KINEMATICS_FEATURES)}; accepted: "
+            + ", ".join(KINEMATICS_FEATURES)
         )
     n = merged["controlled_vehicles"]
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
@@ -143,23 +145,6 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     if not isinstance(merged["vehicles_density"], int | float) or merged["vehicles_density"] <= 0:
         raise ConfigError(f"vehicles_density must be a number > 0, got {merged['vehicles_density']!r}")
     return merged
-
-
-_KINEMATICS_FEATURES = (
-    "presence",
-    "x",
-    "y",
-    "vx",
-    "vy",
-    "heading",
-    "cos_h",
-    "sin_h",
-    "cos_d",
-    "sin_d",
-    "long_off",
-    "lat_off",
-    "ang_off",
-)
 
 
 # --------------------------------------------------------------------------------------------------------------

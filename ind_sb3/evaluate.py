@@ -18,13 +18,14 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, NoReturn, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import pandas as pd
 import yaml
 from gymnasium import spaces
 
+from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import (
     TRAINING_SEED_LIMIT,
     ConfigError,
@@ -277,7 +278,7 @@ METRICS = (
 )
 
 
-def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, float]]:
+def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, Any]]:
     """Per agent and joint means of the evaluation metrics.
 
     The joint score of an episode is the mean of the agents' scores (the paper's score summed the agents' mean
@@ -287,22 +288,13 @@ def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, float]]:
     df["avg_reward"] = df["score"] / df["length"].clip(lower=1)
     df["crash_rate"] = df["crashed"].astype(float)
     df["spawn_crash_rate"] = df["spawn_crash"].astype(float)
-    columns = {
-        "score": "score",
-        "avg_reward": "avg_reward",
-        "length": "length",
-        "crash_rate": "crash_rate",
-        "spawn_crash_rate": "spawn_crash_rate",
-        "mean_speed": "mean_speed",
-        "distance": "distance",
-        "right_lane_share": "right_lane_share",
-    }
-    summary: dict[str, dict[str, float]] = {}
+    metrics = list(METRICS)
+    summary: dict[str, dict[str, Any]] = {}
     for agent, group in df.groupby("agent", sort=True):
-        summary[str(agent)] = {name: float(group[col].mean()) for name, col in columns.items()}
+        summary[str(agent)] = {name: float(group[name].mean()) for name in metrics}
         summary[str(agent)]["algo"] = group["algo"].iloc[0]
-    per_episode = df.groupby("episode")[list(columns.values())].mean()
-    joint = {name: float(per_episode[col].mean()) for name, col in columns.items()}
+    per_episode = df.groupby("episode")[metrics].mean()
+    joint: dict[str, Any] = {name: float(per_episode[name].mean()) for name in metrics}
     joint["score_std"] = float(per_episode["score"].std(ddof=1)) if len(per_episode) > 1 else 0.0
     joint["episodes"] = len(per_episode)
     summary["joint"] = joint
@@ -452,13 +444,8 @@ def evaluate_baseline(
 # --------------------------------------------------------------------------------------------------------------
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = _Parser(
+    parser = ArgumentParser(
         prog="python -m ind_sb3.evaluate",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,

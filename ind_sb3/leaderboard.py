@@ -30,11 +30,13 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from contextlib import suppress
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Final, NoReturn
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 import pandas as pd
 from filelock import FileLock
+
+from ind_sb3.cli import ArgumentParser
 
 # matplotlib and ind_sb3.stats (scipy) are imported where they are used: training processes import
 # this module only to append a row, and the CLI should report bad input without paying ~1.5 s of
@@ -737,17 +739,6 @@ def plot_learning_curves(
 # ----------------------------------------------------------------------------------------------
 
 
-class _ArgumentParser(argparse.ArgumentParser):
-    """Argument parser whose errors are the single ``error: ...`` line the CLI promises."""
-
-    def error(self, message: str) -> NoReturn:
-        """Print one error line and exit with status 2.
-
-        :param message: What argparse found wrong.
-        """
-        self.exit(2, f"error: {message}; see --help\n")
-
-
 def _positive_int(text: str) -> int:
     """Parse a positive integer argument.
 
@@ -764,12 +755,12 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _build_parser() -> _ArgumentParser:
+def _build_parser() -> ArgumentParser:
     """Build the CLI parser.
 
     :returns: The parser.
     """
-    parser = _ArgumentParser(
+    parser = ArgumentParser(
         prog="python -m ind_sb3.leaderboard",
         description="Rank the runs of a leaderboard CSV by IQM with stratified-bootstrap CIs and plot them.",
     )

@@ -58,7 +58,7 @@ if TYPE_CHECKING:
 __all__ = ["KinematicsObserver"]
 
 #: Keys of ``Vehicle.to_dict``, i.e. every feature the stock observation can produce.
-_VEHICLE_KEYS: tuple[str, ...] = (
+KINEMATICS_FEATURES: tuple[str, ...] = (
     "presence",
     "x",
     "y",
@@ -210,7 +210,7 @@ class KinematicsObserver:
         self._stock_only: bool = (
             not isinstance(cfg.get("features") or [], list)
             or len(self._column) != len(self.features)
-            or not set(self.features) <= set(_VEHICLE_KEYS)
+            or not set(self.features) <= set(KINEMATICS_FEATURES)
         )
         self._relative_columns: np.ndarray = np.array(
             [j for j, f in enumerate(self.features) if f in _RELATIVE_KEYS], dtype=np.intp

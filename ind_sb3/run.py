@@ -13,24 +13,18 @@ import argparse
 import sys
 import time
 from collections.abc import Sequence
-from typing import Any, NoReturn
+from typing import Any
 
 import pandas as pd
 
+from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, load_experiment, load_yaml
 from ind_sb3.coordinator import Progress
 from ind_sb3.metrics import EpisodeRecord
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports a bad command line in one line (exit code 2), not a usage dump."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = ArgumentParser(
         prog="python -m ind_sb3.run",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,

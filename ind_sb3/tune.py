@@ -36,7 +36,7 @@ import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import optuna
 import yaml
@@ -46,6 +46,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import Logger
 
 from ind_sb3.agents import ALGORITHMS, DEFAULT_HYPERPARAMS, build_model, validate_hyperparams
+from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, ExperimentConfig, build_experiment, closest, load_yaml
 from ind_sb3.coordinator import AgentVecEnv, Coordinator, Progress
 from ind_sb3.env import HighwayMultiAgentEnv
@@ -267,13 +268,9 @@ def create_or_load_study(settings: TuneSettings, storage: BaseStorage) -> optuna
 
     :raises ConfigError: when the stored study was created with another algorithm, budget, evaluation or env
     """
-    study = optuna.create_study(
-        storage=storage, study_name=settings.study, direction="maximize", load_if_exists=True
-    )
+    study = optuna.create_study(storage=storage, study_name=settings.study, direction="maximize", load_if_exists=True)
     if study.direction != optuna.study.StudyDirection.MAXIMIZE:
-        raise ConfigError(
-            f"study {settings.study!r} exists and minimizes; ind_sb3 studies maximize the score"
-        )
+        raise ConfigError(f"study {settings.study!r} exists and minimizes; ind_sb3 studies maximize the score")
     identity = settings.identity()
     recorded = study.user_attrs.get("ind_sb3")
     if recorded is None:
@@ -385,9 +382,7 @@ def _is_divergence(exc: BaseException) -> bool:
     # torch distributions raise ValueError ("... found invalid values: tensor([[nan, ...") and
     # torch.multinomial RuntimeError ("probability tensor contains either inf, nan or element < 0") when a
     # network blew up.
-    return isinstance(exc, ValueError | RuntimeError | FloatingPointError) and bool(
-        _NON_FINITE.search(str(exc))
-    )
+    return isinstance(exc, ValueError | RuntimeError | FloatingPointError) and bool(_NON_FINITE.search(str(exc)))
 
 
 def _check_finite(models: Mapping[str, BaseAlgorithm]) -> None:
@@ -472,9 +467,7 @@ def train_and_evaluate(
 
         coordinator = Coordinator(env, models, seed=exp.seed, algos=algos)
         try:
-            coordinator.learn(
-                episodes=exp.episodes, timesteps=exp.timesteps, on_episode=on_episode, progress=progress
-            )
+            coordinator.learn(episodes=exp.episodes, timesteps=exp.timesteps, on_episode=on_episode, progress=progress)
         except (ValueError, RuntimeError, FloatingPointError) as exc:
             if _is_divergence(exc):
                 raise Diverged(str(exc).strip().splitlines()[0]) from exc
@@ -502,15 +495,11 @@ class Objective:
     def _check_budget(self, trial: optuna.Trial) -> None:
         # MaxTrialsCallback stops a worker after a trial; two workers finishing at the same moment can both
         # see budget left and both start one. Trial numbers are unique, so the lower numbers win.
-        ahead = sum(
-            1 for t in trial.study.get_trials(deepcopy=False, states=BUDGET_STATES) if t.number < trial.number
-        )
+        ahead = sum(1 for t in trial.study.get_trials(deepcopy=False, states=BUDGET_STATES) if t.number < trial.number)
         if ahead >= self.settings.trials:
             trial.set_user_attr("over_budget", True)
             trial.study.stop()
-            raise _OverBudget(
-                f"trial {trial.number} started after the budget of {self.settings.trials} was used"
-            )
+            raise _OverBudget(f"trial {trial.number} started after the budget of {self.settings.trials} was used")
 
     def __call__(self, trial: optuna.Trial) -> float:
         trial.set_user_attr("worker", _worker_id())
@@ -776,22 +765,13 @@ def print_summary(study: optuna.Study, settings: TuneSettings, budget: int | Non
 # ------------------------------------------------------------------------------------------------------------
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports a bad command line in one line (exit code 2), not a usage dump."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = ArgumentParser(
         prog="python -m ind_sb3.tune",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument(
-        "--algo", required=True, help="dqn (tunes idqn) or ppo (tunes ippo); every agent uses it"
-    )
+    parser.add_argument("--algo", required=True, help="dqn (tunes idqn) or ppo (tunes ippo); every agent uses it")
     parser.add_argument(
         "--config", default="experiments/paper.yaml", help="experiment YAML (default: experiments/paper.yaml)"
     )
@@ -810,9 +790,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--workers", type=int, default=1, help="worker processes on this machine (default 1)")
     parser.add_argument("--timeout", type=float, help="seconds after which workers start no new trial")
     budget = parser.add_mutually_exclusive_group()
-    budget.add_argument(
-        "--episodes", type=int, help="per-trial budget in shared episodes (default: the YAML's)"
-    )
+    budget.add_argument("--episodes", type=int, help="per-trial budget in shared episodes (default: the YAML's)")
     budget.add_argument("--timesteps", type=int, help="per-trial budget per model in timesteps")
     parser.add_argument("--eval-episodes", type=int, default=20, help="episodes per evaluation (default 20)")
     parser.add_argument(
@@ -828,9 +806,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"evaluation seed (default {TUNING_EVAL_SEED}: scenes the benchmark does not evaluate on)",
     )
     parser.add_argument("--pruner", default="median", help="median (default), halving or none")
-    parser.add_argument(
-        "--startup-trials", type=int, default=5, help="median pruner: trials never pruned (default 5)"
-    )
+    parser.add_argument("--startup-trials", type=int, default=5, help="median pruner: trials never pruned (default 5)")
     parser.add_argument(
         "--sampler-seed",
         type=int,
@@ -859,9 +835,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="RDB storages: a running trial without heartbeat for this long is failed and retried "
         "(default: 3 heartbeats)",
     )
-    parser.add_argument(
-        "--max-retry", type=int, default=3, help="retries of a failed (killed) trial (default 3)"
-    )
+    parser.add_argument("--max-retry", type=int, default=3, help="retries of a failed (killed) trial (default 3)")
     parser.add_argument("--report", action="store_true", help="only write the outputs of the stored study")
     return parser
 
@@ -967,14 +941,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
         settings = settings_from_args(args, argv)
-        if (
-            args.report
-            and storage_kind(settings.storage) == "journal"
-            and not Path(settings.storage).exists()
-        ):
-            raise ConfigError(
-                f"no study {settings.study!r}: journal file {settings.storage!r} does not exist"
-            )
+        if args.report and storage_kind(settings.storage) == "journal" and not Path(settings.storage).exists():
+            raise ConfigError(f"no study {settings.study!r}: journal file {settings.storage!r} does not exist")
         storage = open_storage(settings)
         if args.report:
             try:
@@ -1001,9 +969,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         try:
             if used < settings.trials:
-                failed_workers = run_workers(
-                    settings, existing=len(study.trials), remaining=settings.trials - used
-                )
+                failed_workers = run_workers(settings, existing=len(study.trials), remaining=settings.trials - used)
         except KeyboardInterrupt:
             interrupted = True
         study = optuna.load_study(study_name=settings.study, storage=storage)
@@ -1017,9 +983,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if exported is None:
         print("no completed trial yet: nothing exported")
     if failed_workers:
-        print(
-            f"error: {failed_workers} worker process(es) failed (see their messages above)", file=sys.stderr
-        )
+        print(f"error: {failed_workers} worker process(es) failed (see their messages above)", file=sys.stderr)
         return 1
     return 130 if interrupted else 0
 
