@@ -1,0 +1,32 @@
+"""Long learning checks (``pytest -m slow``): the independent learners really learn.
+
+Each check trains on light traffic (no spawn crashes, so the score measures driving) and compares the greedy
+policy with the untrained policy of the same seed and with the random baseline on the same held-out scenes.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ind_sb3.config import load_experiment
+from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.evaluate import ModelPolicy, RandomPolicy, evaluate_policy, evaluation_seeds, summarize_episodes
+from ind_sb3.training import build_models, train
+
+pytestmark = pytest.mark.slow
+
+
+def joint_score(policy, exp, episodes=30):
+    env = HighwayMultiAgentEnv(exp.env_id, exp.env)
+    result = evaluate_policy(policy, env, evaluation_seeds(0, episodes))
+    return summarize_episodes(result.frame())["joint"]["score"]
+
+
+@pytest.mark.parametrize(("algo", "episodes"), [("dqn", 250), ("ppo", 250)])
+def test_independent_learners_beat_untrained_and_random(algo, episodes):
+    exp = load_experiment("experiments/light_traffic.yaml", [f"episodes={episodes}", f"algo={algo}"])
+    trained = joint_score(ModelPolicy(train(exp).models, f"i{algo}"), exp)
+    untrained = joint_score(ModelPolicy(build_models(exp, HighwayMultiAgentEnv(exp.env_id, exp.env)), "init"), exp)
+    random = joint_score(RandomPolicy(0), exp)
+    assert trained > untrained + 1.0, (trained, untrained)
+    assert trained > random + 1.0, (trained, random)
