@@ -12,7 +12,7 @@ interleaved, rotating the order, so that machine noise hits all three alike; rat
 CPU time (other processes on a shared machine then matter less) and the ratios are computed per
 repetition, then their median is printed.
 
-Usage: ``python benchmarks/bench_env.py [--seeds 8] [--repeats 3] [--quick]``
+Usage: ``python benchmarks/bench_env.py [--seeds 6] [--repeats 3] [--quick]``
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ def run_ours(env: HighwayMultiAgentEnv, seeds: list[int], plan: Plan) -> tuple[i
 def main(argv: list[str] | None = None) -> None:
     """Time the three envs side by side and print steps/s and the speed-ups."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=8, help="episodes (one per seed) per repetition")
+    parser.add_argument("--seeds", type=int, default=6, help="episodes (one per seed) per repetition")
     parser.add_argument("--repeats", type=int, default=3, help="interleaved repetitions")
     parser.add_argument("--max-steps", type=int, default=40, help="decision steps per episode at most")
     parser.add_argument("--quick", action="store_true", help="2 seeds, 1 repetition")
