@@ -78,7 +78,7 @@ from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
 from highway_env.vehicle.kinematics import Vehicle
-from highway_env.vehicle.objects import Landmark, Obstacle, RoadObject
+from highway_env.vehicle.objects import Landmark, Obstacle
 
 __all__ = ["install", "is_installed"]
 
@@ -183,8 +183,6 @@ _INSTANCE_OVERRIDES = frozenset((*_IDM_METHODS, "create_from"))
 _LANE_OVERRIDES = frozenset(_LANE_METHODS)
 
 _F8 = np.dtype(np.float64)
-_TWO_PI = 2 * np.pi
-_HALF_PI_4 = np.pi / 4
 #: Relative margin of the collision pre-filters (rounding differences are below 1e-14 relative).
 _MARGIN = 1e-9
 
@@ -239,11 +237,9 @@ def _probe_clip() -> Callable[[Any, Any, Any], Any]:
     return _clip_fast
 
 
-def _qualified(owner: type | None, name: str, obj: Any) -> tuple[str, Any]:
-    """The digest key and the function object behind a class attribute (a property's getter) or util."""
+def _qualified(obj: Any) -> tuple[str, Any]:
+    """The digest key (qualified name) and the function behind a class attribute (a property's getter)."""
     func = obj.fget if isinstance(obj, property) else obj
-    if owner is None:
-        return f"utils.{name}", func
     return str(getattr(func, "__qualname__", "?")), func
 
 
@@ -256,7 +252,7 @@ def _verify_stock() -> dict[str, Any]:
     for owner, names in _MIRRORED:
         for name in names:
             obj = getattr(owner, name, None)
-            key, func = _qualified(owner, name, obj)
+            key, func = _qualified(obj)
             expected.append((owner, name, obj))
             if key not in _STOCK_DIGESTS:
                 problems.append(f"{owner.__name__}.{name} resolves to {key}")
@@ -1144,7 +1140,3 @@ def install(env: Any) -> None:
     env._reset = _ResetHook(env, env.__dict__.get("_reset"))
     if env.road is not None:
         _install_road(env.road)
-
-
-# Keep the names of the stock classes used only for documentation and checks importable for the tests.
-_STOCK_CLASSES: tuple[type, ...] = (RoadObject, Vehicle, ControlledVehicle, MDPVehicle, IDMVehicle)
