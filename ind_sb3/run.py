@@ -167,8 +167,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 
+    import torch
+
     from ind_sb3.training import train_into
 
+    # The networks are tiny: one intra-op thread is fastest (a second one made a gradient step in the main
+    # thread, as in parameter-sharing training, several times slower here) and leaves the other core free.
+    torch.set_num_threads(1)
     resolve_hyperparams(exp)
     budget = f"{exp.episodes} episodes" if exp.episodes is not None else f"{exp.timesteps} timesteps per model"
     learners = f"one shared {exp.algo[0]} model" if args.shared else ",".join(exp.algo)
