@@ -223,7 +223,7 @@ DEFAULT_EXPERIMENT: dict[str, Any] = {
     "env_id": "highway-v0",
     "env": {"vehicles_density": 1, "duration": 30},
     "algo": "dqn",
-    "episodes": 60,
+    "episodes": 120,
     "seed": 0,
 }
 
