@@ -184,9 +184,7 @@ def test_concurrent_processes_lose_no_row(tmp_path: Path) -> None:
     workers, per_worker = 4, 25
     ctx = multiprocessing.get_context("fork")
     barrier = ctx.Barrier(workers)
-    procs = [
-        ctx.Process(target=_append_many, args=(str(path), w, per_worker, barrier)) for w in range(workers)
-    ]
+    procs = [ctx.Process(target=_append_many, args=(str(path), w, per_worker, barrier)) for w in range(workers)]
     for p in procs:
         p.start()
     for p in procs:
@@ -315,9 +313,7 @@ def _good_line(**overrides: Any) -> str:
         "empty-algo",
     ],
 )
-def test_malformed_files_raise_one_clear_line(
-    tmp_path: Path, content: str | bytes | None, match: str
-) -> None:
+def test_malformed_files_raise_one_clear_line(tmp_path: Path, content: str | bytes | None, match: str) -> None:
     path = tmp_path / "lb.csv"
     if isinstance(content, bytes):
         path.write_bytes(content)
@@ -405,11 +401,7 @@ def test_summarize_counts_a_rerun_seed_once_and_skips_missing_values() -> None:
 
 
 def test_summarize_puts_the_lowest_crash_rate_first() -> None:
-    rows = [
-        {"algo": a, "seed": s, "crash_rate": c}
-        for a, c in (("safe", 0.1), ("reckless", 0.6))
-        for s in range(3)
-    ]
+    rows = [{"algo": a, "seed": s, "crash_rate": c} for a, c in (("safe", 0.1), ("reckless", 0.6)) for s in range(3)]
     summary = summarize(_frame(rows), metric="crash_rate", reps=200)
     assert summary["algo"].tolist() == ["safe", "reckless"]
     assert summary.attrs["higher_is_better"] is False
@@ -421,11 +413,7 @@ def test_summarize_rejects_unknown_metric() -> None:
 
 
 def test_to_markdown_formats_point_and_interval() -> None:
-    rows = [
-        {"algo": a, "seed": s, "score": base + s}
-        for a, base in (("dqn", 10.0), ("pp|o", 30.0))
-        for s in range(4)
-    ]
+    rows = [{"algo": a, "seed": s, "score": base + s} for a, base in (("dqn", 10.0), ("pp|o", 30.0)) for s in range(4)]
     table = to_markdown(summarize(_frame(rows), reps=300))
     lines = table.splitlines()
     assert lines[0] == "| rank | algo | seeds | IQM score [95% CI] | mean score [95% CI] | std |"
@@ -438,9 +426,7 @@ def test_to_markdown_formats_point_and_interval() -> None:
 
 
 def test_to_markdown_shows_experiment_when_several() -> None:
-    rows = [
-        {"experiment": e, "algo": "dqn", "seed": s, "crash_rate": 0.05} for e in ("a", "b") for s in range(2)
-    ]
+    rows = [{"experiment": e, "algo": "dqn", "seed": s, "crash_rate": 0.05} for e in ("a", "b") for s in range(2)]
     table = to_markdown(summarize(_frame(rows), metric="crash_rate", reps=50))
     assert table.splitlines()[0].startswith("| rank | experiment | algo |")
     assert "| 1 | a | dqn | 2 | 0.050 [0.050, 0.050] |" in table  # small values get more decimals

@@ -80,9 +80,7 @@ COMBOS = _option_combinations()
 def _combo_id(combo: dict[str, Any]) -> str:
     """Short readable id of an option combination."""
     parts = [f"f{FEATURE_SETS.index(combo['features'])}"]
-    parts += [
-        f"{name[:6]}={value}" for name, value in combo.items() if name not in ("features", "features_range")
-    ]
+    parts += [f"{name[:6]}={value}" for name, value in combo.items() if name not in ("features", "features_range")]
     parts.append("customrange" if combo["features_range"] else "lazyrange")
     return ",".join(parts)
 
@@ -271,9 +269,7 @@ def _boundary_state(traffic_states: list[AbstractEnv]) -> tuple[AbstractEnv, lis
     for vehicle, position in zip(others, placed, strict=False):
         vehicle.position = np.asarray(position, dtype=np.float64)
     state.road.objects.append(Obstacle(state.road, lane.position(ego_long + behind, ego_lat)))
-    state.road.objects.append(
-        Obstacle(state.road, ego.position + distance * np.array([np.cos(0.2), -np.sin(0.2)]))
-    )
+    state.road.objects.append(Obstacle(state.road, ego.position + distance * np.array([np.cos(0.2), -np.sin(0.2)])))
     return state, others[: len(placed)]
 
 
@@ -337,9 +333,7 @@ def test_fallback_for_custom_to_dict_and_unknown_features(traffic_states: list[A
     obs = KinematicsObserver(state, config).observe([ego])[0]
     assert np.float32(other.position[0] + 0.125) in obs[:, 1]
     # The stock code raises KeyError for features that to_dict does not produce; so must we.
-    assert_same_observations(
-        state, {"type": "Kinematics", "features": ["x", "speed"]}, [ego], expect_error=True
-    )
+    assert_same_observations(state, {"type": "Kinematics", "features": ["x", "speed"]}, [ego], expect_error=True)
     with pytest.raises(KeyError):
         KinematicsObserver(state, {"type": "Kinematics", "features": ["x", "speed"]}).observe([ego])
 
@@ -396,9 +390,7 @@ def _assert_obs_equal(expected: Any, actual: Any) -> None:
         assert exp.dtype == act.dtype and exp.tobytes() == act.tobytes()
 
 
-@pytest.mark.parametrize(
-    ("order", "multi"), [("sorted", True), ("shuffled", True), ("shuffled", False)], ids=str
-)
+@pytest.mark.parametrize(("order", "multi"), [("sorted", True), ("shuffled", True), ("shuffled", False)], ids=str)
 def test_whole_trajectories(order: str, multi: bool) -> None:
     """Two identically seeded envs, stock vs ours, same actions: same observations at every step.
 
@@ -407,9 +399,7 @@ def test_whole_trajectories(order: str, multi: bool) -> None:
     """
     observation_config = {"type": "Kinematics", "features": PAPER_FEATURES, "order": order}
     if multi:
-        config = _paper_config(
-            observation={"type": "MultiAgentObservation", "observation_config": observation_config}
-        )
+        config = _paper_config(observation={"type": "MultiAgentObservation", "observation_config": observation_config})
     else:
         config = {
             "vehicles_count": 12,
@@ -429,19 +419,14 @@ def test_whole_trajectories(order: str, multi: bool) -> None:
         actual, _ = our_env.reset(seed=11 + episode, options=options)
         _assert_obs_equal(expected, actual)
         for step_actions in actions[episode * 8 : (episode + 1) * 8]:
-            action: Any = (
-                tuple(int(a) for a in step_actions[:n_controlled]) if multi else int(step_actions[0])
-            )
+            action: Any = tuple(int(a) for a in step_actions[:n_controlled]) if multi else int(step_actions[0])
             expected, reward_s, term_s, trunc_s, _ = stock_env.step(action)
             actual, reward_o, term_o, trunc_o, _ = our_env.step(action)
             _assert_obs_equal(expected, actual)
             assert (reward_s, term_s, trunc_s) == (reward_o, term_o, trunc_o)
             # Keep stepping after a crash: the crashed scene is still a valid state to compare.
             steps += 1
-        assert (
-            stock_env.unwrapped.np_random.bit_generator.state
-            == our_env.unwrapped.np_random.bit_generator.state
-        )
+        assert stock_env.unwrapped.np_random.bit_generator.state == our_env.unwrapped.np_random.bit_generator.state
     assert steps == 24
     stock_env.close()
     our_env.close()

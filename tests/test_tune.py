@@ -98,9 +98,7 @@ def tune_args(paths: dict[str, Path], *extra: str, algo: str = "dqn") -> list[st
 
 
 def load(paths: dict[str, Path], name: str = "tiny-dqn") -> optuna.Study:
-    storage = optuna.storages.JournalStorage(
-        optuna.storages.journal.JournalFileBackend(str(paths["storage"]))
-    )
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(paths["storage"])))
     return optuna.load_study(study_name=name, storage=storage)
 
 
@@ -207,9 +205,7 @@ def test_pruned_trials_stop_training_early(tiny, monkeypatch):
 
 
 def test_nan_score_prunes_instead_of_crashing(tiny, monkeypatch, capsys):
-    monkeypatch.setattr(
-        tune, "evaluate_models", lambda *args: {"joint": {"score": math.nan, "crash_rate": 0.0}}
-    )
+    monkeypatch.setattr(tune, "evaluate_models", lambda *args: {"joint": {"score": math.nan, "crash_rate": 0.0}})
     assert tune.main(tune_args(tiny, "--trials", "2")) == 0
     trials = load(tiny).trials
     assert [t.state for t in trials] == [TrialState.PRUNED, TrialState.PRUNED]

@@ -43,9 +43,7 @@ def _server_reachable() -> str | None:
     import psycopg2
 
     try:
-        connection = psycopg2.connect(
-            host="127.0.0.1", port=5432, user="postgres", dbname="test", connect_timeout=3
-        )
+        connection = psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname="test", connect_timeout=3)
     except psycopg2.OperationalError as exc:
         return str(exc).strip().splitlines()[0]
     connection.close()

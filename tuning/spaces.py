@@ -81,9 +81,7 @@ def sample_dqn(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
         "learning_starts": trial.suggest_categorical("learning_starts", [50, 200, 500, 1000, 2000]),
         "exploration_fraction": trial.suggest_float("exploration_fraction", 0.05, 0.5),
         "exploration_final_eps": trial.suggest_float("exploration_final_eps", 0.01, 0.2),
-        "target_update_interval": trial.suggest_categorical(
-            "target_update_interval", [10, 50, 100, 500, 1000]
-        ),
+        "target_update_interval": trial.suggest_categorical("target_update_interval", [10, 50, 100, 500, 1000]),
         "train_freq": train_freq,
         "gradient_steps": max(train_freq // subsample_steps, 1),
     }
