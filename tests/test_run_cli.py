@@ -175,3 +175,30 @@ def test_cli_errors_have_no_traceback(tmp_path):
         assert proc.returncode == 2, proc.stderr
         assert "Traceback" not in proc.stderr and proc.stderr.startswith("error: ")
         assert proc.stderr.count("\n") == 1
+
+
+def test_shared_run_writes_one_model_that_evaluates(tmp_path):
+    from ind_sb3.evaluate import main as evaluate_main
+
+    assert main(["--shared", "--algo", "dqn", "--episodes", "2", "--out", str(tmp_path), *TINY]) == 0
+    folder = run_folder(tmp_path)
+    assert folder.name.startswith("default__ps-dqn__s0__")
+    assert sorted(p.name for p in (folder / "models").iterdir()) == ["shared.zip"]
+    assert "--shared" in (folder / "command.txt").read_text()
+    assert evaluate_main([str(folder), "--episodes", "2"]) == 0
+    assert len(pd.read_csv(folder / "eval.csv")) == 6
+
+
+def test_shared_needs_one_algorithm(tmp_path, capsys):
+    assert main(["--shared", "--algo", "dqn,ppo,dqn", "--out", str(tmp_path)]) == 2
+    assert "--shared trains one model for all agents" in capsys.readouterr().err
+
+
+def test_edited_derived_agents_block_is_rejected(tmp_path, capsys):
+    assert main(["--episodes", "1", "--out", str(tmp_path / "a"), *TINY]) == 0
+    config = run_folder(tmp_path / "a") / "config.yaml"
+    data = yaml.safe_load(config.read_text())
+    data["agents"][0]["kwargs"]["gamma"] = 0.5
+    config.write_text(yaml.safe_dump(data))
+    assert main(["--config", str(config), "--out", str(tmp_path / "b")]) == 2
+    assert "'agents' is derived" in capsys.readouterr().err
