@@ -128,11 +128,16 @@ def validate_hyperparams(algo: str, hyperparams: Mapping[str, Any]) -> None:
         _check_type(algo, key, value, accepted[key])
 
 
+def resolved_hyperparams(algo: str, hyperparams: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """ind_sb3's defaults for ``algo`` with the user's overrides: what a run folder records."""
+    return {**DEFAULT_HYPERPARAMS[algo], **(hyperparams or {})}
+
+
 def model_kwargs(
     algo: str, hyperparams: Mapping[str, Any] | None = None, extractor: Mapping[str, Any] | None = None
 ) -> dict[str, Any]:
     """The SB3 constructor kwargs of one agent: ind_sb3's defaults, the user's overrides, the paper's CNN."""
-    kwargs = {**DEFAULT_HYPERPARAMS[algo], **(hyperparams or {})}
+    kwargs = resolved_hyperparams(algo, hyperparams)
     for key in (
         "buffer_size",
         "batch_size",

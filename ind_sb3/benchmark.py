@@ -80,7 +80,7 @@ def parse_method(method: str) -> tuple[str, list[str] | str]:
 
 def cell_experiment(cell: Cell) -> ExperimentConfig:
     """The validated experiment of a cell: the YAML, with the cell's method, seed and budget."""
-    from ind_sb3.agents import DEFAULT_HYPERPARAMS
+    from ind_sb3.run import resolve_hyperparams
 
     data: dict[str, Any] = load_yaml(cell.config_path)
     data.pop("agents", None)
@@ -95,7 +95,7 @@ def cell_experiment(cell: Cell) -> ExperimentConfig:
     if data.get("episodes") is None and data.get("timesteps") is None:
         data["episodes"] = 1  # baselines do not train; a budget keeps the config valid
     exp = load_experiment(base=data)
-    exp.hyperparams = {a: {**DEFAULT_HYPERPARAMS[a], **exp.hyperparams.get(a, {})} for a in sorted(set(exp.algo))}
+    resolve_hyperparams(exp)
     return exp
 
 

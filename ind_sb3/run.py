@@ -142,11 +142,9 @@ class _ProgressBar:
 
 def resolve_hyperparams(exp: ExperimentConfig) -> None:
     """Write ind_sb3's defaults into ``exp.hyperparams``, so a run folder reruns the same if the defaults change."""
-    from ind_sb3.agents import DEFAULT_HYPERPARAMS
+    from ind_sb3.agents import resolved_hyperparams
 
-    exp.hyperparams = {
-        algo: {**DEFAULT_HYPERPARAMS[algo], **exp.hyperparams.get(algo, {})} for algo in sorted(set(exp.algo))
-    }
+    exp.hyperparams = {algo: resolved_hyperparams(algo, exp.hyperparams.get(algo)) for algo in sorted(set(exp.algo))}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

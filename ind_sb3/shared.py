@@ -244,9 +244,9 @@ def shared_config(exp: ExperimentConfig, algo: str) -> dict[str, Any]:
     defaults change), plus ``shared: "shared"`` naming the one model; every agent's recorded seed is the run seed,
     the shared model's seed.
     """
-    from ind_sb3.agents import DEFAULT_HYPERPARAMS
+    from ind_sb3.agents import resolved_hyperparams
 
-    full = {**DEFAULT_HYPERPARAMS[algo], **exp.hyperparams.get(algo, {})}
+    full = resolved_hyperparams(algo, exp.hyperparams.get(algo))
     data = dataclasses.replace(exp, algo=[algo] * exp.n_agents, hyperparams={algo: full}).to_dict()
     for spec in data["agents"]:
         spec["seed"] = exp.seed
