@@ -101,11 +101,6 @@ class HighwayMultiAgentEnv(ParallelEnv):
     def action_space(self, agent: AgentID) -> spaces.Space:
         return self.action_spaces[agent]
 
-    @property
-    def vehicles(self) -> list[Any]:
-        """The controlled vehicles, vehicle i driven by ``agent_i``."""
-        return list(self.core.controlled_vehicles)
-
     def _observe(self) -> tuple[np.ndarray, ...]:
         if self._observer is None:
             return tuple(self.core.observation_type.observe())
