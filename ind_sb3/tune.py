@@ -263,8 +263,19 @@ def _budget(exp: ExperimentConfig) -> int:
     return budget
 
 
+def default_point(settings: TuneSettings) -> dict[str, Any]:
+    """The raw parameters of ind_sb3's defaults in the study's space (per agent: one copy per agent prefix)."""
+    point = spaces.DEFAULT_POINTS.get(settings.algo, {})
+    if not settings.per_agent:
+        return dict(point)
+    agents = [f"agent_{i}" for i in range(settings.experiment_config().n_agents)]
+    return {f"{agent}.{name}": value for agent in agents for name, value in point.items()}
+
+
 def create_or_load_study(settings: TuneSettings, storage: BaseStorage) -> optuna.Study:
     """Create the study, or load it to resume; a resumed study must have been created with the same setup.
+
+    A new study's first trial is ind_sb3's defaults (:data:`tuning.spaces.DEFAULT_POINTS`), enqueued.
 
     :raises ConfigError: when the stored study was created with another algorithm, budget, evaluation or env
     """
@@ -275,6 +286,9 @@ def create_or_load_study(settings: TuneSettings, storage: BaseStorage) -> optuna
     recorded = study.user_attrs.get("ind_sb3")
     if recorded is None:
         study.set_user_attr("ind_sb3", identity)
+        point = default_point(settings)
+        if point:
+            study.enqueue_trial(point, user_attrs={"defaults": True})
     elif recorded != identity:
         key = next(k for k in identity if recorded.get(k) != identity[k])
         raise ConfigError(
@@ -562,6 +576,7 @@ def _trial_printer(worker: int) -> Callable[[optuna.Study, FrozenTrial], None]:
             what = trial.state.name.lower()
         retried = RetryHeartbeatStaleTrialCallback.retried_trial_number(trial)
         retry = f" (retry of trial {retried})" if retried is not None else ""
+        retry += " (ind_sb3's defaults)" if attrs.get("defaults") else ""
         print(
             f"trial {trial.number}{retry} [worker {worker}]: {what}, crash rate "
             f"{attrs.get('crash_rate', float('nan')):.0%}, {attrs.get('train_episodes', 0)} episodes in "

@@ -17,8 +17,9 @@ import yaml
 from optuna.trial import TrialState
 
 from ind_sb3 import tune
-from ind_sb3.agents import ALGORITHMS, validate_hyperparams
+from ind_sb3.agents import ALGORITHMS, DEFAULT_HYPERPARAMS, validate_hyperparams
 from ind_sb3.config import load_experiment
+from ind_sb3.features import EXTRACTOR_DEFAULTS
 from tuning import spaces
 
 TINY_EXPERIMENT: dict[str, Any] = {
@@ -72,6 +73,8 @@ def tiny(paths: dict[str, Path], monkeypatch: pytest.MonkeyPatch) -> dict[str, P
     """``paths``, with the tiny search spaces in place of the real ones."""
     monkeypatch.setitem(spaces.SPACES, "dqn", tiny_dqn)
     monkeypatch.setitem(spaces.SPACES, "ppo", tiny_ppo)
+    monkeypatch.setitem(spaces.DEFAULT_POINTS, "dqn", {"learning_rate": 1e-3, "one_minus_gamma": 0.2})
+    monkeypatch.setitem(spaces.DEFAULT_POINTS, "ppo", {"learning_rate": 1e-3})
     return paths
 
 
@@ -115,6 +118,10 @@ def test_study_end_to_end_outputs_export_and_resume(tiny, capsys):
     assert tune.main(args) == 0
     study = load(tiny)
     assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 3
+    # The first trial is the enqueued default point, the others are sampled.
+    assert study.trials[0].params == {"learning_rate": 1e-3, "one_minus_gamma": 0.2}
+    assert study.trials[0].user_attrs["defaults"] is True
+    assert not any("defaults" in t.user_attrs for t in study.trials[1:])
     for trial in study.trials:
         assert sorted(trial.intermediate_values) == [2, 4]  # evaluations at half and all of the 4 episodes
         assert trial.value == trial.user_attrs["scores"][-1] == trial.intermediate_values[4]
@@ -162,6 +169,7 @@ def test_study_end_to_end_outputs_export_and_resume(tiny, capsys):
     # A larger budget continues the study.
     assert tune.main(tune_args(tiny, "--trials", "4")) == 0
     assert [t.number for t in finished(load(tiny))] == [0, 1, 2, 3]
+    assert sum("defaults" in t.user_attrs for t in load(tiny).trials) == 1  # enqueued once, not per run
 
 
 def test_worker_processes_share_the_journal_study_and_its_budget(paths):
@@ -251,6 +259,9 @@ def test_per_agent_ppo_samples_one_set_per_agent(tiny):
     per_agent = trial.user_attrs["per_agent_hyperparams"]
     assert per_agent["agent_0"]["learning_rate"] == trial.params["agent_0.learning_rate"]
     assert per_agent["agent_1"]["learning_rate"] == trial.params["agent_1.learning_rate"]
+    assert trial.params == {"agent_0.learning_rate": 1e-3, "agent_1.learning_rate": 1e-3}  # the default point
+    sampled = study.trials[1].params
+    assert sampled["agent_0.learning_rate"] != sampled["agent_1.learning_rate"]  # one draw per agent
     exp = load_experiment(tiny["export"])
     best = study.best_trial
     assert exp.tag == "tuned-per-agent" and exp.algo == ["ppo", "ppo"]
@@ -328,6 +339,32 @@ def test_search_spaces_only_produce_valid_hyperparameters(algo):
             assert 1 <= hyperparams["gradient_steps"] <= hyperparams["train_freq"]
         assert 0.7 <= hyperparams["gamma"] <= 0.999
         study.tell(trial, 0.0)
+
+
+class RecordingTrial(optuna.trial.FixedTrial):
+    """A fixed trial that records which parameters the space asked for."""
+
+    def __init__(self, params: dict[str, Any]) -> None:
+        super().__init__(params)
+        self.asked: list[str] = []
+
+    def _suggest(self, name: str, distribution: Any) -> Any:
+        self.asked.append(name)
+        return super()._suggest(name, distribution)
+
+
+@pytest.mark.parametrize("algo", sorted(ALGORITHMS))
+def test_default_point_gives_the_default_hyperparameters(algo):
+    trial = RecordingTrial(spaces.DEFAULT_POINTS[algo])
+    hyperparams, extractor = spaces.SPACES[algo](trial)
+    assert sorted(trial.asked) == sorted(spaces.DEFAULT_POINTS[algo])  # every raw value used, none missing
+    expected = dict(DEFAULT_HYPERPARAMS[algo])
+    if algo == "ppo":
+        assert hyperparams.pop("ent_coef") == pytest.approx(0.0, abs=1e-8)
+        expected.pop("ent_coef")
+    assert {k: hyperparams[k] for k in expected} == expected
+    assert set(hyperparams) == set(expected)
+    assert extractor == {key: EXTRACTOR_DEFAULTS[key] for key in ("n_filters", "features_dim")}
 
 
 def test_evaluation_points_are_evenly_spaced_and_end_at_the_budget():

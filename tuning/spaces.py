@@ -114,3 +114,36 @@ def sample_ppo(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
 
 #: Search space per algorithm (a key of :data:`ind_sb3.agents.ALGORITHMS`).
 SPACES: dict[str, Space] = {"dqn": sample_dqn, "ppo": sample_ppo}
+
+_WIDTHS = {"n_filters_pow": 6, "features_dim_pow": 6}  # the paper's 64 maps and 64 units
+
+#: The raw values under which each space gives ind_sb3's defaults (:data:`ind_sb3.agents.DEFAULT_HYPERPARAMS`,
+#: the paper's CNN). A new study runs this point as its first trial (``optuna.Study.enqueue_trial``), so its
+#: best trial is never worse than the defaults on the study's own objective, and the trials table shows what
+#: tuning gained. PPO's ``ent_coef`` 0 is outside the log scale; its point has the scale's floor, 1e-8.
+DEFAULT_POINTS: dict[str, dict[str, Any]] = {
+    "dqn": {
+        "train_freq": 1,
+        "subsample_steps": 1,
+        "learning_rate": 5e-4,
+        "one_minus_gamma": 0.2,
+        "batch_size_pow": 5,
+        "buffer_size": 15_000,
+        "learning_starts": 200,
+        "exploration_fraction": 0.3,
+        "exploration_final_eps": 0.05,
+        "target_update_interval": 50,
+        **_WIDTHS,
+    },
+    "ppo": {
+        "n_steps_pow": 9,
+        "learning_rate": 5e-4,
+        "batch_size_pow": 6,
+        "n_epochs": 10,
+        "one_minus_gamma": 0.2,
+        "one_minus_gae_lambda": 0.05,
+        "clip_range": 0.2,
+        "ent_coef": 1e-8,
+        **_WIDTHS,
+    },
+}
