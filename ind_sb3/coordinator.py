@@ -7,9 +7,12 @@ semantics), does whatever SB3 does at that point (store the transition, train on
 next action) and hands back its next action; then the shared env steps once with the joint action.
 
 Learning therefore happens in SB3's own code paths, whatever the algorithm: replay buffers, rollouts, GAE,
-schedules, target updates, exploration and logging are SB3's. The models run in threads only so that each can
-keep its own ``learn()`` call stack: exactly one thread runs at any time (a strict hand-off), so runs are
-deterministic.
+schedules, target updates, exploration and logging are SB3's. Each model's ``learn()`` runs in its own greenlet
+(a coroutine with its own call stack, in the caller's thread): the coordinator switches to an agent's greenlet,
+which runs until it asks the env for the next step and switches back. Exactly one of them runs at any time, so
+runs are deterministic, and the hand-off costs a function call, not a thread switch (threads handing off to
+each other across cores made one-agent training about 20% slower than SB3's own ``learn()`` on an idle
+2-core machine).
 
 This is the only module that relies on how SB3 drives a VecEnv (``learn`` = ``_setup_learn`` then
 ``collect_rollouts`` / ``train``: ``reset()`` once, then ``step_async`` + ``step_wait`` per step).
@@ -18,13 +21,13 @@ This is the only module that relies on how SB3 drives a VecEnv (``learn`` = ``_s
 from __future__ import annotations
 
 import dataclasses
-import queue
-import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
+import torch
+from greenlet import GreenletExit, getcurrent, greenlet
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
@@ -43,11 +46,24 @@ class _StopLearning(BaseException):
 _STOP = object()
 
 
+def _switch(target: greenlet, *value: Any) -> Any:
+    """Switch to ``target`` with ``value`` (nothing to start it); return what this greenlet is resumed with.
+
+    Torch's grad mode is per thread, so it is saved and restored around the switch: a model that switches out
+    inside a ``no_grad`` block does not turn gradients off for the others.
+    """
+    grad_enabled = torch.is_grad_enabled()
+    try:
+        return target.switch(*value)
+    finally:
+        torch.set_grad_enabled(grad_enabled)
+
+
 class AgentVecEnv(VecEnv):
     """One agent's view of the shared env as a single-env SB3 ``VecEnv``.
 
-    Called from the agent's thread: ``reset`` and ``step_wait`` post a request to the coordinator and block until
-    it answers with the agent's slice of the shared env.
+    Called from the agent's greenlet: ``reset`` and ``step_wait`` switch to the coordinator with a request and
+    return the agent's slice of the shared env that the coordinator resumes them with.
 
     :param observation_space: the agent's observation space
     :param action_space: the agent's action space
@@ -56,14 +72,14 @@ class AgentVecEnv(VecEnv):
     render_mode = None
 
     def __init__(self, observation_space: spaces.Space, action_space: spaces.Space) -> None:
-        self._requests: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
-        self._replies: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._coordinator: greenlet | None = None
         self._actions: np.ndarray | None = None
         super().__init__(1, observation_space, action_space)
 
     def _ask(self, kind: str, payload: Any) -> Any:
-        self._requests.put((kind, payload))
-        reply = self._replies.get()
+        if self._coordinator is None:
+            raise RuntimeError("an AgentVecEnv is driven by a Coordinator: call Coordinator.learn, not model.learn")
+        reply = _switch(self._coordinator, (kind, payload))
         if reply is _STOP:
             raise _StopLearning
         return reply
@@ -112,8 +128,19 @@ def _follow_episode_budget(model: BaseAlgorithm, fraction_done: float) -> None:
     model._total_timesteps = max(steps, round(steps / target))
 
 
+_unfinished = 0  # learn() calls started by a coordinator whose end it has not received
+
+
+def live_learners() -> int:
+    """Models' ``learn()`` calls started by a coordinator that have not returned to it (0 after every run).
+
+    A ``learn()`` left suspended and then garbage-collected still counts: it never returned to the coordinator.
+    """
+    return _unfinished
+
+
 class _Worker:
-    """Runs one model's ``learn()`` in its own thread, in lock-step with the coordinator."""
+    """Runs one model's ``learn()`` in its own greenlet, in lock-step with the coordinator."""
 
     def __init__(self, agent: str, model: BaseAlgorithm, total_timesteps: int, callback: Any = None) -> None:
         env = model.get_env()
@@ -123,32 +150,43 @@ class _Worker:
         self.total_timesteps = total_timesteps
         self.callback = callback
         self.learning = False
-        self.error: BaseException | None = None
-        self._thread = threading.Thread(target=self._learn, name=f"ind_sb3-{agent}", daemon=True)
+        self._greenlet = greenlet(self._learn)
 
-    def _learn(self) -> None:
+    def _learn(self) -> tuple[str, Any]:
+        # The greenlet's return value is the last request its parent (the coordinator) receives.
         try:
             self.model.learn(total_timesteps=self.total_timesteps, callback=self.callback)
         except _StopLearning:
-            self.env._requests.put(("stopped", None))
+            return ("stopped", None)
+        except GreenletExit:  # the greenlet is being collected: let it end
+            raise
         except BaseException as exc:
-            self.env._requests.put(("error", exc))
-        else:
-            self.env._requests.put(("finished", None))
+            return ("error", exc)
+        finally:
+            self.env._coordinator = None
+        return ("finished", None)
+
+    def _resume(self, *reply: Any) -> tuple[str, Any]:
+        return _switch(self._greenlet, *reply)
 
     def start(self) -> None:
-        self._thread.start()
+        coordinator = getcurrent()
+        self.env._coordinator = coordinator
+        self._greenlet.parent = coordinator  # where the greenlet's return value goes
+        global _unfinished
+        _unfinished += 1
         self.learning = True
-        self._expect(self.env._requests.get(), "reset")
+        self._expect(self._resume(), "reset")
 
     def _expect(self, request: tuple[str, Any], kind: str) -> Any:
+        global _unfinished
         got, payload = request
-        if got == "error":
+        if got in ("error", "finished", "stopped"):
             self.learning = False
+            _unfinished -= 1
+        if got == "error":
             raise payload
         if got in ("finished", "stopped"):
-            self.learning = False
-            self._thread.join()
             return None
         if got != kind:
             raise RuntimeError(f"{self.agent}: SB3 asked for {got!r} where the coordinator expected {kind!r}")
@@ -156,15 +194,13 @@ class _Worker:
 
     def exchange(self, reply: Any) -> int | None:
         """Answer the model's pending request; return its next action, or None when its ``learn()`` has ended."""
-        self.env._replies.put(reply)
-        actions = self._expect(self.env._requests.get(), "step")
+        actions = self._expect(self._resume(reply), "step")
         return None if actions is None else int(np.asarray(actions).reshape(-1)[0])
 
     def stop(self) -> None:
         """End a model's ``learn()`` that is waiting on the coordinator."""
         if self.learning:
-            self.env._replies.put(_STOP)
-            self._expect(self.env._requests.get(), "stopped")
+            self._expect(self._resume(_STOP), "stopped")
 
 
 @dataclasses.dataclass

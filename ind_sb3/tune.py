@@ -275,26 +275,31 @@ def default_point(settings: TuneSettings) -> dict[str, Any]:
 def create_or_load_study(settings: TuneSettings, storage: BaseStorage) -> optuna.Study:
     """Create the study, or load it to resume; a resumed study must have been created with the same setup.
 
-    A new study's first trial is ind_sb3's defaults (:data:`tuning.spaces.DEFAULT_POINTS`), enqueued.
+    A new study's first trial is ind_sb3's defaults (:data:`tuning.spaces.DEFAULT_POINTS`), enqueued once by
+    the worker that created the study.
 
     :raises ConfigError: when the stored study was created with another algorithm, budget, evaluation or env
     """
-    study = optuna.create_study(storage=storage, study_name=settings.study, direction="maximize", load_if_exists=True)
+    try:  # exactly one of several workers started at once creates the study (the storage serialises it)
+        study = optuna.create_study(storage=storage, study_name=settings.study, direction="maximize")
+        created = True
+    except optuna.exceptions.DuplicatedStudyError:
+        study = optuna.load_study(storage=storage, study_name=settings.study)
+        created = False
     if study.direction != optuna.study.StudyDirection.MAXIMIZE:
         raise ConfigError(f"study {settings.study!r} exists and minimizes; ind_sb3 studies maximize the score")
     identity = settings.identity()
     recorded = study.user_attrs.get("ind_sb3")
-    if recorded is None:
+    if recorded is None:  # a new study (or one whose creator has not recorded its setup yet)
         study.set_user_attr("ind_sb3", identity)
-        point = default_point(settings)
-        if point:
-            study.enqueue_trial(point, user_attrs={"defaults": True})
     elif recorded != identity:
         key = next(k for k in identity if recorded.get(k) != identity[k])
         raise ConfigError(
             f"study {settings.study!r} was created with {key}={recorded.get(key)!r}, this command has "
             f"{key}={identity[key]!r}; resume it with its own settings, or pick another --study"
         )
+    if created and default_point(settings):
+        study.enqueue_trial(default_point(settings), user_attrs={"defaults": True})
     return study
 
 
@@ -445,8 +450,8 @@ def train_and_evaluate(
 ) -> Progress:
     """Train one model per agent on the experiment, evaluating them at ``points`` of the budget.
 
-    Intermediate evaluations run in the coordinator's ``on_episode`` callback: every model's thread is then
-    blocked waiting for the coordinator, so ``predict`` is safe; they use a separate env, so the training
+    Intermediate evaluations run in the coordinator's ``on_episode`` callback: every model's ``learn()`` is then
+    suspended waiting for the coordinator, so ``predict`` is safe; they use a separate env, so the training
     episodes are untouched. The last evaluation runs after training. ``on_evaluation(step, summary)`` may
     raise (to prune): the coordinator then stops every model's ``learn()`` and the exception propagates.
 

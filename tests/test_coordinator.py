@@ -13,6 +13,7 @@ from stable_baselines3 import DQN, PPO
 
 from ind_sb3.agents import model_kwargs
 from ind_sb3.config import load_experiment
+from ind_sb3.coordinator import live_learners
 from ind_sb3.training import build_models, train
 
 from .conftest import stock_single_agent_config
@@ -174,3 +175,46 @@ def test_model_error_reaches_the_caller():
     with pytest.raises(Boom, match="diverged"):
         coordinator.learn(episodes=3)
     assert np.isfinite(models["agent_0"].num_timesteps)
+    assert live_learners() == 0  # agent_0's learn(), suspended when agent_1 raised, was ended too
+
+
+@pytest.mark.parametrize("interrupt", [KeyboardInterrupt, SystemExit])
+def test_interrupt_inside_a_model_stops_every_learn(interrupt):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Interrupt(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 3:
+                raise interrupt()
+            return True
+
+    from ind_sb3.coordinator import Coordinator
+    from ind_sb3.env import HighwayMultiAgentEnv
+
+    exp = experiment("dqn", {"vehicles_count": 4, "controlled_vehicles": 2}, episodes=2)
+    env = HighwayMultiAgentEnv(exp.env_id, exp.env)
+    coordinator = Coordinator(env, build_models(exp, env), seed=0, callbacks={"agent_0": Interrupt()})
+    with pytest.raises(interrupt):
+        coordinator.learn(episodes=2)
+    assert live_learners() == 0
+
+
+def test_grad_mode_is_per_model_across_switches():
+    """A model that hands over inside ``torch.no_grad()`` does not switch gradients off for the coordinator."""
+    from greenlet import getcurrent, greenlet
+
+    from ind_sb3.coordinator import _switch
+
+    seen = []
+    main = getcurrent()
+
+    def model() -> None:
+        with torch.no_grad():
+            _switch(main, "in no_grad")
+            seen.append(torch.is_grad_enabled())  # back in the model: still inside its no_grad block
+
+    child = greenlet(model)
+    assert _switch(child) == "in no_grad"
+    assert torch.is_grad_enabled()
+    _switch(child, None)
+    assert seen == [False] and child.dead and torch.is_grad_enabled()

@@ -6,7 +6,6 @@ import math
 import socket
 import subprocess
 import sys
-import threading
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ from optuna.trial import TrialState
 from ind_sb3 import tune
 from ind_sb3.agents import ALGORITHMS, DEFAULT_HYPERPARAMS, validate_hyperparams
 from ind_sb3.config import load_experiment
+from ind_sb3.coordinator import live_learners
 from ind_sb3.features import EXTRACTOR_DEFAULTS
 from tuning import spaces
 
@@ -109,10 +109,6 @@ def finished(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
     return study.get_trials(states=(TrialState.COMPLETE, TrialState.PRUNED))
 
 
-def model_threads() -> list[threading.Thread]:
-    return [t for t in threading.enumerate() if t.name.startswith("ind_sb3-")]
-
-
 def test_study_end_to_end_outputs_export_and_resume(tiny, capsys):
     args = tune_args(tiny, "--trials", "3")
     assert tune.main(args) == 0
@@ -199,7 +195,6 @@ def test_pruned_trials_stop_training_early(tiny, monkeypatch):
         return {"joint": {"score": 100.0 - len(calls), "crash_rate": 0.0}}
 
     monkeypatch.setattr(tune, "evaluate_models", decreasing)
-    threads_before = model_threads()
     assert tune.main(tune_args(tiny, "--trials", "3", "--pruner", "median", "--startup-trials", "1")) == 0
     trials = load(tiny).trials
     assert [t.state for t in trials] == [TrialState.COMPLETE, TrialState.PRUNED, TrialState.PRUNED]
@@ -209,7 +204,7 @@ def test_pruned_trials_stop_training_early(tiny, monkeypatch):
         assert trial.user_attrs["train_episodes"] == 2 < TINY_EXPERIMENT["episodes"]
         assert trial.user_attrs["pruned_reason"] == "median pruner at step 2"
     assert len(calls) == 2 + 1 + 1
-    assert model_threads() == threads_before  # the coordinator stopped every model's learn() thread
+    assert live_learners() == 0  # the coordinator ended every model's learn()
 
 
 def test_nan_score_prunes_instead_of_crashing(tiny, monkeypatch, capsys):
@@ -221,7 +216,7 @@ def test_nan_score_prunes_instead_of_crashing(tiny, monkeypatch, capsys):
     assert trials[0].user_attrs["train_episodes"] == 2
     assert not tiny["export"].exists()
     assert "nothing exported" in capsys.readouterr().out
-    assert model_threads() == []
+    assert live_learners() == 0
 
 
 @pytest.mark.parametrize("failure", ["raises", "nan_weights"])
@@ -248,7 +243,7 @@ def test_diverged_training_prunes(tiny, monkeypatch, failure):
     assert trial.user_attrs["pruned_reason"].startswith("diverged: ")
     expected = "invalid values" if failure == "raises" else "non-finite values"
     assert expected in trial.user_attrs["pruned_reason"]
-    assert model_threads() == []
+    assert live_learners() == 0
 
 
 def test_per_agent_ppo_samples_one_set_per_agent(tiny):

@@ -117,6 +117,7 @@ def test_two_workers_share_one_study_and_budget(config, study_name, tmp_path):
     trials = load(study_name).trials
     assert [t.state for t in trials] == [TrialState.COMPLETE] * 4, outputs  # no trial beyond the budget
     assert sorted(t.number for t in trials) == [0, 1, 2, 3]
+    assert sum(t.user_attrs.get("defaults", False) for t in trials) == 1, outputs  # one creator enqueued them
     assert len({t.user_attrs["worker"] for t in trials}) == 2, outputs  # both commands ran trials
     done = [line for output in outputs for line in output.splitlines() if line.startswith("trial ")]
     assert sorted(int(line.split()[1]) for line in done) == [0, 1, 2, 3]  # each trial reported once
