@@ -9,9 +9,9 @@ short untimed warm-up run of each side (imports, first allocations). Repetitions
 alternating); the median throughput ratio ``coordinator / SB3`` (1.0 = no overhead) is printed per
 algorithm, for wall-clock and for process CPU time, with whether both sides ended with the same weights.
 
-Torch runs with ``--torch-threads`` intra-op threads (default 1) on both sides: with two OpenMP threads
-on a busy 2-core machine, a gradient step in the main thread (the SB3 side) was measured 30-40 times
-slower than in a worker thread (the coordinator side), which would swamp any coordinator overhead.
+Torch runs with ``--torch-threads`` intra-op threads (default 1) on both sides, as ``python -m ind_sb3.run``
+does: with two OpenMP threads on a busy 2-core machine a gradient step of these tiny networks was measured
+up to 30-40 times slower, which would swamp any coordinator overhead.
 
 Usage: ``python benchmarks/bench_coordinator.py [--repeats 2] [--dqn-steps 600] [--ppo-steps 1024] [--quick]``
 """
