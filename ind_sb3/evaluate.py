@@ -34,7 +34,7 @@ from ind_sb3.config import (
     load_experiment,
 )
 from ind_sb3.env import HighwayMultiAgentEnv
-from ind_sb3.metrics import EpisodeRecord, EpisodeTracker
+from ind_sb3.metrics import METRICS, EpisodeRecord, EpisodeTracker
 
 EVAL_SEED_BASE = TRAINING_SEED_LIMIT
 EVAL_SEED_STRIDE = 10_000
@@ -264,18 +264,6 @@ def _write_video(frames: list[np.ndarray], path: Path, fps: int) -> None:
     with imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=1) as writer:
         for frame in frames:
             writer.append_data(np.ascontiguousarray(frame[:height, :width]))
-
-
-METRICS = (
-    "score",
-    "avg_reward",
-    "length",
-    "crash_rate",
-    "spawn_crash_rate",
-    "mean_speed",
-    "distance",
-    "right_lane_share",
-)
 
 
 def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, Any]]:

@@ -37,6 +37,7 @@ import pandas as pd
 from filelock import FileLock
 
 from ind_sb3.cli import ArgumentParser
+from ind_sb3.metrics import METRICS
 
 # matplotlib and ind_sb3.stats (scipy) are imported where they are used: training processes import
 # this module only to append a row, and the CLI should report bad input without paying ~1.5 s of
@@ -87,19 +88,7 @@ LEADERBOARD_COLUMNS: Final[list[str]] = [
 ]
 
 #: Columns that :func:`summarize` can aggregate and the CLI accepts as ``--metric``.
-METRIC_COLUMNS: Final[list[str]] = [
-    "score",
-    "score_std",
-    "avg_reward",
-    "length",
-    "crash_rate",
-    "spawn_crash_rate",
-    "mean_speed",
-    "distance",
-    "right_lane_share",
-    "wall_time_s",
-    "steps_per_s",
-]
+METRIC_COLUMNS: Final[list[str]] = [METRICS[0], "score_std", *METRICS[1:], "wall_time_s", "steps_per_s"]
 
 #: Columns that must hold numbers (an empty cell is read as missing).
 NUMERIC_COLUMNS: Final[list[str]] = [

@@ -6,6 +6,19 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
+#: The per-agent and joint evaluation metrics, in report order: evaluation summaries, leaderboard rows and
+#: leaderboard rankings use these names.
+METRICS: tuple[str, ...] = (
+    "score",
+    "avg_reward",
+    "length",
+    "crash_rate",
+    "spawn_crash_rate",
+    "mean_speed",
+    "distance",
+    "right_lane_share",
+)
+
 
 @dataclasses.dataclass
 class EpisodeRecord:

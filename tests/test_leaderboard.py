@@ -114,6 +114,13 @@ def test_columns_are_the_documented_fixed_order() -> None:
     ]
 
 
+def test_every_evaluation_metric_is_a_ranked_leaderboard_column() -> None:
+    from ind_sb3.leaderboard import METRIC_COLUMNS
+    from ind_sb3.metrics import METRICS
+
+    assert set(METRICS) <= set(METRIC_COLUMNS) <= set(LEADERBOARD_COLUMNS)
+
+
 def test_round_trip(tmp_path: Path) -> None:
     path = tmp_path / "deep" / "er" / "lb.csv"  # parent dirs do not exist yet
     rows = [
