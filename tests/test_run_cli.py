@@ -202,3 +202,39 @@ def test_edited_derived_agents_block_is_rejected(tmp_path, capsys):
     config.write_text(yaml.safe_dump(data))
     assert main(["--config", str(config), "--out", str(tmp_path / "b")]) == 2
     assert "'agents' is derived" in capsys.readouterr().err
+
+
+def test_ctrl_c_keeps_the_models_and_episodes_trained_so_far(tmp_path):
+    """SIGINT mid-training (it lands inside whichever model's learn() is running): exit 130, nothing lost."""
+    import signal
+    import time
+
+    out = tmp_path / "runs"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ind_sb3.run", *TINY, "--episodes", "10000", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    episodes = None
+    while time.monotonic() < deadline and proc.poll() is None:
+        found = list(out.glob("*/episodes.csv"))
+        if found and len(found[0].read_text().splitlines()) > 3 * 3:  # header + 3 agents x 3 episodes
+            episodes = found[0]
+            break
+        time.sleep(0.2)
+    assert episodes is not None, proc.communicate()
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    folder = episodes.parent
+    summary = yaml.safe_load((folder / "summary.yaml").read_text())
+    assert summary["interrupted"] is True
+    rows = pd.read_csv(episodes)
+    assert len(rows) == 3 * summary["episodes"]  # whole episodes, every agent
+    assert rows[["episode", "agent", "score", "length", "crashed"]].notna().all().all()
+    for i in range(3):
+        model = DQN.load(folder / "models" / f"agent_{i}.zip", device="cpu")
+        assert model.num_timesteps > 0
