@@ -181,12 +181,11 @@ class _Worker:
     def _expect(self, request: tuple[str, Any], kind: str) -> Any:
         global _unfinished
         got, payload = request
-        if got in ("error", "finished", "stopped"):
+        if got in ("error", "finished", "stopped"):  # this learn() has ended
             self.learning = False
             _unfinished -= 1
-        if got == "error":
-            raise payload
-        if got in ("finished", "stopped"):
+            if got == "error":
+                raise payload
             return None
         if got != kind:
             raise RuntimeError(f"{self.agent}: SB3 asked for {got!r} where the coordinator expected {kind!r}")

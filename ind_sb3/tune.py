@@ -298,8 +298,9 @@ def create_or_load_study(settings: TuneSettings, storage: BaseStorage) -> optuna
             f"study {settings.study!r} was created with {key}={recorded.get(key)!r}, this command has "
             f"{key}={identity[key]!r}; resume it with its own settings, or pick another --study"
         )
-    if created and default_point(settings):
-        study.enqueue_trial(default_point(settings), user_attrs={"defaults": True})
+    point = default_point(settings) if created else {}
+    if point:
+        study.enqueue_trial(point, user_attrs={"defaults": True})
     return study
 
 
