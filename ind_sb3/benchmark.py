@@ -29,6 +29,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, ExperimentConfig, closest, load_experiment, load_yaml
 from ind_sb3.evaluate import BASELINES, DEFAULT_EVAL_EPISODES, METRICS
@@ -134,10 +136,11 @@ def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
     exp = cell_experiment(cell)
     kind, _ = parse_method(cell.method)
     algo_name = cell_algo_name(cell, exp)
-    folder = RunFolder(Path(out) / exp.name, RunFolder.stem(exp.name, [algo_name], cell.seed))
     train_episodes = train_steps = 0
     steps_per_s: float | None = None
+    earlier_wall = 0.0  # training time spent by earlier (killed) attempts at this cell
     if kind == "baseline":
+        folder = RunFolder(Path(out) / exp.name, RunFolder.stem(exp.name, [algo_name], cell.seed))
         result, summary = evaluate_baseline(cell.method, exp, episodes=cell.eval_episodes, seed=cell.seed)
         write_evaluation(
             folder.path,
@@ -146,12 +149,10 @@ def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
             {"policy": cell.method, "eval_seed": cell.seed, "episodes": cell.eval_episodes},
         )
     else:
-        from ind_sb3.training import TrainResult
-
         train_start = time.perf_counter()
-        trained: TrainResult = _train_into(folder, exp, kind, cell)
-        train_time = time.perf_counter() - train_start
-        train_episodes, train_steps = trained.progress.episodes, trained.progress.env_steps
+        folder, progress, train_time = _train_cell(cell, exp, kind, Path(out), algo_name)
+        earlier_wall = train_time - (time.perf_counter() - train_start)
+        train_episodes, train_steps = progress
         steps_per_s = round(train_steps / train_time, 2) if train_time > 0 else None
         result, summary = evaluate_run_dir(folder.path, episodes=cell.eval_episodes, seed=cell.seed)
     joint = summary["joint"]
@@ -163,7 +164,7 @@ def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
         "train_timesteps": train_steps,
         "eval_episodes": cell.eval_episodes,
         **{k: round(float(joint[k]), 6) for k in (*METRICS, "score_std")},
-        "wall_time_s": round(time.perf_counter() - start, 2),
+        "wall_time_s": round(time.perf_counter() - start + max(earlier_wall, 0.0), 2),
         "steps_per_s": steps_per_s,
         "versions": _versions(),
         "git_commit": git_commit(),
@@ -175,7 +176,41 @@ def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
     return row
 
 
-def _train_into(folder: Any, exp: ExperimentConfig, kind: str, cell: Cell) -> Any:
+def cell_run_dir(cell: Cell, exp: ExperimentConfig, out: Path, algo_name: str) -> Path:
+    """A learner cell's run folder: one fixed path per cell, so that a rerun finds (and resumes) it."""
+    return out / exp.name / f"{exp.name}__{algo_name}__s{cell.seed}__{cell_hash(cell, exp)}"
+
+
+def _train_cell(
+    cell: Cell, exp: ExperimentConfig, kind: str, out: Path, algo_name: str
+) -> tuple[Any, tuple[int, int], float]:
+    """Train a learner cell into its run folder: resume it if a killed run left it unfinished, reuse it if it is
+    finished (a kill during the evaluation), else start it. Returns the folder, (episodes, env steps) trained
+    and the training wall time.
+    """
+    from ind_sb3.run_folder import RunFolder
+    from ind_sb3.training import check_resumable
+
+    path = cell_run_dir(cell, exp, out, algo_name)
+    resume = False
+    if path.exists():
+        summary_path = path / "summary.yaml"
+        summary = yaml.safe_load(summary_path.read_text()) if summary_path.exists() else None
+        if summary and not summary.get("interrupted") and any((path / "models").glob("*.zip")):
+            return RunFolder.reopen(path), (int(summary["episodes"]), int(summary["env_steps"])), summary["wall_time_s"]
+        try:
+            check_resumable(path)
+            resume = True
+        except ConfigError:  # not resumable (say, edited by hand): keep it, train in a fresh folder beside it
+            path = path.with_name(path.name + "__" + datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
+    folder = RunFolder.reopen(path) if resume else RunFolder.create(path)
+    start = time.perf_counter()
+    trained = _train_into(folder, exp, kind, cell, resume=resume)
+    wall = trained.progress.wall_time_before + time.perf_counter() - start
+    return folder, (trained.progress.episodes, trained.progress.env_steps), wall
+
+
+def _train_into(folder: Any, exp: ExperimentConfig, kind: str, cell: Cell, resume: bool = False) -> Any:
     """Train a learner into its run folder exactly as the ``python -m ind_sb3.run`` command it records."""
     from ind_sb3.training import train_into
 
@@ -183,7 +218,7 @@ def _train_into(folder: Any, exp: ExperimentConfig, kind: str, cell: Cell) -> An
     budget = ["--episodes", str(exp.episodes)] if exp.episodes is not None else ["--timesteps", str(exp.timesteps)]
     argv = ["--config", cell.config_path, "--algo", exp.algo[0] if shared else ",".join(exp.algo)]
     argv += ["--seed", str(exp.seed), *budget, *(["--shared"] if shared else [])]
-    result, _ = train_into(folder, exp, argv, shared=shared)
+    result, _ = train_into(folder, exp, argv, shared=shared, resume=resume)
     return result
 
 

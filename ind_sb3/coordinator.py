@@ -14,13 +14,23 @@ runs are deterministic, and the hand-off costs a function call, not a thread swi
 each other across cores made one-agent training about 20% slower than SB3's own ``learn()`` on an idle
 2-core machine).
 
+Checkpoints: at a shared-episode boundary every model is suspended inside ``step_wait`` of its last step, with
+SB3's loop state in the locals of its ``collect_rollouts`` frame (steps collected since the last gradient step,
+the sampled action, PPO's value and log-probability). :meth:`Coordinator.learn` hands a :class:`Snapshot` of
+that state to its ``checkpoint`` callback, and resumes from one: each restored model re-enters its own
+``learn(reset_num_timesteps=False)``, replays its pending action instead of sampling it again, finishes the
+interrupted rollout (DQN's ``train_freq`` phase, PPO's partly filled rollout buffer) and continues, so a resumed
+run computes what the uninterrupted one does.
+
 This is the only module that relies on how SB3 drives a VecEnv (``learn`` = ``_setup_learn`` then
-``collect_rollouts`` / ``train``: ``reset()`` once, then ``step_async`` + ``step_wait`` per step).
+``collect_rollouts`` / ``train``: ``reset()`` once, then ``step_async`` + ``step_wait`` per step) and on the
+names inside SB3's ``collect_rollouts``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import random
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -30,6 +40,9 @@ import torch
 from greenlet import GreenletExit, getcurrent, greenlet
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.type_aliases import RolloutReturn, TrainFreq, TrainFrequencyUnit
 from stable_baselines3.common.vec_env import VecEnv
 
 from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
@@ -128,6 +141,179 @@ def _follow_episode_budget(model: BaseAlgorithm, fraction_done: float) -> None:
     model._total_timesteps = max(steps, round(steps / target))
 
 
+@dataclasses.dataclass
+class PendingStep:
+    """Where one model's ``learn()`` stands while it waits for the result of a step: what resuming needs.
+
+    Read from the locals of SB3's ``collect_rollouts`` frame (the loop counters and the sampled action live
+    nowhere else), plus the model attributes that ``learn(reset_num_timesteps=False)`` would overwrite.
+    """
+
+    kind: str
+    """``"off_policy"`` or ``"on_policy"``."""
+    actions: np.ndarray
+    """The action sent to the env (already sampled: a resumed model replays it instead of sampling again)."""
+    buffer_actions: np.ndarray | None = None
+    """Off-policy: the action as stored in the replay buffer."""
+    collected_steps: int = 0
+    """Steps (off-policy: since the last gradient step; on-policy: in the rollout buffer) before this one."""
+    collected_episodes: int = 0
+    """Off-policy: episodes collected since the last gradient step."""
+    values: Any = None
+    """On-policy: the value estimate computed with the action (a tensor)."""
+    log_probs: Any = None
+    """On-policy: the action's log-probability (a tensor)."""
+    total_timesteps: int = 0
+    """``model._total_timesteps`` (the episode budget re-projects it; ``_setup_learn`` would reset it)."""
+
+
+def _collect_rollouts_locals(runner: greenlet, model: BaseAlgorithm) -> dict[str, Any]:
+    """The locals of ``model.collect_rollouts`` in a greenlet suspended inside it."""
+    frame = runner.gr_frame
+    while frame is not None:
+        if frame.f_code.co_name == "collect_rollouts" and frame.f_locals.get("self") is model:
+            return dict(frame.f_locals)
+        frame = frame.f_back
+    raise RuntimeError("the model is not waiting inside collect_rollouts: it cannot be checkpointed here")
+
+
+def pending_step(runner: greenlet, model: BaseAlgorithm) -> PendingStep:
+    """Capture a suspended model's position in SB3's training loop."""
+    loop = _collect_rollouts_locals(runner, model)
+    total = int(model._total_timesteps)
+    if isinstance(model, OffPolicyAlgorithm):
+        return PendingStep(
+            kind="off_policy",
+            actions=np.array(loop["actions"]),
+            buffer_actions=np.array(loop["buffer_actions"]),
+            collected_steps=int(loop["num_collected_steps"]),
+            collected_episodes=int(loop["num_collected_episodes"]),
+            total_timesteps=total,
+        )
+    if isinstance(model, OnPolicyAlgorithm):
+        return PendingStep(
+            kind="on_policy",
+            actions=np.array(loop["actions"]),
+            collected_steps=int(loop["n_steps"]),
+            values=loop["values"].clone(),
+            log_probs=loop["log_probs"].clone(),
+            total_timesteps=total,
+        )
+    raise TypeError(f"cannot checkpoint a {type(model).__name__}: neither on- nor off-policy")
+
+
+def _resume_at(model: BaseAlgorithm, pending: PendingStep) -> None:
+    """Make the next ``learn(reset_num_timesteps=False)`` continue the interrupted step and rollout.
+
+    Its first ``collect_rollouts`` replays the pending action (no sampling, so the RNGs stay where the checkpoint
+    left them), collects only what the interrupted rollout still needed and reports the whole rollout's counts,
+    so gradient steps, ``train_freq`` phase and PPO's rollout boundaries fall where they did. The patches are
+    instance attributes that remove themselves on first use.
+    """
+    patched: Any = model  # the patches below are instance attributes SB3's classes do not declare
+    original = patched.collect_rollouts
+
+    if pending.kind == "off_policy":
+
+        def replay_sample(*args: Any, **kwargs: Any) -> tuple[np.ndarray, np.ndarray]:
+            del patched._sample_action
+            assert pending.buffer_actions is not None
+            return pending.actions, pending.buffer_actions
+
+        def first_off_policy_rollout(*args: Any, **kwargs: Any) -> RolloutReturn:
+            del patched.collect_rollouts
+            model._total_timesteps = pending.total_timesteps
+            freq: TrainFreq = kwargs["train_freq"]
+            done = pending.collected_steps if freq.unit == TrainFrequencyUnit.STEP else pending.collected_episodes
+            kwargs["train_freq"] = TrainFreq(freq.frequency - done, freq.unit)
+            patched._sample_action = replay_sample
+            rollout = original(*args, **kwargs)
+            return RolloutReturn(
+                rollout.episode_timesteps + pending.collected_steps,
+                rollout.n_episodes + pending.collected_episodes,
+                rollout.continue_training,
+            )
+
+        patched.collect_rollouts = first_off_policy_rollout
+        return
+
+    policy: Any = model.policy
+
+    def replay_forward(*args: Any, **kwargs: Any) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        del policy.forward
+        return torch.as_tensor(pending.actions), pending.values, pending.log_probs
+
+    def first_on_policy_rollout(env: VecEnv, callback: Any, rollout_buffer: Any, n_rollout_steps: int) -> bool:
+        del patched.collect_rollouts
+        model._total_timesteps = pending.total_timesteps
+
+        def keep_collected_steps() -> None:  # instead of the reset at the rollout's start
+            del rollout_buffer.reset
+
+        rollout_buffer.reset = keep_collected_steps
+        policy.forward = replay_forward
+        return original(env, callback, rollout_buffer, n_rollout_steps - pending.collected_steps)
+
+    patched.collect_rollouts = first_on_policy_rollout
+
+
+@dataclasses.dataclass
+class RandomState:
+    """Every random number generator a training run draws from, as plain picklable state."""
+
+    python: Any
+    numpy: Any
+    torch: Any
+    env: Any
+    """The shared env's generator (``core.np_random``): traffic of the episodes still to come."""
+    action_spaces: dict[str, Any]
+    """Each agent's action space generator (DQN's random actions), by agent."""
+
+
+def capture_random_state(env: HighwayMultiAgentEnv, models: Mapping[str, BaseAlgorithm]) -> RandomState:
+    return RandomState(
+        python=random.getstate(),
+        numpy=np.random.get_state(),
+        torch=torch.get_rng_state(),
+        env=env.core.np_random.bit_generator.state,
+        action_spaces={a: m.action_space.np_random.bit_generator.state for a, m in models.items()},
+    )
+
+
+def restore_random_state(state: RandomState, env: HighwayMultiAgentEnv, models: Mapping[str, BaseAlgorithm]) -> None:
+    random.setstate(state.python)
+    np.random.set_state(state.numpy)
+    torch.set_rng_state(state.torch)
+    generator = np.random.Generator(np.random.PCG64())
+    generator.bit_generator.state = state.env
+    env.core.np_random = generator
+    for agent, model in models.items():
+        model.action_space.np_random.bit_generator.state = state.action_spaces[agent]
+
+
+@dataclasses.dataclass
+class Snapshot:
+    """The coordinator's state at a shared-episode boundary, before the next episode's reset.
+
+    Everything but the models' own SB3 state (weights, optimiser, counters, replay and rollout buffers), which
+    the checkpoint writer saves from :attr:`models`.
+    """
+
+    episodes: int
+    env_steps: int
+    agent_steps: dict[str, int]
+    learning: dict[str, bool]
+    """Whether each model's ``learn()`` is still running (a model past its timestep budget drives on)."""
+    pending: dict[str, PendingStep]
+    """The suspended step of each learning model."""
+    replies: dict[str, Any]
+    """Each learning model's terminal transition (reward, done, info), delivered with the next reset."""
+    random_state: RandomState
+    wall_time_s: float = 0.0
+    """Training wall time up to the boundary, over every earlier segment of a resumed run too."""
+    models: Mapping[str, BaseAlgorithm] = dataclasses.field(repr=False, default_factory=dict)
+
+
 _unfinished = 0  # learn() calls started by a coordinator whose end it has not received
 
 
@@ -140,22 +326,43 @@ def live_learners() -> int:
 
 
 class _Worker:
-    """Runs one model's ``learn()`` in its own greenlet, in lock-step with the coordinator."""
+    """Runs one model's ``learn()`` in its own greenlet, in lock-step with the coordinator.
 
-    def __init__(self, agent: str, model: BaseAlgorithm, total_timesteps: int, callback: Any = None) -> None:
+    :param resume: where a restored model's interrupted ``learn()`` stood; it then continues with
+        ``reset_num_timesteps=False`` from that step instead of starting with a reset
+    """
+
+    def __init__(
+        self,
+        agent: str,
+        model: BaseAlgorithm,
+        total_timesteps: int,
+        callback: Any = None,
+        resume: PendingStep | None = None,
+    ) -> None:
         env = model.get_env()
         if not isinstance(env, AgentVecEnv):
             raise TypeError(f"{agent}'s model must be built on an AgentVecEnv, got {type(env).__name__}")
         self.agent, self.model, self.env = agent, model, env
         self.total_timesteps = total_timesteps
         self.callback = callback
+        self.resume = resume
         self.learning = False
         self._greenlet = greenlet(self._learn)
 
     def _learn(self) -> tuple[str, Any]:
         # The greenlet's return value is the last request its parent (the coordinator) receives.
         try:
-            self.model.learn(total_timesteps=self.total_timesteps, callback=self.callback)
+            if self.resume is None:
+                self.model.learn(total_timesteps=self.total_timesteps, callback=self.callback)
+            else:
+                # _setup_learn adds num_timesteps to the total: the loop bound stays the original run's.
+                _resume_at(self.model, self.resume)
+                self.model.learn(
+                    total_timesteps=self.total_timesteps - self.model.num_timesteps,
+                    callback=self.callback,
+                    reset_num_timesteps=False,
+                )
         except _StopLearning:
             return ("stopped", None)
         except GreenletExit:  # the greenlet is being collected: let it end
@@ -170,13 +377,19 @@ class _Worker:
         return _switch(self._greenlet, *reply)
 
     def start(self) -> None:
+        """Run the model's ``learn()`` up to its first request: a reset, or a restored model's pending step."""
         coordinator = getcurrent()
         self.env._coordinator = coordinator
         self._greenlet.parent = coordinator  # where the greenlet's return value goes
         global _unfinished
         _unfinished += 1
         self.learning = True
-        self._expect(self._resume(), "reset")
+        if self.resume is None:
+            self._expect(self._resume(), "reset")
+            return
+        actions = self._expect(self._resume(), "step")
+        if actions is None or not np.array_equal(np.asarray(actions), self.resume.actions):
+            raise RuntimeError(f"{self.agent}: the restored model did not replay its pending action")
 
     def _expect(self, request: tuple[str, Any], kind: str) -> Any:
         global _unfinished
@@ -196,6 +409,10 @@ class _Worker:
         actions = self._expect(self._resume(reply), "step")
         return None if actions is None else int(np.asarray(actions).reshape(-1)[0])
 
+    def pending(self) -> PendingStep:
+        """The model's suspended step (it is waiting for that step's result)."""
+        return pending_step(self._greenlet, self.model)
+
     def stop(self) -> None:
         """End a model's ``learn()`` that is waiting on the coordinator."""
         if self.learning:
@@ -210,6 +427,15 @@ class Progress:
     env_steps: int = 0
     agent_steps: dict[str, int] = dataclasses.field(default_factory=dict)
     start_time: float = dataclasses.field(default_factory=time.perf_counter)
+    start_env_steps: int = 0
+    """Env steps done before :attr:`start_time` (by the run a resumed one continues)."""
+    wall_time_before: float = 0.0
+    """Training wall time before :attr:`start_time` (the earlier segments of a resumed run)."""
+
+    @property
+    def wall_time(self) -> float:
+        """Training wall time over every segment of the run."""
+        return self.wall_time_before + self.elapsed
 
     @property
     def elapsed(self) -> float:
@@ -217,10 +443,11 @@ class Progress:
 
     @property
     def steps_per_second(self) -> float:
-        return self.env_steps / self.elapsed if self.elapsed > 0 else 0.0
+        return (self.env_steps - self.start_env_steps) / self.elapsed if self.elapsed > 0 else 0.0
 
 
 EpisodeCallback = Callable[[list[EpisodeRecord], Progress], None]
+CheckpointCallback = Callable[[Snapshot], None]
 
 
 class Coordinator:
@@ -257,6 +484,9 @@ class Coordinator:
         timesteps: int | None = None,
         on_episode: EpisodeCallback | None = None,
         progress: Progress | None = None,
+        checkpoint: CheckpointCallback | None = None,
+        checkpoint_every: int | None = None,
+        resume: Snapshot | None = None,
     ) -> Progress:
         """Train every model until the budget is spent.
 
@@ -268,26 +498,42 @@ class Coordinator:
             every model is done
         :param on_episode: called with the per-agent records of every finished shared episode
         :param progress: counters to update in place (so a caller keeps them if training is interrupted)
+        :param checkpoint: called with a :class:`Snapshot` after every ``checkpoint_every``-th shared episode
+            (after ``on_episode``, never after the last one)
+        :param checkpoint_every: shared episodes between checkpoints
+        :param resume: a snapshot to continue from, with :attr:`models` restored to the state saved with it
+            (and the random generators restored by :func:`restore_random_state`)
         :return: the final progress counters
         """
         if (episodes is None) == (timesteps is None):
             raise ValueError("give exactly one of episodes or timesteps")
+        if checkpoint is not None and (checkpoint_every is None or checkpoint_every < 1):
+            raise ValueError("a checkpoint callback needs checkpoint_every >= 1")
         if episodes is not None:
             total = episodes * max_episode_steps(self.env.env_config)
         else:
             assert timesteps is not None
             total = timesteps
         env = self.env
-        workers = {a: _Worker(a, m, total, self.callbacks.get(a)) for a, m in self.models.items()}
+        pending = resume.pending if resume is not None else {}
+        workers = {a: _Worker(a, m, total, self.callbacks.get(a), pending.get(a)) for a, m in self.models.items()}
         progress = progress if progress is not None else Progress()
-        progress.agent_steps = dict.fromkeys(env.possible_agents, 0)
+        progress.episodes = resume.episodes if resume is not None else 0
+        progress.env_steps = progress.start_env_steps = resume.env_steps if resume is not None else 0
+        progress.agent_steps = dict(resume.agent_steps) if resume is not None else dict.fromkeys(env.possible_agents, 0)
+        progress.wall_time_before = resume.wall_time_s if resume is not None else 0.0
         progress.start_time = time.perf_counter()
-        tracker = EpisodeTracker(env.possible_agents, self.algos)
+        tracker = EpisodeTracker(env.possible_agents, self.algos, first_episode=progress.episodes)
         try:
-            for worker in workers.values():
-                worker.start()
-            obs, _ = env.reset(seed=self.seed)
-            replies: dict[str, Any] = {a: obs[a][None] for a in env.agents}
+            for agent, worker in workers.items():
+                if resume is None or resume.learning[agent]:
+                    worker.start()
+            if resume is None:
+                obs, _ = env.reset(seed=self.seed)
+                replies: dict[str, Any] = {a: obs[a][None] for a in env.agents}
+            else:
+                obs, _ = env.reset()  # the env's generator was restored to the boundary's state
+                replies = {a: (obs[a][None], *resume.replies[a]) for a in resume.replies}
             episode_start = time.perf_counter()
             while True:
                 actions = {}
@@ -336,6 +582,8 @@ class Coordinator:
                 if episodes is not None and progress.episodes >= episodes:
                     self._deliver_last(workers, replies)
                     break
+                if checkpoint is not None and progress.episodes % checkpoint_every == 0:  # type: ignore[operator]
+                    checkpoint(self._snapshot(workers, replies, progress))
                 obs, _ = env.reset()
                 tracker.reset()
                 episode_start = time.perf_counter()
@@ -346,6 +594,20 @@ class Coordinator:
                 if worker.learning:
                     worker.stop()
         return progress
+
+    def _snapshot(self, workers: Mapping[str, _Worker], replies: Mapping[str, Any], progress: Progress) -> Snapshot:
+        learning = {a: w.learning for a, w in workers.items()}
+        return Snapshot(
+            episodes=progress.episodes,
+            env_steps=progress.env_steps,
+            agent_steps=dict(progress.agent_steps),
+            learning=learning,
+            pending={a: w.pending() for a, w in workers.items() if w.learning},
+            replies={a: tuple(replies[a][1:]) for a in workers if learning[a]},
+            random_state=capture_random_state(self.env, self.models),
+            wall_time_s=progress.wall_time,
+            models=self.models,
+        )
 
     @staticmethod
     def _deliver_last(workers: Mapping[str, _Worker], replies: Mapping[str, Any]) -> None:

@@ -58,10 +58,11 @@ EPISODE_COLUMNS = tuple(f.name for f in dataclasses.fields(EpisodeRecord))
 class EpisodeTracker:
     """Accumulates one shared episode's per-agent statistics from the env's step outputs."""
 
-    def __init__(self, agents: list[str], algos: Mapping[str, str]) -> None:
+    def __init__(self, agents: list[str], algos: Mapping[str, str], first_episode: int = 0) -> None:
+        """:param first_episode: index of the first shared episode (a resumed run continues its count)"""
         self.agents = list(agents)
         self.algos = dict(algos)
-        self.episode = -1
+        self.episode = first_episode - 1
         self.seed: int | None = None
         self.reset()
 

@@ -5,6 +5,10 @@ Examples::
     python -m ind_sb3.run                                   # built-in default, about 2 minutes on 2 cores
     python -m ind_sb3.run --config experiments/paper.yaml --algo dqn,ppo,dqn --episodes 20
     python -m ind_sb3.run --config experiments/paper.yaml --set env.vehicles_density=2 --set dqn.gamma=0.9
+    python -m ind_sb3.run --resume runs/default__dqn__s0__20261215-101500   # continue a killed run
+
+A run writes a checkpoint about every 10% of its budget (``--checkpoint-every``); ``--resume RUN_DIR``
+continues an unfinished run from its latest one, in the same folder, to its configured budget.
 """
 
 from __future__ import annotations
@@ -55,8 +59,39 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="parameter sharing: one model for all agents, trained through SuperSuit (a baseline)",
     )
+    parser.add_argument(
+        "--checkpoint-every",
+        type=int,
+        metavar="K",
+        help="write a checkpoint every K shared episodes (default: about every 10%% of the budget; 0: none)",
+    )
+    parser.add_argument(
+        "--resume",
+        metavar="RUN_DIR",
+        help="continue an unfinished run folder from its latest checkpoint to its configured budget",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
+
+
+#: Flags that define the experiment: a resumed run continues its own, recorded one.
+_EXPERIMENT_FLAGS = ("config", "algo", "agents", "episodes", "timesteps", "seed", "overrides", "shared")
+
+
+def _resume_target(args: argparse.Namespace) -> tuple[ExperimentConfig, bool]:
+    """The experiment of the run folder to resume, and whether it is a parameter-sharing run."""
+    from ind_sb3.training import check_resumable
+
+    given = [name for name in _EXPERIMENT_FLAGS if getattr(args, name) not in (None, [], False)]
+    if given:
+        flags = ", ".join("--" + ("set" if n == "overrides" else n.replace("_", "-")) for n in given)
+        raise ConfigError(f"--resume continues the run's recorded experiment: drop {flags}")
+    config, shared = check_resumable(args.resume)
+    data = {k: v for k, v in config.items() if k not in ("agents", "shared")}
+    exp = load_experiment(None, [], base=data)
+    if shared:
+        exp.algo = exp.algo[:1] * exp.n_agents
+    return exp, shared
 
 
 def experiment_from_args(args: argparse.Namespace) -> ExperimentConfig:
@@ -147,6 +182,17 @@ def resolve_hyperparams(exp: ExperimentConfig) -> None:
     exp.hyperparams = {algo: resolved_hyperparams(algo, exp.hyperparams.get(algo)) for algo in sorted(set(exp.algo))}
 
 
+def _resume_message(run_dir: Any, shared: bool) -> str:
+    from ind_sb3.checkpoint import latest_checkpoint
+
+    checkpoint = latest_checkpoint(run_dir)
+    if shared:
+        return "resuming: parameter-sharing runs write no checkpoints, so training restarts from episode 0"
+    if checkpoint is None:
+        return "resuming: no checkpoint was written yet, so training restarts from episode 0"
+    return f"resuming from {checkpoint} (the episodes after it are trained again)"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
@@ -154,13 +200,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, or a bad command line already reported in one line
         return int(exc.code or 0)
     try:
-        exp = experiment_from_args(args)
-        if args.shared and len(set(exp.algo)) != 1:
-            raise ConfigError(f"--shared trains one model for all agents: give one algorithm, got {','.join(exp.algo)}")
         from ind_sb3.run_folder import RunFolder
 
-        names = [f"ps-{exp.algo[0]}"] if args.shared else exp.algo
-        folder = RunFolder(args.out, RunFolder.stem(exp.name, names, exp.seed))
+        if args.checkpoint_every is not None and args.checkpoint_every < 0:
+            raise ConfigError(
+                f"--checkpoint-every must be an integer >= 0 (0: no checkpoints), got {args.checkpoint_every}"
+            )
+        if args.resume is not None:
+            exp, shared = _resume_target(args)
+            folder = RunFolder.reopen(args.resume)
+        else:
+            exp, shared = experiment_from_args(args), args.shared
+            if shared and len(set(exp.algo)) != 1:
+                raise ConfigError(
+                    f"--shared trains one model for all agents: give one algorithm, got {','.join(exp.algo)}"
+                )
+            names = [f"ps-{exp.algo[0]}"] if shared else exp.algo
+            folder = RunFolder(args.out, RunFolder.stem(exp.name, names, exp.seed))
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -174,17 +230,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     torch.set_num_threads(1)
     resolve_hyperparams(exp)
     budget = f"{exp.episodes} episodes" if exp.episodes is not None else f"{exp.timesteps} timesteps per model"
-    learners = f"one shared {exp.algo[0]} model" if args.shared else ",".join(exp.algo)
+    learners = f"one shared {exp.algo[0]} model" if shared else ",".join(exp.algo)
     print(
         f"ind_sb3: {exp.name} | {exp.env_id} | {exp.n_agents} agents ({learners}) | {budget} | "
         f"seed {exp.seed}\nrun folder: {folder.path}",
         file=sys.stderr,
     )
+    if args.resume is not None:
+        print(_resume_message(folder.path, shared), file=sys.stderr)
     bar = _ProgressBar(exp, enabled=not args.no_progress)
     start = time.perf_counter()
     try:
         result, written = train_into(
-            folder, exp, argv, shared=args.shared, on_episode=bar, fast_observation=not args.stock_observation
+            folder,
+            exp,
+            argv,
+            shared=shared,
+            on_episode=bar,
+            fast_observation=not args.stock_observation,
+            checkpoint_every=args.checkpoint_every,
+            resume=args.resume is not None,
         )
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -106,6 +106,25 @@ def _csv_text(rows: Iterable[Mapping[str, Any]], columns: Iterable[str], header:
     return buffer.getvalue()
 
 
+def _record_from_row(row: Mapping[str, str]) -> EpisodeRecord:
+    """An ``episodes.csv`` row back as a record (the inverse of :func:`record_row`, up to rounding)."""
+    values: dict[str, Any] = {}
+    for field in dataclasses.fields(EpisodeRecord):
+        raw = row[field.name]
+        kind = str(field.type)
+        if kind == "bool":
+            values[field.name] = raw == "True"
+        elif kind == "int":
+            values[field.name] = int(raw)
+        elif kind == "float":
+            values[field.name] = float(raw)
+        elif kind.startswith("int |"):
+            values[field.name] = int(raw) if raw not in ("", "None") else None
+        else:
+            values[field.name] = raw
+    return EpisodeRecord(**values)
+
+
 def record_row(record: EpisodeRecord) -> dict[str, Any]:
     row = dataclasses.asdict(record)
     return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()}
@@ -141,6 +160,50 @@ class RunFolder:
         (path / "models").mkdir()
         (path / "logs").mkdir()
         self._episodes_header = True
+
+    @classmethod
+    def create(cls, path: str | Path) -> RunFolder:
+        """A new run folder at exactly ``path`` (its parent is created; ``path`` itself must not exist)."""
+        path = Path(path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.mkdir()
+        except OSError as exc:
+            raise ConfigError(f"cannot create run folder {str(path)!r}: {exc.strerror or exc}") from None
+        folder = cls.reopen(path)
+        return folder
+
+    @classmethod
+    def reopen(cls, path: str | Path) -> RunFolder:
+        """An existing run folder, to continue writing it (``--resume``); never creates one."""
+        folder = cls.__new__(cls)
+        folder.path = Path(path)
+        (folder.path / "models").mkdir(exist_ok=True)
+        (folder.path / "logs").mkdir(exist_ok=True)
+        folder._episodes_header = not folder.episodes_csv.exists() or folder.episodes_csv.stat().st_size == 0
+        return folder
+
+    def keep_episodes_before(self, episodes: int) -> list[EpisodeRecord]:
+        """Cut ``episodes.csv`` back to the whole rows of shared episodes ``0 .. episodes-1``; return them.
+
+        A resumed run continues from a checkpoint taken after ``episodes`` shared episodes: the rows written
+        after it (and a torn last line from a kill) are dropped, so every episode ends up exactly once per agent.
+        """
+        kept: list[EpisodeRecord] = []
+        if self.episodes_csv.exists():
+            text = self.episodes_csv.read_text()
+            lines = text.splitlines(keepends=True)
+            if lines and not lines[-1].endswith("\n"):
+                lines = lines[:-1]  # torn by a kill during the write
+            for row in csv.DictReader(lines):
+                if None in row or any(v is None for v in row.values()):
+                    continue
+                record = _record_from_row(row)
+                if record.episode < episodes:
+                    kept.append(record)
+        atomic_write_text(self.episodes_csv, _csv_text((record_row(r) for r in kept), EPISODE_COLUMNS, header=True))
+        self._episodes_header = False
+        return kept
 
     @staticmethod
     def stem(experiment: str, algos: list[str], seed: int) -> str:

@@ -3,18 +3,20 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import Logger, configure
 
-from ind_sb3.agents import build_model
+from ind_sb3.agents import ALGORITHMS, build_model
 from ind_sb3.config import ExperimentConfig
-from ind_sb3.coordinator import AgentVecEnv, Coordinator, EpisodeCallback, Progress
-from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.coordinator import AgentVecEnv, Coordinator, EpisodeCallback, Progress, Snapshot, restore_random_state
+from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.metrics import EpisodeRecord
 from ind_sb3.run_folder import RunFolder, config_hash
 
@@ -41,12 +43,23 @@ def build_models(
         model = build_model(
             algo, vec_env, seed=exp.seed + i, hyperparams=exp.hyperparams.get(algo), extractor=exp.extractor
         )
-        if log_dir is None:
-            model.set_logger(Logger(folder=None, output_formats=[]))
-        else:
-            model.set_logger(configure(str(log_dir(agent)), ["csv", "tensorboard"]))
+        _set_logger(model, log_dir, agent)
         models[agent] = model
     return models
+
+
+def _set_logger(model: BaseAlgorithm, log_dir: Callable[[str], Any] | None, agent: str) -> None:
+    if log_dir is None:
+        model.set_logger(Logger(folder=None, output_formats=[]))
+        return
+    folder = Path(log_dir(agent))
+    progress_csv = folder / "progress.csv"
+    if progress_csv.exists():  # a resumed run: SB3's CSV logger truncates, so keep the earlier segment aside
+        part = 1
+        while (folder / f"progress.part{part}.csv").exists():
+            part += 1
+        progress_csv.rename(folder / f"progress.part{part}.csv")
+    model.set_logger(configure(str(folder), ["csv", "tensorboard"]))
 
 
 def train(
@@ -54,6 +67,9 @@ def train(
     log_dir: Callable[[str], Any] | None = None,
     on_episode: EpisodeCallback | None = None,
     fast_observation: bool = True,
+    checkpoint_dir: Path | None = None,
+    checkpoint_every: int | None = None,
+    resume_from: Path | None = None,
 ) -> TrainResult:
     """Train one model per agent on the experiment's shared env.
 
@@ -61,11 +77,27 @@ def train(
     :param log_dir: agent name -> SB3 log folder, or None
     :param on_episode: called with each finished shared episode's records
     :param fast_observation: use the vectorised Kinematics observation (identical values)
+    :param checkpoint_dir: the run folder to write checkpoints into (see :mod:`ind_sb3.checkpoint`), or None
+    :param checkpoint_every: shared episodes between checkpoints
+    :param resume_from: a checkpoint folder to continue from (the run computes what the uninterrupted one does)
     """
+    from ind_sb3.checkpoint import load_checkpoint, write_checkpoint
+
     env = HighwayMultiAgentEnv(exp.env_id, exp.env, fast_observation=fast_observation)
+    run_hash = config_hash(exp.to_dict())
     try:
-        models = build_models(exp, env, log_dir)
         algos = dict(zip(env.possible_agents, exp.algo, strict=True))
+        resume = None
+        if resume_from is None:
+            models = build_models(exp, env, log_dir)
+        else:
+            agent_envs = {a: AgentVecEnv(env.observation_space(a), env.action_space(a)) for a in env.possible_agents}
+            restored = load_checkpoint(resume_from, ALGORITHMS, agent_envs, algos)
+            resume = restored.snapshot
+            models = dict(resume.models)
+            for agent, model in models.items():
+                _set_logger(model, log_dir, agent)
+            restore_random_state(resume.random_state, env, models)
         records: list[EpisodeRecord] = []
 
         def collect(episode_records: list[EpisodeRecord], progress: Progress) -> None:
@@ -73,15 +105,33 @@ def train(
             if on_episode is not None:
                 on_episode(episode_records, progress)
 
+        def save(snapshot: Snapshot) -> None:
+            assert checkpoint_dir is not None
+            write_checkpoint(checkpoint_dir, snapshot, run_hash)
+
         coordinator = Coordinator(env, models, seed=exp.seed, algos=algos)
         last = Progress()
         try:
-            last = coordinator.learn(episodes=exp.episodes, timesteps=exp.timesteps, on_episode=collect, progress=last)
+            last = coordinator.learn(
+                episodes=exp.episodes,
+                timesteps=exp.timesteps,
+                on_episode=collect,
+                progress=last,
+                checkpoint=save if checkpoint_dir is not None and checkpoint_every else None,
+                checkpoint_every=checkpoint_every,
+                resume=resume,
+            )
         except KeyboardInterrupt:
             return TrainResult(models=models, progress=last, records=records, interrupted=True)
     finally:
         env.close()
     return TrainResult(models=models, progress=last, records=records)
+
+
+def resume_hash(config: Mapping[str, Any]) -> str:
+    """A hash of everything in a run's ``config.yaml`` (seed and name included): a resume must match it."""
+    text = yaml.safe_dump(dict(config), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def train_into(
@@ -91,16 +141,23 @@ def train_into(
     shared: bool = False,
     on_episode: EpisodeCallback | None = None,
     fast_observation: bool = True,
+    checkpoint_every: int | None = None,
+    resume: bool = False,
 ) -> tuple[TrainResult, list[Path]]:
     """Train and fill a run folder: config and command first, episodes as they finish, then the results.
 
-    :param folder: a new run folder
+    :param folder: a new run folder, or with ``resume`` the unfinished run folder of ``exp``
     :param exp: the experiment, hyperparameters resolved
     :param argv: the command line, recorded in ``command.txt``
     :param shared: one model shared by all agents (parameter sharing, ``exp.algo[0]``) instead of one per agent
     :param on_episode: called after each shared episode's rows are written
+    :param checkpoint_every: shared episodes between checkpoints (None: about every 10% of the budget; 0: none);
+        parameter-sharing runs write none
+    :param resume: continue the run from its latest checkpoint (from the start when it has none yet); the caller
+        has checked with :func:`check_resumable` that the folder is an unfinished run of ``exp``
     :return: the training result and the files written at the end (models, learning curve)
     """
+    from ind_sb3.checkpoint import default_checkpoint_every, latest_checkpoint, write_run_record
 
     def record(records: list[EpisodeRecord], progress: Progress) -> None:
         if not shared:  # the shared trainer appends its own rows
@@ -109,18 +166,82 @@ def train_into(
             on_episode(records, progress)
 
     start = time.perf_counter()
+    checkpoint = latest_checkpoint(folder.path) if resume else None
+    resumed_from = _checkpoint_episodes(checkpoint)
+    earlier = folder.keep_episodes_before(resumed_from) if resume else []
+    budget = {"episodes": exp.episodes, "timesteps": exp.timesteps}
     if shared:
-        from ind_sb3.shared import train_shared
+        from ind_sb3.shared import shared_config, train_shared
 
+        if not resume:
+            write_run_record(folder.path, resume_hash(shared_config(exp, exp.algo[0])), budget)
         result = train_shared(
             exp, exp.algo[0], folder=folder, on_episode=record, argv=argv, fast_observation=fast_observation
         )
         curve = folder.path / "learning_curve.png"
         return result, [*sorted(folder.path.glob("models/*.zip")), *([curve] if curve.exists() else [])]
-    folder.write_start(exp.to_dict(), list(argv))
-    result = train(exp, log_dir=folder.log_dir, on_episode=record, fast_observation=fast_observation)
-    title = f"{exp.name}: {exp.n_agents} agents ({','.join(exp.algo)}), {exp.env_id}, seed {exp.seed}"
-    written = folder.write_results(
-        result, time.perf_counter() - start, title, {"experiment": exp.name, "config_hash": config_hash(exp.to_dict())}
+    if not resume:
+        folder.write_start(exp.to_dict(), list(argv))
+        write_run_record(folder.path, resume_hash(exp.to_dict()), budget)
+    if checkpoint_every is None:
+        checkpoint_every = default_checkpoint_every(exp.episodes, exp.timesteps, max_episode_steps(exp.env))
+    result = train(
+        exp,
+        log_dir=folder.log_dir,
+        on_episode=record,
+        fast_observation=fast_observation,
+        checkpoint_dir=folder.path if checkpoint_every > 0 else None,
+        checkpoint_every=checkpoint_every or None,
+        resume_from=checkpoint,
     )
+    result.records = [*earlier, *result.records]
+    title = f"{exp.name}: {exp.n_agents} agents ({','.join(exp.algo)}), {exp.env_id}, seed {exp.seed}"
+    summary: dict[str, Any] = {"experiment": exp.name, "config_hash": config_hash(exp.to_dict())}
+    if resume:
+        summary["resumed_from_episode"] = resumed_from
+    wall = result.progress.wall_time_before + time.perf_counter() - start
+    written = folder.write_results(result, wall, title, summary)
     return result, written
+
+
+def _checkpoint_episodes(checkpoint: Path | None) -> int:
+    if checkpoint is None:
+        return 0
+    manifest = yaml.safe_load((checkpoint / "manifest.yaml").read_text())
+    return int(manifest["episodes"])
+
+
+def check_resumable(run_dir: str | Path) -> tuple[dict[str, Any], bool]:
+    """Check that ``run_dir`` is an unfinished run that ``--resume`` can continue; return its config and whether
+    it is a parameter-sharing run.
+
+    :raises ConfigError: for a folder that is not a run, a finished run, or a run whose ``config.yaml`` was edited
+    """
+    from ind_sb3.checkpoint import read_run_record
+    from ind_sb3.config import ConfigError, load_yaml
+
+    path = Path(run_dir)
+    if not (path / "config.yaml").is_file():
+        raise ConfigError(f"--resume {str(run_dir)!r}: not a run folder (no config.yaml); give a folder under runs/")
+    summary_path = path / "summary.yaml"
+    if summary_path.exists():
+        summary = yaml.safe_load(summary_path.read_text()) or {}
+        if not summary.get("interrupted", False):
+            raise ConfigError(
+                f"--resume {str(run_dir)!r}: the run is finished ({summary.get('episodes')} episodes); "
+                "nothing to resume (start a new run instead)"
+            )
+    config = load_yaml(path / "config.yaml")
+    shared = bool(config.get("shared"))
+    record = read_run_record(path)
+    if record is None and not shared:
+        raise ConfigError(
+            f"--resume {str(run_dir)!r}: the run has no checkpoint record (written by an ind_sb3 without "
+            "checkpoints); rerun it"
+        )
+    if record is not None and record.get("config_hash") != resume_hash(config):
+        raise ConfigError(
+            f"--resume {str(run_dir)!r}: config.yaml was edited since the run started; a resumed run must continue "
+            "the same experiment (restore config.yaml, or start a new run with --config)"
+        )
+    return config, shared

@@ -1,0 +1,187 @@
+"""Checkpoints of a training run: written atomically at shared-episode boundaries, restored by ``--resume``.
+
+Layout (inside a run folder)::
+
+    checkpoints/
+        run.yaml                 config hash and budget of the run (written at its start)
+        latest                   name of the newest complete checkpoint
+        episode_000120/
+            manifest.yaml        episodes, env steps, each model's num_timesteps (for people)
+            state.pkl            the coordinator's snapshot: pending steps, terminal transitions, RNG states,
+                                 PPO rollout buffers
+            models/agent_<i>.zip SB3 models (weights, optimiser, counters, schedules)
+            replay/agent_<i>.pkl off-policy replay buffers (SB3's own save_replay_buffer)
+
+A checkpoint is written into a hidden temporary folder that is renamed into place once complete, then
+``latest`` is replaced atomically and older checkpoints are removed: a kill at any moment leaves the previous
+checkpoint usable. Restoring one (:func:`load_checkpoint`) and continuing with
+:meth:`ind_sb3.coordinator.Coordinator.learn` computes what the uninterrupted run computes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import os
+import pickle
+import shutil
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+from ind_sb3.config import ConfigError
+from ind_sb3.coordinator import Snapshot
+from ind_sb3.run_folder import atomic_write_text
+
+CHECKPOINTS = "checkpoints"
+FORMAT_VERSION = 1
+_PREFIX = "episode_"
+
+
+def default_checkpoint_every(episodes: int | None, timesteps: int | None, max_steps: int) -> int:
+    """About ten checkpoints per run: every 10% of an episode budget (a timestep budget in full-length episodes)."""
+    if episodes is None:
+        assert timesteps is not None
+        episodes = max(1, timesteps // max(max_steps, 1))
+    return max(1, episodes // 10)
+
+
+def _fsync_tree(root: Path) -> None:
+    for path in sorted(root.rglob("*")):
+        if path.is_file():
+            with open(path, "rb") as handle:
+                os.fsync(handle.fileno())
+
+
+def write_run_record(run_dir: Path, config_hash: str, budget: Mapping[str, Any]) -> None:
+    """Record at a run's start what a resume must match (the config hash) and the budget."""
+    root = Path(run_dir) / CHECKPOINTS
+    root.mkdir(exist_ok=True)
+    record = {"format": FORMAT_VERSION, "config_hash": config_hash, **dict(budget)}
+    atomic_write_text(root / "run.yaml", yaml.safe_dump(record, sort_keys=False))
+
+
+def read_run_record(run_dir: Path) -> dict[str, Any] | None:
+    path = Path(run_dir) / CHECKPOINTS / "run.yaml"
+    if not path.exists():
+        return None
+    return yaml.safe_load(path.read_text()) or {}
+
+
+def write_checkpoint(run_dir: Path, snapshot: Snapshot, config_hash: str) -> Path:
+    """Write ``snapshot`` and its models as the run's newest checkpoint; return its folder.
+
+    :param run_dir: the run folder
+    :param snapshot: from the coordinator's ``checkpoint`` callback (its models still suspended in ``learn()``)
+    :param config_hash: the run's config hash, checked again on resume
+    """
+    root = Path(run_dir) / CHECKPOINTS
+    root.mkdir(exist_ok=True)
+    name = f"{_PREFIX}{snapshot.episodes:06d}"
+    tmp = root / f".{name}.tmp{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    (tmp / "models").mkdir(parents=True)
+    rollout_buffers: dict[str, Any] = {}
+    timesteps: dict[str, int] = {}
+    for agent, model in snapshot.models.items():
+        model.save(tmp / "models" / f"{agent}.zip")
+        timesteps[agent] = int(model.num_timesteps)
+        if isinstance(model, OffPolicyAlgorithm):
+            (tmp / "replay").mkdir(exist_ok=True)
+            model.save_replay_buffer(tmp / "replay" / f"{agent}.pkl")
+        elif isinstance(model, OnPolicyAlgorithm):
+            rollout_buffers[agent] = model.rollout_buffer
+    state = {
+        "format": FORMAT_VERSION,
+        "config_hash": config_hash,
+        "snapshot": dataclasses.replace(snapshot, models={}),
+        "rollout_buffers": rollout_buffers,
+    }
+    with open(tmp / "state.pkl", "wb") as handle:
+        pickle.dump(state, handle, protocol=pickle.HIGHEST_PROTOCOL)
+    manifest = {
+        "format": FORMAT_VERSION,
+        "episodes": snapshot.episodes,
+        "env_steps": snapshot.env_steps,
+        "agent_timesteps": timesteps,
+        "config_hash": config_hash,
+        "written_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+    (tmp / "manifest.yaml").write_text(yaml.safe_dump(manifest, sort_keys=False))
+    _fsync_tree(tmp)
+    final = root / name
+    if final.exists():  # the same boundary written again (a resumed run crossing it cannot, but be safe)
+        shutil.rmtree(final)
+    os.rename(tmp, final)
+    atomic_write_text(root / "latest", name + "\n")
+    for old in root.iterdir():
+        if old.is_dir() and old.name != name and (old.name.startswith(_PREFIX) or old.name.startswith(".")):
+            shutil.rmtree(old, ignore_errors=True)
+    return final
+
+
+def latest_checkpoint(run_dir: Path) -> Path | None:
+    """The newest complete checkpoint of a run, or None."""
+    root = Path(run_dir) / CHECKPOINTS
+    if not root.is_dir():
+        return None
+    pointer = root / "latest"
+    if pointer.exists():
+        candidate = root / pointer.read_text().strip()
+        if (candidate / "state.pkl").exists():
+            return candidate
+    complete = sorted(p for p in root.glob(f"{_PREFIX}*") if (p / "state.pkl").exists())
+    return complete[-1] if complete else None
+
+
+@dataclasses.dataclass
+class Restored:
+    """A checkpoint read back: the models and the snapshot to resume the coordinator from."""
+
+    snapshot: Snapshot
+    config_hash: str
+
+
+def load_checkpoint(
+    path: Path, algorithms: Mapping[str, type[BaseAlgorithm]], envs: Mapping[str, Any], algos: Mapping[str, str]
+) -> Restored:
+    """Read a checkpoint: SB3 models on their (new) agent envs, buffers, and the coordinator's snapshot.
+
+    The random generators are *not* restored here (building models reseeds them): call
+    :func:`ind_sb3.coordinator.restore_random_state` with ``snapshot.random_state`` last.
+
+    :param path: a checkpoint folder
+    :param algorithms: algorithm name -> SB3 class
+    :param envs: agent -> its new :class:`~ind_sb3.coordinator.AgentVecEnv`
+    :param algos: agent -> algorithm name
+    """
+    try:
+        with open(path / "state.pkl", "rb") as handle:
+            state = pickle.load(handle)
+    except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as exc:
+        raise ConfigError(f"cannot read checkpoint {str(path)!r}: {exc}") from None
+    if state.get("format") != FORMAT_VERSION:
+        raise ConfigError(f"checkpoint {str(path)!r} has format {state.get('format')}, expected {FORMAT_VERSION}")
+    snapshot: Snapshot = state["snapshot"]
+    models: dict[str, BaseAlgorithm] = {}
+    for agent, vec_env in envs.items():
+        # force_reset=False keeps _last_obs: the pending step continues from it.
+        model = algorithms[algos[agent]].load(
+            path / "models" / f"{agent}.zip", env=vec_env, device="cpu", force_reset=False
+        )
+        # One action-space object is shared by the agents (and drawn from by DQN's random actions), as in the
+        # original run: use the env's, not the unpickled copy.
+        model.action_space = vec_env.action_space
+        model.observation_space = vec_env.observation_space
+        if isinstance(model, OffPolicyAlgorithm):
+            model.load_replay_buffer(path / "replay" / f"{agent}.pkl")
+        elif isinstance(model, OnPolicyAlgorithm) and agent in state["rollout_buffers"]:
+            model.rollout_buffer = state["rollout_buffers"][agent]
+        models[agent] = model
+    snapshot.models = models
+    return Restored(snapshot=snapshot, config_hash=str(state["config_hash"]))

@@ -1,0 +1,332 @@
+"""Checkpoints and ``--resume``: a killed run continues to the same result as an uninterrupted one."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+import yaml
+
+from ind_sb3.checkpoint import latest_checkpoint
+from ind_sb3.config import load_experiment
+from ind_sb3.training import train
+
+# DQN with train_freq 3 (a checkpoint falls inside its collection phase) and an episode-unit train_freq, PPO with
+# 32-step rollouts (a checkpoint falls inside a partly filled rollout buffer).
+HYPERPARAMS = {
+    "dqn": {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500, "train_freq": 3},
+    "ppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2},
+}
+ENV = {"controlled_vehicles": 3, "vehicles_count": 6, "vehicles_density": 2, "duration": 10}
+
+
+def experiment(algo: str = "dqn,ppo,dqn", episodes: int = 8, hyperparams: dict | None = None):
+    return load_experiment(
+        base={
+            "name": "t",
+            "env": ENV,
+            "algo": algo,
+            "seed": 3,
+            "hyperparams": hyperparams or HYPERPARAMS,
+            "episodes": episodes,
+        }
+    )
+
+
+def same_weights(a, b) -> bool:
+    sa, sb = a.policy.state_dict(), b.policy.state_dict()
+    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
+class _Kill(KeyboardInterrupt):
+    pass
+
+
+@pytest.mark.parametrize(
+    "hyperparams",
+    [HYPERPARAMS, {**HYPERPARAMS, "dqn": {**HYPERPARAMS["dqn"], "train_freq": [1, "episode"], "gradient_steps": -1}}],
+    ids=["step-train-freq", "episode-train-freq"],
+)
+def test_resumed_run_equals_uninterrupted_run(tmp_path, hyperparams):
+    """Interrupted after episode 4, resumed from the checkpoint at episode 3: same weights, counters, schedules."""
+    torch.set_num_threads(1)
+    uninterrupted = train(experiment(hyperparams=hyperparams))
+
+    def stop_after_four(records, progress):
+        if progress.episodes == 4:
+            raise _Kill
+
+    first = train(
+        experiment(hyperparams=hyperparams), on_episode=stop_after_four, checkpoint_dir=tmp_path, checkpoint_every=3
+    )
+    assert first.interrupted
+    checkpoint = latest_checkpoint(tmp_path)
+    assert checkpoint is not None and checkpoint.name == "episode_000003"
+    resumed = train(experiment(hyperparams=hyperparams), resume_from=checkpoint)
+
+    assert resumed.progress.episodes == uninterrupted.progress.episodes == 8
+    assert resumed.progress.env_steps == uninterrupted.progress.env_steps
+    for agent, model in uninterrupted.models.items():
+        other = resumed.models[agent]
+        assert other.num_timesteps == model.num_timesteps
+        assert other._n_updates == model._n_updates > 0
+        assert other._current_progress_remaining == model._current_progress_remaining
+        assert getattr(other, "exploration_rate", None) == getattr(model, "exploration_rate", None)
+        assert same_weights(other, model), agent
+    tail = [r.__dict__ for r in uninterrupted.records if r.episode >= 3]
+    assert [r.__dict__ for r in resumed.records] == tail
+
+
+def test_checkpoints_do_not_change_the_run(tmp_path):
+    plain = train(experiment(episodes=5))
+    checkpointed = train(experiment(episodes=5), checkpoint_dir=tmp_path, checkpoint_every=1)
+    for agent in plain.models:
+        assert same_weights(plain.models[agent], checkpointed.models[agent])
+    # Only the latest is kept, and it is complete.
+    names = sorted(p.name for p in (tmp_path / "checkpoints").iterdir())
+    assert names == ["episode_000004", "latest", "run.yaml"] or names == ["episode_000004", "latest"]
+    manifest = yaml.safe_load((tmp_path / "checkpoints" / "episode_000004" / "manifest.yaml").read_text())
+    assert manifest["episodes"] == 4
+    assert set(manifest["agent_timesteps"]) == {"agent_0", "agent_1", "agent_2"}
+    assert sorted(p.name for p in (tmp_path / "checkpoints" / "episode_000004" / "replay").iterdir()) == [
+        "agent_0.pkl",
+        "agent_2.pkl",
+    ]
+
+
+# ---- the command line, in real subprocesses ------------------------------------------------------------------
+
+CONFIG = {
+    "name": "ck",
+    "env_id": "highway-v0",
+    "env": ENV,
+    "algo": "dqn,ppo,dqn",
+    "episodes": 10,
+    "seed": 5,
+    "hyperparams": HYPERPARAMS,
+}
+
+
+def _config(tmp_path: Path) -> Path:
+    path = tmp_path / "ck.yaml"
+    path.write_text(yaml.safe_dump(CONFIG))
+    return path
+
+
+def _run(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "ind_sb3.run", *args, "--no-progress"],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+def _start(*args: str, cwd: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "ind_sb3.run", *args, "--no-progress"],
+        cwd=cwd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _only_run_folder(out: Path) -> Path:
+    folders = [p for p in out.iterdir() if p.is_dir()]
+    assert len(folders) == 1, folders
+    return folders[0]
+
+
+def _wait_for_checkpoint(out: Path, process: subprocess.Popen, at_least: int, timeout: float = 300) -> Path:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert process.poll() is None, f"the run ended before its checkpoint: {process.stderr.read()}"
+        for folder in out.glob("*"):
+            checkpoint = latest_checkpoint(folder)
+            if checkpoint is not None and int(checkpoint.name.split("_")[1]) >= at_least:
+                return folder
+        time.sleep(0.05)
+    raise AssertionError("no checkpoint appeared")
+
+
+def _model_weights(run_dir: Path, agent: str) -> dict:
+    from stable_baselines3 import DQN, PPO
+
+    algo = {"agent_1": PPO}.get(agent, DQN)
+    return algo.load(run_dir / "models" / f"{agent}.zip", device="cpu").policy.state_dict()
+
+
+def test_kill9_after_a_checkpoint_then_resume_gives_the_uninterrupted_run(tmp_path):
+    config = _config(tmp_path)
+    reference = _run(
+        "--config", str(config), "--out", str(tmp_path / "reference"), "--checkpoint-every", "0", cwd=tmp_path
+    )
+    assert reference.returncode == 0, reference.stderr
+    reference_dir = _only_run_folder(tmp_path / "reference")
+    assert not (reference_dir / "checkpoints" / "latest").exists()  # --checkpoint-every 0 writes none
+
+    out = tmp_path / "killed"
+    process = _start("--config", str(config), "--out", str(out), "--checkpoint-every", "4", cwd=tmp_path)
+    run_dir = _wait_for_checkpoint(out, process, at_least=4)
+    time.sleep(0.3)  # let it write some rows past the checkpoint, which the resume must drop
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=30)
+    assert not list((run_dir / "models").glob("*.zip"))  # killed: no final models, no summary
+    assert not (run_dir / "summary.yaml").exists()
+
+    resumed = _run("--resume", str(run_dir), cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resuming from" in resumed.stderr
+
+    episodes = pd.read_csv(run_dir / "episodes.csv")
+    assert len(episodes) == 10 * 3
+    assert not episodes.duplicated(["episode", "agent"]).any()
+    # The resumed run is the uninterrupted one: same rows, same final weights.
+    pd.testing.assert_frame_equal(episodes, pd.read_csv(reference_dir / "episodes.csv"))
+    for agent in ("agent_0", "agent_1", "agent_2"):
+        ours, theirs = _model_weights(run_dir, agent), _model_weights(reference_dir, agent)
+        assert all(torch.equal(ours[k], theirs[k]) for k in theirs), agent
+    summary = yaml.safe_load((run_dir / "summary.yaml").read_text())
+    reference_summary = yaml.safe_load((reference_dir / "summary.yaml").read_text())
+    assert summary["episodes"] == 10 and summary["interrupted"] is False
+    assert summary["agent_timesteps"] == reference_summary["agent_timesteps"]
+    assert summary["resumed_from_episode"] >= 4
+    assert (run_dir / "learning_curve.png").exists()
+
+    again = _run("--resume", str(run_dir), cwd=tmp_path)
+    assert again.returncode == 2 and "finished" in again.stderr and "Traceback" not in again.stderr
+
+
+KILL_DURING_WRITE = """
+import os, signal, sys
+import ind_sb3.checkpoint as checkpoint
+real_rename = os.rename
+def rename(src, dst):
+    if str(dst).endswith("episode_000004"):
+        os.kill(os.getpid(), signal.SIGKILL)  # the checkpoint's files are written, the rename never happens
+    real_rename(src, dst)
+checkpoint.os.rename = rename
+from ind_sb3.run import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+KILL_ARGS = ("--checkpoint-every", "2", "--no-progress")
+
+
+def test_kill_during_a_checkpoint_write_keeps_the_previous_one(tmp_path):
+    config = _config(tmp_path)
+    out = tmp_path / "runs"
+    killed = subprocess.run(
+        [sys.executable, "-c", KILL_DURING_WRITE, "--config", str(config), "--out", str(out), *KILL_ARGS],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert killed.returncode == -signal.SIGKILL
+    run_dir = _only_run_folder(out)
+    checkpoint = latest_checkpoint(run_dir)
+    assert checkpoint is not None and checkpoint.name == "episode_000002"
+    assert list((run_dir / "checkpoints").glob(".episode_000004.tmp*"))  # the torn write is left aside
+
+    resumed = _run("--resume", str(run_dir), cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr
+    episodes = pd.read_csv(run_dir / "episodes.csv")
+    assert sorted(episodes["episode"].unique()) == list(range(10))
+    assert not episodes.duplicated(["episode", "agent"]).any()
+    assert not list((run_dir / "checkpoints").glob(".*tmp*"))  # cleaned by the next checkpoint
+
+
+def test_resume_without_any_checkpoint_restarts_in_the_same_folder(tmp_path):
+    config = _config(tmp_path)
+    out = tmp_path / "runs"
+    process = _start("--config", str(config), "--out", str(out), "--checkpoint-every", "100", cwd=tmp_path)
+    deadline = time.monotonic() + 300
+    run_dir = None
+    while time.monotonic() < deadline:
+        found = [p for p in out.glob("*") if (p / "episodes.csv").exists() and (p / "episodes.csv").stat().st_size]
+        if found:
+            run_dir = found[0]
+            break
+        time.sleep(0.05)
+    assert run_dir is not None
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait(timeout=30)
+    resumed = _run("--resume", str(run_dir), cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "restarts from episode 0" in resumed.stderr
+    episodes = pd.read_csv(run_dir / "episodes.csv")
+    assert len(episodes) == 10 * 3 and not episodes.duplicated(["episode", "agent"]).any()
+
+
+def test_resume_refusals_are_one_line(tmp_path):
+    config = _config(tmp_path)
+    not_a_run = tmp_path / "empty"
+    not_a_run.mkdir()
+    result = _run("--resume", str(not_a_run), cwd=tmp_path)
+    assert result.returncode == 2 and "not a run folder" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+    result = _run("--resume", str(not_a_run), "--episodes", "3", cwd=tmp_path)
+    assert result.returncode == 2 and "drop --episodes" in result.stderr
+
+    result = _run("--config", str(config), "--checkpoint-every", "-1", cwd=tmp_path)
+    assert result.returncode == 2 and "--checkpoint-every" in result.stderr
+
+    # An unfinished run whose config.yaml was edited afterwards.
+    out = tmp_path / "runs"
+    process = _start("--config", str(config), "--out", str(out), "--checkpoint-every", "2", cwd=tmp_path)
+    run_dir = _wait_for_checkpoint(out, process, at_least=2)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=30)
+    saved = yaml.safe_load((run_dir / "config.yaml").read_text())
+    saved["env"]["vehicles_density"] = 3
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(saved, sort_keys=False))
+    result = _run("--resume", str(run_dir), cwd=tmp_path)
+    assert result.returncode == 2 and "edited" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_a_killed_benchmark_cell_resumes_from_its_checkpoint(tmp_path):
+    config = tmp_path / "ck.yaml"
+    config.write_text(yaml.safe_dump({**CONFIG, "algo": "dqn", "episodes": 8}))
+    args = [sys.executable, "-m", "ind_sb3.benchmark", "--config", str(config), "--algos", "idqn", "--seeds", "0"]
+    args += ["--eval-episodes", "2", "--workers", "1", "--out", str(tmp_path / "runs")]
+    args += ["--leaderboards", str(tmp_path / "lb"), "--no-progress"]
+    # Its own session, so that the kill takes the worker process too, as a crash of the machine would.
+    process = subprocess.Popen(
+        args, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    cells = tmp_path / "runs" / "ck"
+    deadline = time.monotonic() + 300
+    run_dir = None
+    while run_dir is None and time.monotonic() < deadline:
+        assert process.poll() is None, process.stderr.read()
+        run_dir = (
+            next((p for p in cells.glob("*") if latest_checkpoint(p) is not None), None) if cells.exists() else None
+        )
+        time.sleep(0.05)
+    assert run_dir is not None
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait(timeout=30)
+    time.sleep(0.5)  # the worker process dies with its session
+    assert not (tmp_path / "lb" / "ck.csv").exists()
+
+    rerun = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr
+    board = pd.read_csv(tmp_path / "lb" / "ck.csv")
+    assert len(board) == 1 and board["train_episodes"].iloc[0] == 8
+    assert board["run_dir"].iloc[0] == str(run_dir)  # the same folder, continued
+    summary = yaml.safe_load((run_dir / "summary.yaml").read_text())
+    assert summary["resumed_from_episode"] >= 1
+    episodes = pd.read_csv(run_dir / "episodes.csv")
+    assert len(episodes) == 8 * 3 and not episodes.duplicated(["episode", "agent"]).any()
