@@ -18,13 +18,16 @@ run: rerunning the same command resumes the study and only runs what is missing.
 
 Outputs, written when the workers are done (or with ``--report`` alone): ``<out>/trials.csv``,
 ``<out>/history.png``, ``<out>/importance.png``, and the best trial as an experiment YAML (``--export``) for
-``python -m ind_sb3.run --config`` and ``python -m ind_sb3.benchmark --config ... --algos idqn``.
+``python -m ind_sb3.run --config`` and ``python -m ind_sb3.benchmark --config ... --algos idqn``. The export
+records the study and trial it came from; an existing export of another study is never replaced unless
+``--export`` names the file or ``--force`` is given (the command refuses before any trial runs).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 import multiprocessing
 import os
@@ -113,6 +116,8 @@ class TuneSettings:
     """Folder of trials.csv, history.png and importance.png."""
     export: str = ""
     """Experiment YAML written with the best trial's hyperparameters."""
+    replace_export: bool = False
+    """Replace ``export`` even if it holds another study's export (``--export`` named it, or ``--force``)."""
     heartbeat: int = 10
     """RDB storages: seconds between a running trial's heartbeats."""
     grace_period: int = 30
@@ -714,17 +719,98 @@ def write_report(study: optuna.Study, out: Path) -> list[Path]:
     return written
 
 
+#: Header line of an exported YAML recording the study and trial it came from, as JSON after the prefix.
+EXPORT_ORIGIN_PREFIX = "# ind_sb3 export origin: "
+# Exports written before EXPORT_ORIGIN_PREFIX existed name their study and trial in prose only.
+_PROSE_ORIGIN = re.compile(
+    r"^# Study '(?P<study>[^']+)' .*\bis trial (?P<trial>\d+), joint score (?P<value>-?\d+(?:\.\d+)?)", re.MULTILINE
+)
+
+
+def export_origin(text: str) -> dict[str, Any] | None:
+    """The study and trial an exported YAML came from, read from its header; None if it records none.
+
+    :returns: ``study``, ``trial``, ``value`` (a float, or the text of an older header's rounded score) and,
+        for current exports, ``storage`` and ``started`` (the trial's start time, ISO 8601)
+    """
+    for line in text.splitlines():
+        if line.startswith(EXPORT_ORIGIN_PREFIX):
+            try:
+                origin = json.loads(line[len(EXPORT_ORIGIN_PREFIX) :])
+            except json.JSONDecodeError:
+                return None
+            return origin if isinstance(origin, dict) and {"study", "trial", "value"} <= set(origin) else None
+    match = _PROSE_ORIGIN.search(text)
+    if match is None:
+        return None
+    return {"study": match["study"], "trial": int(match["trial"]), "value": match["value"]}
+
+
+def study_holds(study: optuna.Study, origin: Mapping[str, Any]) -> bool:
+    """Whether ``study`` is the study an export came from: same name, and the exported trial is in it.
+
+    The trial must be complete with the recorded value (to the recorded decimals for older headers) and start
+    time: a new study under the same name, even one replaying the same trials, started its trials later.
+    """
+    if origin.get("study") != study.study_name:
+        return False
+    trial = next((t for t in study.get_trials(deepcopy=False) if t.number == origin.get("trial")), None)
+    if trial is None or trial.state != TrialState.COMPLETE or trial.value is None:
+        return False
+    value = origin["value"]
+    if isinstance(value, str):
+        decimals = len(value.partition(".")[2])
+        same_value = f"{trial.value:.{decimals}f}" == value
+    else:
+        same_value = trial.value == value
+    started = origin.get("started")
+    if started is not None:
+        same_value = same_value and trial.datetime_start is not None and trial.datetime_start.isoformat() == started
+    return same_value
+
+
+def check_export_target(study: optuna.Study, settings: TuneSettings) -> None:
+    """Refuse to replace an existing export of another study, unless ``settings.replace_export``.
+
+    The study an export came from (:func:`export_origin`) may replace it: a resumed study, or ``--report``.
+
+    :raises ConfigError: naming the file, the study it came from, and how to replace it anyway
+    """
+    path = Path(settings.export)
+    if settings.replace_export or not path.exists():
+        return
+    try:
+        origin = export_origin(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError):
+        origin = None
+    if origin is not None and study_holds(study, origin):
+        return
+    holds = (
+        "records no study it came from"
+        if origin is None
+        else f"holds trial {origin['trial']} of study {origin['study']!r}"
+    )
+    raise ConfigError(
+        f"{path} {holds}, not a trial of this study ({settings.study!r} on {_shown_url(settings.storage)}): "
+        f"not replacing it; give --export {path} (or --force) to replace it, or --export PATH to write elsewhere"
+    )
+
+
 def export_best(study: optuna.Study, settings: TuneSettings) -> Path | None:
     """Write the best trial as an experiment YAML: the original YAML with algo, hyperparams, extractor, tag.
 
     With ``--per-agent`` an experiment YAML can only hold one set per algorithm: the file gives every agent
     the best trial's ``agent_0`` set (a combination the study did not evaluate, said in its header) and lists
-    the per-agent sets in comments. Returns None when no trial completed.
+    the per-agent sets in comments. The header records the study and trial (:data:`EXPORT_ORIGIN_PREFIX`).
+    Returns None when no trial completed.
+
+    :raises ConfigError: when the file holds another study's export (see :func:`check_export_target`)
     """
     from ind_sb3.run_folder import atomic_write_text
 
     if not study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
         return None
+    check_export_target(study, settings)
     best = study.best_trial
     data = load_yaml(settings.config)
     data.pop("agents", None)
@@ -748,6 +834,13 @@ def export_best(study: optuna.Study, settings: TuneSettings) -> Path | None:
         f"Benchmark: python -m ind_sb3.benchmark --config {settings.export} --algos {learner} "
         f"(leaderboard name {learner}-{data['tag']}).",
     ]
+    origin = {
+        "study": settings.study,
+        "storage": _shown_url(settings.storage),
+        "trial": best.number,
+        "value": best.value,
+        "started": best.datetime_start.isoformat() if best.datetime_start is not None else None,
+    }
     if settings.per_agent:
         lines += [
             "--per-agent study: an experiment YAML holds one set per algorithm, so every agent gets",
@@ -761,7 +854,7 @@ def export_best(study: optuna.Study, settings: TuneSettings) -> Path | None:
             for agent in best.user_attrs["per_agent_hyperparams"]
         }
         lines += ["  " + line for line in yaml.safe_dump(per_agent, sort_keys=False).splitlines()]
-    header = "".join(f"# {line}\n" for line in lines)
+    header = "".join(f"# {line}\n" for line in lines) + EXPORT_ORIGIN_PREFIX + json.dumps(origin) + "\n"
     path = Path(settings.export)
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, header + yaml.safe_dump(data, sort_keys=False))
@@ -842,7 +935,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", help="folder of trials.csv and the plots (default: tuning/studies/<study>/)")
     parser.add_argument(
         "--export",
-        help="experiment YAML of the best trial (default: experiments/tuned/<experiment>_<algo>.yaml)",
+        help="experiment YAML of the best trial (default: experiments/tuned/<experiment>_<algo>.yaml, which is "
+        "never replaced if it holds another study's export); a file named here is replaced",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the default export file even if it holds another study's export",
     )
     parser.add_argument(
         "--heartbeat",
@@ -946,6 +1045,7 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
         per_agent=args.per_agent,
         out=args.out or str(Path("tuning") / "studies" / study),
         export=args.export or str(Path("experiments") / "tuned" / f"{exp.name}_{algo}{suffix}.yaml"),
+        replace_export=args.force or args.export is not None,
         heartbeat=args.heartbeat,
         grace_period=grace_period,
         max_retry=args.max_retry,
@@ -972,6 +1072,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise ConfigError(f"no study {settings.study!r} in {_shown_url(settings.storage)}") from None
         else:
             study = create_or_load_study(settings, storage)
+        check_export_target(study, settings)  # before any trial runs, not after hours of tuning
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -996,7 +1097,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         study = optuna.load_study(study_name=settings.study, storage=storage)
 
     written = write_report(study, Path(settings.out))
-    exported = export_best(study, settings)
+    try:
+        exported = export_best(study, settings)
+    except ConfigError as exc:  # another study's export appeared while the trials ran
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print_summary(study, settings, budget=None if args.report else settings.trials)
     print("wrote:")
     for path in [*written, *([exported] if exported else [])]:

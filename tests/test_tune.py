@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import shlex
 import socket
 import subprocess
 import sys
@@ -366,3 +367,71 @@ def test_evaluation_points_are_evenly_spaced_and_end_at_the_budget():
     assert tune.evaluation_points(1000, 4) == [250, 500, 750, 1000]
     assert tune.evaluation_points(5, 2) == [2, 5]
     assert tune.evaluation_points(3, 3) == [1, 2, 3]
+
+
+# ------------------------------------------------------------------------------------------------------------
+# The export never replaces another study's export unless asked to
+# ------------------------------------------------------------------------------------------------------------
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_export_of_another_study_is_never_replaced(tiny, monkeypatch, capsys):
+    monkeypatch.chdir(tiny["config"].parent)  # the default export, experiments/tuned/tiny_dqn.yaml, is under tmp
+    export = Path("experiments") / "tuned" / "tiny_dqn.yaml"
+    export.parent.mkdir(parents=True)
+    export.write_text("# a hand-written experiment\nname: tiny\n")
+    args = ["--algo", "dqn", "--config", str(tiny["config"]), "--storage", str(tiny["storage"])]
+    args += ["--out", str(tiny["out"]), "--eval-episodes", "2", "--evals", "2", "--sampler-seed", "0"]
+
+    assert tune.main([*args, "--trials", "1"]) == 2  # refused before any trial runs
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {export} records no study it came from, not a trial of this study ('tiny-dqn'")
+    assert f"give --export {export} (or --force) to replace it" in err and err.count("\n") == 1
+    assert export.read_text() == "# a hand-written experiment\nname: tiny\n"
+    assert not load(tiny).get_trials(states=(TrialState.COMPLETE,))
+
+    assert tune.main([*args, "--trials", "1", "--force"]) == 0
+    origin = tune.export_origin(export.read_text())
+    assert origin is not None and origin["study"] == "tiny-dqn" and origin["trial"] == 0
+    # The study it came from may update it: resuming, or --report.
+    assert tune.main([*args, "--trials", "2"]) == 0
+    assert tune.main([*args, "--trials", "2", "--report"]) == 0
+    exported = export.read_text()
+    assert tune.export_origin(exported)["trial"] == load(tiny).best_trial.number  # type: ignore[index]
+
+    # Another study (here: the same name in a fresh storage) must not replace it ...
+    capsys.readouterr()
+    other = [*args[:4], "--storage", str(tiny["storage"].with_name("other.log")), *args[6:]]
+    assert tune.main([*other, "--trials", "1"]) == 2
+    assert "holds trial" in capsys.readouterr().err
+    assert export.read_text() == exported
+    # ... unless --export names the file.
+    assert tune.main([*other, "--trials", "1", "--export", str(export)]) == 0
+    assert export.read_text() != exported
+
+
+def test_the_issues_tiny_study_leaves_the_committed_export_alone(tmp_path, monkeypatch, capsys):
+    (tmp_path / "experiments" / "tuned").mkdir(parents=True)
+    for name in ("experiments/paper.yaml", "experiments/tuned/paper_dqn.yaml"):
+        (tmp_path / name).write_bytes((PROJECT_ROOT / name).read_bytes())
+    monkeypatch.chdir(tmp_path)
+    argv = shlex.split("--algo dqn --config experiments/paper.yaml --trials 2 --episodes 4 --evals 1 --eval-episodes 2")
+    assert tune.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "experiments/tuned/paper_dqn.yaml holds trial 12 of study 'paper-dqn', not a trial of this study" in err
+    committed = (PROJECT_ROOT / "experiments/tuned/paper_dqn.yaml").read_bytes()
+    assert (tmp_path / "experiments/tuned/paper_dqn.yaml").read_bytes() == committed
+
+
+def test_the_committed_export_is_recognised_by_its_own_study(tmp_path):
+    origin = tune.export_origin((PROJECT_ROOT / "experiments/tuned/paper_dqn.yaml").read_text())
+    assert origin == {"study": "paper-dqn", "trial": 12, "value": "14.3562"}  # from the prose header
+    journal = tmp_path / "study.log"  # a copy: opening a journal may write its lock file next to it
+    journal.write_bytes((PROJECT_ROOT / "tuning/results/paper-dqn/study.log").read_bytes())
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
+    study = optuna.load_study(study_name="paper-dqn", storage=storage)
+    assert tune.study_holds(study, origin)
+    assert not tune.study_holds(study, {**origin, "value": "14.3563"})
+    assert not tune.study_holds(study, {**origin, "trial": 11})
+    assert not tune.study_holds(study, {**origin, "started": "2020-01-01T00:00:00"})
