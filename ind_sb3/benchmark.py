@@ -10,9 +10,14 @@ Methods: ``idqn`` / ``ippo`` (independent learners, one SB3 model per agent), an
 ``random``, ``idle``, ``slower``, ``idm`` (evaluated only). Learners train on the experiment's budget (or
 ``--episodes`` / ``--timesteps``) and are evaluated on held-out seeds like the baselines.
 
-Each finished cell appends one row to ``<leaderboards>/<experiment>.csv``; a rerun skips the cells whose row is
-already there (same experiment, method, seed, evaluation episodes and config hash), so an interrupted benchmark
-resumes where it stopped.
+Each finished cell appends one row to its experiment's board, ``<leaderboards>/<experiment>.csv``, when it trains
+for the experiment YAML's own budget and is evaluated on the default 100 episodes. A cell with another budget
+(``--episodes`` / ``--timesteps``) or ``--eval-episodes`` goes to a board of its own,
+``<leaderboards>/<experiment>__ep<N>__eval<M>.csv`` (``ts<N>`` for a timesteps budget; only the parts that differ),
+so that a quick check never lands in the experiment's committed board; ``--leaderboard FILE`` names the board
+instead. A rerun skips the cells whose row is already on their board (same experiment, method, seed, training
+budget, evaluation episodes and config hash: :func:`ind_sb3.leaderboard.row_identity`), so an interrupted
+benchmark resumes where it stopped.
 """
 
 from __future__ import annotations
@@ -115,17 +120,92 @@ def cell_hash(cell: Cell, exp: ExperimentConfig) -> str:
     return config_hash({**exp.to_dict(), "method": cell.method})
 
 
+def cell_budget(cell: Cell, exp: ExperimentConfig) -> str:
+    """The cell's ``train_budget`` leaderboard cell: the learners' budget, ``none`` for a baseline."""
+    from ind_sb3.leaderboard import format_budget
+
+    kind, _ = parse_method(cell.method)
+    if kind == "baseline":
+        return format_budget()
+    return format_budget(episodes=exp.episodes, timesteps=exp.timesteps)
+
+
+def cell_identity(cell: Cell, exp: ExperimentConfig) -> dict[str, Any]:
+    """The identity fields of the cell's leaderboard row (:data:`ind_sb3.leaderboard.ROW_IDENTITY`).
+
+    The row a cell writes and the check that skips finished cells both use these, compared with
+    :func:`ind_sb3.leaderboard.row_identity`.
+    """
+    return {
+        "experiment": exp.name,
+        "algo": cell_algo_name(cell, exp),
+        "seed": cell.seed,
+        "train_budget": cell_budget(cell, exp),
+        "eval_episodes": cell.eval_episodes,
+        "config_hash": cell_hash(cell, exp),
+    }
+
+
+def _differences(cell: Cell) -> list[tuple[str, str]]:
+    """How a cell's settings differ from its experiment's own: (board-name part, explanation) pairs."""
+    from ind_sb3.leaderboard import format_budget
+
+    exp = cell_experiment(cell)
+    own = cell_experiment(dataclasses.replace(cell, episodes=None, timesteps=None))
+    differences = []
+    if (exp.episodes, exp.timesteps) != (own.episodes, own.timesteps):
+        differences.append(
+            (
+                f"ep{exp.episodes}" if exp.episodes is not None else f"ts{exp.timesteps}",
+                f"training budget {format_budget(exp.episodes, exp.timesteps)} instead of the experiment's "
+                f"{format_budget(own.episodes, own.timesteps)}",
+            )
+        )
+    if cell.eval_episodes != DEFAULT_EVAL_EPISODES:
+        differences.append(
+            (
+                f"eval{cell.eval_episodes}",
+                f"{cell.eval_episodes} evaluation episodes instead of {DEFAULT_EVAL_EPISODES}",
+            )
+        )
+    return differences
+
+
+def board_path(cell: Cell, leaderboards: str | Path, leaderboard: str | Path | None = None) -> Path:
+    """The leaderboard CSV a cell's row goes to.
+
+    ``leaderboard`` if given; else ``<leaderboards>/<experiment>.csv`` for the experiment YAML's own budget and
+    the default evaluation episodes, or ``<leaderboards>/<experiment>__ep<N>__eval<M>.csv`` (``ts<N>`` for a
+    timesteps budget; only the parts that differ from the experiment's) for other settings, so that a short
+    check never lands in the experiment's own board.
+    """
+    if leaderboard is not None:
+        return Path(leaderboard)
+    parts = [cell.experiment, *(part for part, _ in _differences(cell))]
+    return Path(leaderboards) / ("__".join(parts) + ".csv")
+
+
+def _board_reason(cell: Cell, explicit: bool) -> str:
+    """Why a cell's rows go to its board, for the message printed before the cells run."""
+    if explicit:
+        return "named by --leaderboard"
+    reasons = [reason for _, reason in _differences(cell)]
+    if not reasons:
+        return f"the board of {cell.config_path}"
+    return "; ".join(reasons) + f": not the board of {cell.config_path}; --leaderboard FILE chooses the board"
+
+
 def _versions() -> str:
     from ind_sb3.run_folder import package_versions
 
     return ";".join(f"{k}={v}" for k, v in package_versions().items())
 
 
-def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
-    """Train (learners) and evaluate one cell, then append its leaderboard row. Runs in a worker process."""
+def run_cell(cell: Cell, out: str, leaderboards: str, leaderboard: str | None = None) -> dict[str, Any]:
+    """Train (learners) and evaluate one cell, then append its row to :func:`board_path`. Runs in a worker process."""
     import torch
 
-    from ind_sb3.evaluate import evaluate_baseline, evaluate_run_dir, write_evaluation
+    from ind_sb3.evaluate import evaluate_baseline, evaluate_run_dir, evaluation_dir, write_evaluation
     from ind_sb3.leaderboard import append_row
     from ind_sb3.run_folder import RunFolder, git_commit
 
@@ -140,7 +220,7 @@ def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
     if kind == "baseline":
         result, summary = evaluate_baseline(cell.method, exp, episodes=cell.eval_episodes, seed=cell.seed)
         write_evaluation(
-            folder.path,
+            evaluation_dir(folder.path, cell.seed, cell.eval_episodes),
             result,
             summary,
             {"policy": cell.method, "eval_seed": cell.seed, "episodes": cell.eval_episodes},
@@ -153,25 +233,22 @@ def run_cell(cell: Cell, out: str, leaderboards: str) -> dict[str, Any]:
         train_time = time.perf_counter() - train_start
         train_episodes, train_steps = trained.progress.episodes, trained.progress.env_steps
         steps_per_s = round(train_steps / train_time, 2) if train_time > 0 else None
-        result, summary = evaluate_run_dir(folder.path, episodes=cell.eval_episodes, seed=cell.seed)
+        # The cell is not finished until its row is on the board, so its evaluation may replace an earlier one.
+        result, summary = evaluate_run_dir(folder.path, episodes=cell.eval_episodes, seed=cell.seed, overwrite=True)
     joint = summary["joint"]
     row = {
-        "experiment": exp.name,
-        "algo": algo_name,
-        "seed": cell.seed,
+        **cell_identity(cell, exp),
         "train_episodes": train_episodes,
         "train_timesteps": train_steps,
-        "eval_episodes": cell.eval_episodes,
         **{k: round(float(joint[k]), 6) for k in (*METRICS, "score_std")},
         "wall_time_s": round(time.perf_counter() - start, 2),
         "steps_per_s": steps_per_s,
         "versions": _versions(),
         "git_commit": git_commit(),
-        "config_hash": cell_hash(cell, exp),
         "run_dir": str(folder.path),
         "finished_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
-    append_row(Path(leaderboards) / f"{exp.name}.csv", row)
+    append_row(board_path(cell, leaderboards, leaderboard), row)
     return row
 
 
@@ -187,29 +264,19 @@ def _train_into(folder: Any, exp: ExperimentConfig, kind: str, cell: Cell) -> An
     return result
 
 
-def finished_cells(cells: Sequence[Cell], leaderboards: Path) -> set[Cell]:
-    """The cells whose leaderboard row already exists (same experiment, algo, seed, eval episodes, hash)."""
-    import pandas as pd
-
-    from ind_sb3.leaderboard import read_leaderboard
+def finished_cells(cells: Sequence[Cell], leaderboards: str | Path, leaderboard: str | Path | None = None) -> set[Cell]:
+    """The cells whose row is already on their board: same :func:`ind_sb3.leaderboard.row_identity`."""
+    from ind_sb3.leaderboard import read_leaderboard, row_identity
 
     done: set[Cell] = set()
-    tables: dict[str, pd.DataFrame] = {}
+    on_board: dict[Path, set[tuple[Any, ...]]] = {}
     for cell in cells:
-        path = leaderboards / f"{cell.experiment}.csv"
+        path = board_path(cell, leaderboards, leaderboard)
         if not path.exists():
             continue
-        if cell.experiment not in tables:
-            tables[cell.experiment] = read_leaderboard(path)
-        table = tables[cell.experiment]
-        exp = cell_experiment(cell)
-        match = table[
-            (table["algo"] == cell_algo_name(cell, exp))
-            & (table["seed"] == cell.seed)
-            & (table["eval_episodes"] == cell.eval_episodes)
-            & (table["config_hash"].astype(str) == cell_hash(cell, exp))
-        ]
-        if len(match):
+        if path not in on_board:
+            on_board[path] = {row_identity(r) for r in read_leaderboard(path).to_dict("records")}
+        if row_identity(cell_identity(cell, cell_experiment(cell))) in on_board[path]:
             done.add(cell)
     return done
 
@@ -244,7 +311,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="parallel worker processes (default: number of cores)",
     )
     parser.add_argument("--out", default="runs/benchmark", help="parent of the cells' run folders")
-    parser.add_argument("--leaderboards", default="leaderboards", help="folder of the leaderboard CSVs")
+    parser.add_argument(
+        "--leaderboards",
+        default="leaderboards",
+        help="folder of the leaderboard CSVs: <experiment>.csv for the experiment's own budget and 100 evaluation "
+        "episodes, <experiment>__ep<N>__eval<M>.csv for other settings (default: leaderboards)",
+    )
+    parser.add_argument(
+        "--leaderboard",
+        metavar="FILE",
+        help="append every row to this CSV instead (e.g. the experiment's own board for a run at another budget)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -282,17 +359,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     leaderboards = Path(args.leaderboards)
     try:
         cells = plan(args)
-        done = finished_cells(cells, leaderboards)
+        boards = {cell: board_path(cell, leaderboards, args.leaderboard) for cell in cells}
+        done = finished_cells(cells, leaderboards, args.leaderboard)
     except (ConfigError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     todo = [c for c in cells if c not in done]
+    first_cell: dict[Path, Cell] = {}
+    for cell, board in boards.items():
+        first_cell.setdefault(board, cell)
+    for board, cell in first_cell.items():
+        print(f"rows go to {board} ({_board_reason(cell, args.leaderboard is not None)})", file=sys.stderr)
     print(
         f"{len(cells)} cells, {len(done)} already on the leaderboard, {len(todo)} to run with {args.workers} workers",
         file=sys.stderr,
     )
     failures = _run_all(todo, args)
-    _print_leaderboards(sorted({c.experiment for c in cells}), leaderboards)
+    _print_leaderboards(list(first_cell))
     return 1 if failures else 0
 
 
@@ -303,7 +386,7 @@ def _run_all(todo: list[Cell], args: argparse.Namespace) -> int:
     bar = tqdm(total=len(todo), unit="cell", disable=args.no_progress, file=sys.stderr, dynamic_ncols=True)
     context = multiprocessing.get_context("spawn")  # no forked torch/pygame state in the workers
     with concurrent.futures.ProcessPoolExecutor(max_workers=args.workers, mp_context=context) as pool:
-        futures = {pool.submit(run_cell, cell, args.out, args.leaderboards): cell for cell in todo}
+        futures = {pool.submit(run_cell, cell, args.out, args.leaderboards, args.leaderboard): cell for cell in todo}
         try:
             for future in concurrent.futures.as_completed(futures):
                 cell = futures[future]
@@ -321,13 +404,12 @@ def _run_all(todo: list[Cell], args: argparse.Namespace) -> int:
     return failures
 
 
-def _print_leaderboards(experiments: list[str], leaderboards: Path) -> None:
+def _print_leaderboards(boards: list[Path]) -> None:
     from ind_sb3.leaderboard import read_leaderboard, summarize, to_markdown
 
-    for name in experiments:
-        path = leaderboards / f"{name}.csv"
+    for path in boards:
         if path.exists():
-            print(f"\n## {name} ({path})\n")
+            print(f"\n## {path}\n")
             print(to_markdown(summarize(read_leaderboard(path))))
 
 

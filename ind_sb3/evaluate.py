@@ -8,6 +8,11 @@ Evaluation seeds: episode ``e`` of an evaluation with seed ``s`` resets the env 
 the config) for its first reset and the env's own RNG afterwards, so evaluation scenes are held out. Runs and
 baselines with the same seed are evaluated on the same scenes (paired comparisons); different seeds see different
 scenes, so a confidence interval over seeds covers both training and scene sampling.
+
+Results: every evaluation writes ``eval.csv``, ``eval_summary.yaml`` (and with ``--video`` ``eval.mp4``) into a
+folder of its own settings, ``<folder>/eval/seed<s>__ep<n>/`` (:func:`evaluation_dir`; the folder is the run
+folder, or a baseline's ``--out``), so evaluations with other settings never replace each other; evaluating with
+the same settings again is refused unless ``--force`` is given.
 """
 
 from __future__ import annotations
@@ -164,6 +169,8 @@ class EvalResult:
     records: list[EpisodeRecord]
     wall_time_s: float
     env_steps: int
+    out_dir: Path | None = None
+    """Where the evaluation's files were written, if they were."""
 
     def frame(self) -> pd.DataFrame:
         return pd.DataFrame([dataclasses.asdict(r) for r in self.records])
@@ -355,10 +362,41 @@ def _learner_name(algos: Sequence[str]) -> str:
     return "-".join(algos)
 
 
+class EvaluationExistsError(ConfigError):
+    """An evaluation with the same settings is already in the folder (and replacing it was not asked for)."""
+
+
+def evaluation_dir(folder: str | Path, seed: int, episodes: int) -> Path:
+    """The folder of one evaluation's files: ``<folder>/eval/seed<s>__ep<n>``, one per evaluation setting.
+
+    :param folder: the run folder (or a baseline's output folder)
+    :param seed: the evaluation seed
+    :param episodes: the number of evaluation episodes
+    """
+    return Path(folder) / "eval" / f"seed{seed}__ep{episodes}"
+
+
+def check_new_evaluation(out_dir: Path, overwrite: bool = False) -> None:
+    """Refuse to evaluate into a folder that already holds an evaluation, unless ``overwrite``.
+
+    :raises EvaluationExistsError: naming the folder and ``--force``
+    """
+    if overwrite:
+        return
+    existing = [name for name in ("eval.csv", "eval_summary.yaml", "eval.mp4") if (out_dir / name).exists()]
+    if existing:
+        raise EvaluationExistsError(
+            f"{out_dir} already holds an evaluation with these settings ({', '.join(existing)}); "
+            "give --force to replace it, or another --seed / --episodes"
+        )
+
+
 def write_evaluation(out_dir: Path, result: EvalResult, summary: Mapping[str, Any], meta: Mapping[str, Any]) -> None:
+    """Write ``eval.csv`` (one row per episode per agent) and ``eval_summary.yaml`` into ``out_dir``."""
     from ind_sb3.run_folder import atomic_write_text, record_row
 
     out_dir.mkdir(parents=True, exist_ok=True)
+    result.out_dir = out_dir
     rows = pd.DataFrame([record_row(r) for r in result.records])
     atomic_write_text(out_dir / "eval.csv", rows.to_csv(index=False))
     atomic_write_text(
@@ -372,11 +410,19 @@ def evaluate_run_dir(
     seed: int | None = None,
     video: bool = False,
     fast_observation: bool = True,
+    *,
+    overwrite: bool = False,
 ) -> tuple[EvalResult, dict[str, Any]]:
-    """Evaluate a run folder's models on held-out seeds; write ``eval.csv`` and ``eval_summary.yaml`` into it."""
+    """Evaluate a run folder's models on held-out seeds; write the results into :func:`evaluation_dir`.
+
+    :param overwrite: replace an earlier evaluation with the same seed and episodes instead of refusing
+    :raises EvaluationExistsError: when that evaluation exists and ``overwrite`` is false (before evaluating)
+    """
     run_dir = Path(run_dir)
     exp, policy = load_run(run_dir)
     seed = exp.seed if seed is None else seed
+    out_dir = evaluation_dir(run_dir, seed, episodes)
+    check_new_evaluation(out_dir, overwrite)
     env = HighwayMultiAgentEnv(
         exp.env_id, exp.env, render_mode="rgb_array" if video else None, fast_observation=fast_observation
     )
@@ -386,12 +432,12 @@ def evaluate_run_dir(
         env,
         evaluation_seeds(seed, episodes),
         algos=algos,
-        video_path=run_dir / "eval.mp4" if video else None,
+        video_path=out_dir / "eval.mp4" if video else None,
     )
     env.close()
     summary = summarize_episodes(result.frame())
     write_evaluation(
-        run_dir,
+        out_dir,
         result,
         summary,
         {
@@ -443,8 +489,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--config", help="with --baseline: the experiment YAML (default: the paper's setup)")
     parser.add_argument("--episodes", type=int, default=DEFAULT_EVAL_EPISODES, help="evaluation episodes")
     parser.add_argument("--seed", type=int, help="evaluation seed (default: the run's seed)")
-    parser.add_argument("--out", help="with --baseline: folder for eval.csv and eval_summary.yaml")
+    parser.add_argument(
+        "--out",
+        help="with --baseline: the folder whose eval/seed<s>__ep<n>/ gets the results "
+        "(default: runs/<experiment>__<baseline>__eval)",
+    )
     parser.add_argument("--video", action="store_true", help="write eval.mp4 of the first evaluation episode")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an earlier evaluation with the same seed and episodes (default: refuse)",
+    )
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:
@@ -461,7 +516,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             exp = (
                 load_experiment(args.config) if args.config else load_experiment(base={"name": "paper", "episodes": 1})
             )
-            out = Path(args.out or f"runs/{exp.name}__{args.baseline}__eval")
+            seed = exp.seed if args.seed is None else args.seed
+            out = evaluation_dir(args.out or f"runs/{exp.name}__{args.baseline}__eval", seed, args.episodes)
+            check_new_evaluation(out, args.force)
             result, summary = evaluate_baseline(
                 args.baseline,
                 exp,
@@ -469,13 +526,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.seed,
                 video_path=out / "eval.mp4" if args.video else None,
             )
-            seed = exp.seed if args.seed is None else args.seed
             write_evaluation(
                 out, result, summary, {"policy": args.baseline, "eval_seed": seed, "episodes": args.episodes}
             )
         else:
-            out = Path(args.run_dir)
-            result, summary = evaluate_run_dir(out, args.episodes, args.seed, video=args.video)
+            result, summary = evaluate_run_dir(
+                args.run_dir, args.episodes, args.seed, video=args.video, overwrite=args.force
+            )
+            assert result.out_dir is not None
+            out = result.out_dir
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

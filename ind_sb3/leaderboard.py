@@ -1,17 +1,23 @@
 """CSV leaderboards of runs: concurrent-safe appends, validated reads, summaries, plots and a CLI.
 
-A leaderboard CSV has one row per (algorithm, seed) run with the columns of
-:data:`LEADERBOARD_COLUMNS`. Many training processes append to the same file at once;
-:func:`append_row` serializes them with a lock file and replaces the file atomically, so readers
-never see a torn row. :func:`summarize` aggregates the runs of each (experiment, algo) the rliable
-way (IQM and mean with stratified-bootstrap intervals, see :mod:`ind_sb3.stats`).
+A leaderboard CSV has one row per run with the columns of :data:`LEADERBOARD_COLUMNS`. Many training
+processes append to the same file at once; :func:`append_row` serializes them with a lock file and
+replaces the file atomically, so readers never see a torn row.
+
+A row's cell is :func:`row_identity`: (experiment, algo, seed, training budget, evaluation episodes,
+config hash). Rows of one cell are re-runs and only the last counts; rows that differ in any of these
+are different cells. :func:`summarize` aggregates the runs the rliable way (IQM and mean with
+stratified-bootstrap intervals, see :mod:`ind_sb3.stats`) in separate rankings per experiment,
+evaluation-episode count and training budget: learners trained for different budgets are never ranked
+together, and baselines (which do not train, ``train_budget`` ``none``) appear in every budget's ranking.
 
 Command line::
 
-    python -m ind_sb3.leaderboard leaderboards/highway.csv [--metric score] [--out DIR] [--reps N] [--seed S]
+    python -m ind_sb3.leaderboard leaderboards/highway.csv [--metric score] [--out DIR] [--reps N] [--seed S] [--runs]
 
-prints the ranked markdown table and writes ``<stem>_intervals.png`` and ``<stem>_curves.png`` next
-to the CSV (or into ``--out``).
+prints the ranked markdown table(s) and writes ``<stem>_intervals.png`` (``<stem>_intervals_<metric>.png`` for
+another ``--metric``) and ``<stem>_curves.png`` next to the CSV (or into ``--out``). The learning curves need the
+runs' folders; without them (they are not in git) the curve plot is skipped, and an existing one is left alone.
 
 Relative ``run_dir`` values are looked up as given (relative to the working directory) and, if no
 ``episodes.csv`` is there, relative to the leaderboard file's parent's parent, which is the project
@@ -25,6 +31,7 @@ import csv
 import io
 import math
 import os
+import re
 import sys
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -47,15 +54,24 @@ if TYPE_CHECKING:
 
 __all__ = [
     "LEADERBOARD_COLUMNS",
+    "LEGACY_COLUMNS",
     "LOWER_IS_BETTER",
     "METRIC_COLUMNS",
+    "NO_TRAINING",
     "NUMERIC_COLUMNS",
+    "ROW_IDENTITY",
     "LeaderboardError",
     "append_row",
+    "describe_sets",
+    "find_learning_curves",
+    "format_budget",
+    "intervals_filename",
     "main",
     "plot_intervals",
     "plot_learning_curves",
     "read_leaderboard",
+    "row_identity",
+    "runs_markdown",
     "summarize",
     "to_markdown",
 ]
@@ -66,6 +82,7 @@ LEADERBOARD_COLUMNS: Final[list[str]] = [
     "experiment",  # experiment (config) name the run belongs to; summaries are made per experiment
     "algo",  # learner or baseline name: dqn, ppo, random, idle, slower, idm, ...
     "seed",  # integer seed of the run (training and evaluation)
+    "train_budget",  # planned training budget: "<n> episodes" or "<n> timesteps" (per model); "none" for baselines
     "train_episodes",  # episodes played during training (0 for baselines)
     "train_timesteps",  # environment steps taken during training (0 for baselines)
     "eval_episodes",  # number of evaluation episodes the metrics below average over
@@ -86,6 +103,20 @@ LEADERBOARD_COLUMNS: Final[list[str]] = [
     "run_dir",  # run output directory (holds episodes.csv); relative paths are from the project root
     "finished_at",  # ISO-8601 UTC timestamp of when the run finished
 ]
+
+#: ``train_budget`` of a run that did not train (a baseline); such runs join every budget's ranking.
+NO_TRAINING: Final[str] = "none"
+
+#: The header of leaderboards written before ``train_budget`` existed. They are still read, with the budget
+#: derived from ``train_episodes`` (every learner on those boards trained for an episode budget, which it
+#: completed), and appended to in that format as long as it records the new row exactly, so that writers of
+#: the older version can keep appending to them.
+LEGACY_COLUMNS: Final[list[str]] = [c for c in LEADERBOARD_COLUMNS if c != "train_budget"]
+
+#: What makes rows comparable, see :func:`row_identity`.
+ROW_IDENTITY: Final[list[str]] = ["experiment", "algo", "seed", "train_budget", "eval_episodes", "config_hash"]
+
+_BUDGET_PATTERN: Final[re.Pattern[str]] = re.compile(r"([1-9][0-9]*) (episodes?|timesteps?)")
 
 #: Columns that :func:`summarize` can aggregate and the CLI accepts as ``--metric``.
 METRIC_COLUMNS: Final[list[str]] = [METRICS[0], "score_std", *METRICS[1:], "wall_time_s", "steps_per_s"]
@@ -123,8 +154,11 @@ DEFAULT_LOCK_TIMEOUT_S: Final[float] = 120.0
 
 _SUMMARY_COLUMNS: Final[list[str]] = [
     "experiment",
+    "train_budget",
+    "eval_episodes",
     "rank",
     "algo",
+    "config_hash",
     "n_seeds",
     "mean",
     "mean_ci_low",
@@ -138,6 +172,82 @@ _SUMMARY_COLUMNS: Final[list[str]] = [
 
 class LeaderboardError(ValueError):
     """A leaderboard (or a run's episodes.csv) is missing or malformed; the message says how."""
+
+
+# ----------------------------------------------------------------------------------------------
+# Row identity and training budgets
+# ----------------------------------------------------------------------------------------------
+
+
+def format_budget(episodes: int | None = None, timesteps: int | None = None) -> str:
+    """The ``train_budget`` cell of a run.
+
+    :param episodes: Budget in shared training episodes, if the run had one.
+    :param timesteps: Budget in timesteps per model (SB3's ``total_timesteps``), if the run had one.
+    :returns: ``"1000 episodes"``, ``"1 episode"``, ``"50000 timesteps"``, or :data:`NO_TRAINING` when neither
+        is given.
+    :raises ValueError: If both are given.
+    """
+    if episodes is not None and timesteps is not None:
+        raise ValueError(f"a run has one training budget, got episodes={episodes} and timesteps={timesteps}")
+    if episodes is not None:
+        return f"{int(episodes)} episode{'' if int(episodes) == 1 else 's'}"
+    if timesteps is not None:
+        return f"{int(timesteps)} timestep{'' if int(timesteps) == 1 else 's'}"
+    return NO_TRAINING
+
+
+def _derived_budget(train_episodes: Any) -> str:
+    """The budget of a row without a ``train_budget`` cell: its training episodes, or none for 0 (a baseline).
+
+    :param train_episodes: The row's train_episodes value (number, text or missing).
+    :returns: A ``train_budget`` value.
+    """
+    try:
+        episodes = float(train_episodes)
+    except (TypeError, ValueError):
+        return NO_TRAINING
+    return format_budget(episodes=int(episodes)) if math.isfinite(episodes) and episodes > 0 else NO_TRAINING
+
+
+def _budget_order(budget: str) -> tuple[int, int, str]:
+    """Sort key of budgets: episode budgets, then timestep budgets, each ascending; none last.
+
+    :param budget: A ``train_budget`` value.
+    :returns: The key.
+    """
+    match = _BUDGET_PATTERN.fullmatch(budget)
+    if match is None:
+        return (2, 0, budget)
+    return (0 if match.group(2).startswith("episode") else 1, int(match.group(1)), budget)
+
+
+def row_identity(row: Mapping[str, Any]) -> tuple[str, str, int, str, int | None, str]:
+    """The cell a row belongs to: experiment, algo, seed, training budget, evaluation episodes, config hash.
+
+    Two rows with the same identity are runs of the same job (a re-run; the last one counts); rows that
+    differ in any part are different cells, so a 3-episode run never stands in for a 1000-episode one.
+    :func:`summarize` deduplicates with it and ``python -m ind_sb3.benchmark`` skips the cells whose
+    identity is on the board. Values are normalised so that a row read back from a CSV and the row a
+    benchmark cell is about to write compare equal.
+
+    :param row: A leaderboard row (a mapping with the :data:`ROW_IDENTITY` keys).
+    :returns: The identity tuple; a missing eval_episodes is ``None``.
+    """
+    eval_episodes = row["eval_episodes"]
+    try:
+        evals = float(eval_episodes)
+        eval_key: int | None = int(evals) if math.isfinite(evals) else None
+    except (TypeError, ValueError):
+        eval_key = None
+    return (
+        str(row["experiment"]),
+        str(row["algo"]),
+        int(row["seed"]),
+        str(row["train_budget"]).strip(),
+        eval_key,
+        str(row["config_hash"]).strip(),
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -228,6 +338,25 @@ def _atomic_write(target: Path, data: bytes) -> None:
     _fsync_dir(target.parent)
 
 
+def _upgrade_legacy(existing: bytes, target: Path) -> bytes:
+    """Rewrite a :data:`LEGACY_COLUMNS` board in the current format, each row's budget derived from its episodes.
+
+    :param existing: The board's content.
+    :param target: The board, for messages.
+    :returns: The same rows under the :data:`LEADERBOARD_COLUMNS` header.
+    :raises ValueError: If a row does not have one field per column.
+    """
+    records = [r for r in csv.reader(io.StringIO(existing.decode("utf-8"), newline="")) if r]
+    position = LEGACY_COLUMNS.index("seed") + 1
+    episodes_at = LEGACY_COLUMNS.index("train_episodes")
+    lines = [_csv_line(LEADERBOARD_COLUMNS)]
+    for number, record in enumerate(records[1:], start=2):
+        if len(record) != len(LEGACY_COLUMNS):
+            raise ValueError(f"{target}: cannot add the train_budget column: row {number} is torn or hand-edited")
+        lines.append(_csv_line([*record[:position], _derived_budget(record[episodes_at]), *record[position:]]))
+    return b"".join(lines)
+
+
 def append_row(
     path: str | os.PathLike[str], row: Mapping[str, Any], *, timeout: float = DEFAULT_LOCK_TIMEOUT_S
 ) -> None:
@@ -238,6 +367,11 @@ def append_row(
     same directory, fsynced and moved over ``path`` with :func:`os.replace`. A writer killed at any
     point therefore leaves either the old or the new file, never a torn row, and the OS drops its
     lock. Each append rewrites the file, which is fine for leaderboards of thousands of rows.
+
+    A board with the older :data:`LEGACY_COLUMNS` header gets the row in that format when its
+    ``train_budget`` is what the format implies (its train_episodes, or none for a baseline); otherwise
+    the board is rewritten with the current header first, every older row's budget derived from its
+    train_episodes.
 
     :param path: Leaderboard CSV; missing parent directories are created.
     :param row: Exactly one value per :data:`LEADERBOARD_COLUMNS` key; ``None`` writes an empty cell.
@@ -254,7 +388,7 @@ def append_row(
         if existing.strip():
             first_line = existing.split(b"\n", 1)[0].decode("utf-8", errors="replace")
             header = next(csv.reader([first_line]), [])
-            if header != LEADERBOARD_COLUMNS:
+            if header not in (LEADERBOARD_COLUMNS, LEGACY_COLUMNS):
                 # Appending under a different header would silently shift every value into the wrong column.
                 raise ValueError(
                     f"{target}: existing header {header} differs from LEADERBOARD_COLUMNS; "
@@ -262,7 +396,12 @@ def append_row(
                 )
             if not existing.endswith(b"\n"):
                 existing += b"\n"
-            content = existing + record
+            if header == LEGACY_COLUMNS and str(row["train_budget"]) == _derived_budget(row["train_episodes"]):
+                content = existing + _csv_line([row[c] for c in LEGACY_COLUMNS])
+            elif header == LEGACY_COLUMNS:
+                content = _upgrade_legacy(existing, target) + record
+            else:
+                content = existing + record
         else:
             content = _csv_line(LEADERBOARD_COLUMNS) + record
         _atomic_write(target, content)
@@ -276,11 +415,14 @@ def append_row(
 def read_leaderboard(path: str | os.PathLike[str]) -> pd.DataFrame:
     """Read and validate a leaderboard CSV.
 
-    Every column of :data:`LEADERBOARD_COLUMNS` must be present (extra columns are kept), every row
+    Every column of :data:`LEADERBOARD_COLUMNS` must be present (extra columns are kept), except
+    ``train_budget`` on boards written before it existed (:data:`LEGACY_COLUMNS`), every row
     must have one field per header column, :data:`NUMERIC_COLUMNS` must hold numbers or be empty
-    (read as NaN), ``seed`` must be an integer and ``algo`` non-empty. Text columns stay strings
-    (empty cells are ``""``). The resolved file path is stored in ``df.attrs["source"]`` so that
-    :func:`plot_learning_curves` can find relative run directories.
+    (read as NaN), ``seed`` must be an integer, ``algo`` non-empty and ``train_budget`` ``none``,
+    ``<n> episodes`` or ``<n> timesteps``; a missing or empty ``train_budget`` is derived from
+    ``train_episodes`` (``none`` for 0). Text columns stay strings (empty cells are ``""``). The resolved
+    file path is stored in ``df.attrs["source"]`` so that :func:`plot_learning_curves` can find relative
+    run directories.
 
     :param path: Leaderboard CSV.
     :returns: One row per run, in file order.
@@ -311,7 +453,7 @@ def read_leaderboard(path: str | os.PathLike[str]) -> pd.DataFrame:
     except csv.Error as exc:
         raise LeaderboardError(f"{p}: not a valid CSV near line {reader.line_num} ({exc}); {expected}") from None
 
-    missing = [c for c in LEADERBOARD_COLUMNS if c not in header]
+    missing = [c for c in LEADERBOARD_COLUMNS if c not in header and c != "train_budget"]
     if missing:
         raise LeaderboardError(f"{p}: missing required columns {', '.join(missing)}; {expected}")
     duplicated = sorted({c for c in header if header.count(c) > 1})
@@ -349,6 +491,18 @@ def read_leaderboard(path: str | os.PathLike[str]) -> pd.DataFrame:
     if no_algo.any():
         i = int(np.flatnonzero(no_algo)[0])
         raise LeaderboardError(f"{p}: algo is empty on line {line_numbers[i]}; expected an algorithm name")
+    if "train_budget" not in df.columns:
+        df.insert(int(df.columns.get_loc("seed")) + 1, "train_budget", "")
+    df["train_budget"] = df["train_budget"].str.strip()
+    unset = df["train_budget"] == ""
+    df.loc[unset, "train_budget"] = [_derived_budget(v) for v in df.loc[unset, "train_episodes"]]
+    valid = df["train_budget"].map(lambda b: b == NO_TRAINING or _BUDGET_PATTERN.fullmatch(b) is not None)
+    if not valid.all():
+        i = int(np.flatnonzero(~valid.to_numpy())[0])
+        raise LeaderboardError(
+            f"{p}: train_budget on line {line_numbers[i]} is {df['train_budget'].iloc[i]!r}; "
+            f"expected {NO_TRAINING!r}, '<n> episodes' or '<n> timesteps' (per model)"
+        )
     df.attrs["source"] = str(p.resolve())
     return df
 
@@ -358,15 +512,72 @@ def read_leaderboard(path: str | os.PathLike[str]) -> pd.DataFrame:
 # ----------------------------------------------------------------------------------------------
 
 
-def _latest_runs(df: pd.DataFrame) -> pd.DataFrame:
-    """Keep one row per (experiment, algo, seed): the last one, i.e. the most recently appended.
-
-    A re-run of the same seed is not an independent sample; counting both would shrink the CIs.
+def _with_budget(df: pd.DataFrame) -> pd.DataFrame:
+    """``df`` with a ``train_budget`` column, derived from ``train_episodes`` where it is missing or empty.
 
     :param df: Leaderboard rows.
-    :returns: Deduplicated rows in file order.
+    :returns: ``df`` itself when every row has a budget, else a copy with the budgets filled in.
     """
-    return df.drop_duplicates(subset=["experiment", "algo", "seed"], keep="last")
+    if "train_budget" in df.columns and not (df["train_budget"].astype(str).str.strip() == "").any():
+        return df
+    if "train_episodes" not in df.columns:
+        raise LeaderboardError(
+            "cannot tell the runs' training budgets: expected a train_budget or train_episodes column"
+        )
+    out = df.copy()
+    if "train_budget" not in out.columns:
+        out["train_budget"] = ""
+    unset = out["train_budget"].astype(str).str.strip() == ""
+    out.loc[unset, "train_budget"] = [_derived_budget(v) for v in out.loc[unset, "train_episodes"]]
+    return out
+
+
+def _latest_runs(df: pd.DataFrame) -> pd.DataFrame:
+    """Keep one row per cell (:func:`row_identity`): the last one, i.e. the most recently appended.
+
+    A re-run of the same cell is not an independent sample; counting both would shrink the CIs.
+
+    :param df: Leaderboard rows.
+    :returns: Deduplicated rows in file order, each with a train_budget.
+    """
+    df = _with_budget(df)
+    if df.empty:
+        return df
+    keys = pd.Series([row_identity(r) for r in df[ROW_IDENTITY].to_dict("records")], index=df.index)
+    return df[~keys.duplicated(keep="last")]
+
+
+def _same_value(column: pd.Series, value: Any) -> pd.Series:
+    """Rows of ``column`` equal to ``value``, NaN matching NaN.
+
+    :param column: Values.
+    :param value: The value to match.
+    :returns: Boolean mask.
+    """
+    if pd.isna(value):
+        return column.isna()
+    return column == value
+
+
+def _comparable_sets(runs: pd.DataFrame) -> list[tuple[Any, str, Any, pd.DataFrame]]:
+    """Split runs into the sets that may be ranked together.
+
+    Per experiment and evaluation-episode count, one set per training budget (ascending): the learners
+    trained for that budget plus the baselines, which do not train. Without learners, the baselines alone.
+
+    :param runs: Deduplicated rows with a train_budget.
+    :returns: (experiment, train_budget, eval_episodes, rows) per set, in order.
+    """
+    sets: list[tuple[Any, str, Any, pd.DataFrame]] = []
+    for experiment in pd.unique(runs["experiment"]):
+        in_experiment = runs[runs["experiment"] == experiment]
+        for eval_episodes in pd.unique(in_experiment["eval_episodes"]):
+            rows = in_experiment[_same_value(in_experiment["eval_episodes"], eval_episodes)]
+            trained = rows["train_budget"] != NO_TRAINING
+            budgets = sorted(pd.unique(rows.loc[trained, "train_budget"]), key=_budget_order) or [NO_TRAINING]
+            for budget in budgets:
+                sets.append((experiment, str(budget), eval_episodes, rows[~trained | (rows["train_budget"] == budget)]))
+    return sets
 
 
 def summarize(
@@ -378,16 +589,20 @@ def summarize(
     confidence: float = 0.95,
     higher_is_better: bool | None = None,
 ) -> pd.DataFrame:
-    """Aggregate the runs of each (experiment, algo): n_seeds, mean, IQM, their CIs and the std.
+    """Aggregate the runs of each method: n_seeds, mean, IQM, their CIs and the std, ranked per comparable set.
 
     The intervals are stratified-bootstrap percentile intervals over seeds
-    (:func:`ind_sb3.stats.aggregate_runs`); with one seed they collapse to the point. If the same
-    (experiment, algo, seed) appears more than once, only its last row counts. Rows whose metric is
-    missing (NaN) are left out, so ``n_seeds`` is the number of runs actually aggregated.
+    (:func:`ind_sb3.stats.aggregate_runs`); with one seed they collapse to the point. Rows of the same cell
+    (:func:`row_identity`) count once, the last one. Rows whose metric is missing (NaN) are left out, so
+    ``n_seeds`` is the number of runs actually aggregated.
 
-    Rows are grouped by experiment (in order of first appearance) and, within each, ranked best first
-    by IQM (ties broken by mean, then algo name): descending, except for :data:`LOWER_IS_BETTER`
-    metrics such as ``crash_rate``, unless ``higher_is_better`` says otherwise.
+    Runs are ranked only against comparable runs: per experiment (in order of first appearance), per
+    number of evaluation episodes, and per training budget (ascending), each ranking holding the learners
+    of that budget plus every baseline (``train_budget`` ``none``, which does not train). A method is one
+    (algo, config_hash): an algo name whose runs have several config hashes in one ranking is shown as
+    several methods, never pooled. Within a ranking, best first by IQM (ties broken by mean, then algo
+    name): descending, except for :data:`LOWER_IS_BETTER` metrics such as ``crash_rate``, unless
+    ``higher_is_better`` says otherwise.
 
     :param df: Leaderboard rows, e.g. from :func:`read_leaderboard`.
     :param metric: Numeric column to aggregate.
@@ -395,8 +610,9 @@ def summarize(
     :param seed: Bootstrap seed (the same for every group, so results are reproducible).
     :param confidence: Interval coverage in ``(0, 1)``.
     :param higher_is_better: Ranking direction; ``None`` picks it from the metric.
-    :returns: Columns experiment, rank, algo, n_seeds, mean, mean_ci_low, mean_ci_high, iqm,
-        iqm_ci_low, iqm_ci_high, std; ``attrs`` records metric, confidence, reps, seed and direction.
+    :returns: Columns experiment, train_budget, eval_episodes, rank, algo, config_hash, n_seeds, mean,
+        mean_ci_low, mean_ci_high, iqm, iqm_ci_low, iqm_ci_high, std; ``attrs`` records metric,
+        confidence, reps, seed and direction.
     :raises LeaderboardError: If a needed column is missing or the metric is not numeric.
     :raises ValueError: If ``reps < 1`` or ``confidence`` is outside ``(0, 1)``.
     """
@@ -404,12 +620,12 @@ def summarize(
         raise ValueError(f"reps must be a positive integer, got {reps!r}")
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
-    needed = ["experiment", "algo", "seed", metric]
+    needed = [c for c in ROW_IDENTITY if c != "train_budget"] + [metric]
     missing = [c for c in needed if c not in df.columns]
     if missing:
         raise LeaderboardError(
             f"cannot summarize: missing columns {', '.join(missing)}; expected leaderboard rows with "
-            f"experiment, algo, seed and the metric (one of {', '.join(METRIC_COLUMNS)})"
+            f"{', '.join(ROW_IDENTITY)} and the metric (one of {', '.join(METRIC_COLUMNS)})"
         )
     # An empty frame built without dtypes has object columns; it simply summarizes to no rows.
     if len(df) and not pd.api.types.is_numeric_dtype(df[metric]):
@@ -421,20 +637,30 @@ def summarize(
     runs = _latest_runs(df)
     runs = runs[np.isfinite(pd.to_numeric(runs[metric]).to_numpy(dtype=np.float64))]
     out_rows: list[dict[str, Any]] = []
-    for experiment in pd.unique(runs["experiment"]):
-        in_experiment = runs[runs["experiment"] == experiment]
+    for experiment, budget, eval_episodes, members in _comparable_sets(runs):
         rows = []
-        for algo, group in in_experiment.groupby("algo", sort=False):
+        for (algo, config_hash), group in members.groupby(["algo", "config_hash"], sort=False, dropna=False):
             summary = aggregate_runs(group[metric].to_numpy(dtype=np.float64), reps, confidence, seed)
-            rows.append({"experiment": experiment, "algo": algo, "n_seeds": summary.n, **summary.as_dict()})
+            rows.append(
+                {
+                    "experiment": experiment,
+                    "train_budget": budget,
+                    "eval_episodes": eval_episodes,
+                    "algo": algo,
+                    "config_hash": config_hash,
+                    "n_seeds": summary.n,
+                    **summary.as_dict(),
+                }
+            )
         sign = -1.0 if higher else 1.0
-        rows.sort(key=lambda r: (sign * r["iqm"], sign * r["mean"], str(r["algo"])))
+        rows.sort(key=lambda r: (sign * r["iqm"], sign * r["mean"], str(r["algo"]), str(r["config_hash"])))
         for rank, r in enumerate(rows, start=1):
             r["rank"] = rank
         out_rows.extend(rows)
     result = pd.DataFrame(out_rows, columns=_SUMMARY_COLUMNS)
     result["rank"] = result["rank"].astype("int64")
     result["n_seeds"] = result["n_seeds"].astype("int64")
+    result["eval_episodes"] = result["eval_episodes"].astype("float64")
     result.attrs.update(
         {"metric": metric, "confidence": confidence, "reps": reps, "seed": seed, "higher_is_better": higher}
     )
@@ -465,37 +691,128 @@ def _md_escape(text: Any) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
+def _set_keys(summary_df: pd.DataFrame) -> list[tuple[str, Any]]:
+    """The (train_budget, eval_episodes) of each summary row; NaN evaluation counts become ``None``.
+
+    :param summary_df: Output of :func:`summarize`.
+    :returns: One key per row.
+    """
+    return [
+        (str(b), None if pd.isna(e) else int(e))
+        for b, e in zip(summary_df["train_budget"], summary_df["eval_episodes"], strict=True)
+    ]
+
+
+def _method_labels(summary_df: pd.DataFrame) -> list[str]:
+    """Each summary row's method name: the algo, plus its config hash where one ranking has the algo twice.
+
+    :param summary_df: Output of :func:`summarize`.
+    :returns: One label per row.
+    """
+    ranking = list(zip(summary_df["experiment"], _set_keys(summary_df), summary_df["algo"], strict=True))
+    return [
+        f"{algo} [{config_hash}]" if ranking.count(key) > 1 else str(algo)
+        for key, algo, config_hash in zip(ranking, summary_df["algo"], summary_df["config_hash"], strict=True)
+    ]
+
+
+def _set_heading(budget: str, eval_episodes: int | None) -> str:
+    """Describe one comparable set, e.g. ``training budget 1000 episodes, 100 evaluation episodes per run``.
+
+    :param budget: The set's train_budget.
+    :param eval_episodes: The set's evaluation episodes per run.
+    :returns: The text.
+    """
+    trained = "baselines only (no training)" if budget == NO_TRAINING else f"training budget {budget}"
+    evaluated = "" if eval_episodes is None else f", {eval_episodes} evaluation episodes per run"
+    return trained + evaluated
+
+
 def to_markdown(summary_df: pd.DataFrame, decimals: int | None = None) -> str:
-    """Render a :func:`summarize` result as a plain markdown table, one run group per line.
+    """Render a :func:`summarize` result as plain markdown tables, one method per line.
 
     Point estimates and intervals are shown as ``12.3 [10.1, 14.2]``. The experiment column is shown
-    only when there is more than one experiment.
+    only when a table holds more than one experiment. A summary of several training budgets (or
+    evaluation-episode counts) gives one table per budget, each under a bold line naming it, with
+    the baselines in every table; a single set gives a single table without that line.
 
     :param summary_df: Output of :func:`summarize`.
     :param decimals: Decimals for all numbers; ``None`` chooses from the magnitude of the values.
-    :returns: The table, lines joined with ``\\n`` (no trailing newline).
+    :returns: The tables, lines joined with ``\\n`` (no trailing newline).
     """
     metric = summary_df.attrs.get("metric", "value")
     pct = f"{100 * summary_df.attrs.get('confidence', 0.95):g}%"
-    numeric = summary_df[[c for c in _SUMMARY_COLUMNS if c not in ("experiment", "rank", "algo", "n_seeds")]]
-    d = _auto_decimals(numeric.to_numpy(dtype=np.float64).ravel()) if decimals is None else decimals
-    with_experiment = summary_df["experiment"].nunique() > 1
+    shown = ["mean", "mean_ci_low", "mean_ci_high", "iqm", "iqm_ci_low", "iqm_ci_high", "std"]
+    d = _auto_decimals(summary_df[shown].to_numpy(dtype=np.float64).ravel()) if decimals is None else decimals
+    keys = _set_keys(summary_df)
+    labels = _method_labels(summary_df)
+    set_order = list(dict.fromkeys(keys))
 
     def interval(point: float, low: float, high: float) -> str:
         return f"{point:.{d}f} [{low:.{d}f}, {high:.{d}f}]"
 
-    header = ["rank", *(["experiment"] if with_experiment else []), "algo", "seeds"]
-    header += [f"IQM {metric} [{pct} CI]", f"mean {metric} [{pct} CI]", "std"]
-    align = ["---:", *([":---"] if with_experiment else []), ":---", "---:", "---:", "---:", "---:"]
-    lines = ["| " + " | ".join(_md_escape(h) for h in header) + " |", "| " + " | ".join(align) + " |"]
-    for r in summary_df.itertuples(index=False):
-        cells = [str(r.rank), *([_md_escape(r.experiment)] if with_experiment else []), _md_escape(r.algo)]
-        cells += [
-            str(r.n_seeds),
-            interval(r.iqm, r.iqm_ci_low, r.iqm_ci_high),
-            interval(r.mean, r.mean_ci_low, r.mean_ci_high),
-            f"{r.std:.{d}f}",
-        ]
+    blocks = []
+    for set_key in set_order or [("", None)]:
+        members = [i for i, k in enumerate(keys) if k == set_key]
+        with_experiment = summary_df["experiment"].iloc[members].nunique() > 1
+        header = ["rank", *(["experiment"] if with_experiment else []), "algo", "seeds"]
+        header += [f"IQM {metric} [{pct} CI]", f"mean {metric} [{pct} CI]", "std"]
+        align = ["---:", *([":---"] if with_experiment else []), ":---", "---:", "---:", "---:", "---:"]
+        lines = ["| " + " | ".join(_md_escape(h) for h in header) + " |", "| " + " | ".join(align) + " |"]
+        if len(set_order) > 1:
+            lines = [f"**{_md_escape(_set_heading(*set_key))}**", "", *lines]
+        for i in members:
+            r = summary_df.iloc[i]
+            cells = [str(r["rank"]), *([_md_escape(r["experiment"])] if with_experiment else []), _md_escape(labels[i])]
+            cells += [
+                str(r["n_seeds"]),
+                interval(r["iqm"], r["iqm_ci_low"], r["iqm_ci_high"]),
+                interval(r["mean"], r["mean_ci_low"], r["mean_ci_high"]),
+                f"{r['std']:.{d}f}",
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks)
+
+
+def describe_sets(summary_df: pd.DataFrame) -> str:
+    """One sentence saying which training budgets and evaluation sizes the rankings of a summary are for.
+
+    :param summary_df: Output of :func:`summarize`.
+    :returns: The sentence.
+    """
+    sets = list(dict.fromkeys(_set_keys(summary_df)))
+    if len(sets) == 1:
+        return f"Runs compared: {_set_heading(*sets[0])} (baselines do not train)."
+    return (
+        f"{len(sets)} separate rankings, one per training budget and number of evaluation episodes: runs "
+        "trained for different budgets are never ranked together; baselines, which do not train, join every "
+        "ranking of their number of evaluation episodes."
+    )
+
+
+def runs_markdown(df: pd.DataFrame) -> str:
+    """One line per learner run (the last row of each cell): its budget, training steps, evaluation and wall time.
+
+    :param df: Leaderboard rows, e.g. from :func:`read_leaderboard`.
+    :returns: A markdown table (header only if no run trained).
+    """
+    runs = _latest_runs(df)
+    learners = runs[runs["train_budget"] != NO_TRAINING]
+    with_experiment = learners["experiment"].nunique() > 1
+    header = [*(["experiment"] if with_experiment else []), "algo", "seed", "train budget", "train env steps"]
+    header += ["eval episodes", "score", "crash rate", "spawn crash rate", "wall time [min]"]
+    align = [*([":---"] if with_experiment else []), ":---", "---:", "---:", "---:"] + ["---:"] * 5
+
+    def number(value: Any, spec: str) -> str:
+        return "" if pd.isna(value) else format(float(value), spec)
+
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(align) + " |"]
+    for r in learners.itertuples(index=False):
+        cells = [*([_md_escape(r.experiment)] if with_experiment else []), _md_escape(r.algo), str(r.seed)]
+        cells += [_md_escape(r.train_budget), number(r.train_timesteps, ".0f"), number(r.eval_episodes, ".0f")]
+        cells += [number(r.score, ".2f"), number(r.crash_rate, ".3f"), number(r.spawn_crash_rate, ".3f")]
+        cells.append(number(r.wall_time_s / 60 if not pd.isna(r.wall_time_s) else r.wall_time_s, ".0f"))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -552,7 +869,8 @@ def plot_intervals(summary_df: pd.DataFrame, path: str | os.PathLike[str], *, ti
 
     Two panels share the y axis (IQM left, mean right). Each group is one row, best first: the
     shaded bar spans the confidence interval and the dark tick marks the point estimate (a run
-    group with one seed shows only the tick).
+    group with one seed shows only the tick). A summary of several training budgets or evaluation
+    sizes shows its rankings one below the other, each under a bold line naming its set.
 
     :param summary_df: Output of :func:`summarize`.
     :param path: PNG file to write.
@@ -566,15 +884,32 @@ def plot_intervals(summary_df: pd.DataFrame, path: str | os.PathLike[str], *, ti
     pct = f"{100 * summary_df.attrs.get('confidence', 0.95):g}%"
     higher = bool(summary_df.attrs.get("higher_is_better", metric not in LOWER_IS_BETTER))
     several = summary_df["experiment"].nunique() > 1
-    n = len(summary_df)
+    keys = _set_keys(summary_df)
+    several_sets = len(set(keys)) > 1
+    # Top to bottom: per set, a heading line (with several sets) and then its ranked rows.
+    slots: list[tuple[str, int | None]] = []
+    for row, (set_key, method, r) in enumerate(
+        zip(keys, _method_labels(summary_df), summary_df.itertuples(index=False), strict=True)
+    ):
+        if several_sets and (row == 0 or keys[row - 1] != set_key):
+            budget, evals = set_key
+            trained = "no training" if budget == NO_TRAINING else f"trained {budget}"
+            slots.append((trained + ("" if evals is None else f", eval {evals} episodes"), None))
+        slots.append((f"{_group_label(r.experiment, method, several)}  (n={r.n_seeds})", row))
+    n = len(slots)
     fig = _new_figure(11.0, 1.6 + 0.55 * n)
     axes = fig.subplots(1, 2, sharey=True)
-    colors = [f"C{i % 10}" for i in range(n)]
     ys = np.arange(n)[::-1]  # first (best) row at the top
     panels = [("IQM", "iqm"), ("Mean", "mean")]
     for ax, (name, key) in zip(axes, panels, strict=True):
-        for y, color, r in zip(ys, colors, summary_df.itertuples(index=False), strict=True):
-            low, high, point = getattr(r, f"{key}_ci_low"), getattr(r, f"{key}_ci_high"), getattr(r, key)
+        for y, (_, slot_row) in zip(ys, slots, strict=True):
+            if slot_row is None:  # a set's heading: a rule above it, except at the top
+                if y < n - 1:
+                    ax.axhline(y + 0.5, color="grey", linewidth=0.6, alpha=0.6)
+                continue
+            r = summary_df.iloc[slot_row]
+            color = f"C{slot_row % 10}"
+            low, high, point = r[f"{key}_ci_low"], r[f"{key}_ci_high"], r[key]
             ax.barh(y, high - low, left=low, height=0.6, color=color, alpha=0.35, edgecolor=color)
             ax.plot([point, point], [y - 0.3, y + 0.3], color=color, linewidth=3)
             ax.plot([point, point], [y - 0.3, y + 0.3], color="black", linewidth=0.8)
@@ -587,10 +922,10 @@ def plot_intervals(summary_df: pd.DataFrame, path: str | os.PathLike[str], *, ti
         ax.set_xlabel(f"{metric} [{_UNITS.get(metric, 'value')}]")
         ax.grid(axis="x", alpha=0.3)
         ax.set_axisbelow(True)
-    labels = [
-        f"{_group_label(r.experiment, r.algo, several)}  (n={r.n_seeds})" for r in summary_df.itertuples(index=False)
-    ]
-    axes[0].set_yticks(ys, labels)
+    axes[0].set_yticks(ys, [label for label, _ in slots])
+    for tick, (_, slot_row) in zip(axes[0].get_yticklabels(), slots, strict=True):
+        if slot_row is None:
+            tick.set_fontweight("bold")
     axes[0].set_ylim(-0.7, n - 0.3)
     direction = "higher is better" if higher else "lower is better"
     default = f"{metric} over seeds: IQM and mean, {pct} stratified-bootstrap CIs ({direction})"
@@ -640,6 +975,47 @@ def _joint_curve(episodes_csv: Path, window: int) -> np.ndarray:
     return joint.rolling(window, min_periods=1).mean().to_numpy(dtype=np.float64)
 
 
+def find_learning_curves(
+    df: pd.DataFrame, root: str | os.PathLike[str] | None = None
+) -> tuple[dict[str, list[Path]], list[str]]:
+    """Find the training episodes of the learner runs of a leaderboard (the last row of each cell).
+
+    Learners are grouped per (experiment, algo, config hash, training budget): curves of different
+    budgets are different groups. Baselines (``train_budget`` ``none``) have no training and are skipped.
+
+    :param df: Leaderboard rows, e.g. from :func:`read_leaderboard`.
+    :param root: Where relative run dirs are looked up if not found as given; defaults to the
+        parent of the directory of ``df.attrs["source"]`` (the project root), if known.
+    :returns: The episodes.csv files per group label, and the learner runs without one (as
+        ``algo seed N`` texts, e.g. because run folders are not in git).
+    """
+    if root is not None:
+        root_dir: Path | None = Path(root)
+    elif "source" in df.attrs:
+        root_dir = Path(df.attrs["source"]).parent.parent
+    else:
+        root_dir = None
+    runs = _latest_runs(df)
+    learners = runs[runs["train_budget"] != NO_TRAINING]
+    several = learners["experiment"].nunique() > 1
+    several_budgets = learners["train_budget"].nunique() > 1
+    hashes_per_algo = learners.groupby(["experiment", "train_budget", "algo"])["config_hash"].nunique(dropna=False)
+    found: dict[str, list[Path]] = {}
+    missing: list[str] = []
+    for (experiment, algo, config_hash, budget), group in learners.groupby(
+        ["experiment", "algo", "config_hash", "train_budget"], sort=False, dropna=False
+    ):
+        method = f"{algo} [{config_hash}]" if hashes_per_algo[(experiment, budget, algo)] > 1 else str(algo)
+        label = _group_label(experiment, method, several) + (f" @ {budget}" if several_budgets else "")
+        for run_dir, seed in zip(group["run_dir"], group["seed"], strict=True):
+            episodes = _resolve_run_dir("" if pd.isna(run_dir) else str(run_dir), root_dir)
+            if episodes is None:
+                missing.append(f"{algo} seed {seed}" + (f" ({budget})" if several_budgets else ""))
+            else:
+                found.setdefault(label, []).append(episodes)
+    return found, missing
+
+
 def plot_learning_curves(
     df: pd.DataFrame,
     path: str | os.PathLike[str],
@@ -649,44 +1025,34 @@ def plot_learning_curves(
 ) -> list[str]:
     """Plot training curves: per group, the mean over seeds of the smoothed joint score, with a band.
 
-    For every run whose ``run_dir`` holds an ``episodes.csv``, the joint score of each training
-    episode (mean over agents) is smoothed with a trailing moving average of ``window`` episodes.
-    The runs of a group are cut to the shortest one, so every point averages the same seeds, and
-    shown as their mean with a shaded 95 % interval of mean ± 1.96 standard errors over seeds (no
-    band for a single seed). Rows without an episodes.csv, such as baselines, are skipped silently.
-    If no run has one, the PNG says so instead of staying blank.
+    For every learner run (see :func:`find_learning_curves`) whose ``run_dir`` holds an ``episodes.csv``,
+    the joint score of each training episode (mean over agents) is smoothed with a trailing moving
+    average of ``window`` episodes. The runs of a group are cut to the shortest one, so every point
+    averages the same seeds, and shown as their mean with a shaded 95 % interval of mean ± 1.96
+    standard errors over seeds (no band for a single seed). Runs without an episodes.csv are skipped.
+    If no run has one, nothing is written (an existing plot at ``path`` stays as it is).
 
     :param df: Leaderboard rows, e.g. from :func:`read_leaderboard`.
     :param path: PNG file to write.
     :param window: Moving-average width in episodes (>= 1).
     :param root: Where relative run dirs are looked up if not found as given; defaults to the
         parent of the directory of ``df.attrs["source"]`` (the project root), if known.
-    :returns: Labels of the groups that got a curve, in plotting order.
+    :returns: Labels of the groups that got a curve, in plotting order; empty if nothing was written.
     :raises ValueError: If ``window < 1``.
     :raises LeaderboardError: If an existing episodes.csv is malformed.
     """
-    from matplotlib.patches import Patch
-
     if window < 1:
         raise ValueError(f"window must be a positive integer, got {window!r}")
-    if root is not None:
-        root_dir: Path | None = Path(root)
-    elif "source" in df.attrs:
-        root_dir = Path(df.attrs["source"]).parent.parent
-    else:
-        root_dir = None
-
-    runs = _latest_runs(df)
-    several = runs["experiment"].nunique() > 1
     curves: dict[str, list[np.ndarray]] = {}
-    for (experiment, algo), group in runs.groupby(["experiment", "algo"], sort=False):
-        for run_dir in group["run_dir"]:
-            episodes = _resolve_run_dir("" if pd.isna(run_dir) else str(run_dir), root_dir)
-            if episodes is None:
-                continue
+    for label, files in find_learning_curves(df, root)[0].items():
+        for episodes in files:
             curve = _joint_curve(episodes, window)
             if curve.size:
-                curves.setdefault(_group_label(experiment, algo, several), []).append(curve)
+                curves.setdefault(label, []).append(curve)
+    if not curves:
+        return []
+
+    from matplotlib.patches import Patch
 
     fig = _new_figure(10.0, 6.0)
     ax = fig.subplots()
@@ -703,24 +1069,25 @@ def plot_learning_curves(
         if n > 1:
             half = 1.96 * matrix.std(axis=0, ddof=1) / math.sqrt(n)
             ax.fill_between(x, center - half, center + half, color=color, alpha=0.2, linewidth=0)
-    if curves:
-        handles.append(Patch(color="grey", alpha=0.3, label="shaded: 95% CI, mean ± 1.96 SEM over seeds"))
-        ax.legend(handles=handles, loc="best", fontsize="small")
-    else:
-        ax.text(
-            0.5,
-            0.5,
-            "No learning curves: no run has a run_dir with episodes.csv\n(baselines are skipped)",
-            ha="center",
-            va="center",
-            transform=ax.transAxes,
-        )
+    handles.append(Patch(color="grey", alpha=0.3, label="shaded: 95% CI, mean ± 1.96 SEM over seeds"))
+    ax.legend(handles=handles, loc="best", fontsize="small")
     ax.set_xlabel("training episode")
     ax.set_ylabel("joint score (mean over agents of episode return)")
     ax.set_title(f"Learning curves: joint training score, moving average over {window} episodes")
     ax.grid(alpha=0.3)
     _save(fig, path)
     return list(curves)
+
+
+def intervals_filename(stem: str, metric: str) -> str:
+    """The interval plot's file name for a metric: ``<stem>_intervals.png`` for the score, else
+    ``<stem>_intervals_<metric>.png``, so that plots of different metrics never replace each other.
+
+    :param stem: The leaderboard file's stem.
+    :param metric: The ranked metric.
+    :returns: The file name.
+    """
+    return f"{stem}_intervals.png" if metric == "score" else f"{stem}_intervals_{metric}.png"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -751,7 +1118,8 @@ def _build_parser() -> ArgumentParser:
     """
     parser = ArgumentParser(
         prog="python -m ind_sb3.leaderboard",
-        description="Rank the runs of a leaderboard CSV by IQM with stratified-bootstrap CIs and plot them.",
+        description="Rank the runs of a leaderboard CSV by IQM with stratified-bootstrap CIs and plot them: "
+        "one ranking per training budget (baselines, which do not train, in each).",
     )
     parser.add_argument("leaderboard", type=Path, help="leaderboard CSV written by ind_sb3.leaderboard.append_row")
     parser.add_argument("--metric", default="score", choices=METRIC_COLUMNS, help="column to rank by (default: score)")
@@ -764,11 +1132,50 @@ def _build_parser() -> ArgumentParser:
         default=20,
         help="learning-curve moving average, episodes (default: 20)",
     )
+    parser.add_argument(
+        "--runs",
+        action="store_true",
+        help="also print one line per learner run (training budget and steps, score, crash rates, wall time)",
+    )
     return parser
 
 
+def _draw_learning_curves(df: pd.DataFrame, path: Path, window: int) -> str | None:
+    """Draw the learning curves unless that would replace a plot of more runs; say why on stderr if not.
+
+    :param df: Leaderboard rows.
+    :param path: The curve plot.
+    :param window: Moving-average width.
+    :returns: A line for stdout naming the written plot, or ``None`` if nothing was written.
+    """
+    found, missing = find_learning_curves(df)
+    n_found = sum(len(files) for files in found.values())
+    if not found:
+        reason = (
+            f"none of the {len(missing)} learner runs has its run folder (episodes.csv) here "
+            "(run folders are not in git)"
+            if missing
+            else "the board has no learner runs"
+        )
+        kept = f"; {path} left as it is" if path.exists() else ""
+        print(f"learning curves not drawn: {reason}{kept}", file=sys.stderr)
+        return None
+    if missing and path.exists():
+        print(
+            f"learning curves not drawn: {len(missing)} of {len(missing) + n_found} learner runs have no run folder "
+            f"here ({', '.join(missing[:4])}{', ...' if len(missing) > 4 else ''}), so {path} (perhaps drawn from "
+            f"all of them) is left as it is; give --out DIR to draw the {n_found} found",
+            file=sys.stderr,
+        )
+        return None
+    plot_learning_curves(df, path, window=window)
+    if missing:
+        print(f"learning curves without {len(missing)} runs that have no run folder here", file=sys.stderr)
+    return f"learning curves: {path}"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI: print the ranked markdown table, write the interval and learning-curve PNGs.
+    """Run the CLI: print the ranked markdown table(s), write the interval and learning-curve PNGs.
 
     :param argv: Arguments without the program name; ``None`` reads ``sys.argv[1:]``.
     :returns: 0 on success, 2 on bad input (after one ``error: ...`` line on stderr).
@@ -786,9 +1193,8 @@ def main(argv: list[str] | None = None) -> int:
         if summary.empty:
             raise LeaderboardError(f"{source}: no run has a value for {args.metric}; expected at least one number")
         out_dir: Path = args.out if args.out is not None else source.parent
-        intervals_png = plot_intervals(summary, out_dir / f"{source.stem}_intervals.png")
-        curves_png = out_dir / f"{source.stem}_curves.png"
-        plot_learning_curves(df, curves_png, window=args.window)
+        intervals_png = plot_intervals(summary, out_dir / intervals_filename(source.stem, args.metric))
+        curves_line = _draw_learning_curves(df, out_dir / f"{source.stem}_curves.png", args.window)
     except LeaderboardError as exc:
         print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
@@ -800,10 +1206,15 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"IQM = interquartile mean; [{100 * summary.attrs['confidence']:g}% CI] = stratified-bootstrap "
         f"percentile interval over seeds ({args.reps} reps, seed {args.seed}); ranked by IQM, "
-        f"{'higher' if summary.attrs['higher_is_better'] else 'lower'} is better."
+        f"{'higher' if summary.attrs['higher_is_better'] else 'lower'} is better. {describe_sets(summary)}"
     )
+    if args.runs:
+        print()
+        print(runs_markdown(df))
+        print()
     print(f"intervals plot: {intervals_png}")
-    print(f"learning curves: {curves_png}")
+    if curves_line is not None:
+        print(curves_line)
     return 0
 
 

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pandas as pd
 import pytest
 import yaml
 
-from ind_sb3.benchmark import main
-from ind_sb3.leaderboard import read_leaderboard
+from ind_sb3.benchmark import Cell, board_path, build_parser, cell_experiment, cell_identity, finished_cells, main, plan
+from ind_sb3.leaderboard import LEADERBOARD_COLUMNS, append_row, read_leaderboard
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture
@@ -49,7 +53,8 @@ def test_cells_fill_the_leaderboard_and_rerun_resumes(tiny_experiment, tmp_path,
         "--no-progress",
     ]
     assert main(args) == 0
-    board = read_leaderboard(tmp_path / "lb" / "tiny.csv")
+    assert not (tmp_path / "lb" / "tiny.csv").exists()  # 2 evaluation episodes: not the experiment's own board
+    board = read_leaderboard(tmp_path / "lb" / "tiny__eval2.csv")
     assert len(board) == 6
     assert sorted(zip(board["algo"], board["seed"], strict=True)) == [
         ("idle", 0),
@@ -62,10 +67,14 @@ def test_cells_fill_the_leaderboard_and_rerun_resumes(tiny_experiment, tmp_path,
     learners = board[board["algo"] == "idqn"]
     assert (learners["train_episodes"] == 2).all() and (learners["train_timesteps"] > 0).all()
     assert (board[board["algo"] != "idqn"]["train_episodes"] == 0).all()
+    assert (learners["train_budget"] == "2 episodes").all()
+    assert (board[board["algo"] != "idqn"]["train_budget"] == "none").all()
     assert (board["eval_episodes"] == 2).all()
     for run_dir in learners["run_dir"]:
         episodes = pd.read_csv(f"{run_dir}/episodes.csv")
         assert len(episodes) == 4  # 2 episodes x 2 agents
+    for run_dir, seed in zip(board["run_dir"], board["seed"], strict=True):
+        assert len(pd.read_csv(f"{run_dir}/eval/seed{seed}__ep2/eval.csv")) == 4  # 2 episodes x 2 agents
     # Paired evaluation: a deterministic baseline gives the same score for the same seed on a rerun, and
     # differs between seeds (different held-out scenes).
     idle = board[board["algo"] == "idle"].set_index("seed")["score"]
@@ -74,11 +83,12 @@ def test_cells_fill_the_leaderboard_and_rerun_resumes(tiny_experiment, tmp_path,
     assert "| rank | algo |" in out
 
     assert main(args) == 0
-    assert len(read_leaderboard(tmp_path / "lb" / "tiny.csv")) == 6  # nothing ran twice
+    assert len(read_leaderboard(tmp_path / "lb" / "tiny__eval2.csv")) == 6  # nothing ran twice
     assert "6 already on the leaderboard, 0 to run" in capsys.readouterr().err
 
     assert main([*args[:-1], "--eval-episodes", "3", "--algos", "idle", "--seeds", "0", "--no-progress"]) == 0
-    assert len(read_leaderboard(tmp_path / "lb" / "tiny.csv")) == 7  # other settings make a new cell
+    assert len(read_leaderboard(tmp_path / "lb" / "tiny__eval3.csv")) == 1  # other settings make a new cell
+    assert len(read_leaderboard(tmp_path / "lb" / "tiny__eval2.csv")) == 6
 
 
 @pytest.mark.parametrize(
@@ -100,3 +110,65 @@ def test_bad_input(extra, message, tiny_experiment, tmp_path, capsys):
 def test_missing_config(tmp_path, capsys):
     assert main(["--config", str(tmp_path / "nope.yaml")]) == 2
     assert "cannot read config file" in capsys.readouterr().err
+
+
+def _cell(config: Path, method: str = "idqn", **overrides: object) -> Cell:
+    settings: dict[str, object] = {"seed": 0, "episodes": None, "timesteps": None, "eval_episodes": 100}
+    settings.update(overrides)
+    return Cell(str(config), "tiny", method, **settings)  # type: ignore[arg-type]
+
+
+def test_board_of_a_cell_is_the_experiments_only_for_its_own_settings(tiny_experiment, tmp_path):
+    lb = tmp_path / "lb"
+    assert board_path(_cell(tiny_experiment), lb) == lb / "tiny.csv"
+    assert board_path(_cell(tiny_experiment, episodes=2), lb) == lb / "tiny.csv"  # the YAML's own budget
+    assert board_path(_cell(tiny_experiment, episodes=3), lb) == lb / "tiny__ep3.csv"
+    assert board_path(_cell(tiny_experiment, timesteps=50), lb) == lb / "tiny__ts50.csv"
+    assert board_path(_cell(tiny_experiment, eval_episodes=3), lb) == lb / "tiny__eval3.csv"
+    assert board_path(_cell(tiny_experiment, "idle", episodes=3, eval_episodes=3), lb) == lb / "tiny__ep3__eval3.csv"
+    assert board_path(_cell(tiny_experiment, episodes=3), lb, tmp_path / "mine.csv") == tmp_path / "mine.csv"
+
+
+def test_finished_cells_use_the_row_identity_with_the_budget(tiny_experiment, tmp_path):
+    board = tmp_path / "board.csv"
+    cell = _cell(tiny_experiment, seed=1)
+    filler = dict.fromkeys(LEADERBOARD_COLUMNS, "")
+    append_row(board, {**filler, **cell_identity(cell, cell_experiment(cell)), "train_episodes": 2})
+    assert finished_cells([cell], tmp_path, board) == {cell}
+    # The same method and seed at another budget or evaluation size is another cell.
+    others = [_cell(tiny_experiment, seed=1, episodes=3), _cell(tiny_experiment, seed=1, eval_episodes=5)]
+    assert finished_cells(others, tmp_path, board) == set()
+
+
+def test_committed_boards_still_count_their_cells_as_finished():
+    args = ["--config", str(PROJECT_ROOT / "experiments" / "paper.yaml"), "--leaderboards", "unused"]
+    args += ["--algos", "random", "idle", "slower", "idm", "idqn", "ippo", "ps-dqn", "ps-ppo"]
+    cells = plan(build_parser().parse_args(args))
+    assert len(finished_cells(cells, PROJECT_ROOT / "leaderboards")) == len(cells) == 24
+    tuned = plan(build_parser().parse_args(["--config", str(PROJECT_ROOT / "experiments/tuned/paper_dqn.yaml")]))
+    tuned = [c for c in tuned if c.method == "idqn"]
+    assert len(finished_cells(tuned, PROJECT_ROOT / "leaderboards")) == 3
+
+
+def test_a_quick_check_does_not_land_in_the_experiments_board(tiny_experiment, tmp_path, capsys):
+    lb = tmp_path / "lb"
+    lb.mkdir()
+    own = lb / "tiny.csv"
+    own.write_text("experiment,algo\n")  # stands for the committed board: it must not even be read
+    args = ["--config", str(tiny_experiment), "--algos", "idle", "idqn", "--seeds", "0", "--episodes", "1"]
+    args += ["--eval-episodes", "2", "--workers", "2", "--out", str(tmp_path / "runs"), "--leaderboards", str(lb)]
+    assert main([*args, "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    quick = lb / "tiny__ep1__eval2.csv"
+    assert f"rows go to {quick} (training budget 1 episode instead of the experiment's 2 episodes; " in err
+    assert own.read_text() == "experiment,algo\n"
+    board = read_leaderboard(quick)
+    assert sorted(zip(board["algo"], board["train_budget"], strict=True)) == [("idle", "none"), ("idqn", "1 episode")]
+
+    # Asked for explicitly, the rows go to the named board (a copy here, so its cells are finished already).
+    named = tmp_path / "named.csv"
+    named.write_bytes(quick.read_bytes())
+    assert main([*args, "--leaderboard", str(named), "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert f"rows go to {named} (named by --leaderboard)" in captured.err
+    assert "2 already on the leaderboard, 0 to run" in captured.err

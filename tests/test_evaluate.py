@@ -147,12 +147,54 @@ def test_evaluate_run_folder_writes_rows_and_summary(tmp_path, capsys):
     assert main([str(run_dir), "--episodes", "3"]) == 0
     out = capsys.readouterr().out
     assert "| joint |" in out and "agent_2" in out
-    rows = pd.read_csv(run_dir / "eval.csv")
+    setting = run_dir / "eval" / "seed0__ep3"  # one folder per evaluation setting
+    assert f"wrote: {setting / 'eval.csv'}" in out
+    rows = pd.read_csv(setting / "eval.csv")
     assert len(rows) == 9 and set(rows["seed"]) == set(evaluation_seeds(0, 3))
-    assert (run_dir / "eval_summary.yaml").is_file()
+    assert (setting / "eval_summary.yaml").is_file()
     first = rows.copy()
-    assert main([str(run_dir), "--episodes", "3"]) == 0
-    pd.testing.assert_frame_equal(first, pd.read_csv(run_dir / "eval.csv"))  # deterministic
+    assert main([str(run_dir), "--episodes", "3", "--force"]) == 0
+    pd.testing.assert_frame_equal(first, pd.read_csv(setting / "eval.csv"))  # deterministic
+
+
+def test_evaluations_keep_earlier_results(tmp_path, capsys, monkeypatch):
+    assert run_main(["--episodes", "1", "--out", str(tmp_path), "--set", "env.duration=3", "--no-progress"]) == 0
+    (run_dir,) = tmp_path.iterdir()
+    assert main([str(run_dir), "--episodes", "2"]) == 0
+    first = (run_dir / "eval" / "seed0__ep2" / "eval.csv").read_bytes()
+    # Other settings get a folder of their own; the earlier results stay.
+    assert main([str(run_dir), "--episodes", "1", "--seed", "1"]) == 0
+    assert len(pd.read_csv(run_dir / "eval" / "seed1__ep1" / "eval.csv")) == 3
+    assert (run_dir / "eval" / "seed0__ep2" / "eval.csv").read_bytes() == first
+    assert not (run_dir / "eval.csv").exists()
+    capsys.readouterr()
+
+    # The same settings again: refused in one line before anything is evaluated.
+    def no_evaluation(*args, **kwargs):
+        raise AssertionError("evaluated although the result would be refused")
+
+    monkeypatch.setattr("ind_sb3.evaluate.evaluate_policy", no_evaluation)
+    assert main([str(run_dir), "--episodes", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {run_dir / 'eval' / 'seed0__ep2'} already holds an evaluation")
+    assert "--force" in err and err.count("\n") == 1
+    assert (run_dir / "eval" / "seed0__ep2" / "eval.csv").read_bytes() == first
+
+
+def test_baseline_evaluations_keep_earlier_results(tmp_path, capsys):
+    config = tmp_path / "small.yaml"
+    config.write_text("name: small\nepisodes: 1\nenv:\n  vehicles_count: 5\n  duration: 3\n")
+    args = ["--baseline", "idle", "--config", str(config), "--episodes", "1", "--out", str(tmp_path / "idle")]
+    assert main(args) == 0
+    results = tmp_path / "idle" / "eval" / "seed0__ep1"
+    assert len(pd.read_csv(results / "eval.csv")) == 3 and (results / "eval_summary.yaml").is_file()
+    (results / "eval.csv").write_text("an earlier result\n")
+    capsys.readouterr()
+    assert main(args) == 2
+    assert "already holds an evaluation" in capsys.readouterr().err
+    assert (results / "eval.csv").read_text() == "an earlier result\n"
+    assert main([*args, "--force"]) == 0
+    assert len(pd.read_csv(results / "eval.csv")) == 3
 
 
 def test_video_shows_every_controlled_vehicle(tmp_path):

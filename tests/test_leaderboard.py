@@ -21,12 +21,14 @@ import pytest
 
 from ind_sb3.leaderboard import (
     LEADERBOARD_COLUMNS,
+    LEGACY_COLUMNS,
     LeaderboardError,
     append_row,
     main,
     plot_intervals,
     plot_learning_curves,
     read_leaderboard,
+    row_identity,
     summarize,
     to_markdown,
 )
@@ -41,6 +43,7 @@ def make_row(**overrides: Any) -> dict[str, Any]:
         "experiment": "highway3",
         "algo": "dqn",
         "seed": 0,
+        "train_budget": "500 episodes",
         "train_episodes": 500,
         "train_timesteps": 20000,
         "eval_episodes": 10,
@@ -92,6 +95,7 @@ def test_columns_are_the_documented_fixed_order() -> None:
         "experiment",
         "algo",
         "seed",
+        "train_budget",
         "train_episodes",
         "train_timesteps",
         "eval_episodes",
@@ -300,11 +304,12 @@ def _good_line(**overrides: Any) -> str:
         ("name,value\na,1\n", "missing required columns experiment, algo, seed"),
         (HEADER.replace(",crash_rate", "") + "\n", "missing required columns crash_rate"),
         (f"{HEADER}\n{_good_line(score='abc')}\n", "column score has non-numeric value 'abc' on line 2"),
-        (f"{HEADER}\n{_good_line()}\n{_good_line()[:40]}\n", "line 3 has .* fields but the header has 22"),
-        (f"{HEADER}\n{_good_line()},extra\n", "line 2 has 23 fields"),
+        (f"{HEADER}\n{_good_line()}\n{_good_line()[:40]}\n", "line 3 has .* fields but the header has 23"),
+        (f"{HEADER}\n{_good_line()},extra\n", "line 2 has 24 fields"),
         (f"{HEADER}\n{_good_line(seed=1.5)}\n", "seed on line 2 is '1.5'; expected an integer"),
         (f"{HEADER}\n{_good_line(seed='')}\n", "seed on line 2 is empty; expected an integer"),
         (f"{HEADER}\n{_good_line(algo='')}\n", "algo is empty on line 2"),
+        (f"{HEADER}\n{_good_line(train_budget='1000 epochs')}\n", "train_budget on line 2 is '1000 epochs'"),
     ],
     ids=[
         "missing",
@@ -318,6 +323,7 @@ def _good_line(**overrides: Any) -> str:
         "fractional-seed",
         "empty-seed",
         "empty-algo",
+        "bad-budget",
     ],
 )
 def test_malformed_files_raise_one_clear_line(tmp_path: Path, content: str | bytes | None, match: str) -> None:
@@ -472,7 +478,8 @@ def _make_project(root: Path) -> Path:
             run_dir = "" if algo == "random" else f"runs/{algo}_s{seed}"  # relative to the project root
             if run_dir:
                 _write_episodes(root / run_dir, level, seed=seed)
-            append_row(lb, make_row(algo=algo, seed=seed, score=level + seed, run_dir=run_dir))
+            budget = {"train_budget": "none", "train_episodes": 0} if algo == "random" else {}
+            append_row(lb, make_row(algo=algo, seed=seed, score=level + seed, run_dir=run_dir, **budget))
     return lb
 
 
@@ -507,10 +514,15 @@ def test_learning_curves_resolve_relative_run_dirs_and_skip_baselines(
     _assert_png(out)
 
 
-def test_learning_curves_with_only_baselines_still_write_a_png(tmp_path: Path) -> None:
+def test_learning_curves_without_run_folders_write_nothing(tmp_path: Path) -> None:
     out = tmp_path / "curves.png"
-    assert plot_learning_curves(_frame([{"algo": "idle"}, {"algo": "idm"}]), out) == []
-    _assert_png(out)
+    baselines = [{"algo": "idle", "train_budget": "none", "train_episodes": 0}, {"algo": "idm", "train_budget": "none"}]
+    assert plot_learning_curves(_frame(baselines), out) == []
+    assert not out.exists()  # no placeholder PNG
+    out.write_bytes(b"a real plot")
+    learners_without_folders = [{"algo": "dqn", "run_dir": str(tmp_path / "gone")}, {"algo": "ppo", "run_dir": ""}]
+    assert plot_learning_curves(_frame(learners_without_folders), out) == []
+    assert out.read_bytes() == b"a real plot"
 
 
 def test_learning_curves_report_a_malformed_episodes_csv(tmp_path: Path) -> None:
@@ -546,7 +558,7 @@ def test_cli_out_directory(tmp_path: Path) -> None:
     lb = _make_project(tmp_path / "proj")
     out = tmp_path / "report"
     assert main([str(lb), "--out", str(out), "--reps", "100", "--metric", "crash_rate"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["synthetic_curves.png", "synthetic_intervals.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["synthetic_curves.png", "synthetic_intervals_crash_rate.png"]
 
 
 @pytest.mark.parametrize(
@@ -584,3 +596,154 @@ def test_cli_errors_are_one_line_with_exit_code_2(tmp_path: Path, case: str, acc
     assert accepted in err_lines[0]
     assert result.stdout == ""
     assert not list(tmp_path.glob("*.png"))
+
+
+# ----------------------------------------------------------------------------------------------
+# Row identity, training budgets and boards of the older format
+# ----------------------------------------------------------------------------------------------
+
+LEGACY_HEADER = ",".join(LEGACY_COLUMNS)
+
+
+def _legacy_line(**overrides: Any) -> str:
+    row = make_row(**overrides)
+    return ",".join("" if row[c] is None else str(row[c]) for c in LEGACY_COLUMNS)
+
+
+def test_committed_boards_stay_valid_and_keep_their_rankings() -> None:
+    # Boards written before train_budget existed: learners trained 1000 episodes, baselines none.
+    for name in ("paper", "light_traffic"):
+        df = read_leaderboard(PROJECT_ROOT / "leaderboards" / f"{name}.csv")
+        is_baseline = df["algo"].isin(["random", "idle", "slower", "idm"])
+        assert set(df.loc[is_baseline, "train_budget"]) == {"none"}
+        assert set(df.loc[~is_baseline, "train_budget"]) == {"1000 episodes"}
+        summary = summarize(df, reps=300)
+        assert summary["train_budget"].unique().tolist() == ["1000 episodes"]  # one ranking, as in the README
+        assert (summary["n_seeds"] == 3).all()
+    paper = summarize(read_leaderboard(PROJECT_ROOT / "leaderboards" / "paper.csv"), reps=300)
+    assert "| 5 | idqn | 3 | 16.2 [" in to_markdown(paper)
+
+
+def test_row_identity_of_a_row_read_back_equals_the_written_one(tmp_path: Path) -> None:
+    path = tmp_path / "lb.csv"
+    row = make_row(eval_episodes=100, config_hash="0123abc")
+    append_row(path, row)
+    (read_back,) = read_leaderboard(path).to_dict("records")
+    assert row_identity(read_back) == row_identity(row) == ("highway3", "dqn", 0, "500 episodes", 100, "0123abc")
+    assert row_identity(make_row(train_budget="3 episodes")) != row_identity(row)
+
+
+def test_legacy_board_is_read_with_budgets_from_train_episodes(tmp_path: Path) -> None:
+    path = tmp_path / "lb.csv"
+    path.write_text(
+        f"{LEGACY_HEADER}\n{_legacy_line(train_episodes=1000)}\n{_legacy_line(algo='idle', train_episodes=0)}\n"
+    )
+    df = read_leaderboard(path)
+    assert list(df.columns) == LEADERBOARD_COLUMNS
+    assert df["train_budget"].tolist() == ["1000 episodes", "none"]
+
+
+def test_append_keeps_a_legacy_board_in_its_format_while_it_records_the_row(tmp_path: Path) -> None:
+    path = tmp_path / "lb.csv"
+    path.write_text(f"{LEGACY_HEADER}\n{_legacy_line(train_episodes=1000)}\n")
+    append_row(path, make_row(seed=1, train_budget="1000 episodes", train_episodes=1000))
+    append_row(path, make_row(algo="idm", train_budget="none", train_episodes=0))
+    assert lines_of(path)[0] == LEGACY_HEADER  # writers of the older version can still append
+    assert read_leaderboard(path)["train_budget"].tolist() == ["1000 episodes", "1000 episodes", "none"]
+    # A timesteps budget cannot be told from train_episodes: the board gets the column, nothing is lost.
+    append_row(path, make_row(seed=2, train_budget="5000 timesteps", train_episodes=131))
+    assert lines_of(path)[0] == HEADER
+    df = read_leaderboard(path)
+    assert df["train_budget"].tolist() == ["1000 episodes", "1000 episodes", "none", "5000 timesteps"]
+    assert df["seed"].tolist() == [0, 1, 0, 2] and df["score"].tolist() == [21.5] * 4
+
+
+def _issue_board() -> list[dict[str, Any]]:
+    """The issue's board: 1000-episode idqn over 3 seeds and baselines, plus one 3-episode idqn seed 0."""
+    rows = [
+        {"algo": "idqn", "seed": s, "train_budget": "1000 episodes", "config_hash": "h1000", "score": v}
+        for s, v in enumerate([15.9, 15.9, 16.9])
+    ]
+    rows += [{"algo": "idm", "seed": s, "train_budget": "none", "train_episodes": 0, "score": 23.8} for s in range(3)]
+    rows.append({"algo": "idqn", "seed": 0, "train_budget": "3 episodes", "config_hash": "h3", "score": 9.9})
+    return [{"eval_episodes": 100, **r} for r in rows]
+
+
+def test_summarize_never_mixes_training_budgets() -> None:
+    summary = summarize(_frame(_issue_board()), reps=300)
+    by_budget = {b: group for b, group in summary.groupby("train_budget", sort=False)}
+    assert list(by_budget) == ["3 episodes", "1000 episodes"]  # ascending budgets, one ranking each
+    full = by_budget["1000 episodes"].set_index("algo")
+    assert full.loc["idqn", "n_seeds"] == 3 and full.loc["idqn", "mean"] == pytest.approx(16.9 / 3 + 2 * 15.9 / 3)
+    short = by_budget["3 episodes"].set_index("algo")
+    assert short.loc["idqn", "n_seeds"] == 1 and short.loc["idqn", "mean"] == pytest.approx(9.9)
+    # Baselines do not train: they are in every budget's ranking.
+    assert full.loc["idm", "rank"] == short.loc["idm", "rank"] == 1
+    table = to_markdown(summary)
+    assert "**training budget 3 episodes, 100 evaluation episodes per run**" in table
+    assert "**training budget 1000 episodes, 100 evaluation episodes per run**" in table
+    assert table.count("| rank | algo |") == 2
+
+
+def test_summarize_separates_evaluation_sizes_and_config_hashes() -> None:
+    rows = [{"algo": "idle", "seed": s, "eval_episodes": 100, "train_budget": "none", "score": 10.0} for s in range(3)]
+    rows += [{"algo": "idle", "seed": 0, "eval_episodes": 3, "train_budget": "none", "score": 2.0}]
+    rows += [{"algo": "dqn", "seed": s, "config_hash": "aaa", "score": 20.0, "eval_episodes": 100} for s in range(2)]
+    rows += [{"algo": "dqn", "seed": s, "config_hash": "bbb", "score": 30.0, "eval_episodes": 100} for s in range(2)]
+    summary = summarize(_frame(rows), reps=100)
+    at_100 = summary[summary["eval_episodes"] == 100]
+    assert at_100.set_index("algo").loc["idle", "n_seeds"] == 3  # the 3-episode evaluation is not a fourth seed
+    assert summary[summary["eval_episodes"] == 3]["n_seeds"].tolist() == [1]
+    # The same name with other settings is two methods, never pooled into 4 seeds.
+    assert sorted(zip(at_100["algo"], at_100["config_hash"], at_100["n_seeds"], strict=True))[:2] == [
+        ("dqn", "aaa", 2),
+        ("dqn", "bbb", 2),
+    ]
+    table = to_markdown(summary)
+    assert "| dqn [bbb] | 2 |" in table and "| dqn [aaa] | 2 |" in table
+    assert "| idle | 3 |" in table
+
+
+def test_cli_on_the_issue_board_keeps_rankings_and_existing_plots(tmp_path: Path, capsys: Any) -> None:
+    # The committed paper board plus a 3-episode idqn seed-0 row, as in the issue; plots already there.
+    board = tmp_path / "leaderboards" / "paper.csv"
+    board.parent.mkdir()
+    board.write_bytes((PROJECT_ROOT / "leaderboards" / "paper.csv").read_bytes())
+    quick = read_leaderboard(board).iloc[12].to_dict()  # idqn seed 0
+    assert (quick["algo"], quick["seed"]) == ("idqn", 0)
+    quick.update(train_budget="3 episodes", train_episodes=3, eval_episodes=100, score=3.5, config_hash="quick")
+    append_row(board, {c: quick[c] for c in LEADERBOARD_COLUMNS})
+    curves = board.parent / "paper_curves.png"
+    intervals = board.parent / "paper_intervals.png"
+    curves.write_bytes(b"the committed learning curves")
+    intervals.write_bytes(b"the committed score intervals")
+
+    assert main([str(board), "--reps", "300", "--runs"]) == 0
+    out, err = capsys.readouterr()
+    assert "| idqn | 3 | 16.2 [15.9, 16.9] |" in out  # the 1000-episode ranking is unchanged
+    assert "| idqn | 1 | 3.5 [3.5, 3.5] |" in out  # the quick run has a ranking of its own
+    assert "2 separate rankings" in out
+    assert "| idqn | 0 | 3 episodes |" in out and "| idqn | 0 | 1000 episodes |" in out  # per-run table
+    assert "learning curves not drawn" in err and "left as it is" in err
+    assert curves.read_bytes() == b"the committed learning curves"  # no placeholder over a real plot
+    _assert_png(intervals)  # the score plot is the command's own output
+
+    intervals.write_bytes(b"the committed score intervals")
+    assert main([str(board), "--reps", "100", "--metric", "crash_rate"]) == 0
+    assert intervals.read_bytes() == b"the committed score intervals"  # another metric, another file
+    _assert_png(board.parent / "paper_intervals_crash_rate.png")
+
+
+def test_cli_does_not_replace_curves_with_fewer_runs(tmp_path: Path, capsys: Any) -> None:
+    lb = _make_project(tmp_path / "proj")
+    import shutil
+
+    shutil.rmtree(tmp_path / "proj" / "runs" / "ppo_s2")
+    curves = lb.parent / "synthetic_curves.png"
+    curves.write_bytes(b"drawn from all six runs")
+    assert main([str(lb), "--reps", "50"]) == 0
+    err = capsys.readouterr().err
+    assert "1 of 6 learner runs have no run folder here (ppo seed 2)" in err and "--out DIR" in err
+    assert curves.read_bytes() == b"drawn from all six runs"
+    assert main([str(lb), "--reps", "50", "--out", str(tmp_path / "partial")]) == 0  # asked for elsewhere
+    _assert_png(tmp_path / "partial" / "synthetic_curves.png")

@@ -186,7 +186,7 @@ def test_shared_run_writes_one_model_that_evaluates(tmp_path):
     assert sorted(p.name for p in (folder / "models").iterdir()) == ["shared.zip"]
     assert "--shared" in (folder / "command.txt").read_text()
     assert evaluate_main([str(folder), "--episodes", "2"]) == 0
-    assert len(pd.read_csv(folder / "eval.csv")) == 6
+    assert len(pd.read_csv(folder / "eval" / "seed0__ep2" / "eval.csv")) == 6
 
 
 def test_shared_needs_one_algorithm(tmp_path, capsys):

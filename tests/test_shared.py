@@ -297,7 +297,7 @@ def test_run_folder_loads_and_evaluates(tmp_path: Any) -> None:
     evaluation, eval_summary = evaluate_run_dir(path, episodes=3)
     assert len(evaluation.records) == 3 * exp.n_agents
     assert eval_summary["joint"]["episodes"] == 3
-    assert (path / "eval.csv").is_file()
+    assert (path / "eval" / f"seed{exp.seed}__ep3" / "eval.csv").is_file()
 
 
 def test_unknown_algorithm_is_a_config_error() -> None:
