@@ -1,1 +1,88 @@
-"""Independent multi-agent learners on highway-env, one Stable-Baselines3 model per vehicle."""
+"""Independent multi-agent learners on highway-env, one Stable-Baselines3 model per vehicle.
+
+The public API, importable from the package (``from ind_sb3 import make_env``)::
+
+    make_env, HighwayMultiAgentEnv        the per-agent highway ParallelEnv (ind_sb3.env)
+    ExperimentConfig, load_experiment,    experiments: YAML, --set overrides, validation (ind_sb3.config)
+    DEFAULT_EXPERIMENT, ConfigError
+    train, TrainResult, check_buildable   training one model per agent (ind_sb3.training)
+    Coordinator, AgentVecEnv              the round-robin coordinator and each model's VecEnv (ind_sb3.coordinator)
+    ALGORITHMS, DEFAULT_HYPERPARAMS,      the algorithm registry and its defaults (ind_sb3.agents)
+    build_model
+    KinematicsCNN                         the paper's CNN features extractor (ind_sb3.features)
+    evaluate_run_dir, evaluate_baseline,  held-out evaluation (ind_sb3.evaluate)
+    BASELINES
+
+The names are imported on first use: ``import ind_sb3`` (and every ``python -m ind_sb3.<job> --help``) stays
+free of torch, SB3 and highway-env until one of them is needed.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: Public name -> the module that defines it.
+_EXPORTS: dict[str, str] = {
+    "make_env": "ind_sb3.env",
+    "HighwayMultiAgentEnv": "ind_sb3.env",
+    "ExperimentConfig": "ind_sb3.config",
+    "load_experiment": "ind_sb3.config",
+    "DEFAULT_EXPERIMENT": "ind_sb3.config",
+    "ConfigError": "ind_sb3.config",
+    "train": "ind_sb3.training",
+    "TrainResult": "ind_sb3.training",
+    "check_buildable": "ind_sb3.training",
+    "Coordinator": "ind_sb3.coordinator",
+    "AgentVecEnv": "ind_sb3.coordinator",
+    "ALGORITHMS": "ind_sb3.agents",
+    "DEFAULT_HYPERPARAMS": "ind_sb3.agents",
+    "build_model": "ind_sb3.agents",
+    "KinematicsCNN": "ind_sb3.features",
+    "evaluate_run_dir": "ind_sb3.evaluate",
+    "evaluate_baseline": "ind_sb3.evaluate",
+    "BASELINES": "ind_sb3.evaluate",
+}
+
+__all__ = [
+    "ALGORITHMS",
+    "BASELINES",
+    "DEFAULT_EXPERIMENT",
+    "DEFAULT_HYPERPARAMS",
+    "AgentVecEnv",
+    "ConfigError",
+    "Coordinator",
+    "ExperimentConfig",
+    "HighwayMultiAgentEnv",
+    "KinematicsCNN",
+    "TrainResult",
+    "build_model",
+    "check_buildable",
+    "evaluate_baseline",
+    "evaluate_run_dir",
+    "load_experiment",
+    "make_env",
+    "train",
+]
+
+if TYPE_CHECKING:
+    from ind_sb3.agents import ALGORITHMS, DEFAULT_HYPERPARAMS, build_model
+    from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, load_experiment
+    from ind_sb3.coordinator import AgentVecEnv, Coordinator
+    from ind_sb3.env import HighwayMultiAgentEnv, make_env
+    from ind_sb3.evaluate import BASELINES, evaluate_baseline, evaluate_run_dir
+    from ind_sb3.features import KinematicsCNN
+    from ind_sb3.training import TrainResult, check_buildable, train
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ind_sb3' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later lookups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

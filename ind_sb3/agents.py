@@ -158,7 +158,7 @@ def model_kwargs(
 def build_model(
     algo: str,
     env: VecEnv,
-    seed: int,
+    seed: int | None,
     hyperparams: Mapping[str, Any] | None = None,
     extractor: Mapping[str, Any] | None = None,
     verbose: int = 0,
@@ -167,14 +167,16 @@ def build_model(
 
     :param algo: a key of :data:`ALGORITHMS`
     :param env: the agent's VecEnv (one env)
-    :param seed: the model's seed (the run seed plus the agent index)
+    :param seed: the model's seed (the run seed plus the agent index); None leaves the global RNGs alone
     :param hyperparams: constructor kwargs over :data:`DEFAULT_HYPERPARAMS`
     :param extractor: :class:`ind_sb3.features.KinematicsCNN` kwargs
-    :raises ConfigError: when SB3 itself rejects the hyperparameters
+    :raises ConfigError: when SB3 itself rejects the hyperparameters, or the extractor does not fit the observation
     """
     kwargs = model_kwargs(algo, hyperparams, extractor)
     try:
         return ALGORITHMS[algo]("MlpPolicy", env, seed=seed, verbose=verbose, device="cpu", **kwargs)
+    except ConfigError:  # the extractor's own message names its key
+        raise
     except (AssertionError, ValueError, TypeError) as exc:
         raise ConfigError(
             f"invalid {algo} hyperparameters: {str(exc).strip().splitlines()[0] if str(exc) else exc!r}"

@@ -218,7 +218,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(
         prog="python -m ind_sb3.benchmark",
         description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--config", nargs="+", required=True, help="experiment YAML file(s)")
     parser.add_argument(
@@ -263,13 +262,21 @@ def plan(args: argparse.Namespace) -> list[Cell]:
         raise ConfigError(f"--seeds must be integers >= 0, got {args.seeds}")
     for method in args.algos:
         parse_method(method)
+    from ind_sb3.training import check_buildable
+
     cells = []
     for config_path in args.config:
         name = str(load_experiment(base={**load_yaml(config_path), "episodes": 1, "timesteps": None}).name)
         for method in args.algos:
+            kind, _ = parse_method(method)
             for seed in args.seeds:
                 cell = Cell(str(config_path), name, method, seed, args.episodes, args.timesteps, args.eval_episodes)
-                cell_experiment(cell)  # every cell's config is valid before anything runs
+                exp = cell_experiment(cell)  # every cell's config is valid before anything runs
+                if kind != "baseline" and seed == args.seeds[0]:  # the seed changes no shape or size
+                    try:
+                        check_buildable(exp, shared=kind == "shared")
+                    except ConfigError as exc:
+                        raise ConfigError(f"{config_path}, method {method}: {exc}") from None
                 cells.append(cell)
     return cells
 

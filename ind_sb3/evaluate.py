@@ -12,7 +12,6 @@ scenes, so a confidence interval over seeds covers both training and scene sampl
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 import time
@@ -27,10 +26,12 @@ from gymnasium import spaces
 
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import (
+    DEFAULT_EXPERIMENT,
     TRAINING_SEED_LIMIT,
     ConfigError,
     ExperimentConfig,
     build_experiment,
+    closest,
     load_experiment,
 )
 from ind_sb3.env import HighwayMultiAgentEnv
@@ -326,7 +327,7 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
         )
     try:
         data = yaml.safe_load(config_path.read_text())
-    except (OSError, yaml.YAMLError):
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
         raise ConfigError(f"cannot read {str(config_path)!r} as YAML") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{str(config_path)!r} is not an ind_sb3 experiment config")
@@ -414,7 +415,7 @@ def evaluate_baseline(
 ) -> tuple[EvalResult, dict[str, Any]]:
     """Evaluate a baseline policy (no training) on the experiment's env."""
     if name not in BASELINES:
-        raise ConfigError(f"unknown baseline {name!r}; accepted: " + ", ".join(BASELINES))
+        raise ConfigError(f"unknown baseline {name!r}{closest(name, BASELINES)}; accepted: " + ", ".join(BASELINES))
     seed = exp.seed if seed is None else seed
     env = HighwayMultiAgentEnv(
         exp.env_id,
@@ -436,11 +437,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = ArgumentParser(
         prog="python -m ind_sb3.evaluate",
         description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("run_dir", nargs="?", help="a run folder written by python -m ind_sb3.run")
     parser.add_argument("--baseline", help="evaluate a baseline instead: " + ", ".join(BASELINES))
-    parser.add_argument("--config", help="with --baseline: the experiment YAML (default: the paper's setup)")
+    parser.add_argument(
+        "--config",
+        help="with --baseline: the experiment YAML (default: the built-in default experiment, the same as "
+        "python -m ind_sb3.run without --config; experiments/paper.yaml is the paper's setup)",
+    )
     parser.add_argument("--episodes", type=int, default=DEFAULT_EVAL_EPISODES, help="evaluation episodes")
     parser.add_argument("--seed", type=int, help="evaluation seed (default: the run's seed)")
     parser.add_argument("--out", help="with --baseline: folder for eval.csv and eval_summary.yaml")
@@ -457,10 +461,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if (args.run_dir is None) == (args.baseline is None):
             raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
         if args.baseline is not None:
-            # Without --config: the built-in env defaults, which are the paper's setup.
-            exp = (
-                load_experiment(args.config) if args.config else load_experiment(base={"name": "paper", "episodes": 1})
-            )
+            # Without --config: the same experiment as python -m ind_sb3.run without --config.
+            exp = load_experiment(args.config) if args.config else load_experiment(base=DEFAULT_EXPERIMENT)
             out = Path(args.out or f"runs/{exp.name}__{args.baseline}__eval")
             result, summary = evaluate_baseline(
                 args.baseline,

@@ -43,7 +43,12 @@ class KinematicsCNN(BaseFeaturesExtractor):
         super().__init__(observation_space, features_dim)
         vehicles, features = observation_space.shape
         if kernel_size > min(vehicles, features):
-            raise ValueError(f"kernel_size {kernel_size} exceeds the observation's {vehicles}x{features} matrix")
+            from ind_sb3.config import ConfigError  # a ValueError
+
+            raise ConfigError(
+                f"extractor.kernel_size={kernel_size} does not fit the {vehicles} x {features} observation "
+                "(vehicles x features)"
+            )
         self.cnn = nn.Sequential(
             nn.Conv2d(1, n_filters, kernel_size=kernel_size),
             nn.LeakyReLU(negative_slope),

@@ -10,7 +10,9 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -27,7 +29,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(
         prog="python -m ind_sb3.run",
         description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--config", help="experiment YAML (default: the built-in default experiment)")
     parser.add_argument("--algo", help="dqn or ppo, or a comma list with one per agent (e.g. dqn,ppo,dqn)")
@@ -147,7 +148,48 @@ def resolve_hyperparams(exp: ExperimentConfig) -> None:
     exp.hyperparams = {algo: resolved_hyperparams(algo, exp.hyperparams.get(algo)) for algo in sorted(set(exp.algo))}
 
 
+class _StopOnce:
+    """The run's Ctrl-C handler: the first press stops training, later ones cannot cut the final save in half.
+
+    The first press raises KeyboardInterrupt, as Python's default handler does (training catches it and keeps the
+    models trained so far); later presses are ignored with one line until the models and summary are written
+    (:meth:`ind_sb3.run_folder.RunFolder.write_results` skips the learning curve when a press arrives while it
+    writes them). Installed for the duration of :func:`main` (in the main thread), then the previous handler is
+    back.
+    """
+
+    def __init__(self) -> None:
+        self.pressed = 0
+        self._previous: Any = None
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        self.pressed += 1
+        if self.pressed == 1:
+            raise KeyboardInterrupt
+        if self.pressed == 2:
+            print("\nCtrl-C again: still saving the models and summary.yaml", file=sys.stderr, flush=True)
+
+    def __enter__(self) -> _StopOnce:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    with _StopOnce() as stop:
+        try:
+            code = _main(argv)
+        except KeyboardInterrupt:  # before training started, or while the results are printed
+            print("interrupted", file=sys.stderr)
+            return 130
+        return 130 if code == 0 and stop.pressed else code
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = build_parser().parse_args(argv)
@@ -158,7 +200,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.shared and len(set(exp.algo)) != 1:
             raise ConfigError(f"--shared trains one model for all agents: give one algorithm, got {','.join(exp.algo)}")
         from ind_sb3.run_folder import RunFolder
+        from ind_sb3.training import check_buildable
 
+        # Builds the env and every model once: a setting they reject fails here, before a run folder exists.
+        check_buildable(exp, shared=args.shared, fast_observation=not args.stock_observation)
         names = [f"ps-{exp.algo[0]}"] if args.shared else exp.algo
         folder = RunFolder(args.out, RunFolder.stem(exp.name, names, exp.seed))
     except ConfigError as exc:
@@ -202,8 +247,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("wrote:")
     for path in [folder.path / "config.yaml", folder.episodes_csv, *written]:
         print(f"  {path}")
-    return 130 if result.interrupted else 0
+    return 130 if result.interrupted or folder.save_interrupted else 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    exit_code = main()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run is over: a late Ctrl-C cannot interrupt the exit
+    raise SystemExit(exit_code)

@@ -15,6 +15,7 @@ Layout::
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import datetime
@@ -22,9 +23,11 @@ import hashlib
 import io
 import os
 import platform
+import signal
 import subprocess
 import sys
-from collections.abc import Iterable, Mapping
+import threading
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -97,6 +100,30 @@ def atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+@contextlib.contextmanager
+def held_interrupts(notice: str) -> Iterator[list[int]]:
+    """Run a block that must not be cut in half: a Ctrl-C during it is noted (and ``notice`` printed), not raised.
+
+    Yields the list of the signals received; the caller decides what to skip afterwards. Outside the main thread
+    (where Python cannot set signal handlers) the block runs unprotected.
+    """
+    pressed: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield pressed
+        return
+
+    def note(signum: int, _frame: Any) -> None:
+        if not pressed:
+            print(notice, file=sys.stderr, flush=True)
+        pressed.append(signum)
+
+    previous = signal.signal(signal.SIGINT, note)
+    try:
+        yield pressed
+    finally:
+        signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
+
+
 def _csv_text(rows: Iterable[Mapping[str, Any]], columns: Iterable[str], header: bool) -> str:
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(columns), lineterminator="\n")
@@ -141,6 +168,8 @@ class RunFolder:
         (path / "models").mkdir()
         (path / "logs").mkdir()
         self._episodes_header = True
+        self.save_interrupted = False
+        """True when a Ctrl-C arrived during :meth:`write_results`: models and summary written, curve skipped."""
 
     @staticmethod
     def stem(experiment: str, algos: list[str], seed: int) -> str:
@@ -188,6 +217,10 @@ class RunFolder:
     ) -> list[Path]:
         """Write what a finished (or interrupted) training leaves: models, ``summary.yaml``, the learning curve.
 
+        A Ctrl-C during the models and the summary waits until they are written; the curve (the slow part) is then
+        skipped, and a Ctrl-C while it is drawn skips it too (:attr:`save_interrupted` says so), so a second Ctrl-C
+        after the one that stopped training never leaves a half-written run folder.
+
         :param result: an :class:`ind_sb3.training.TrainResult`; agents that share one model object (parameter
             sharing) get one file, ``models/shared.zip``
         :param wall_time_s: training wall time
@@ -195,27 +228,43 @@ class RunFolder:
         :param summary: extra ``summary.yaml`` entries
         :return: the model files and the curve, as written
         """
-        import pandas as pd
-
-        from ind_sb3.plots import plot_learning_curve
-
         models = result.models
         shared = len(models) > 1 and len({id(m) for m in models.values()}) == 1
         named = {"shared": next(iter(models.values()))} if shared else dict(models)
-        written = [self.save_model(name, model) for name, model in named.items()]
         progress = result.progress
-        self.write_summary(
-            {
-                **(summary or {}),
-                "interrupted": result.interrupted,
-                "episodes": progress.episodes,
-                "env_steps": progress.env_steps,
-                "agent_timesteps": {name: int(model.num_timesteps) for name, model in named.items()},
-                "wall_time_s": round(wall_time_s, 2),
-                "steps_per_s": round(progress.env_steps / wall_time_s, 2) if wall_time_s > 0 else 0.0,
-            }
+        with held_interrupts("Ctrl-C: finishing the models and summary.yaml first, then stopping") as pressed:
+            written = [self.save_model(name, model) for name, model in named.items()]
+            self.write_summary(
+                {
+                    **(summary or {}),
+                    "interrupted": result.interrupted,
+                    "episodes": progress.episodes,
+                    "env_steps": progress.env_steps,
+                    "agent_timesteps": {name: int(model.num_timesteps) for name, model in named.items()},
+                    "wall_time_s": round(wall_time_s, 2),
+                    "steps_per_s": round(progress.env_steps / wall_time_s, 2) if wall_time_s > 0 else 0.0,
+                }
+            )
+        if not result.records:
+            return written
+        curve = self.path / "learning_curve.png"
+        if pressed:
+            self.save_interrupted = True
+        else:
+            tmp = curve.with_name(f".{curve.stem}.tmp{os.getpid()}.png")
+            try:
+                import pandas as pd
+
+                from ind_sb3.plots import plot_learning_curve  # matplotlib: a slow import, inside the try
+
+                plot_learning_curve(pd.DataFrame([dataclasses.asdict(r) for r in result.records]), tmp, title)
+                os.replace(tmp, curve)
+                return [*written, curve]
+            except KeyboardInterrupt:
+                self.save_interrupted = True
+                tmp.unlink(missing_ok=True)
+        print(
+            f"Ctrl-C: models and summary.yaml saved, learning curve skipped (episodes.csv has its data): {self.path}",
+            file=sys.stderr,
         )
-        if result.records:
-            episodes = pd.DataFrame([dataclasses.asdict(r) for r in result.records])
-            written.append(plot_learning_curve(episodes, self.path / "learning_curve.png", title))
         return written

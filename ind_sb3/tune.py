@@ -790,7 +790,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(
         prog="python -m ind_sb3.tune",
         description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--algo", required=True, help="dqn (tunes idqn) or ppo (tunes ippo); every agent uses it")
     parser.add_argument(
@@ -915,6 +914,12 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
     if args.timesteps is not None:
         data["timesteps"], data["episodes"] = args.timesteps, None
     exp = build_experiment(data)
+    if not args.report:
+        from ind_sb3.training import check_buildable
+
+        # A trial builds ind_sb3's defaults with the sampled values (validated as sampled), never the YAML's own
+        # hyperparams or extractor: check that the env builds and that those models fit its observation.
+        check_buildable(dataclasses.replace(exp, hyperparams={}, extractor={}))
     if args.evals > _budget(exp):
         raise ConfigError(
             f"--evals ({args.evals}) exceeds the per-trial budget ({_budget(exp)}); "

@@ -38,7 +38,7 @@ def test_configurable_width(kwargs, flat):
 
 
 def test_kernel_larger_than_observation_is_rejected():
-    with pytest.raises(ValueError, match="kernel_size 7 exceeds"):
+    with pytest.raises(ValueError, match=r"extractor\.kernel_size=7 does not fit the 5 x 6 observation"):
         KinematicsCNN(OBS, kernel_size=7)
 
 
