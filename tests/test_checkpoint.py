@@ -301,7 +301,7 @@ def test_a_killed_benchmark_cell_resumes_from_its_checkpoint(tmp_path):
     config.write_text(yaml.safe_dump({**CONFIG, "algo": "dqn", "episodes": 8}))
     args = [sys.executable, "-m", "ind_sb3.benchmark", "--config", str(config), "--algos", "idqn", "--seeds", "0"]
     args += ["--eval-episodes", "2", "--workers", "1", "--out", str(tmp_path / "runs")]
-    args += ["--leaderboards", str(tmp_path / "lb"), "--no-progress"]
+    args += ["--leaderboard", str(tmp_path / "lb" / "ck.csv"), "--no-progress"]
     # Its own session, so that the kill takes the worker process too, as a crash of the machine would.
     process = subprocess.Popen(
         args, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True
