@@ -257,4 +257,5 @@ def test_baseline_without_config_uses_the_default_experiment_of_run(tmp_path, mo
     assert evaluate.main(["--baseline", "slower", "--episodes", "1"]) == 0
     default = run.experiment_from_args(run.build_parser().parse_args([]))
     assert seen[0].env == default.env and seen[0].env_id == default.env_id
-    assert (tmp_path / "runs" / f"{default.name}__slower__eval" / "eval.csv").is_file()
+    out = evaluate.evaluation_dir(tmp_path / "runs" / f"{default.name}__slower__eval", default.seed, 1)
+    assert (out / "eval.csv").is_file()
