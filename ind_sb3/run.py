@@ -14,6 +14,7 @@ continues an unfinished run from its latest one, in the same folder, to its conf
 from __future__ import annotations
 
 import argparse
+import copy
 import signal
 import sys
 import threading
@@ -97,7 +98,7 @@ def _resume_target(args: argparse.Namespace) -> tuple[ExperimentConfig, bool]:
 
 def experiment_from_args(args: argparse.Namespace) -> ExperimentConfig:
     """Combine the YAML (or built-in default), the flags and the ``--set`` overrides, then validate."""
-    data: dict[str, Any] = load_yaml(args.config) if args.config else dict(DEFAULT_EXPERIMENT)
+    data: dict[str, Any] = load_yaml(args.config) if args.config else copy.deepcopy(DEFAULT_EXPERIMENT)
     if args.algo is not None:
         data["algo"] = args.algo
     if args.agents is not None:
@@ -120,30 +121,34 @@ def _rate(values: pd.Series) -> str:
 
 
 def summary_table(records: list[EpisodeRecord], steps: dict[str, int]) -> str:
-    """Plain-text table per agent: score early vs late in training, crash rates, speed."""
+    """Plain-text table per agent: score and crash share early vs late in training (first / last 10% of the
+    episodes), spawn crashes, speed."""
     if not records:
         return "no episode finished"
     df = pd.DataFrame([r.__dict__ for r in records])
-    n_episodes = df["episode"].nunique()
-    tail = max(1, n_episodes // 10)
+    episodes = sorted(df["episode"].unique())
+    tail = max(1, len(episodes) // 10)
+    early = df[df["episode"].isin(episodes[:tail])]
+    late = df[df["episode"].isin(episodes[-tail:])]
     lines = [
         f"{'agent':<9} {'algo':<5} {'steps':>7} {'score first ' + str(tail):>15} {'score last ' + str(tail):>14} "
-        f"{'crash':>6} {'spawn':>6} {'speed':>6}"
+        f"{'crash first':>11} {'crash last':>10} {'spawn':>6} {'speed':>6}"
     ]
-    for agent, group in df.groupby("agent", sort=True):
-        group = group.sort_values("episode")
+    rows = [(str(agent), group) for agent, group in df.groupby("agent", sort=True)] + [("all", df)]
+    for name, group in rows:
+        first, last = early[early.index.isin(group.index)], late[late.index.isin(group.index)]
+        if name == "all":  # the joint score: the mean over agents of each shared episode
+            algo, agent_steps = "", sum(steps.values())
+            first_score = first.groupby("episode")["score"].mean().mean()
+            last_score = last.groupby("episode")["score"].mean().mean()
+        else:
+            algo, agent_steps = group["algo"].iloc[0], steps.get(name, 0)
+            first_score, last_score = first["score"].mean(), last["score"].mean()
         lines.append(
-            f"{agent:<9} {group['algo'].iloc[0]:<5} {steps.get(agent, 0):>7} "
-            f"{group['score'].head(tail).mean():>15.2f} {group['score'].tail(tail).mean():>14.2f} "
-            f"{_rate(group['crashed']):>6} {_rate(group['spawn_crash']):>6} "
+            f"{name:<9} {algo:<5} {agent_steps:>7} {first_score:>15.2f} {last_score:>14.2f} "
+            f"{_rate(first['crashed']):>11} {_rate(last['crashed']):>10} {_rate(group['spawn_crash']):>6} "
             f"{group['mean_speed'].mean():>6.1f}"
         )
-    joint = df.groupby("episode")["score"].mean()
-    lines.append(
-        f"{'all':<9} {'':<5} {sum(steps.values()):>7} {joint.head(tail).mean():>15.2f} "
-        f"{joint.tail(tail).mean():>14.2f} {_rate(df['crashed']):>6} {_rate(df['spawn_crash']):>6} "
-        f"{df['mean_speed'].mean():>6.1f}"
-    )
     return "\n".join(lines)
 
 

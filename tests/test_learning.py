@@ -30,3 +30,25 @@ def test_independent_learners_beat_untrained_and_random(algo, episodes):
     random = joint_score(RandomPolicy(0), exp)
     assert trained > untrained + 1.0, (trained, untrained)
     assert trained > random + 1.0, (trained, random)
+
+
+def test_the_built_in_default_run_shows_learning():
+    """``python -m ind_sb3.run`` with no arguments: the late episodes score clearly higher and crash less often
+    than the early ones, as its summary table and curve show a new user."""
+    import copy
+
+    import pandas as pd
+    import torch
+
+    from ind_sb3.config import DEFAULT_EXPERIMENT
+    from ind_sb3.run import resolve_hyperparams
+
+    torch.set_num_threads(1)  # as the command does
+    exp = load_experiment(base=copy.deepcopy(DEFAULT_EXPERIMENT))
+    resolve_hyperparams(exp)
+    episodes = pd.DataFrame([r.__dict__ for r in train(exp).records])
+    tail = exp.episodes // 10  # the summary table's early / late windows
+    first = episodes[episodes["episode"] < tail]
+    last = episodes[episodes["episode"] >= exp.episodes - tail]
+    assert last["score"].mean() > first["score"].mean() + 3.0, (first["score"].mean(), last["score"].mean())
+    assert last["crashed"].mean() < first["crashed"].mean() - 0.1, (first["crashed"].mean(), last["crashed"].mean())
