@@ -24,17 +24,19 @@ Outputs, written when the workers are done (or with ``--report`` alone): ``<out>
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import math
 import multiprocessing
 import os
+import random
 import re
 import shlex
 import socket
 import sys
 import time
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -73,6 +75,17 @@ BUDGET_STATES = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
 PRUNERS = ("median", "halving", "none")
 RDB_SCHEMES = ("sqlite", "postgresql", "mysql")
 _SAMPLER_SEED_STRIDE = 10_007  # workers of later runs of a study get other seeds than those of earlier runs
+
+#: PostgreSQL advisory lock ("ind_sb3" in ASCII) under which a worker creates Optuna's tables, and creates a study
+#: with its first trial: workers started together on a new database take turns instead of racing (concurrent
+#: CREATE TYPE / CREATE TABLE fail with UniqueViolation on pg_type_typname_nsp_index). Advisory locks are per
+#: database, and the server releases them when the holding connection ends, also when its worker is killed.
+CREATION_LOCK_KEY = int.from_bytes(b"ind_sb3", "big")
+#: Seconds a worker waits for that lock before giving up with a message (a creation takes well under a second).
+CREATION_LOCK_TIMEOUT_S = 120
+#: Attempts at opening an RDB storage whose tables another process is creating at the same moment (SQLite and
+#: MySQL have no advisory lock here; on PostgreSQL a process outside ind_sb3 may be creating them).
+_CREATION_ATTEMPTS = 5
 
 
 @dataclasses.dataclass
@@ -180,6 +193,68 @@ def _rdb_url(url: str) -> str:
     return "postgresql+psycopg2://" + url.split("://", 1)[1] if url.startswith("postgresql://") else url
 
 
+def _engine_kwargs(url: str) -> dict[str, Any]:
+    engine_kwargs: dict[str, Any] = {"pool_pre_ping": True}
+    if url.startswith("postgresql"):
+        # An unreachable host fails in seconds, not after the OS's TCP timeout.
+        engine_kwargs["connect_args"] = {"connect_timeout": 10}
+    return engine_kwargs
+
+
+@contextlib.contextmanager
+def creation_lock(storage: str) -> Iterator[None]:
+    """Hold ind_sb3's PostgreSQL advisory lock (:data:`CREATION_LOCK_KEY`) on the storage's database.
+
+    Other storages get no lock: the journal file serialises its writers itself, SQLite and MySQL rely on the
+    retry of :func:`open_storage`. The lock lives on its own autocommit connection, so no transaction stays open
+    while it is held.
+
+    :param storage: the storage URL or journal path, as given on the command line
+    :raises ConfigError: when another holder kept the lock for :data:`CREATION_LOCK_TIMEOUT_S` seconds
+    :raises sqlalchemy.exc.OperationalError: when the server cannot be reached
+    """
+    url = _rdb_url(storage)
+    if not url.startswith("postgresql"):
+        yield
+        return
+    import sqlalchemy
+
+    engine = sqlalchemy.create_engine(
+        url,
+        poolclass=sqlalchemy.pool.NullPool,
+        isolation_level="AUTOCOMMIT",
+        connect_args=_engine_kwargs(url).get("connect_args", {}),
+    )
+    try:
+        with engine.connect() as connection:
+            connection.execute(sqlalchemy.text(f"SET lock_timeout = '{CREATION_LOCK_TIMEOUT_S}s'"))
+            try:
+                connection.execute(sqlalchemy.text("SELECT pg_advisory_lock(:key)"), {"key": CREATION_LOCK_KEY})
+            except sqlalchemy.exc.OperationalError as exc:
+                if getattr(exc.orig, "pgcode", None) != "55P03":  # lock_not_available: the timeout
+                    raise
+                raise ConfigError(
+                    f"storage {_shown_url(storage)}: waited {CREATION_LOCK_TIMEOUT_S} s for another worker to "
+                    f"finish creating Optuna's tables or the study (advisory lock {CREATION_LOCK_KEY} is held: "
+                    "see pg_locks)"
+                ) from None
+            try:
+                yield
+            finally:
+                # A failed unlock must not hide the body's exception: closing the connection releases the lock.
+                with contextlib.suppress(sqlalchemy.exc.SQLAlchemyError):
+                    connection.execute(sqlalchemy.text("SELECT pg_advisory_unlock(:key)"), {"key": CREATION_LOCK_KEY})
+    finally:
+        engine.dispose()
+
+
+def _lost_creation_race(exc: Exception) -> bool:
+    # Another process created a table, type or version row between Optuna's check and its CREATE / INSERT.
+    import sqlalchemy.exc
+
+    return isinstance(exc, sqlalchemy.exc.IntegrityError) or "already exists" in str(exc).lower()
+
+
 def open_storage(settings: TuneSettings) -> BaseStorage:
     """Open the study's storage: Optuna's RDB storage with heartbeats, or an embedded journal file.
 
@@ -189,7 +264,12 @@ def open_storage(settings: TuneSettings) -> BaseStorage:
     journal file has no heartbeats: :func:`release_dead_trials` does the same for trials of dead local
     processes.
 
-    :raises ConfigError: when the URL is unsupported or the storage cannot be reached
+    Optuna creates its tables on first use. Workers started together on a new database would race to create
+    them: on PostgreSQL one creates them under :func:`creation_lock` while the others wait; on every RDB, an
+    attempt that still lost such a race (a duplicate table, type or row) is retried.
+
+    :raises ConfigError: when the URL is unsupported, the storage cannot be reached, or its tables cannot be
+        created or read
     """
     import sqlalchemy.exc
 
@@ -204,26 +284,43 @@ def open_storage(settings: TuneSettings) -> BaseStorage:
             raise ConfigError(f"cannot open journal storage {str(path)!r}: {exc.strerror or exc}") from None
     url = _rdb_url(settings.storage)
     shown = _shown_url(settings.storage)
-    engine_kwargs: dict[str, Any] = {"pool_pre_ping": True}
-    if url.startswith("postgresql"):
-        # An unreachable host fails in seconds, not after the OS's TCP timeout.
-        engine_kwargs["connect_args"] = {"connect_timeout": 10}
+
+    def first_line(exc: BaseException) -> str:
+        cause = exc.orig if isinstance(exc, sqlalchemy.exc.DBAPIError) and exc.orig is not None else exc
+        return (str(cause).strip().splitlines() or [type(exc).__name__])[0]
+
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return optuna.storages.RDBStorage(
-                url,
-                engine_kwargs=engine_kwargs,
-                heartbeat_interval=settings.heartbeat,
-                grace_period=settings.grace_period,
-                heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=settings.max_retry),
-            )
+        with creation_lock(settings.storage):
+            for attempt in range(1, _CREATION_ATTEMPTS + 1):
+                try:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                        return optuna.storages.RDBStorage(
+                            url,
+                            engine_kwargs=_engine_kwargs(url),
+                            heartbeat_interval=settings.heartbeat,
+                            grace_period=settings.grace_period,
+                            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(
+                                max_retry=settings.max_retry
+                            ),
+                        )
+                except sqlalchemy.exc.DBAPIError as exc:
+                    if attempt == _CREATION_ATTEMPTS or not _lost_creation_race(exc):
+                        raise
+                    time.sleep(random.uniform(0.1, 0.3) * attempt)  # let the winner finish its tables
+    except ConfigError:  # creation_lock's message (ConfigError is a ValueError: keep it from the next branch)
+        raise
+    except (sqlalchemy.exc.ArgumentError, ImportError, ValueError) as exc:  # unparsable URL, unknown driver
+        raise ConfigError(f"bad storage URL {shown}: {first_line(exc)}") from None
     except sqlalchemy.exc.OperationalError as exc:
-        reason = str(exc.orig if exc.orig is not None else exc).strip().splitlines()[0]
-        raise ConfigError(f"cannot connect to storage {shown}: {reason}") from None
-    except (sqlalchemy.exc.SQLAlchemyError, ImportError, ValueError) as exc:
-        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise ConfigError(f"bad storage URL {shown}: {reason}") from None
+        if _lost_creation_race(exc):
+            raise ConfigError(f"storage {shown}: creating Optuna's tables failed: {first_line(exc)}") from None
+        raise ConfigError(f"cannot connect to storage {shown}: {first_line(exc)}") from None
+    except (sqlalchemy.exc.SQLAlchemyError, optuna.exceptions.StorageInternalError, RuntimeError) as exc:
+        # Not the URL's fault: e.g. a lost creation race after every retry, missing privileges, or tables of
+        # an Optuna version this one cannot read (RuntimeError, with Optuna's upgrade command).
+        raise ConfigError(f"storage {shown}: creating or reading Optuna's tables failed: {first_line(exc)}") from None
+    raise AssertionError("unreachable: the last attempt returns or raises")
 
 
 def _sampler(settings: TuneSettings, worker: int, existing: int) -> optuna.samplers.BaseSampler:
@@ -276,31 +373,33 @@ def create_or_load_study(settings: TuneSettings, storage: BaseStorage) -> optuna
     """Create the study, or load it to resume; a resumed study must have been created with the same setup.
 
     A new study's first trial is ind_sb3's defaults (:data:`tuning.spaces.DEFAULT_POINTS`), enqueued once by
-    the worker that created the study.
+    the worker that created the study. On PostgreSQL the creation, the record of the setup and that enqueue run
+    under :func:`creation_lock`: a worker started at the same moment loads the study only once it is complete.
 
     :raises ConfigError: when the stored study was created with another algorithm, budget, evaluation or env
     """
-    try:  # exactly one of several workers started at once creates the study (the storage serialises it)
-        study = optuna.create_study(storage=storage, study_name=settings.study, direction="maximize")
-        created = True
-    except optuna.exceptions.DuplicatedStudyError:
-        study = optuna.load_study(storage=storage, study_name=settings.study)
-        created = False
-    if study.direction != optuna.study.StudyDirection.MAXIMIZE:
-        raise ConfigError(f"study {settings.study!r} exists and minimizes; ind_sb3 studies maximize the score")
     identity = settings.identity()
-    recorded = study.user_attrs.get("ind_sb3")
-    if recorded is None:  # a new study (or one whose creator has not recorded its setup yet)
-        study.set_user_attr("ind_sb3", identity)
-    elif recorded != identity:
-        key = next(k for k in identity if recorded.get(k) != identity[k])
-        raise ConfigError(
-            f"study {settings.study!r} was created with {key}={recorded.get(key)!r}, this command has "
-            f"{key}={identity[key]!r}; resume it with its own settings, or pick another --study"
-        )
-    point = default_point(settings) if created else {}
-    if point:
-        study.enqueue_trial(point, user_attrs={"defaults": True})
+    point = default_point(settings)
+    with creation_lock(settings.storage):  # held briefly: everything that can be computed before is
+        try:  # exactly one of several workers started at once creates the study (the storage serialises it)
+            study = optuna.create_study(storage=storage, study_name=settings.study, direction="maximize")
+            created = True
+        except optuna.exceptions.DuplicatedStudyError:
+            study = optuna.load_study(storage=storage, study_name=settings.study)
+            created = False
+        if study.direction != optuna.study.StudyDirection.MAXIMIZE:
+            raise ConfigError(f"study {settings.study!r} exists and minimizes; ind_sb3 studies maximize the score")
+        recorded = study.user_attrs.get("ind_sb3")
+        if recorded is None:  # a new study (or, without the lock, one whose creator has not recorded its setup yet)
+            study.set_user_attr("ind_sb3", identity)
+        elif recorded != identity:
+            key = next(k for k in identity if recorded.get(k) != identity[k])
+            raise ConfigError(
+                f"study {settings.study!r} was created with {key}={recorded.get(key)!r}, this command has "
+                f"{key}={identity[key]!r}; resume it with its own settings, or pick another --study"
+            )
+        if created and point:
+            study.enqueue_trial(point, user_attrs={"defaults": True})
     return study
 
 

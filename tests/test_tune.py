@@ -366,3 +366,88 @@ def test_evaluation_points_are_evenly_spaced_and_end_at_the_budget():
     assert tune.evaluation_points(1000, 4) == [250, 500, 750, 1000]
     assert tune.evaluation_points(5, 2) == [2, 5]
     assert tune.evaluation_points(3, 3) == [1, 2, 3]
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Workers started together on a new storage (the PostgreSQL tests use these helpers too)
+# ------------------------------------------------------------------------------------------------------------
+
+Job = tune.TuneSettings | list[str]
+"""What a process does once released: open the storage and the study (settings), or run ``tune.main(argv)``
+(``{process}`` in an argument becomes the process's index, e.g. for an ``--out`` of its own)."""
+
+
+def _run_when_released(process: int, jobs: list[Job], barrier: Any, results: Any) -> None:
+    """One of :func:`run_together`'s processes: per job, wait at the barrier for the others, then run the job."""
+    import contextlib
+    import io
+
+    import torch
+
+    torch.set_num_threads(1)  # N processes share this machine's cores, as N machines would have their own
+    for number, job in enumerate(jobs):
+        output = io.StringIO()
+        try:
+            barrier.wait(timeout=120)
+            with contextlib.redirect_stdout(output), contextlib.redirect_stderr(output):
+                if isinstance(job, tune.TuneSettings):
+                    tune.create_or_load_study(job, tune.open_storage(job))
+                    code = 0
+                else:
+                    code = tune.main([arg.replace("{process}", str(process)) for arg in job])
+        except Exception as exc:  # reported to the test, which fails with it
+            code = -1
+            output.write(f"{type(exc).__name__}: {exc}")
+        results.put((number, code, output.getvalue()))
+
+
+def run_together(jobs: list[Job], processes: int) -> list[list[tuple[int, str]]]:
+    """Run each job in ``processes`` processes released at the same moment (a barrier); one job after another.
+
+    Returns, per job, every process's exit code (``tune.main``'s, 0 for an opened study, -1 for an exception)
+    and output.
+    """
+    import multiprocessing
+
+    # A fork server that imported ind_sb3.tune once starts each process in milliseconds, where spawn would
+    # import torch in every process; its processes still share no state (DB connections) with the tests'.
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["ind_sb3.tune"])
+    barrier, results = context.Barrier(processes), context.Queue()
+    children = [
+        context.Process(target=_run_when_released, args=(process, jobs, barrier, results))
+        for process in range(processes)
+    ]
+    for child in children:
+        child.start()
+    try:
+        outcomes = [results.get(timeout=300) for _ in range(processes * len(jobs))]
+    finally:
+        for child in children:
+            child.join(timeout=30)
+            if child.is_alive():
+                child.kill()
+    return [[(code, output) for number, code, output in outcomes if number == job] for job in range(len(jobs))]
+
+
+def test_workers_started_together_on_new_sqlite_databases_all_open_it(paths, tmp_path):
+    # SQLite has no advisory lock: open_storage retries an attempt that lost the race to create a table.
+    rounds = []
+    for number in range(5):
+        argv = tune_args(paths, "--storage", f"sqlite:///{tmp_path}/round{number}.db", "--study", "s")
+        rounds.append(tune.settings_from_args(tune.build_parser().parse_args(argv), argv))
+    for settings, outcomes in zip(rounds, run_together(list(rounds), processes=4), strict=True):
+        assert outcomes == [(0, "")] * 4, outcomes
+        storage = tune._rdb_url(settings.storage)
+        assert optuna.get_all_study_names(storage) == ["s"]
+        (trial,) = optuna.load_study(study_name="s", storage=storage).trials  # the defaults, enqueued once
+        assert trial.state == TrialState.WAITING and trial.user_attrs["defaults"] is True
+
+
+def test_a_storage_that_is_not_a_database_is_not_called_a_bad_url(paths, capsys):
+    not_a_database = paths["config"].with_name("study.db")
+    not_a_database.write_text("not a database")
+    url = f"sqlite:///{not_a_database}"
+    assert tune.main(tune_args(paths, "--storage", url, "--trials", "1")) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: storage {url}: creating or reading Optuna's tables failed: file is not a database\n"

@@ -1,4 +1,5 @@
-"""``python -m ind_sb3.tune`` on PostgreSQL: workers sharing a study and its budget; a killed worker's trial.
+"""``python -m ind_sb3.tune`` on PostgreSQL: workers sharing a study and its budget; a killed worker's trial;
+workers started together on a new database.
 
 Needs the server at 127.0.0.1:5432 (user postgres, database test). Without it these tests are skipped, except
 when the environment variable CI is set: then a missing server is a failure.
@@ -6,6 +7,7 @@ when the environment variable CI is set: then a missing server is a failure.
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import os
 import signal
@@ -13,6 +15,7 @@ import subprocess
 import sys
 import time
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +26,8 @@ from optuna.storages import RetryHeartbeatStaleTrialCallback
 from optuna.trial import TrialState
 
 from ind_sb3 import tune
+from ind_sb3.config import ConfigError
+from tests.test_tune import run_together
 
 pytestmark = pytest.mark.postgres
 
@@ -50,18 +55,64 @@ def _server_reachable() -> str | None:
     return None
 
 
-@pytest.fixture
-def study_name() -> Any:
+def _require_server() -> None:
     problem = _server_reachable()
     if problem is not None:
         message = f"PostgreSQL at {URL} is not reachable: {problem}"
         if os.environ.get("CI"):
             pytest.fail(message + " (CI is set: the postgres tests must run)")
         pytest.skip(message)
+
+
+def _admin(sql: str, dbname: str = "postgres") -> list[tuple[Any, ...]]:
+    """Run one statement outside a transaction (CREATE / DROP DATABASE need that); its rows, if any."""
+    import psycopg2
+
+    connection = psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname=dbname, connect_timeout=3)
+    connection.autocommit = True
+    try:
+        with connection.cursor() as cursor:
+            cursor.execute(sql)
+            return cursor.fetchall() if cursor.description else []
+    finally:
+        connection.close()
+
+
+@pytest.fixture
+def study_name() -> Any:
+    _require_server()
     name = f"test-tune-{uuid.uuid4().hex[:12]}"
     yield name
     with contextlib.suppress(KeyError):  # the test failed before the study was created
         optuna.delete_study(study_name=name, storage=tune._rdb_url(URL))
+
+
+@contextlib.contextmanager
+def _storage(url: str) -> Iterator[optuna.storages.RDBStorage]:
+    """The storage at ``url``; its connections are closed afterwards, so that the database drops quickly."""
+    storage = optuna.storages.RDBStorage(tune._rdb_url(url))
+    try:
+        yield storage
+    finally:
+        storage.engine.dispose()
+
+
+@pytest.fixture
+def new_database() -> Any:
+    """A factory of freshly created, empty databases (their URLs); all are dropped after the test."""
+    _require_server()
+    names: list[str] = []
+
+    def create() -> str:
+        names.append(f"test_tune_{uuid.uuid4().hex[:12]}")
+        _admin(f"CREATE DATABASE {names[-1]}")
+        return URL.rsplit("/", 1)[0] + "/" + names[-1]
+
+    yield create
+    # Each DROP DATABASE waits for a checkpoint: drops started together share one. FORCE: a failed test's
+    # workers may still be connected.
+    with concurrent.futures.ThreadPoolExecutor(max(len(names), 1)) as pool:
+        list(pool.map(lambda name: _admin(f"DROP DATABASE IF EXISTS {name} WITH (FORCE)"), names))
 
 
 @pytest.fixture
@@ -162,3 +213,74 @@ def test_killed_worker_trial_is_failed_by_heartbeat_and_retried(config, study_na
     assert retry.state == TrialState.COMPLETE and retry.params == trials[killed.number].params
     assert retry.user_attrs["train_episodes"] == 24
     assert len(trials) == 2  # the killed trial and its retry: the budget of 1 finished trial is met
+
+
+def _settings(argv: list[str]) -> tune.TuneSettings:
+    return tune.settings_from_args(tune.build_parser().parse_args(argv), argv)
+
+
+def test_workers_started_together_on_new_databases_create_tables_and_study_once(config, new_database, tmp_path):
+    # Four workers released together through a barrier on a database nobody has used, in 5 rounds: without
+    # the creation lock three of the four fail (UniqueViolation on pg_type) in every round.
+    rounds = [
+        _settings(tune_args(config, "s", tmp_path / "out", "--storage", new_database(), "--trials", "1"))
+        for _ in range(5)
+    ]
+    for settings, outcomes in zip(rounds, run_together(list(rounds), processes=4), strict=True):
+        assert outcomes == [(0, "")] * 4, outcomes
+        database = settings.storage.rsplit("/", 1)[1]
+        assert _admin("SELECT count(*) FROM alembic_version", database) == [(1,)]  # stamped once
+        with _storage(settings.storage) as storage:
+            assert optuna.get_all_study_names(storage) == ["s"]
+            study = optuna.load_study(study_name="s", storage=storage)
+            assert study.user_attrs["ind_sb3"] == settings.identity()
+            (trial,) = study.trials  # the defaults, enqueued by the study's creator only
+            assert trial.state == TrialState.WAITING and trial.user_attrs["defaults"] is True
+
+
+def test_tune_commands_started_together_on_a_new_database_all_succeed(config, new_database, tmp_path):
+    # The README's "same command on every machine", four machines at once, twice: each command (tune.main, what
+    # python -m ind_sb3.tune runs, with outputs of its own) opens the storage, creates or loads the study and
+    # runs trials until the shared budget of 4 is used.
+    rounds = []
+    for number in range(2):
+        url = new_database()
+        out = tmp_path / f"round{number}" / "{process}"
+        rounds.append((url, [*tune_args(config, "s", out, "--storage", url), "--trials", "4"]))
+    argvs = [
+        [*argv, "--episodes", "1", "--evals", "1", "--eval-episodes", "1", "--sampler-seed", "0"] for _, argv in rounds
+    ]
+    for (url, _), outcomes in zip(rounds, run_together(list(argvs), processes=4), strict=True):
+        assert [code for code, _ in outcomes] == [0] * 4, outcomes
+        assert not any("error" in output for _, output in outcomes), outcomes
+        with _storage(url) as storage:
+            trials = optuna.load_study(study_name="s", storage=storage).trials
+        complete = [t for t in trials if t.state == TrialState.COMPLETE]
+        assert len(complete) == 4, [(t.number, t.state, t.user_attrs) for t in trials]
+        # A trial started as others used up the budget fails uncounted (see Objective._check_budget).
+        assert all(t.user_attrs.get("over_budget") for t in trials if t not in complete)
+        (defaults,) = [t for t in trials if t.user_attrs.get("defaults")]  # enqueued once, and it ran
+        assert defaults in complete
+
+
+def test_a_held_creation_lock_makes_workers_wait_then_say_so(config, new_database, tmp_path, monkeypatch):
+    url = new_database()
+    settings = _settings(tune_args(config, "s", tmp_path / "out", "--storage", url, "--trials", "1"))
+    monkeypatch.setattr(tune, "CREATION_LOCK_TIMEOUT_S", 1)
+    database = url.rsplit("/", 1)[1]
+    import psycopg2
+
+    holder = psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname=database)
+    try:
+        with holder.cursor() as cursor:
+            cursor.execute("SELECT pg_advisory_lock(%s)", (tune.CREATION_LOCK_KEY,))
+        holder.commit()
+        with pytest.raises(ConfigError) as error:
+            tune.open_storage(settings)
+        assert str(error.value).startswith(f"storage {url}: waited 1 s for another worker to finish creating")
+        assert _admin("SELECT count(*) FROM pg_tables WHERE schemaname = 'public'", database) == [(0,)]
+    finally:
+        holder.close()  # the server releases the lock with the connection, as when a worker is killed
+    storage = tune.open_storage(settings)  # the lock is free again: this worker creates the tables
+    tune.create_or_load_study(settings, storage)
+    assert optuna.get_all_study_names(storage) == ["s"]
