@@ -23,10 +23,9 @@ benchmark resumes where it stopped.
 from __future__ import annotations
 
 import argparse
-import concurrent.futures
 import dataclasses
 import datetime
-import multiprocessing
+import functools
 import os
 import sys
 import time
@@ -59,6 +58,8 @@ class Cell:
     episodes: int | None
     timesteps: int | None
     eval_episodes: int
+    config_text: str | None = dataclasses.field(default=None, compare=False, repr=False)
+    """The YAML itself, for a cell that runs where ``config_path`` does not exist (another machine)."""
 
     @property
     def label(self) -> str:
@@ -89,7 +90,7 @@ def cell_experiment(cell: Cell) -> ExperimentConfig:
     """The validated experiment of a cell: the YAML, with the cell's method, seed and budget."""
     from ind_sb3.run import resolve_hyperparams
 
-    data: dict[str, Any] = load_yaml(cell.config_path)
+    data: dict[str, Any] = yaml.safe_load(cell.config_text) if cell.config_text else load_yaml(cell.config_path)
     data.pop("agents", None)
     kind, algos = parse_method(cell.method)
     if kind != "baseline":
@@ -204,11 +205,22 @@ def _versions() -> str:
 
 
 def run_cell(cell: Cell, out: str, leaderboards: str, leaderboard: str | None = None) -> dict[str, Any]:
-    """Train (learners) and evaluate one cell, then append its row to :func:`board_path`. Runs in a worker process."""
+    """Train (learners) and evaluate one cell, then append its row to :func:`board_path`."""
+    from ind_sb3.leaderboard import append_row
+
+    row = train_and_evaluate(cell, out)
+    append_row(board_path(cell, leaderboards, leaderboard), row)
+    return row
+
+
+def train_and_evaluate(cell: Cell, out: str) -> dict[str, Any]:
+    """Train (learners) and evaluate one cell into its run folder under ``out``; return its leaderboard row.
+
+    Runs in a worker process (or a Ray task); the driver appends the row.
+    """
     import torch
 
     from ind_sb3.evaluate import evaluate_baseline, evaluate_run_dir, evaluation_dir, write_evaluation
-    from ind_sb3.leaderboard import append_row
     from ind_sb3.run_folder import RunFolder, git_commit
 
     torch.set_num_threads(1)  # one core per worker: the networks are small, the workers many
@@ -249,8 +261,45 @@ def run_cell(cell: Cell, out: str, leaderboards: str, leaderboard: str | None = 
         "run_dir": str(folder.path),
         "finished_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
-    append_row(board_path(cell, leaderboards, leaderboard), row)
     return row
+
+
+def _cell_task(job: tuple[Cell, str, bool]) -> tuple[dict[str, Any], str | None, dict[str, bytes]]:
+    """One cell as a Ray task: its row, and (unless the run folders are on a shared filesystem) the run folder's
+    path relative to ``out`` and its files, which the driver writes.
+
+    Without a shared filesystem the cell runs in a fixed folder of the node's temporary directory, so that a
+    retry on the same node resumes a learner from its checkpoint; the checkpoints stay there.
+    """
+    import shutil
+    import tempfile
+
+    cell, out, shared_fs = job
+    if shared_fs:
+        return train_and_evaluate(cell, out), None, {}
+    work = Path(tempfile.gettempdir()) / "ind_sb3-ray" / f"{cell.experiment}__{cell.method}__s{cell.seed}"
+    row = train_and_evaluate(cell, str(work))
+    folder = Path(row["run_dir"])
+    files = {
+        str(path.relative_to(folder)): path.read_bytes()
+        for path in sorted(folder.rglob("*"))
+        if path.is_file() and "checkpoints" not in path.relative_to(folder).parts
+    }
+    relative = str(folder.relative_to(work))
+    shutil.rmtree(work, ignore_errors=True)
+    return row, relative, files
+
+
+def _write_returned_folder(out: Path, relative: str, files: dict[str, bytes]) -> Path:
+    """Write a run folder returned by a Ray task under the driver's ``out``."""
+    from ind_sb3.run_folder import atomic_write_bytes
+
+    folder = out / relative
+    for name, data in files.items():
+        path = folder / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, data)
+    return folder
 
 
 def cell_run_dir(cell: Cell, exp: ExperimentConfig, out: Path, algo_name: str) -> Path:
@@ -356,6 +405,24 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="append every row to this CSV instead (e.g. the experiment's own board for a run at another budget)",
     )
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        metavar="ADDRESS",
+        help="run every cell as a task on a Ray cluster: host:port of its head, 'auto', or without a value "
+        "RAY_ADDRESS (else auto); the cluster's token file is named by RAY_AUTH_TOKEN_PATH",
+    )
+    parser.add_argument("--cpus-per-cell", type=float, default=1, help="with --ray: CPUs reserved per cell")
+    parser.add_argument(
+        "--max-retries", type=int, default=3, help="with --ray: retries of a cell whose worker or node died"
+    )
+    parser.add_argument(
+        "--shared-fs",
+        action="store_true",
+        help="with --ray: --out is on a filesystem every node sees; tasks write their run folders there (a "
+        "retried cell then resumes from its checkpoint on any node) instead of returning them to the driver",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -364,12 +431,17 @@ def plan(args: argparse.Namespace) -> list[Cell]:
     """Validate the command line into the list of cells."""
     for name, value, low in (
         ("--workers", args.workers, 1),
+        ("--max-retries", args.max_retries, 0),
         ("--eval-episodes", args.eval_episodes, 1),
         ("--episodes", args.episodes, 1),
         ("--timesteps", args.timesteps, 1),
     ):
         if value is not None and value < low:
             raise ConfigError(f"{name} must be an integer >= {low}, got {value}")
+    if not args.cpus_per_cell > 0:
+        raise ConfigError(f"--cpus-per-cell must be a number > 0, got {args.cpus_per_cell}")
+    if args.ray is None and args.shared_fs:
+        raise ConfigError("--shared-fs goes with --ray (local workers always share this machine's filesystem)")
     if any(seed < 0 for seed in args.seeds):
         raise ConfigError(f"--seeds must be integers >= 0, got {args.seeds}")
     for method in args.algos:
@@ -412,36 +484,65 @@ def main(argv: Sequence[str] | None = None) -> int:
         first_cell.setdefault(board, cell)
     for board, cell in first_cell.items():
         print(f"rows go to {board} ({_board_reason(cell, args.leaderboard is not None)})", file=sys.stderr)
-    print(
-        f"{len(cells)} cells, {len(done)} already on the leaderboard, {len(todo)} to run with {args.workers} workers",
-        file=sys.stderr,
-    )
-    failures = _run_all(todo, args)
+    where = f"{args.workers} workers"
+    if args.ray is not None and todo:
+        from ind_sb3.distributed import ray_cluster
+
+        try:
+            address = ray_cluster.connect(args.ray)
+        except ConfigError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        where = f"tasks on the Ray cluster at {address} ({ray_cluster.cluster_cpus()} CPUs)"
+        if args.shared_fs:
+            args.out = str(Path(args.out).resolve())  # the tasks do not run in this folder
+    print(f"{len(cells)} cells, {len(done)} already on the leaderboard, {len(todo)} to run as {where}", file=sys.stderr)
+    try:
+        failures = _run_all(todo, args)
+    finally:
+        if args.ray is not None and todo:
+            ray_cluster.disconnect()
     _print_leaderboards(list(first_cell))
     return 1 if failures else 0
 
 
 def _run_all(todo: list[Cell], args: argparse.Namespace) -> int:
+    """Run the cells on the chosen backend; the driver appends every row. Returns the number of failed cells."""
     from tqdm import tqdm
+
+    from ind_sb3.leaderboard import append_row
 
     failures = 0
     bar = tqdm(total=len(todo), unit="cell", disable=args.no_progress, file=sys.stderr, dynamic_ncols=True)
-    context = multiprocessing.get_context("spawn")  # no forked torch/pygame state in the workers
-    with concurrent.futures.ProcessPoolExecutor(max_workers=args.workers, mp_context=context) as pool:
-        futures = {pool.submit(run_cell, cell, args.out, args.leaderboards, args.leaderboard): cell for cell in todo}
-        try:
-            for future in concurrent.futures.as_completed(futures):
-                cell = futures[future]
-                try:
-                    row = future.result()
-                    bar.set_postfix_str(f"{cell.label}: score {row['score']:.2f}, crash {row['crash_rate']:.0%}")
-                except Exception as exc:
-                    failures += 1
-                    tqdm.write(f"cell {cell.label} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-                bar.update(1)
-        except KeyboardInterrupt:
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
+
+    def done(job: Any, result: Any, error: BaseException | None) -> None:
+        nonlocal failures
+        cell = job[0] if isinstance(job, tuple) else job
+        if error is not None:
+            failures += 1
+            tqdm.write(f"cell {cell.label} failed: {type(error).__name__}: {error}", file=sys.stderr)
+        else:
+            row = result
+            if isinstance(result, tuple):  # from a Ray task
+                row, relative, files = result
+                if relative is not None:
+                    row["run_dir"] = str(_write_returned_folder(Path(args.out), relative, files))
+            append_row(board_path(cell, args.leaderboards, args.leaderboard), row)
+            bar.set_postfix_str(f"{cell.label}: score {row['score']:.2f}, crash {row['crash_rate']:.0%}")
+        bar.update(1)
+
+    if args.ray is not None:
+        from ind_sb3.distributed.ray_cluster import run_on_cluster
+
+        jobs = [
+            (dataclasses.replace(cell, config_text=Path(cell.config_path).read_text()), args.out, args.shared_fs)
+            for cell in todo
+        ]
+        run_on_cluster(jobs, _cell_task, done, cpus_per_job=args.cpus_per_cell, max_retries=args.max_retries)
+    else:
+        from ind_sb3.distributed.local import run_local
+
+        run_local(todo, functools.partial(train_and_evaluate, out=args.out), args.workers, done)
     bar.close()
     return failures
 
