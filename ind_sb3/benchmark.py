@@ -18,6 +18,10 @@ so that a quick check never lands in the experiment's committed board; ``--leade
 instead. A rerun skips the cells whose row is already on their board (same experiment, method, seed, training
 budget, evaluation episodes and config hash: :func:`ind_sb3.leaderboard.row_identity`), so an interrupted
 benchmark resumes where it stopped.
+
+Learner cells also write a held-out learning curve, ``evaluations.csv`` in their run folder (:mod:`ind_sb3.heldout`):
+about ten evaluations per run by default (``--eval-every K`` shared episodes, ``0`` for none), each on
+``--curve-episodes`` fixed scenes that neither the final evaluations nor tuning use.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ import yaml
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, ExperimentConfig, closest, load_experiment, load_yaml
 from ind_sb3.evaluate import BASELINES, DEFAULT_EVAL_EPISODES, METRICS
+from ind_sb3.heldout import DEFAULT_CURVE_EPISODES
 
 LEARNERS = {"idqn": "dqn", "ippo": "ppo"}
 SHARED = {"ps-dqn": "dqn", "ps-ppo": "ppo"}
@@ -59,6 +64,10 @@ class Cell:
     episodes: int | None
     timesteps: int | None
     eval_episodes: int
+    eval_every: int | None = None
+    """Learners: shared episodes between held-out curve evaluations (None: about ten per run; 0: none)."""
+    curve_episodes: int = DEFAULT_CURVE_EPISODES
+    """Learners: held-out scenes per curve evaluation."""
 
     @property
     def label(self) -> str:
@@ -289,13 +298,21 @@ def _train_cell(
 
 def _train_into(folder: Any, exp: ExperimentConfig, kind: str, cell: Cell, resume: bool = False) -> Any:
     """Train a learner into its run folder exactly as the ``python -m ind_sb3.run`` command it records."""
+    from ind_sb3.env import max_episode_steps
+    from ind_sb3.heldout import default_eval_every
     from ind_sb3.training import train_into
 
     shared = kind == "shared"
+    eval_every = cell.eval_every
+    if eval_every is None:
+        eval_every = default_eval_every(exp.episodes, exp.timesteps, max_episode_steps(exp.env))
     budget = ["--episodes", str(exp.episodes)] if exp.episodes is not None else ["--timesteps", str(exp.timesteps)]
     argv = ["--config", cell.config_path, "--algo", exp.algo[0] if shared else ",".join(exp.algo)]
     argv += ["--seed", str(exp.seed), *budget, *(["--shared"] if shared else [])]
-    result, _ = train_into(folder, exp, argv, shared=shared, resume=resume)
+    argv += ["--eval-every", str(eval_every), "--curve-episodes", str(cell.curve_episodes)]
+    result, _ = train_into(
+        folder, exp, argv, shared=shared, resume=resume, eval_every=eval_every, curve_episodes=cell.curve_episodes
+    )
     return result
 
 
@@ -339,6 +356,20 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"evaluation episodes per cell (default {DEFAULT_EVAL_EPISODES})",
     )
     parser.add_argument(
+        "--eval-every",
+        type=int,
+        metavar="K",
+        help="learners' held-out learning curve: evaluate every K shared episodes into RUN_DIR/evaluations.csv "
+        "(default: about ten points per run, budget // 10; 0: none)",
+    )
+    parser.add_argument(
+        "--curve-episodes",
+        type=int,
+        default=DEFAULT_CURVE_EPISODES,
+        metavar="N",
+        help=f"held-out scenes per curve point (default {DEFAULT_CURVE_EPISODES})",
+    )
+    parser.add_argument(
         "--workers",
         type=int,
         default=os.cpu_count() or 1,
@@ -367,9 +398,14 @@ def plan(args: argparse.Namespace) -> list[Cell]:
         ("--eval-episodes", args.eval_episodes, 1),
         ("--episodes", args.episodes, 1),
         ("--timesteps", args.timesteps, 1),
+        ("--eval-every", args.eval_every, 0),
+        ("--curve-episodes", args.curve_episodes, 1),
     ):
         if value is not None and value < low:
             raise ConfigError(f"{name} must be an integer >= {low}, got {value}")
+    from ind_sb3.evaluate import evaluation_seeds
+
+    evaluation_seeds(0, args.curve_episodes)  # rejects more scenes than an evaluation seed's block holds
     if any(seed < 0 for seed in args.seeds):
         raise ConfigError(f"--seeds must be integers >= 0, got {args.seeds}")
     for method in args.algos:
@@ -382,7 +418,17 @@ def plan(args: argparse.Namespace) -> list[Cell]:
         for method in args.algos:
             kind, _ = parse_method(method)
             for seed in args.seeds:
-                cell = Cell(str(config_path), name, method, seed, args.episodes, args.timesteps, args.eval_episodes)
+                cell = Cell(
+                    str(config_path),
+                    name,
+                    method,
+                    seed,
+                    args.episodes,
+                    args.timesteps,
+                    args.eval_episodes,
+                    args.eval_every,
+                    args.curve_episodes,
+                )
                 exp = cell_experiment(cell)  # every cell's config is valid before anything runs
                 if kind != "baseline" and seed == args.seeds[0]:  # the seed changes no shape or size
                     try:

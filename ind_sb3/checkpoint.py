@@ -3,7 +3,7 @@
 Layout (inside a run folder)::
 
     checkpoints/
-        run.yaml                 config hash and budget of the run (written at its start)
+        run.yaml                 config hash, budget and curve settings of the run (written at its start)
         latest                   name of the newest complete checkpoint
         episode_000120/
             manifest.yaml        episodes, env steps, each model's num_timesteps (for people)
@@ -58,11 +58,12 @@ def _fsync_tree(root: Path) -> None:
                 os.fsync(handle.fileno())
 
 
-def write_run_record(run_dir: Path, config_hash: str, budget: Mapping[str, Any]) -> None:
-    """Record at a run's start what a resume must match (the config hash) and the budget."""
+def write_run_record(run_dir: Path, config_hash: str, settings: Mapping[str, Any]) -> None:
+    """Record at a run's start what a resume must match (the config hash), the budget and the settings a resume
+    continues with (the held-out curve's)."""
     root = Path(run_dir) / CHECKPOINTS
     root.mkdir(exist_ok=True)
-    record = {"format": FORMAT_VERSION, "config_hash": config_hash, **dict(budget)}
+    record = {"format": FORMAT_VERSION, "config_hash": config_hash, **dict(settings)}
     atomic_write_text(root / "run.yaml", yaml.safe_dump(record, sort_keys=False))
 
 

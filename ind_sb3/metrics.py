@@ -54,6 +54,10 @@ class EpisodeRecord:
 
 EPISODE_COLUMNS = tuple(f.name for f in dataclasses.fields(EpisodeRecord))
 
+#: The columns of a run folder's ``evaluations.csv`` (held-out learning curves): the shared training episodes done
+#: when the policies were evaluated, then the evaluation episode's record (``episode`` is the scene's index).
+EVALUATION_COLUMNS = ("train_episodes", *EPISODE_COLUMNS)
+
 
 class EpisodeTracker:
     """Accumulates one shared episode's per-agent statistics from the env's step outputs."""

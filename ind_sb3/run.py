@@ -6,6 +6,7 @@ Examples::
     python -m ind_sb3.run --config experiments/paper.yaml --algo dqn,ppo,dqn --episodes 20
     python -m ind_sb3.run --config experiments/paper.yaml --set env.vehicles_density=2 --set dqn.gamma=0.9
     python -m ind_sb3.run --resume runs/default__dqn__s0__20261215-101500   # continue a killed run
+    python -m ind_sb3.run --episodes 500 --eval-every 50    # held-out learning curve in evaluations.csv
 
 A run writes a checkpoint about every 10% of its budget (``--checkpoint-every``); ``--resume RUN_DIR``
 continues an unfinished run from its latest one, in the same folder, to its configured budget.
@@ -26,6 +27,7 @@ import pandas as pd
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, load_experiment, load_yaml
 from ind_sb3.coordinator import Progress
+from ind_sb3.heldout import DEFAULT_CURVE_EPISODES
 from ind_sb3.metrics import EpisodeRecord
 
 
@@ -67,6 +69,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="write a checkpoint every K shared episodes (default: about every 10%% of the budget; 0: none)",
     )
     parser.add_argument(
+        "--eval-every",
+        type=int,
+        metavar="K",
+        help="held-out learning curve: evaluate the current policies every K shared episodes (and at 0 and at the "
+        "end) on fixed held-out scenes, rows to RUN_DIR/evaluations.csv (default: 0, none; with --resume: the run's)",
+    )
+    parser.add_argument(
+        "--curve-episodes",
+        type=int,
+        metavar="N",
+        help=f"held-out scenes per curve point (default: {DEFAULT_CURVE_EPISODES}; with --resume: the run's)",
+    )
+    parser.add_argument(
         "--resume",
         metavar="RUN_DIR",
         help="continue an unfinished run folder from its latest checkpoint to its configured budget",
@@ -93,6 +108,23 @@ def _resume_target(args: argparse.Namespace) -> tuple[ExperimentConfig, bool]:
     if shared:
         exp.algo = exp.algo[:1] * exp.n_agents
     return exp, shared
+
+
+def _curve_settings(args: argparse.Namespace) -> tuple[int, int]:
+    """``--eval-every`` and ``--curve-episodes``, validated; a resumed run continues with its recorded ones."""
+    from ind_sb3.checkpoint import read_run_record
+    from ind_sb3.evaluate import evaluation_seeds
+
+    recorded = (read_run_record(args.resume) or {}) if args.resume is not None else {}
+    eval_every = args.eval_every if args.eval_every is not None else int(recorded.get("eval_every") or 0)
+    episodes = args.curve_episodes if args.curve_episodes is not None else recorded.get("curve_episodes")
+    curve_episodes = int(episodes) if episodes is not None else DEFAULT_CURVE_EPISODES
+    if eval_every < 0:
+        raise ConfigError(f"--eval-every must be an integer >= 0 (0: no held-out curve), got {eval_every}")
+    if curve_episodes < 1:
+        raise ConfigError(f"--curve-episodes must be an integer >= 1, got {curve_episodes}")
+    evaluation_seeds(0, curve_episodes)  # rejects more scenes than an evaluation seed's block holds
+    return eval_every, curve_episodes
 
 
 def experiment_from_args(args: argparse.Namespace) -> ExperimentConfig:
@@ -249,6 +281,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError(
                 f"--checkpoint-every must be an integer >= 0 (0: no checkpoints), got {args.checkpoint_every}"
             )
+        eval_every, curve_episodes = _curve_settings(args)
         if args.resume is not None:
             exp, shared = _resume_target(args)
             folder = RunFolder.reopen(args.resume)
@@ -295,6 +328,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
             fast_observation=not args.stock_observation,
             checkpoint_every=args.checkpoint_every,
             resume=args.resume is not None,
+            eval_every=eval_every,
+            curve_episodes=curve_episodes,
         )
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -7,6 +7,7 @@ Layout::
         command.txt        the exact command
         versions.yaml      Python, package versions, git commit
         episodes.csv       one row per episode per agent, appended as episodes finish
+        evaluations.csv    held-out learning curve: one row per scene per agent per evaluation (--eval-every)
         summary.yaml       budget used, wall time, steps/s
         models/agent_<i>.zip
         logs/agent_<i>/    SB3 logger output (progress.csv, TensorBoard events)
@@ -34,7 +35,7 @@ from typing import Any
 import yaml
 
 from ind_sb3.config import ConfigError
-from ind_sb3.metrics import EPISODE_COLUMNS, EpisodeRecord
+from ind_sb3.metrics import EPISODE_COLUMNS, EVALUATION_COLUMNS, EpisodeRecord
 
 PACKAGES = (
     "ind_sb3",
@@ -133,6 +134,25 @@ def _csv_text(rows: Iterable[Mapping[str, Any]], columns: Iterable[str], header:
     return buffer.getvalue()
 
 
+def _whole_rows(path: Path) -> list[dict[str, str]]:
+    """The complete rows of a CSV file this module appends to: a torn last line (a kill during the write) is left
+    out; a missing file has none."""
+    if not path.exists():
+        return []
+    lines = path.read_text().splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines = lines[:-1]
+    return [row for row in csv.DictReader(lines) if None not in row and all(v is not None for v in row.values())]
+
+
+def _append_text(path: Path, text: str) -> None:
+    """Append whole lines to a file in one write, flushed to disk."""
+    with open(path, "ab") as handle:
+        handle.write(text.encode())
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
 def _record_from_row(row: Mapping[str, str]) -> EpisodeRecord:
     """An ``episodes.csv`` row back as a record (the inverse of :func:`record_row`, up to rounding)."""
     values: dict[str, Any] = {}
@@ -219,21 +239,23 @@ class RunFolder:
         A resumed run continues from a checkpoint taken after ``episodes`` shared episodes: the rows written
         after it (and a torn last line from a kill) are dropped, so every episode ends up exactly once per agent.
         """
-        kept: list[EpisodeRecord] = []
-        if self.episodes_csv.exists():
-            text = self.episodes_csv.read_text()
-            lines = text.splitlines(keepends=True)
-            if lines and not lines[-1].endswith("\n"):
-                lines = lines[:-1]  # torn by a kill during the write
-            for row in csv.DictReader(lines):
-                if None in row or any(v is None for v in row.values()):
-                    continue
-                record = _record_from_row(row)
-                if record.episode < episodes:
-                    kept.append(record)
+        kept = [r for r in map(_record_from_row, _whole_rows(self.episodes_csv)) if r.episode < episodes]
         atomic_write_text(self.episodes_csv, _csv_text((record_row(r) for r in kept), EPISODE_COLUMNS, header=True))
         self._episodes_header = False
         return kept
+
+    def keep_evaluations_upto(self, train_episodes: int) -> list[int]:
+        """Cut ``evaluations.csv`` back to the held-out evaluations made after at most ``train_episodes``
+        shared episodes; return their ``train_episodes``, ascending.
+
+        A resumed run continues from a checkpoint taken after ``train_episodes`` shared episodes; an evaluation at
+        that boundary was written before the checkpoint and is kept, later ones (and a torn last line) are dropped.
+        """
+        if not self.evaluations_csv.exists():
+            return []
+        kept = [row for row in _whole_rows(self.evaluations_csv) if int(row["train_episodes"]) <= train_episodes]
+        atomic_write_text(self.evaluations_csv, _csv_text(kept, EVALUATION_COLUMNS, header=True))
+        return sorted({int(row["train_episodes"]) for row in kept})
 
     @staticmethod
     def stem(experiment: str, algos: list[str], seed: int) -> str:
@@ -250,6 +272,10 @@ class RunFolder:
     def episodes_csv(self) -> Path:
         return self.path / "episodes.csv"
 
+    @property
+    def evaluations_csv(self) -> Path:
+        return self.path / "evaluations.csv"
+
     def write_start(self, config: Mapping[str, Any], argv: list[str]) -> None:
         atomic_write_text(self.path / "config.yaml", yaml.safe_dump(dict(config), sort_keys=False))
         atomic_write_text(self.path / "command.txt", " ".join([sys.executable, "-m", "ind_sb3.run", *argv]) + "\n")
@@ -260,10 +286,17 @@ class RunFolder:
         """Append finished episodes; each call is one write of whole lines, flushed to disk."""
         text = _csv_text((record_row(r) for r in records), EPISODE_COLUMNS, header=self._episodes_header)
         self._episodes_header = False
-        with open(self.episodes_csv, "a") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
+        _append_text(self.episodes_csv, text)
+
+    def append_evaluations(self, train_episodes: int, records: Iterable[EpisodeRecord]) -> None:
+        """Append one held-out evaluation (one row per scene per agent) in one write of whole lines, flushed.
+
+        :param train_episodes: shared training episodes done when the policies were evaluated
+        :param records: the evaluation's records (``episode`` is the scene's index)
+        """
+        header = not self.evaluations_csv.exists() or self.evaluations_csv.stat().st_size == 0
+        rows = ({"train_episodes": int(train_episodes), **record_row(r)} for r in records)
+        _append_text(self.evaluations_csv, _csv_text(rows, EVALUATION_COLUMNS, header=header))
 
     def save_model(self, agent: str, model: Any) -> Path:
         """Save an SB3 model atomically (a temporary file, then a rename)."""

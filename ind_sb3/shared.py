@@ -60,6 +60,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepR
 from ind_sb3.config import ConfigError, ExperimentConfig, closest
 from ind_sb3.coordinator import EpisodeCallback, Progress
 from ind_sb3.env import AgentID, HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.heldout import HeldOutCurve
 from ind_sb3.metrics import EpisodeRecord, EpisodeTracker
 from ind_sb3.run_folder import RunFolder, config_hash
 from ind_sb3.training import TrainResult
@@ -273,6 +274,7 @@ def train_shared(
     on_episode: EpisodeCallback | None = None,
     fast_observation: bool = True,
     argv: Sequence[str] = (),
+    curve: HeldOutCurve | None = None,
 ) -> TrainResult:
     """Train one SB3 model shared by every agent (ps-dqn / ps-ppo) on the experiment's env.
 
@@ -287,6 +289,7 @@ def train_shared(
     :param on_episode: called with each finished shared episode's records and the progress counters
     :param fast_observation: use the vectorised Kinematics observation (identical values)
     :param argv: the entry point's command line, recorded in ``command.txt``
+    :param curve: held-out evaluations of the shared model at its points (the training is the same without them)
     :return: every agent mapped to the one shared model, the progress and the training records
     :raises ConfigError: on an unknown algorithm, a missing budget, or hyperparameters SB3 rejects
     """
@@ -316,9 +319,15 @@ def train_shared(
         else:
             model.set_logger(configure(str(folder.log_dir(SHARED_MODEL)), ["csv", "tensorboard"]))
 
+        if curve is not None:
+            agents = recorder.possible_agents
+            curve.start(dict.fromkeys(agents, model), dict.fromkeys(agents, algo))
+
         def finished(records: list[EpisodeRecord], progress: Progress) -> None:
             if folder is not None:
                 folder.append_episodes(records)
+            if curve is not None:
+                curve.on_episode(progress)
             if on_episode is not None:
                 on_episode(records, progress)
 
@@ -329,11 +338,15 @@ def train_shared(
         recorder.progress.start_time = start = time.perf_counter()
         try:
             model.learn(total_timesteps=total_timesteps, callback=callback)
+            if curve is not None:
+                curve.finish(recorder.progress)
         except KeyboardInterrupt:
             interrupted = True
         wall = time.perf_counter() - start
     finally:
         vec_env.close()
+        if curve is not None:
+            curve.close()
 
     progress = recorder.progress
     result = TrainResult(

@@ -21,6 +21,7 @@ from ind_sb3.agents import ALGORITHMS, build_model, model_kwargs
 from ind_sb3.config import ConfigError, ExperimentConfig
 from ind_sb3.coordinator import AgentVecEnv, Coordinator, EpisodeCallback, Progress, Snapshot, restore_random_state
 from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.heldout import DEFAULT_CURVE_EPISODES, HeldOutCurve
 from ind_sb3.metrics import EpisodeRecord
 from ind_sb3.run_folder import RunFolder, config_hash
 
@@ -216,16 +217,18 @@ def train(
     checkpoint_dir: Path | None = None,
     checkpoint_every: int | None = None,
     resume_from: Path | None = None,
+    curve: HeldOutCurve | None = None,
 ) -> TrainResult:
     """Train one model per agent on the experiment's shared env.
 
     :param exp: a validated experiment
     :param log_dir: agent name -> SB3 log folder, or None
-    :param on_episode: called with each finished shared episode's records
+    :param on_episode: called with each finished shared episode's records (after the curve's evaluation)
     :param fast_observation: use the vectorised Kinematics observation (identical values)
     :param checkpoint_dir: the run folder to write checkpoints into (see :mod:`ind_sb3.checkpoint`), or None
     :param checkpoint_every: shared episodes between checkpoints
     :param resume_from: a checkpoint folder to continue from (the run computes what the uninterrupted one does)
+    :param curve: held-out evaluations at its points (the training is the same with or without them)
     """
     from ind_sb3.checkpoint import load_checkpoint, write_checkpoint
 
@@ -245,9 +248,13 @@ def train(
                 _set_logger(model, log_dir, agent)
             restore_random_state(resume.random_state, env, models)
         records: list[EpisodeRecord] = []
+        if curve is not None:
+            curve.start(models, algos, resume.episodes if resume is not None else 0)
 
         def collect(episode_records: list[EpisodeRecord], progress: Progress) -> None:
             records.extend(episode_records)
+            if curve is not None:
+                curve.on_episode(progress)
             if on_episode is not None:
                 on_episode(episode_records, progress)
 
@@ -267,10 +274,14 @@ def train(
                 checkpoint_every=checkpoint_every,
                 resume=resume,
             )
+            if curve is not None:
+                curve.finish(last)
         except KeyboardInterrupt:
             return TrainResult(models=models, progress=last, records=records, interrupted=True)
     finally:
         env.close()
+        if curve is not None:
+            curve.close()
     return TrainResult(models=models, progress=last, records=records)
 
 
@@ -289,6 +300,8 @@ def train_into(
     fast_observation: bool = True,
     checkpoint_every: int | None = None,
     resume: bool = False,
+    eval_every: int = 0,
+    curve_episodes: int = DEFAULT_CURVE_EPISODES,
 ) -> tuple[TrainResult, list[Path]]:
     """Train and fill a run folder: config and command first, episodes as they finish, then the results.
 
@@ -301,6 +314,9 @@ def train_into(
         parameter-sharing runs write none
     :param resume: continue the run from its latest checkpoint (from the start when it has none yet); the caller
         has checked with :func:`check_resumable` that the folder is an unfinished run of ``exp``
+    :param eval_every: shared episodes between held-out evaluations into ``evaluations.csv``
+        (:mod:`ind_sb3.heldout`; also at 0 episodes and at the end of the budget); 0: none
+    :param curve_episodes: held-out scenes per evaluation
     :return: the training result and the files written at the end (models, learning curve)
     """
     from ind_sb3.checkpoint import default_checkpoint_every, latest_checkpoint, write_run_record
@@ -315,20 +331,36 @@ def train_into(
     checkpoint = latest_checkpoint(folder.path) if resume else None
     resumed_from = _checkpoint_episodes(checkpoint)
     earlier = folder.keep_episodes_before(resumed_from) if resume else []
-    budget = {"episodes": exp.episodes, "timesteps": exp.timesteps}
+    evaluated = folder.keep_evaluations_upto(resumed_from) if resume else []
+    curve = None
+    if eval_every > 0:
+        curve = HeldOutCurve(exp, eval_every, folder, curve_episodes, fast_observation, done=evaluated)
+    # What a resume must match (the config hash), the budget, and the curve's settings a resume continues with.
+    record_settings = {
+        "episodes": exp.episodes,
+        "timesteps": exp.timesteps,
+        "eval_every": eval_every,
+        "curve_episodes": curve_episodes,
+    }
     if shared:
         from ind_sb3.shared import shared_config, train_shared
 
         if not resume:
-            write_run_record(folder.path, resume_hash(shared_config(exp, exp.algo[0])), budget)
+            write_run_record(folder.path, resume_hash(shared_config(exp, exp.algo[0])), record_settings)
         result = train_shared(
-            exp, exp.algo[0], folder=folder, on_episode=record, argv=argv, fast_observation=fast_observation
+            exp,
+            exp.algo[0],
+            folder=folder,
+            on_episode=record,
+            argv=argv,
+            fast_observation=fast_observation,
+            curve=curve,
         )
-        curve = folder.path / "learning_curve.png"
-        return result, [*sorted(folder.path.glob("models/*.zip")), *([curve] if curve.exists() else [])]
+        plot = folder.path / "learning_curve.png"
+        return result, [*sorted(folder.path.glob("models/*.zip")), *([plot] if plot.exists() else [])]
     if not resume:
         folder.write_start(exp.to_dict(), list(argv))
-        write_run_record(folder.path, resume_hash(exp.to_dict()), budget)
+        write_run_record(folder.path, resume_hash(exp.to_dict()), record_settings)
     if checkpoint_every is None:
         checkpoint_every = default_checkpoint_every(exp.episodes, exp.timesteps, max_episode_steps(exp.env))
     result = train(
@@ -339,6 +371,7 @@ def train_into(
         checkpoint_dir=folder.path if checkpoint_every > 0 else None,
         checkpoint_every=checkpoint_every or None,
         resume_from=checkpoint,
+        curve=curve,
     )
     result.records = [*earlier, *result.records]
     title = f"{exp.name}: {exp.n_agents} agents ({','.join(exp.algo)}), {exp.env_id}, seed {exp.seed}"

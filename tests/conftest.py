@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
+import torch
 
 SMALL_ENV: dict[str, Any] = {"vehicles_count": 6, "duration": 12}
 
@@ -20,3 +22,13 @@ def stock_single_agent_config(env_config: dict[str, Any]) -> dict[str, Any]:
 @pytest.fixture
 def small_env_config() -> dict[str, Any]:
     return dict(SMALL_ENV)
+
+
+@pytest.fixture
+def one_torch_thread() -> Iterator[None]:
+    """One torch intra-op thread: bit-for-bit comparisons need the same count on both sides, and tiny networks on a
+    busy machine lose more to thread contention than they gain."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

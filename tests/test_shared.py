@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import collections
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 import pandas as pd
 import pytest
-import torch
 import yaml
 
 from ind_sb3.config import ConfigError, ExperimentConfig, load_experiment
@@ -28,13 +26,7 @@ TINY_HYPERPARAMS: dict[str, dict[str, Any]] = {
 ENV_STEP = HighwayMultiAgentEnv.step
 
 
-@pytest.fixture(autouse=True)
-def _one_torch_thread() -> Iterator[None]:
-    # Tiny networks: with several torch threads on a busy machine, thread contention costs more than the maths.
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def experiment(**overrides: Any) -> ExperimentConfig:
