@@ -15,9 +15,12 @@ Command line::
 
     python -m ind_sb3.leaderboard leaderboards/highway.csv [--metric score] [--out DIR] [--reps N] [--seed S] [--runs]
 
-prints the ranked markdown table(s) and writes ``<stem>_intervals.png`` (``<stem>_intervals_<metric>.png`` for
-another ``--metric``) and ``<stem>_curves.png`` next to the CSV (or into ``--out``). The learning curves need the
-runs' folders; without them (they are not in git) the curve plot is skipped, and an existing one is left alone.
+prints the ranked markdown table(s) and the probability of improvement of each learner over each baseline
+(:func:`improvement`), and writes ``<stem>_intervals.png`` (``<stem>_intervals_<metric>.png`` for another
+``--metric``) and ``<stem>_curves.png`` next to the CSV (or into ``--out``). The learning curves need the runs'
+folders; without them (they are not in git) the curve plot is skipped, and an existing one is left alone. So do the
+held-out learning curves ``<stem>_heldout.png`` and the per-agent table and ``<stem>_agents.png``
+(:mod:`ind_sb3.leaderboard_runs`).
 
 Relative ``run_dir`` values are looked up as given (relative to the working directory) and, if no
 ``episodes.csv`` is there, relative to the leaderboard file's parent's parent, which is the project
@@ -34,10 +37,10 @@ import os
 import re
 import sys
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import suppress
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Final
+from typing import TYPE_CHECKING, Any, Final, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -61,17 +64,26 @@ __all__ = [
     "NUMERIC_COLUMNS",
     "ROW_IDENTITY",
     "LeaderboardError",
+    "RankedMethod",
     "append_row",
     "describe_sets",
+    "draw_from_run_folders",
     "find_learning_curves",
     "format_budget",
+    "improvement",
+    "improvement_markdown",
     "intervals_filename",
+    "learner_methods",
     "main",
     "plot_intervals",
     "plot_learning_curves",
+    "ranked_methods",
     "read_leaderboard",
+    "read_run_csv",
     "row_identity",
+    "run_file",
     "runs_markdown",
+    "runs_root",
     "summarize",
     "to_markdown",
 ]
@@ -775,6 +787,152 @@ def to_markdown(summary_df: pd.DataFrame, decimals: int | None = None) -> str:
     return "\n\n".join(blocks)
 
 
+_IMPROVEMENT_COLUMNS: Final[list[str]] = [
+    "experiment",
+    "train_budget",
+    "eval_episodes",
+    "learner",
+    "baseline",
+    "n_learner",
+    "n_baseline",
+    "probability",
+    "ci_low",
+    "ci_high",
+]
+
+
+class RankedMethod(NamedTuple):
+    """One method of one ranking of :func:`summarize`, with its runs."""
+
+    experiment: Any
+    train_budget: str
+    eval_episodes: Any
+    label: str
+    """The method's name as :func:`to_markdown` shows it (``algo`` or ``algo [config hash]``)."""
+    runs: pd.DataFrame
+    """Its runs: the last row of each cell, with a finite metric."""
+
+    @property
+    def trained(self) -> bool:
+        return bool((self.runs["train_budget"] != NO_TRAINING).any())
+
+
+def ranked_methods(
+    df: pd.DataFrame, metric: str = "score", *, higher_is_better: bool | None = None
+) -> list[RankedMethod]:
+    """Every method of every ranking of :func:`summarize` (per experiment, evaluation episodes and training budget,
+    baselines in each), in ranking order, with its runs.
+
+    :param df: Leaderboard rows.
+    :param metric: The ranked metric.
+    :param higher_is_better: Ranking direction; ``None`` picks it from the metric.
+    :returns: The methods, set after set.
+    """
+    summary = summarize(df, metric, reps=1, higher_is_better=higher_is_better)  # only its order and names are used
+    runs = _latest_runs(df)
+    runs = runs[np.isfinite(pd.to_numeric(runs[metric]).to_numpy(dtype=np.float64))]
+    methods = []
+    for label, r in zip(_method_labels(summary), summary.itertuples(index=False), strict=True):
+        in_set = runs["train_budget"].isin([r.train_budget, NO_TRAINING]) & (runs["experiment"] == r.experiment)
+        in_set &= _same_value(runs["eval_episodes"], r.eval_episodes)
+        mine = in_set & (runs["algo"] == r.algo) & _same_value(runs["config_hash"], r.config_hash)
+        methods.append(RankedMethod(r.experiment, str(r.train_budget), r.eval_episodes, label, runs[mine]))
+    return methods
+
+
+def improvement(
+    df: pd.DataFrame,
+    metric: str = "score",
+    reps: int = 2000,
+    seed: int = 0,
+    *,
+    confidence: float = 0.95,
+    higher_is_better: bool | None = None,
+) -> pd.DataFrame:
+    """Probability of improvement of every learner over every baseline, per comparable set (rliable's definition).
+
+    For a learner X and a baseline Y of one ranking (:func:`summarize`'s sets: experiment, evaluation episodes,
+    training budget), the probability that a run of X beats a run of Y on ``metric``
+    (:func:`ind_sb3.stats.probability_of_improvement`: the Mann-Whitney U over ``n * m``, ties 1/2; "beats" is
+    "lower" for :data:`LOWER_IS_BETTER` metrics), with a stratified-bootstrap interval over runs
+    (:func:`ind_sb3.stats.probability_of_improvement_ci`). Methods are named as in :func:`to_markdown`.
+
+    :param df: Leaderboard rows, e.g. from :func:`read_leaderboard`.
+    :param metric: Numeric column to compare.
+    :param reps: Bootstrap replicates.
+    :param seed: Bootstrap seed.
+    :param confidence: Interval coverage in ``(0, 1)``.
+    :param higher_is_better: Direction; ``None`` picks it from the metric.
+    :returns: One row per (set, learner, baseline), learners and baselines in their ranking order; empty when no
+        set has both.
+    """
+    from ind_sb3.stats import probability_of_improvement, probability_of_improvement_ci
+
+    higher = metric not in LOWER_IS_BETTER if higher_is_better is None else higher_is_better
+    sign = 1.0 if higher else -1.0
+    by_set: dict[tuple[Any, str, Any], list[RankedMethod]] = {}
+    for method in ranked_methods(df, metric, higher_is_better=higher):
+        by_set.setdefault((method.experiment, method.train_budget, method.eval_episodes), []).append(method)
+    out_rows: list[dict[str, Any]] = []
+    for (experiment, budget, eval_episodes), methods in by_set.items():
+        for learner in (m for m in methods if m.trained):
+            for baseline in (m for m in methods if not m.trained):
+                x = sign * learner.runs[metric].to_numpy(dtype=np.float64)
+                y = sign * baseline.runs[metric].to_numpy(dtype=np.float64)
+                low, high = probability_of_improvement_ci(x, y, reps=reps, confidence=confidence, seed=seed)
+                out_rows.append(
+                    {
+                        "experiment": experiment,
+                        "train_budget": budget,
+                        "eval_episodes": eval_episodes,
+                        "learner": learner.label,
+                        "baseline": baseline.label,
+                        "n_learner": x.size,
+                        "n_baseline": y.size,
+                        "probability": probability_of_improvement(x, y),
+                        "ci_low": low,
+                        "ci_high": high,
+                    }
+                )
+    result = pd.DataFrame(out_rows, columns=_IMPROVEMENT_COLUMNS)
+    result.attrs.update({"metric": metric, "confidence": confidence, "reps": reps, "higher_is_better": higher})
+    return result
+
+
+def improvement_markdown(improvement_df: pd.DataFrame) -> str:
+    """Render :func:`improvement` as markdown: per set a table of learners (rows) by baselines (columns), each
+    cell ``0.83 [0.61, 1.00]``; under a bold line naming the set when there are several.
+
+    :param improvement_df: Output of :func:`improvement`.
+    :returns: The tables (empty text when there is nothing to compare).
+    """
+    metric = improvement_df.attrs.get("metric", "score")
+    pct = f"{100 * improvement_df.attrs.get('confidence', 0.95):g}%"
+    relation = ">" if improvement_df.attrs.get("higher_is_better", True) else "<"
+    keys = list(zip(improvement_df["experiment"], _set_keys(improvement_df), strict=True))
+    set_order = list(dict.fromkeys(keys))
+    with_experiment = len({experiment for experiment, _ in set_order}) > 1
+    blocks = []
+    for experiment, set_key in set_order:
+        members = improvement_df[[k == (experiment, set_key) for k in keys]]
+        baselines = list(dict.fromkeys(members["baseline"]))
+        header = [f"P(learner's {metric} {relation} baseline's) [{pct} CI]", *baselines]
+        lines = [
+            "| " + " | ".join(_md_escape(h) for h in header) + " |",
+            "| " + " | ".join([":---", *["---:"] * len(baselines)]) + " |",
+        ]
+        if len(set_order) > 1:
+            name = (f"{experiment}, " if with_experiment else "") + _set_heading(*set_key)
+            lines = [f"**{_md_escape(name)}**", "", *lines]
+        for learner, rows in members.groupby("learner", sort=False):
+            cells = {r.baseline: f"{r.probability:.2f} [{r.ci_low:.2f}, {r.ci_high:.2f}]" for r in rows.itertuples()}
+            n_seeds = int(rows["n_learner"].iloc[0])
+            label = _md_escape(f"{learner} ({n_seeds} seed{'' if n_seeds == 1 else 's'})")
+            lines.append("| " + " | ".join([label, *(cells.get(b, "") for b in baselines)]) + " |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks)
+
+
 def describe_sets(summary_df: pd.DataFrame) -> str:
     """One sentence saying which training budgets and evaluation sizes the rankings of a summary are for.
 
@@ -933,22 +1091,60 @@ def plot_intervals(summary_df: pd.DataFrame, path: str | os.PathLike[str], *, ti
     return _save(fig, path)
 
 
-def _resolve_run_dir(run_dir: str, root: Path | None) -> Path | None:
-    """Find the episodes.csv of a run, trying ``run_dir`` as given, then relative to ``root``.
+def run_file(run_dir: Any, root: Path | None, relative: str = "episodes.csv") -> Path | None:
+    """Find a file of a run's folder, trying ``run_dir`` as given, then relative to ``root``.
 
-    :param run_dir: Value of the run_dir column.
-    :param root: Project root for relative paths, if known.
-    :returns: Path of the episodes.csv, or ``None`` if the run has none (e.g. a baseline).
+    :param run_dir: Value of the run_dir column (empty or NaN: the run has no folder).
+    :param root: Project root for relative paths, if known (see :func:`runs_root`).
+    :param relative: The file's path inside the run folder.
+    :returns: The file, or ``None`` if the run has none (e.g. a baseline without episodes.csv).
     """
-    if not run_dir.strip():
+    text = "" if pd.isna(run_dir) else str(run_dir)
+    if not text.strip():
         return None
-    given = Path(run_dir)
+    given = Path(text)
     candidates = [given] if given.is_absolute() or root is None else [given, root / given]
     for candidate in candidates:
-        episodes = candidate / "episodes.csv"
-        if episodes.is_file():
-            return episodes
+        found = candidate / relative
+        if found.is_file():
+            return found
     return None
+
+
+def runs_root(df: pd.DataFrame, root: str | os.PathLike[str] | None = None) -> Path | None:
+    """Where relative run dirs are looked up if not found as given: ``root``, else the parent of the directory of
+    ``df.attrs["source"]`` (the project root for ``<root>/leaderboards/<name>.csv``), if known.
+
+    :param df: Leaderboard rows, e.g. from :func:`read_leaderboard`.
+    :param root: An explicit root.
+    :returns: The root, or ``None``.
+    """
+    if root is not None:
+        return Path(root)
+    if "source" in df.attrs:
+        return Path(df.attrs["source"]).parent.parent
+    return None
+
+
+def learner_methods(df: pd.DataFrame) -> list[tuple[Any, str, str, pd.DataFrame]]:
+    """The learner methods of a leaderboard: (experiment, training budget, method, runs), the last row per cell.
+
+    A method is an algo and its config hash, named ``algo [hash]`` where one experiment and budget has the algo
+    with several config hashes. Baselines (``train_budget`` ``none``) are left out.
+
+    :param df: Leaderboard rows.
+    :returns: One entry per method, in order of first appearance.
+    """
+    runs = _latest_runs(df)
+    learners = runs[runs["train_budget"] != NO_TRAINING]
+    hashes_per_algo = learners.groupby(["experiment", "train_budget", "algo"])["config_hash"].nunique(dropna=False)
+    methods = []
+    for (experiment, algo, config_hash, budget), group in learners.groupby(
+        ["experiment", "algo", "config_hash", "train_budget"], sort=False, dropna=False
+    ):
+        method = f"{algo} [{config_hash}]" if hashes_per_algo[(experiment, budget, algo)] > 1 else str(algo)
+        methods.append((experiment, str(budget), method, group))
+    return methods
 
 
 def _joint_curve(episodes_csv: Path, window: int) -> np.ndarray:
@@ -959,20 +1155,36 @@ def _joint_curve(episodes_csv: Path, window: int) -> np.ndarray:
     :returns: Smoothed joint score per episode, in episode order.
     :raises LeaderboardError: If the file can't be read or lacks the needed columns.
     """
-    expected = f"expected columns {', '.join(_EPISODE_COLUMNS)} (one row per episode per agent)"
+    episodes = read_run_csv(episodes_csv, _EPISODE_COLUMNS, "one row per episode per agent")
+    joint = episodes["score"].groupby(episodes["episode"], sort=True).mean()
+    return joint.rolling(window, min_periods=1).mean().to_numpy(dtype=np.float64)
+
+
+def read_run_csv(path: Path, columns: Sequence[str], what: str, numeric: Sequence[str] = ("score",)) -> pd.DataFrame:
+    """Read a CSV file of a run folder (episodes.csv, evaluations.csv, eval.csv) for a plot or table.
+
+    :param path: The file.
+    :param columns: Columns it must have.
+    :param what: What its rows are, for messages.
+    :param numeric: Columns converted to float (``True`` / ``False`` become 1 / 0); none may be empty.
+    :returns: The rows.
+    :raises LeaderboardError: If it cannot be read, lacks a column or has a non-numeric value, in one line.
+    """
+    expected = f"expected columns {', '.join(columns)} ({what})"
     try:
-        episodes = pd.read_csv(episodes_csv)
+        frame = pd.read_csv(path)
     except (OSError, ValueError, UnicodeDecodeError) as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise LeaderboardError(f"{episodes_csv}: cannot read ({message}); {expected}") from None
-    missing = [c for c in _EPISODE_COLUMNS if c not in episodes.columns]
+        raise LeaderboardError(f"{path}: cannot read ({message}); {expected}") from None
+    missing = [c for c in columns if c not in frame.columns]
     if missing:
-        raise LeaderboardError(f"{episodes_csv}: missing columns {', '.join(missing)}; {expected}")
-    scores = pd.to_numeric(episodes["score"], errors="coerce")
-    if scores.isna().any():
-        raise LeaderboardError(f"{episodes_csv}: column score has non-numeric or empty values; {expected}")
-    joint = scores.groupby(episodes["episode"], sort=True).mean()
-    return joint.rolling(window, min_periods=1).mean().to_numpy(dtype=np.float64)
+        raise LeaderboardError(f"{path}: missing columns {', '.join(missing)}; {expected}")
+    for column in numeric:
+        values = frame[column].replace({"True": 1.0, "False": 0.0}) if frame[column].dtype == object else frame[column]
+        frame[column] = pd.to_numeric(values, errors="coerce").astype(float)
+        if frame[column].isna().any():
+            raise LeaderboardError(f"{path}: column {column} has non-numeric or empty values; {expected}")
+    return frame
 
 
 def find_learning_curves(
@@ -989,26 +1201,16 @@ def find_learning_curves(
     :returns: The episodes.csv files per group label, and the learner runs without one (as
         ``algo seed N`` texts, e.g. because run folders are not in git).
     """
-    if root is not None:
-        root_dir: Path | None = Path(root)
-    elif "source" in df.attrs:
-        root_dir = Path(df.attrs["source"]).parent.parent
-    else:
-        root_dir = None
-    runs = _latest_runs(df)
-    learners = runs[runs["train_budget"] != NO_TRAINING]
-    several = learners["experiment"].nunique() > 1
-    several_budgets = learners["train_budget"].nunique() > 1
-    hashes_per_algo = learners.groupby(["experiment", "train_budget", "algo"])["config_hash"].nunique(dropna=False)
+    root_dir = runs_root(df, root)
+    methods = learner_methods(df)
+    several = len({experiment for experiment, *_ in methods}) > 1
+    several_budgets = len({budget for _, budget, *_ in methods}) > 1
     found: dict[str, list[Path]] = {}
     missing: list[str] = []
-    for (experiment, algo, config_hash, budget), group in learners.groupby(
-        ["experiment", "algo", "config_hash", "train_budget"], sort=False, dropna=False
-    ):
-        method = f"{algo} [{config_hash}]" if hashes_per_algo[(experiment, budget, algo)] > 1 else str(algo)
+    for experiment, budget, method, group in methods:
         label = _group_label(experiment, method, several) + (f" @ {budget}" if several_budgets else "")
-        for run_dir, seed in zip(group["run_dir"], group["seed"], strict=True):
-            episodes = _resolve_run_dir("" if pd.isna(run_dir) else str(run_dir), root_dir)
+        for run_dir, seed, algo in zip(group["run_dir"], group["seed"], group["algo"], strict=True):
+            episodes = run_file(run_dir, root_dir)
             if episodes is None:
                 missing.append(f"{algo} seed {seed}" + (f" ({budget})" if several_budgets else ""))
             else:
@@ -1140,8 +1342,57 @@ def _build_parser() -> ArgumentParser:
     return parser
 
 
+def draw_from_run_folders(
+    what: str,
+    path: Path,
+    n_found: int,
+    missing: Sequence[str],
+    draw: Callable[[], object],
+    *,
+    runs: str = "learner runs",
+    absent: str = "run folder",
+    looked_for: str = "run folder (episodes.csv)",
+) -> str | None:
+    """Draw a figure made from run folders unless that would replace a plot of more runs; say why on stderr if not.
+
+    Nothing is drawn when no run has its files here (run folders are not in git), and an existing figure is left
+    as it is when some are missing (it may have been drawn from all of them; ``--out DIR`` draws the ones found).
+
+    :param what: The figure, for messages (e.g. ``learning curves``).
+    :param path: The figure's file.
+    :param n_found: Runs whose files were found.
+    :param missing: The runs without them, as short texts (``algo seed N``).
+    :param draw: Draws the figure into ``path``.
+    :param runs: What the runs are, for messages.
+    :param absent: What a missing run lacks, for messages.
+    :param looked_for: What was looked for, for the message when nothing was found.
+    :returns: A line for stdout naming the written figure, or ``None`` if nothing was written.
+    """
+    if not n_found:
+        reason = (
+            f"none of the {len(missing)} {runs} has its {looked_for} here (run folders are not in git)"
+            if missing
+            else f"the board has no {runs}"
+        )
+        kept = f"; {path} left as it is" if path.exists() else ""
+        print(f"{what} not drawn: {reason}{kept}", file=sys.stderr)
+        return None
+    if missing and path.exists():
+        print(
+            f"{what} not drawn: {len(missing)} of {len(missing) + n_found} {runs} have no {absent} "
+            f"here ({', '.join(missing[:4])}{', ...' if len(missing) > 4 else ''}), so {path} (perhaps drawn from "
+            f"all of them) is left as it is; give --out DIR to draw the {n_found} found",
+            file=sys.stderr,
+        )
+        return None
+    draw()
+    if missing:
+        print(f"{what} without {len(missing)} runs that have no {absent} here", file=sys.stderr)
+    return f"{what}: {path}"
+
+
 def _draw_learning_curves(df: pd.DataFrame, path: Path, window: int) -> str | None:
-    """Draw the learning curves unless that would replace a plot of more runs; say why on stderr if not.
+    """Draw the learning curves unless that would replace a plot of more runs (see :func:`draw_from_run_folders`).
 
     :param df: Leaderboard rows.
     :param path: The curve plot.
@@ -1150,28 +1401,9 @@ def _draw_learning_curves(df: pd.DataFrame, path: Path, window: int) -> str | No
     """
     found, missing = find_learning_curves(df)
     n_found = sum(len(files) for files in found.values())
-    if not found:
-        reason = (
-            f"none of the {len(missing)} learner runs has its run folder (episodes.csv) here "
-            "(run folders are not in git)"
-            if missing
-            else "the board has no learner runs"
-        )
-        kept = f"; {path} left as it is" if path.exists() else ""
-        print(f"learning curves not drawn: {reason}{kept}", file=sys.stderr)
-        return None
-    if missing and path.exists():
-        print(
-            f"learning curves not drawn: {len(missing)} of {len(missing) + n_found} learner runs have no run folder "
-            f"here ({', '.join(missing[:4])}{', ...' if len(missing) > 4 else ''}), so {path} (perhaps drawn from "
-            f"all of them) is left as it is; give --out DIR to draw the {n_found} found",
-            file=sys.stderr,
-        )
-        return None
-    plot_learning_curves(df, path, window=window)
-    if missing:
-        print(f"learning curves without {len(missing)} runs that have no run folder here", file=sys.stderr)
-    return f"learning curves: {path}"
+    return draw_from_run_folders(
+        "learning curves", path, n_found, missing, lambda: plot_learning_curves(df, path, window=window)
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -1195,6 +1427,12 @@ def main(argv: list[str] | None = None) -> int:
         out_dir: Path = args.out if args.out is not None else source.parent
         intervals_png = plot_intervals(summary, out_dir / intervals_filename(source.stem, args.metric))
         curves_line = _draw_learning_curves(df, out_dir / f"{source.stem}_curves.png", args.window)
+        gain = improvement(df, args.metric, args.reps, args.seed)
+        from ind_sb3.leaderboard_runs import agent_results, draw_agent_results, draw_heldout_curves
+
+        heldout_line = draw_heldout_curves(df, out_dir / f"{source.stem}_heldout.png", args.reps, args.seed)
+        agents = agent_results(df, args.reps, args.seed)
+        agents_line = draw_agent_results(agents, out_dir / f"{source.stem}_agents.png")
     except LeaderboardError as exc:
         print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
@@ -1208,15 +1446,36 @@ def main(argv: list[str] | None = None) -> int:
         f"percentile interval over seeds ({args.reps} reps, seed {args.seed}); ranked by IQM, "
         f"{'higher' if summary.attrs['higher_is_better'] else 'lower'} is better. {describe_sets(summary)}"
     )
+    if not gain.empty:
+        print()
+        print(
+            f"Probability of improvement of each learner over each baseline (rliable's P(X > Y): the share of pairs "
+            f"of a learner run and a baseline run that the learner wins on {args.metric}, ties 1/2), with "
+            f"[{100 * summary.attrs['confidence']:g}% CI] = stratified-bootstrap interval over runs:"
+        )
+        print()
+        print(improvement_markdown(gain))
+    if not agents.table.empty:
+        from ind_sb3.leaderboard_runs import agents_markdown
+
+        print()
+        print("Per agent (agent_0 spawns rearmost), final evaluations: IQM over seeds [95% CI from 2 seeds on]:")
+        print()
+        print(agents_markdown(agents.table))
     if args.runs:
         print()
         print(runs_markdown(df))
         print()
     print(f"intervals plot: {intervals_png}")
-    if curves_line is not None:
-        print(curves_line)
+    for line in (curves_line, heldout_line, agents_line):
+        if line is not None:
+            print(line)
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # The package's own module, not this __main__ copy, so that ind_sb3.leaderboard_runs and this CLI share one
+    # LeaderboardError class.
+    from ind_sb3.leaderboard import main as _package_main
+
+    raise SystemExit(_package_main())

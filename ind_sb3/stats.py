@@ -27,6 +27,8 @@ __all__ = [
     "bootstrap_ci",
     "iqm",
     "mean",
+    "probability_of_improvement",
+    "probability_of_improvement_ci",
 ]
 
 #: Runs of one task (1-D), a ``(runs, tasks)`` array, or a list/tuple with one 1-D sequence of runs per
@@ -107,6 +109,21 @@ def _strata(scores: Scores) -> list[npt.NDArray[np.float64]]:
     raise ValueError(f"scores has {arr.ndim} dimensions; expected 1-D runs or a (runs, tasks) matrix")
 
 
+def _check_bootstrap_arguments(reps: int, confidence: float) -> None:
+    """:raises ValueError: If ``reps`` is not a positive integer or ``confidence`` is outside ``(0, 1)``."""
+    if isinstance(reps, bool) or not isinstance(reps, int | np.integer) or reps < 1:
+        raise ValueError(f"reps must be a positive integer, got {reps!r}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+
+
+def _percentile_interval(replicates: npt.NDArray[np.float64], confidence: float) -> tuple[float, float]:
+    """The ``(1 - confidence) / 2`` and ``(1 + confidence) / 2`` percentiles of bootstrap replicates."""
+    alpha = (1.0 - confidence) / 2.0
+    low, high = np.percentile(replicates, [100.0 * alpha, 100.0 * (1.0 - alpha)])
+    return float(low), float(high)
+
+
 def bootstrap_ci(
     scores_per_task_or_run: Scores,
     statistic: Callable[[npt.NDArray[np.float64]], float],
@@ -140,10 +157,7 @@ def bootstrap_ci(
     :raises ValueError: On empty or non-finite scores, an empty stratum, ``reps < 1`` or
         ``confidence`` outside ``(0, 1)``.
     """
-    if isinstance(reps, bool) or not isinstance(reps, int | np.integer) or reps < 1:
-        raise ValueError(f"reps must be a positive integer, got {reps!r}")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    _check_bootstrap_arguments(reps, confidence)
     strata = _strata(scores_per_task_or_run)
     rng = np.random.default_rng(seed)
     # Draw all indices up front, one block per stratum, so the sample is a single (reps, n) matrix.
@@ -154,9 +168,7 @@ def bootstrap_ci(
         replicates = vectorized(resampled)
     else:
         replicates = np.fromiter((statistic(row) for row in resampled), dtype=np.float64, count=reps)
-    alpha = (1.0 - confidence) / 2.0
-    low, high = np.percentile(replicates, [100.0 * alpha, 100.0 * (1.0 - alpha)])
-    return float(low), float(high)
+    return _percentile_interval(replicates, confidence)
 
 
 @dataclass(frozen=True)
@@ -220,3 +232,79 @@ def aggregate_runs(
         iqm_ci_high=iqm_high,
         std=float(np.std(flat, ddof=1)) if flat.size > 1 else 0.0,
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# Probability of improvement
+# ----------------------------------------------------------------------------------------------
+
+
+def _paired_strata(x: Scores, y: Scores) -> list[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]]:
+    """The runs of ``x`` and ``y`` per task, checked to cover the same number of tasks.
+
+    :raises ValueError: On the errors of :func:`_strata`, or a different number of tasks.
+    """
+    x_tasks, y_tasks = _strata(x), _strata(y)
+    if len(x_tasks) != len(y_tasks):
+        raise ValueError(f"x has {len(x_tasks)} tasks and y {len(y_tasks)}; expected the runs of the same tasks")
+    return list(zip(x_tasks, y_tasks, strict=True))
+
+
+def _improvement_rows(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Row-wise P(X > Y) of ``(reps, n)`` and ``(reps, m)`` run scores: the share of pairs won, ties 1/2.
+
+    The Mann-Whitney U of X: its rank sum in the pooled sample (average ranks for ties) minus ``n (n + 1) / 2``.
+    """
+    n, m = x.shape[1], y.shape[1]
+    ranks = _scipy_stats.rankdata(np.concatenate([x, y], axis=1), axis=1)
+    u_statistic = ranks[:, :n].sum(axis=1) - n * (n + 1) / 2.0
+    return np.asarray(u_statistic / (n * m), dtype=np.float64)
+
+
+def probability_of_improvement(x: Scores, y: Scores) -> float:
+    """Probability that a run of X scores higher than a run of Y (rliable's ``probability_of_improvement``).
+
+    Per task, the Mann-Whitney U statistic of X over Y divided by ``n * m``: the share of the ``n * m`` pairs of
+    an X run and a Y run that X wins, a tie counting 1/2; averaged over tasks. ``P(X > Y) + P(Y > X) = 1``;
+    e.g. X = [1, 2, 3] against Y = [0, 2, 5] wins 1 + 1.5 + 2 of 9 pairs: 0.5.
+
+    :param x: Runs of X, in any form :func:`bootstrap_ci` accepts (usually 1-D: one task).
+    :param y: Runs of Y on the same tasks (the numbers of runs may differ).
+    :returns: The probability, in ``[0, 1]``.
+    :raises ValueError: On empty or non-finite scores, or when x and y have different numbers of tasks.
+    """
+    pairs = _paired_strata(x, y)
+    return float(np.mean([_improvement_rows(xs[None, :], ys[None, :])[0] for xs, ys in pairs]))
+
+
+def probability_of_improvement_ci(
+    x: Scores,
+    y: Scores,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Stratified-bootstrap percentile interval of :func:`probability_of_improvement`.
+
+    Each replicate resamples the runs of X and, independently, the runs of Y with replacement within each task
+    (rliable's ``StratifiedIndependentBootstrap``), keeping every size; the interval is the ``(1 - confidence) / 2``
+    and ``(1 + confidence) / 2`` percentiles of the replicates. One run each collapses it to the point.
+
+    :param x: Runs of X (see :func:`probability_of_improvement`).
+    :param y: Runs of Y on the same tasks.
+    :param reps: Bootstrap replicates (>= 1).
+    :param confidence: Interval coverage in ``(0, 1)``.
+    :param seed: Seed of the numpy ``Generator``.
+    :returns: ``(low, high)``.
+    :raises ValueError: As :func:`probability_of_improvement`, or for bad ``reps`` / ``confidence``.
+    """
+    _check_bootstrap_arguments(reps, confidence)
+    pairs = _paired_strata(x, y)
+    rng = np.random.default_rng(seed)
+    replicates = np.zeros(reps)
+    for xs, ys in pairs:
+        x_resampled = xs[rng.integers(0, xs.size, size=(reps, xs.size))]
+        y_resampled = ys[rng.integers(0, ys.size, size=(reps, ys.size))]
+        replicates += _improvement_rows(x_resampled, y_resampled)
+    replicates /= len(pairs)
+    return _percentile_interval(replicates, confidence)

@@ -73,6 +73,12 @@ def test_cells_fill_the_leaderboard_and_rerun_resumes(tiny_experiment, tmp_path,
     for run_dir in learners["run_dir"]:
         episodes = pd.read_csv(f"{run_dir}/episodes.csv")
         assert len(episodes) == 4  # 2 episodes x 2 agents
+        # The held-out curve by default: about ten points (here every episode), 10 scenes each, at 0 too.
+        curve = pd.read_csv(f"{run_dir}/evaluations.csv")
+        assert sorted(curve["train_episodes"].unique()) == [0, 1, 2] and len(curve) == 3 * 10 * 2
+        assert "--eval-every 1 --curve-episodes 10" in Path(run_dir, "command.txt").read_text()
+    for run_dir in board.loc[board["algo"] != "idqn", "run_dir"]:
+        assert not Path(run_dir, "evaluations.csv").exists()  # baselines do not train
     for run_dir, seed in zip(board["run_dir"], board["seed"], strict=True):
         assert len(pd.read_csv(f"{run_dir}/eval/seed{seed}__ep2/eval.csv")) == 4  # 2 episodes x 2 agents
     # Paired evaluation: a deterministic baseline gives the same score for the same seed on a rerun, and
@@ -81,6 +87,15 @@ def test_cells_fill_the_leaderboard_and_rerun_resumes(tiny_experiment, tmp_path,
     assert idle[0] != idle[1]
     out = capsys.readouterr().out
     assert "| rank | algo |" in out
+
+    # The board's figures and tables from the cells' run folders: curves, per agent, learners over baselines.
+    from ind_sb3.leaderboard import main as leaderboard_main
+
+    assert leaderboard_main([str(tmp_path / "lb" / "tiny__eval2.csv"), "--reps", "50"]) == 0
+    out = capsys.readouterr().out
+    assert "| idqn (2 seeds) |" in out and "| idqn | agent_1 | 2 |" in out
+    for figure in ("curves", "heldout", "agents"):
+        assert (tmp_path / "lb" / f"tiny__eval2_{figure}.png").stat().st_size > 0
 
     assert main(args) == 0
     assert len(read_leaderboard(tmp_path / "lb" / "tiny__eval2.csv")) == 6  # nothing ran twice
@@ -98,6 +113,8 @@ def test_cells_fill_the_leaderboard_and_rerun_resumes(tiny_experiment, tmp_path,
         (["--workers", "0"], "--workers must be an integer >= 1"),
         (["--seeds", "-1"], "--seeds must be integers >= 0"),
         (["--episodes", "0"], "--episodes must be an integer >= 1"),
+        (["--eval-every", "-1"], "--eval-every must be an integer >= 0"),
+        (["--curve-episodes", "0"], "--curve-episodes must be an integer >= 1"),
     ],
 )
 def test_bad_input(extra, message, tiny_experiment, tmp_path, capsys):

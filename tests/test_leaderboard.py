@@ -544,7 +544,8 @@ def test_cli_prints_ranked_table_and_writes_both_pngs(tmp_path: Path) -> None:
     elsewhere.mkdir()
     result = run_cli(lb, "--reps", "300", "--seed", "1", cwd=elsewhere)
     assert result.returncode == 0, result.stderr
-    table = [line for line in result.stdout.splitlines() if line.startswith("| ")]
+    ranking = result.stdout.split("\n\n")[0]  # the probability-of-improvement table follows
+    table = [line for line in ranking.splitlines() if line.startswith("| ")]
     assert [line.split(" | ")[1] for line in table[2:]] == ["ppo", "dqn", "random"]
     assert table[2].startswith("| 1 | ppo | 3 | 31.0 [")
     intervals = lb.parent / "synthetic_intervals.png"

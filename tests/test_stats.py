@@ -7,7 +7,15 @@ import numpy.typing as npt
 import pytest
 from scipy.stats import trim_mean
 
-from ind_sb3.stats import Summary, aggregate_runs, bootstrap_ci, iqm, mean
+from ind_sb3.stats import (
+    Summary,
+    aggregate_runs,
+    bootstrap_ci,
+    iqm,
+    mean,
+    probability_of_improvement,
+    probability_of_improvement_ci,
+)
 
 
 @pytest.mark.parametrize(
@@ -200,3 +208,62 @@ def test_aggregate_runs_fields() -> None:
     assert (s.mean_ci_low, s.mean_ci_high) == bootstrap_ci(x, mean, reps=3000, seed=4)
     assert (s.iqm_ci_low, s.iqm_ci_high) == bootstrap_ci(x, iqm, reps=3000, seed=4)
     assert s.as_dict()["iqm"] == s.iqm
+
+
+# ----------------------------------------------------------------------------------------------
+# Probability of improvement
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("x", "y", "expected"),
+    [
+        # x=1 beats 0 (1); x=2 beats 0, ties 2 (1.5); x=3 beats 0 and 2 (2): 4.5 of 9 pairs.
+        ([1, 2, 3], [0, 2, 5], 4.5 / 9),
+        ([5, 6], [1, 2, 3], 1.0),
+        ([1, 2, 3], [5, 6], 0.0),
+        ([2, 2], [2, 2, 2], 0.5),  # all ties
+        ([1, 4], [2, 3, 5], 2 / 6),  # 1 beats none, 4 beats 2 and 3
+    ],
+)
+def test_probability_of_improvement_hand_computed(x: list[float], y: list[float], expected: float) -> None:
+    assert probability_of_improvement(x, y) == pytest.approx(expected)
+
+
+def test_probability_of_improvement_is_the_mann_whitney_u_over_n_m() -> None:
+    from scipy.stats import mannwhitneyu
+
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        x, y = rng.integers(0, 6, size=rng.integers(1, 8)), rng.integers(0, 6, size=rng.integers(1, 8))
+        u = mannwhitneyu(x, y, alternative="two-sided").statistic
+        assert probability_of_improvement(x, y) == pytest.approx(u / (x.size * y.size))
+
+
+def test_probability_of_improvement_is_complementary() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        x, y = rng.normal(size=rng.integers(1, 9)).round(1), rng.normal(size=rng.integers(1, 9)).round(1)
+        assert probability_of_improvement(x, y) + probability_of_improvement(y, x) == pytest.approx(1.0)
+        assert probability_of_improvement(x, x) == pytest.approx(0.5)
+        low, high = probability_of_improvement_ci(x, y, reps=200)
+        assert 0.0 <= low <= high <= 1.0
+
+
+def test_probability_of_improvement_averages_tasks() -> None:
+    # Task 0: [1, 2] vs [0, 5] wins 2 of 4; task 1: [3, 4] vs [3, 3] wins 1 + 2 of 4 (ties count 1/2).
+    assert probability_of_improvement([[1, 2], [3, 4]], [[0, 5], [3, 3]]) == pytest.approx((0.5 + 0.75) / 2)
+    with pytest.raises(ValueError, match="same tasks"):
+        probability_of_improvement([[1, 2], [3, 4]], [[0, 5]])
+
+
+def test_probability_of_improvement_interval() -> None:
+    assert probability_of_improvement_ci([3.0], [1.0]) == (1.0, 1.0)  # one run each: the point
+    assert probability_of_improvement_ci([5, 6, 7], [1, 2, 3]) == (1.0, 1.0)  # every resample: X wins
+    # Overlapping runs: an interval around the point, reproducible with the seed.
+    x, y = [1.0, 2.0, 3.0, 4.0, 8.0], [0.0, 2.5, 3.5, 5.0, 6.0]
+    low, high = probability_of_improvement_ci(x, y, seed=1)
+    assert low < probability_of_improvement(x, y) < high
+    assert probability_of_improvement_ci(x, y, seed=1) == (low, high)
+    with pytest.raises(ValueError, match="reps"):
+        probability_of_improvement_ci(x, y, reps=0)
