@@ -280,13 +280,15 @@ def _cell_task(job: tuple[Cell, str, bool]) -> tuple[dict[str, Any], str | None,
     Without a shared filesystem the cell runs in a fixed folder of the node's temporary directory, so that a
     retry on the same node resumes a learner from its checkpoint; the checkpoints stay there.
     """
+    import hashlib
     import shutil
     import tempfile
 
     cell, out, shared_fs = job
     if shared_fs:
         return train_and_evaluate(cell, out), None, {}
-    work = Path(tempfile.gettempdir()) / "ind_sb3-ray" / f"{cell.experiment}__{cell.method}__s{cell.seed}"
+    identity = hashlib.sha256(f"{cell!r}{cell.config_text}".encode()).hexdigest()[:12]
+    work = Path(tempfile.gettempdir()) / "ind_sb3-ray" / f"{cell.experiment}__{cell.method}__s{cell.seed}__{identity}"
     row = train_and_evaluate(cell, str(work))
     folder = Path(row["run_dir"])
     files = {
@@ -480,6 +482,8 @@ def plan(args: argparse.Namespace) -> list[Cell]:
     evaluation_seeds(0, args.curve_episodes)  # rejects more scenes than an evaluation seed's block holds
     if any(seed < 0 for seed in args.seeds):
         raise ConfigError(f"--seeds must be integers >= 0, got {args.seeds}")
+    args.algos = list(dict.fromkeys(args.algos))  # a method named twice is one set of cells
+    args.seeds = list(dict.fromkeys(args.seeds))
     for method in args.algos:
         parse_method(method)
     from ind_sb3.training import check_buildable

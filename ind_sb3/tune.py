@@ -775,6 +775,46 @@ def run_workers(settings: TuneSettings, existing: int, remaining: int) -> int:
     return sum(1 for child in children if child.exitcode != 0)
 
 
+def _ray_worker(job: tuple[TuneSettings, int, int]) -> int:
+    """One tuning worker as a Ray task (Optuna stays the tuning engine: Ray only places the worker)."""
+    settings, worker, existing = job
+    import torch
+
+    torch.set_num_threads(1)
+    run_worker(settings, worker, existing)
+    return worker
+
+
+def run_ray_workers(settings: TuneSettings, existing: int, remaining: int, address: str | None) -> int:
+    """Run ``settings.workers`` workers as tasks on a Ray cluster; return how many failed.
+
+    Every worker opens the same storage, so it must be reachable from every machine: a PostgreSQL URL (or, on
+    one machine or a shared filesystem, a journal file, made absolute here since tasks do not run in this folder).
+
+    :raises ConfigError: when the cluster cannot be reached
+    """
+    from ind_sb3.distributed import ray_cluster
+
+    if storage_kind(settings.storage) == "journal":
+        settings = dataclasses.replace(settings, storage=str(Path(settings.storage).resolve()))
+    ray_cluster.connect(address)
+    failures = 0
+
+    def done(job: tuple[TuneSettings, int, int], result: Any, error: BaseException | None) -> None:
+        nonlocal failures
+        if error is not None:
+            failures += 1
+            print(f"worker {job[1]} failed: {type(error).__name__}: {error}", file=sys.stderr)
+
+    n_workers = max(1, min(settings.workers, remaining))
+    try:
+        jobs = [(settings, worker, existing) for worker in range(n_workers)]
+        ray_cluster.run_on_cluster(jobs, _ray_worker, done, cpus_per_job=1, max_retries=0)
+    finally:
+        ray_cluster.disconnect()
+    return failures
+
+
 # ------------------------------------------------------------------------------------------------------------
 # Outputs
 # ------------------------------------------------------------------------------------------------------------
@@ -1000,6 +1040,14 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: tuning/studies/<study>.log, an embedded journal file)",
     )
     parser.add_argument("--workers", type=int, default=1, help="worker processes on this machine (default 1)")
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        metavar="ADDRESS",
+        help="run the --workers workers as tasks on a Ray cluster (host:port, 'auto', or without a value "
+        "RAY_ADDRESS) sharing the one study: use a --storage every machine reaches (PostgreSQL)",
+    )
     parser.add_argument("--timeout", type=float, help="seconds after which workers start no new trial")
     budget = parser.add_mutually_exclusive_group()
     budget.add_argument("--episodes", type=int, help="per-trial budget in shared episodes (default: the YAML's)")
@@ -1194,10 +1242,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         try:
-            if used < settings.trials:
+            if used < settings.trials and args.ray is not None:
+                failed_workers = run_ray_workers(settings, len(study.trials), settings.trials - used, args.ray)
+            elif used < settings.trials:
                 failed_workers = run_workers(settings, existing=len(study.trials), remaining=settings.trials - used)
         except KeyboardInterrupt:
             interrupted = True
+        except ConfigError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         study = optuna.load_study(study_name=settings.study, storage=storage)
 
     written = write_report(study, Path(settings.out))

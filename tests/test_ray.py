@@ -1,0 +1,216 @@
+"""Benchmark cells and tuning workers on a real local Ray cluster (token authentication on, bound to loopback)."""
+
+from __future__ import annotations
+
+import os
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from ind_sb3.benchmark import main
+
+pytestmark = pytest.mark.ray
+
+RAY = str(Path(sys.executable).parent / "ray")
+METHODS = ("idle", "idqn")
+HEAD_OPTIONS = ("--num-cpus", "2", "--include-dashboard=false", "--disable-usage-stats")
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A head node with 2 CPUs on 127.0.0.1, its own token and temporary folder; stopped afterwards."""
+    root = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))  # short: Ray's socket paths must fit 107 bytes
+    token = root / "token"
+    token.write_text(secrets.token_hex(32))
+    token.chmod(0o600)
+    port = _free_port()
+    head_options = [*HEAD_OPTIONS, "--temp-dir", str(root / "t")]
+    env = {**os.environ, "RAY_AUTH_TOKEN_PATH": str(token), "RAY_USAGE_STATS_ENABLED": "0"}
+    head = subprocess.Popen(
+        [RAY, "start", "--head", "--block", "--node-ip-address", "127.0.0.1", "--port", str(port), *head_options],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            break
+        except OSError:
+            assert head.poll() is None and time.monotonic() < deadline, "the Ray head did not start"
+            time.sleep(0.2)
+    time.sleep(2)  # the raylet registers after the GCS port opens
+    old = os.environ.get("RAY_AUTH_TOKEN_PATH")
+    os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
+    try:
+        yield {"address": f"127.0.0.1:{port}", "env": env}
+    finally:
+        if old is None:
+            os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
+        else:
+            os.environ["RAY_AUTH_TOKEN_PATH"] = old
+        os.killpg(head.pid, signal.SIGTERM)  # --block: the head stops every process it started
+        try:
+            head.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(head.pid, signal.SIGKILL)
+        shutil.rmtree(root, ignore_errors=True)
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    path = tmp_path / "tiny.yaml"
+    name = f"tiny{uuid.uuid4().hex[:6]}"  # the tasks' scratch folders are per cell: keep runs apart
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "name": name,
+                "env": {"vehicles_count": 5, "duration": 5, "controlled_vehicles": 2},
+                "algo": "dqn",
+                "episodes": 3,
+                "hyperparams": {"dqn": {"learning_starts": 5}},
+            }
+        )
+    )
+    return path, name
+
+
+def _args(
+    config: Path, tmp_path: Path, label: str, *extra: str, algos: tuple[str, ...] = ("idle", "idqn")
+) -> list[str]:
+    return [
+        "--config",
+        str(config),
+        "--algos",
+        *algos,
+        "--seeds",
+        "0",
+        "1",
+        "--eval-episodes",
+        "2",
+        "--out",
+        str(tmp_path / label / "runs"),
+        "--leaderboard",
+        str(tmp_path / label / "board.csv"),
+        "--no-progress",
+        *extra,
+    ]
+
+
+def test_a_matrix_on_ray_gives_the_local_pools_scores(cluster, tiny, tmp_path, capsys):
+    config, _ = tiny
+    assert main(_args(config, tmp_path, "local", "--workers", "2")) == 0
+    assert main(_args(config, tmp_path, "ray", "--ray", cluster["address"])) == 0
+    assert "tasks on the Ray cluster at" in capsys.readouterr().err
+    local = pd.read_csv(tmp_path / "local" / "board.csv").set_index(["algo", "seed"]).sort_index()
+    on_ray = pd.read_csv(tmp_path / "ray" / "board.csv").set_index(["algo", "seed"]).sort_index()
+    assert len(on_ray) == len(local) == 4
+    for column in ("score", "crash_rate", "length", "train_timesteps", "config_hash"):
+        assert on_ray[column].tolist() == local[column].tolist(), column
+    # The driver wrote the run folders the tasks returned, under its own --out.
+    for run_dir in on_ray.loc["idqn", "run_dir"]:
+        folder = Path(run_dir)
+        assert folder.is_relative_to(tmp_path / "ray" / "runs")
+        assert (folder / "models" / "agent_0.zip").is_file() and (folder / "episodes.csv").is_file()
+        assert len(pd.read_csv(folder / "episodes.csv")) == 3 * 2
+    # Resume: finished cells are skipped on the cluster too.
+    assert main(_args(config, tmp_path, "ray", "--ray", cluster["address"])) == 0
+    assert "4 already on the leaderboard, 0 to run" in capsys.readouterr().err
+
+
+def test_a_killed_worker_is_retried_and_the_cell_lands_once(cluster, tiny, tmp_path):
+    config, name = tiny
+    data = yaml.safe_load(config.read_text())
+    config.write_text(yaml.safe_dump({**data, "episodes": 40}))
+    matrix = _args(config, tmp_path, "killed", "--ray", cluster["address"], algos=("idqn",))
+    args = [sys.executable, "-m", "ind_sb3.benchmark", *matrix]
+    process = subprocess.Popen(args, env=cluster["env"], stderr=subprocess.PIPE, text=True)
+    scratch = Path(tempfile.gettempdir()) / "ind_sb3-ray"
+    deadline = time.monotonic() + 120
+    victim = None
+    while victim is None and time.monotonic() < deadline:
+        assert process.poll() is None, process.stderr.read() if process.stderr else ""
+        started = [p for p in scratch.glob(f"{name}__idqn__s0__*") if any(p.rglob("episodes.csv"))]
+        if started:
+            found = subprocess.run(["pgrep", "-f", "ray::_cell_task"], capture_output=True, text=True).stdout.split()
+            victim = int(found[0]) if found else None
+        time.sleep(0.1)
+    assert victim is not None, "no running cell task to kill"
+    os.kill(victim, signal.SIGKILL)
+    _, err = process.communicate(timeout=600)
+    assert process.returncode == 0, err
+    board = pd.read_csv(tmp_path / "killed" / "board.csv")
+    assert sorted(board["seed"]) == [0, 1]  # each cell once: no duplicate, no torn row
+    assert (board["train_episodes"] == 40).all()
+
+
+def test_bad_addresses_get_one_line(tiny, tmp_path, capsys, monkeypatch):
+    config, _ = tiny
+    closed = _free_port()
+    assert main(_args(config, tmp_path, "bad", "--ray", f"127.0.0.1:{closed}")) == 2
+    err = capsys.readouterr().err
+    assert "cannot reach the Ray cluster at 127.0.0.1:" in err and err.count("error:") == 1
+    assert "Traceback" not in err
+    assert main(_args(config, tmp_path, "bad", "--ray", "no-port-here")) == 2
+    assert "bad Ray address 'no-port-here'" in capsys.readouterr().err
+    assert not (tmp_path / "bad" / "board.csv").exists()
+
+
+def test_a_driver_without_the_token_is_refused(cluster, tiny, tmp_path, capsys, monkeypatch):
+    config, _ = tiny
+    monkeypatch.setenv("RAY_AUTH_TOKEN_PATH", str(tmp_path / "no-such-token"))
+    assert main(_args(config, tmp_path, "notoken", "--ray", cluster["address"])) == 2
+    err = capsys.readouterr().err
+    assert "cannot connect to the Ray cluster" in err and "token" in err.lower() and "Traceback" not in err
+
+
+def test_tuning_workers_run_as_ray_tasks_on_one_postgresql_study(cluster, tiny, tmp_path, capsys):
+    """``tune --ray --workers 2 --storage postgresql://...``: two tasks share the study and its trial budget."""
+    import optuna
+    import psycopg2
+
+    from ind_sb3 import tune
+
+    config, name = tiny
+    database = f"test_ray_{uuid.uuid4().hex[:10]}"
+    admin = psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname="postgres", connect_timeout=3)
+    admin.autocommit = True
+    with admin.cursor() as cursor:
+        cursor.execute(f"CREATE DATABASE {database}")
+    url = f"postgresql://postgres@127.0.0.1:5432/{database}"
+    try:
+        argv = ["--algo", "dqn", "--config", str(config), "--storage", url, "--trials", "4", "--workers", "2"]
+        argv += ["--episodes", "2", "--evals", "1", "--eval-episodes", "1", "--out", str(tmp_path / "out")]
+        argv += ["--export", str(tmp_path / "tuned.yaml"), "--ray", cluster["address"]]
+        assert tune.main(argv) == 0, capsys.readouterr().err
+        storage = optuna.storages.RDBStorage(tune._rdb_url(url))
+        study = optuna.load_study(study_name=f"{name}-dqn", storage=storage)
+        done = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+        finished = [t for t in study.trials if t.state in done]
+        assert len(finished) == 4
+        workers = {t.user_attrs["worker"] for t in finished}
+        assert len(workers) >= 1 and f":{os.getpid()}" not in "".join(workers)  # run by tasks, not the driver
+        storage.engine.dispose()
+    finally:
+        with admin.cursor() as cursor:
+            cursor.execute(f"DROP DATABASE IF EXISTS {database} WITH (FORCE)")
+        admin.close()
