@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import os
-import secrets
-import shutil
 import signal
 import socket
 import subprocess
@@ -19,6 +17,7 @@ import pytest
 import yaml
 
 from ind_sb3.benchmark import main
+from ind_sb3.distributed.ray_cluster import LocalHead
 
 pytestmark = pytest.mark.ray
 
@@ -36,44 +35,8 @@ def _free_port() -> int:
 @pytest.fixture(scope="module")
 def cluster():
     """A head node with 2 CPUs on 127.0.0.1, its own token and temporary folder; stopped afterwards."""
-    root = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))  # short: Ray's socket paths must fit 107 bytes
-    token = root / "token"
-    token.write_text(secrets.token_hex(32))
-    token.chmod(0o600)
-    port = _free_port()
-    head_options = [*HEAD_OPTIONS, "--temp-dir", str(root / "t")]
-    env = {**os.environ, "RAY_AUTH_TOKEN_PATH": str(token), "RAY_USAGE_STATS_ENABLED": "0"}
-    head = subprocess.Popen(
-        [RAY, "start", "--head", "--block", "--node-ip-address", "127.0.0.1", "--port", str(port), *head_options],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=1).close()
-            break
-        except OSError:
-            assert head.poll() is None and time.monotonic() < deadline, "the Ray head did not start"
-            time.sleep(0.2)
-    time.sleep(2)  # the raylet registers after the GCS port opens
-    old = os.environ.get("RAY_AUTH_TOKEN_PATH")
-    os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
-    try:
-        yield {"address": f"127.0.0.1:{port}", "env": env}
-    finally:
-        if old is None:
-            os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
-        else:
-            os.environ["RAY_AUTH_TOKEN_PATH"] = old
-        os.killpg(head.pid, signal.SIGTERM)  # --block: the head stops every process it started
-        try:
-            head.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(head.pid, signal.SIGKILL)
-        shutil.rmtree(root, ignore_errors=True)
+    with LocalHead(num_cpus=2) as head:
+        yield {"address": head.address, "env": dict(os.environ)}
 
 
 @pytest.fixture
@@ -175,12 +138,15 @@ def test_bad_addresses_get_one_line(tiny, tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "bad" / "board.csv").exists()
 
 
-def test_a_driver_without_the_token_is_refused(cluster, tiny, tmp_path, capsys, monkeypatch):
+def test_a_driver_without_the_token_is_refused(cluster, tiny, tmp_path):
+    # A subprocess: Ray keeps the token it read for the life of a process that has connected once.
     config, _ = tiny
-    monkeypatch.setenv("RAY_AUTH_TOKEN_PATH", str(tmp_path / "no-such-token"))
-    assert main(_args(config, tmp_path, "notoken", "--ray", cluster["address"])) == 2
-    err = capsys.readouterr().err
-    assert "cannot connect to the Ray cluster" in err and "token" in err.lower() and "Traceback" not in err
+    env = {**cluster["env"], "RAY_AUTH_TOKEN_PATH": str(tmp_path / "no-such-token")}
+    args = [sys.executable, "-m", "ind_sb3.benchmark", *_args(config, tmp_path, "notoken", "--ray", cluster["address"])]
+    refused = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)
+    assert refused.returncode == 2, refused.stderr
+    assert "cannot connect to the Ray cluster" in refused.stderr and "token" in refused.stderr.lower()
+    assert "Traceback" not in refused.stderr
 
 
 def test_tuning_workers_run_as_ray_tasks_on_one_postgresql_study(cluster, tiny, tmp_path, capsys):

@@ -9,10 +9,18 @@ installed on every machine (``pip install -c constraints.txt -e ".[ray]"``): the
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import shutil
+import signal
 import socket
+import subprocess
+import sys
+import tempfile
+import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, TypeVar
 
 from ind_sb3.config import ConfigError
@@ -125,3 +133,76 @@ def run_on_cluster(
         for ref in pending:
             ray.cancel(ref, force=True)
         raise
+
+
+class LocalHead:
+    """A single-machine Ray cluster on loopback with its own token, for tests and benchmarks (a context manager).
+
+    Runs ``ray start --head --block`` (so that stopping it stops exactly the processes it started, not another
+    cluster of this machine), with token authentication on, the dashboard and usage statistics off, and its own
+    short temporary folder (Ray's socket paths must fit 107 bytes). Inside the block ``RAY_AUTH_TOKEN_PATH`` names
+    its token, for this process and the ones it starts.
+
+    :param num_cpus: CPUs the head offers
+    """
+
+    def __init__(self, num_cpus: int = 2) -> None:
+        self.num_cpus = num_cpus
+        self.address = ""
+        self._root: Path | None = None
+        self._head: subprocess.Popen[bytes] | None = None
+        self._previous_token: str | None = None
+
+    def __enter__(self) -> LocalHead:
+        import secrets
+
+        self._root = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))
+        token = self._root / "token"
+        token.write_text(secrets.token_hex(32))
+        token.chmod(0o600)
+        with socket.socket() as sock:
+            sock.bind(("127.0.0.1", 0))
+            port = int(sock.getsockname()[1])
+        self._previous_token = os.environ.get("RAY_AUTH_TOKEN_PATH")
+        os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        ray = str(Path(sys.executable).parent / "ray")
+        options = [f"--num-cpus={self.num_cpus}", "--include-dashboard=false", "--disable-usage-stats"]
+        options += ["--temp-dir", str(self._root / "t")]
+        self._head = subprocess.Popen(
+            [ray, "start", "--head", "--block", "--node-ip-address", "127.0.0.1", "--port", str(port), *options],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                if self._head.poll() is not None or time.monotonic() > deadline:
+                    self.__exit__()
+                    raise RuntimeError("the local Ray head did not start") from None
+                time.sleep(0.2)
+        time.sleep(2)  # the raylet registers shortly after the GCS port opens
+        self.address = f"127.0.0.1:{port}"
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._head is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self._head.pid, signal.SIGTERM)  # --block: the head stops what it started
+            try:
+                self._head.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(self._head.pid, signal.SIGKILL)
+            self._head = None
+        if self._previous_token is None:
+            os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
+        else:
+            os.environ["RAY_AUTH_TOKEN_PATH"] = self._previous_token
+        if self._root is not None:
+            shutil.rmtree(self._root, ignore_errors=True)
+            self._root = None
