@@ -534,7 +534,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         first_cell.setdefault(board, cell)
     for board, cell in first_cell.items():
         print(f"rows go to {board} ({_board_reason(cell, args.leaderboard is not None)})", file=sys.stderr)
-    where = f"{args.workers} workers"
+    where = f"in {args.workers} worker process" + ("es" if args.workers != 1 else "")
     if args.ray is not None and todo:
         from ind_sb3.distributed import ray_cluster
 
@@ -543,10 +543,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ConfigError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        where = f"tasks on the Ray cluster at {address} ({ray_cluster.cluster_cpus()} CPUs)"
+        where = f"as tasks on the Ray cluster at {address} ({ray_cluster.cluster_cpus()} CPUs)"
         if args.shared_fs:
             args.out = str(Path(args.out).resolve())  # the tasks do not run in this folder
-    print(f"{len(cells)} cells, {len(done)} already on the leaderboard, {len(todo)} to run as {where}", file=sys.stderr)
+    print(f"{len(cells)} cells, {len(done)} already on the leaderboard, {len(todo)} to run {where}", file=sys.stderr)
     try:
         failures = _run_all(todo, args)
     finally:
