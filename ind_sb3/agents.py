@@ -14,7 +14,7 @@ from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
-from ind_sb3.config import ConfigError, closest
+from ind_sb3.config import ConfigError, ExperimentConfig, closest
 from ind_sb3.features import policy_kwargs
 
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"dqn": DQN, "ppo": PPO}
@@ -131,6 +131,11 @@ def validate_hyperparams(algo: str, hyperparams: Mapping[str, Any]) -> None:
 def resolved_hyperparams(algo: str, hyperparams: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """ind_sb3's defaults for ``algo`` with the user's overrides: what a run folder records."""
     return {**DEFAULT_HYPERPARAMS[algo], **(hyperparams or {})}
+
+
+def resolve_hyperparams(exp: ExperimentConfig) -> None:
+    """Write ind_sb3's defaults into ``exp.hyperparams``, so a run folder reruns the same if the defaults change."""
+    exp.hyperparams = {algo: resolved_hyperparams(algo, exp.hyperparams.get(algo)) for algo in sorted(set(exp.algo))}
 
 
 def model_kwargs(

@@ -97,7 +97,7 @@ def parse_method(method: str) -> tuple[str, list[str] | str]:
 
 def cell_experiment(cell: Cell) -> ExperimentConfig:
     """The validated experiment of a cell: the YAML, with the cell's method, seed and budget."""
-    from ind_sb3.run import resolve_hyperparams
+    from ind_sb3.agents import resolve_hyperparams
 
     data: dict[str, Any] = yaml.safe_load(cell.config_text) if cell.config_text else load_yaml(cell.config_path)
     data.pop("agents", None)

@@ -213,13 +213,6 @@ class _ProgressBar:
         self.bar.close()
 
 
-def resolve_hyperparams(exp: ExperimentConfig) -> None:
-    """Write ind_sb3's defaults into ``exp.hyperparams``, so a run folder reruns the same if the defaults change."""
-    from ind_sb3.agents import resolved_hyperparams
-
-    exp.hyperparams = {algo: resolved_hyperparams(algo, exp.hyperparams.get(algo)) for algo in sorted(set(exp.algo))}
-
-
 def _resume_message(run_dir: Any, shared: bool) -> str:
     from ind_sb3.checkpoint import latest_checkpoint
 
@@ -311,6 +304,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
     # The networks are tiny: one intra-op thread is fastest (a second one made a gradient step in the main
     # thread, as in parameter-sharing training, several times slower here) and leaves the other core free.
     torch.set_num_threads(1)
+    from ind_sb3.agents import resolve_hyperparams
+
     resolve_hyperparams(exp)
     budget = f"{exp.episodes} episodes" if exp.episodes is not None else f"{exp.timesteps} timesteps per model"
     learners = f"one shared {exp.algo[0]} model" if shared else ",".join(exp.algo)

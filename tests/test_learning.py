@@ -40,8 +40,8 @@ def test_the_built_in_default_run_shows_learning():
     import pandas as pd
     import torch
 
+    from ind_sb3.agents import resolve_hyperparams
     from ind_sb3.config import DEFAULT_EXPERIMENT
-    from ind_sb3.run import resolve_hyperparams
 
     torch.set_num_threads(1)  # as the command does
     exp = load_experiment(base=copy.deepcopy(DEFAULT_EXPERIMENT))
