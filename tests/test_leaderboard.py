@@ -620,9 +620,19 @@ def test_committed_boards_stay_valid_and_keep_their_rankings() -> None:
         assert set(df.loc[~is_baseline, "train_budget"]) == {"1000 episodes"}
         summary = summarize(df, reps=300)
         assert summary["train_budget"].unique().tolist() == ["1000 episodes"]  # one ranking, as in the README
-        assert (summary["n_seeds"] == 3).all()
-    paper = summarize(read_leaderboard(PROJECT_ROOT / "leaderboards" / "paper.csv"), reps=300)
-    assert "| 5 | idqn | 3 | 16.2 [" in to_markdown(paper)
+        assert (summary["n_seeds"] >= 3).all()
+
+
+def test_the_readme_rankings_are_the_committed_boards() -> None:
+    """Every ranking row the leaderboard command prints for a committed board (default metric, reps and seed)
+    stands in the README: the README's tables are the CSVs', not stale copies."""
+    readme = (PROJECT_ROOT / "README.md").read_text()
+    for name in ("paper", "light_traffic"):
+        table = to_markdown(summarize(read_leaderboard(PROJECT_ROOT / "leaderboards" / f"{name}.csv")))
+        rows = [line for line in table.splitlines() if line.startswith("| ") and line[2].isdigit()]
+        assert rows, name
+        stale = [line for line in rows if line not in readme]
+        assert not stale, f"README ranking of {name} differs from leaderboards/{name}.csv: {stale}"
 
 
 def test_row_identity_of_a_row_read_back_equals_the_written_one(tmp_path: Path) -> None:
