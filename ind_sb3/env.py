@@ -111,7 +111,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
     ) -> tuple[dict[AgentID, np.ndarray], dict[AgentID, dict]]:
         if self._observer is not None:
             self._observer.reset()
-        stock_obs, _ = self.core.reset(seed=seed, options=options)
+        stock_obs = self._reset_core(seed, options)
         observations = stock_obs if self._observer is None else self._observe()
         self.agents = list(self.possible_agents)
         self._distance[:] = 0.0
@@ -119,6 +119,39 @@ class HighwayMultiAgentEnv(ParallelEnv):
         obs = {a: observations[i] for i, a in enumerate(self.agents)}
         infos = {a: self._agent_info(i) for i, a in enumerate(self.agents)}
         return obs, infos
+
+    def _reset_core(self, seed: int | None, options: dict | None) -> Any:
+        """``core.reset(seed, options)``'s observation; with the fast observer, the reset without the stock one.
+
+        highway-env's reset ends with its own observation (pandas, most of a reset's cost), which the fast
+        observer would replace; with ``order="shuffled"`` it would also draw from ``env.np_random`` once more
+        than the stock env does. Its ``observe`` is disabled for that one call, on the observation type the
+        reset creates; the stock ``_info`` that follows ignores the observation.
+        """
+        from highway_env.envs.common.abstract import AbstractEnv
+
+        core = self.core
+        if self._observer is None or type(core)._info is not AbstractEnv._info:
+            return core.reset(seed=seed, options=options)[0]
+        previous = core.__dict__.get("define_spaces")
+
+        def define_spaces() -> None:
+            if previous is None:
+                type(core).define_spaces(core)
+            else:
+                previous()
+            core.observation_type.observe = _no_observation
+
+        core.define_spaces = define_spaces
+        try:
+            core.reset(seed=seed, options=options)
+        finally:
+            if previous is None:
+                del core.define_spaces
+            else:
+                core.define_spaces = previous
+            vars(core.observation_type).pop("observe", None)
+        return None
 
     def step(self, actions: Mapping[AgentID, Any]) -> tuple[dict, dict, dict, dict, dict]:
         core = self.core
@@ -203,6 +236,11 @@ class HighwayMultiAgentEnv(ParallelEnv):
 
     def state(self) -> np.ndarray:
         return np.stack(self._observe())
+
+
+def _no_observation() -> None:
+    """Stands in for the stock ``observe`` during a reset whose observation the fast observer computes."""
+    return None
 
 
 def make_env(

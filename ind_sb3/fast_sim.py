@@ -26,18 +26,22 @@ How identity is kept:
   ever differ.
 * **Collisions.** ``Road.step`` calls ``handle_collisions`` for every pair of vehicles (and vehicle
   and object); a call changes nothing unless the stock tests find the two rectangles intersecting now
-  or within ``dt``. Two pre-filters skip only calls proved to be no-ops: the stock sphere test for
-  all pairs at once, NumPy-vectorised, skipping a pair only when it is rejected with a relative margin
-  of 1e-9; then a separating-axis test on the rectangles' own axes (the stock edge normals), skipping
-  a pair only when it is separated now and over ``dt`` by more than 1e-9 times the coordinates'
-  magnitude (the two computations differ by about 1e-14 of it). NaN never proves anything. The pairs
-  left, in the stock order, get the stock result: a replica of ``RoadObject._is_colliding`` and
-  ``utils.are_polygons_intersecting`` operation for operation, on the stock ``polygon()`` arrays,
-  then the effects of ``handle_collisions``. The replica writes 2-vector dot products as
-  ``(0.0 + a0 * b0) + a1 * b1`` and norms as their square root, so it is used only when a probe at
-  the first install finds that NumPy's dot, norm and 4-row mean round exactly like that (inputs on
-  which a fused multiply-add or another summation order would differ); otherwise those pairs go
-  through the stock ``handle_collisions``.
+  or within ``dt``, and then its effects (impact, crashed, hit) depend on the stock translation vector,
+  bit for bit, so a bound that decides "overlapping" is not enough. Per frame: the stock sphere
+  pre-check for all pairs at once; a separating-axis bound on the rectangles' own axes that skips a
+  pair only when it is separated now and over ``dt`` by more than 1e-9 times the coordinates'
+  magnitude (:func:`_apart`; the stock computation differs by about 1e-14 of it); then
+  ``utils.are_polygons_intersecting`` for all the pairs left at once (:func:`_polygon_tests` on
+  :func:`_polygons`), with the same IEEE operations on the same operands, and the effects in the
+  stock pair order. The dot products of both stock tests, which BLAS ``ddot`` may compute with a
+  fused multiply-add (it does on the CPUs this project ran on), are ``matmul`` calls of a row by a
+  column, which NumPy evaluates with the routine ``ndarray.dot`` uses, so they round as in the stock
+  code on any CPU; the polygons' rotation is a stacked ``matmul`` of the stock matrices. A probe at
+  the first install checks all of this against the stock functions (dot products on inputs where
+  fused and unfused arithmetic differ, polygons, whole tests on touching, nearly touching and
+  overlapping rectangles). If it fails, the sphere test skips only pairs it rejects with a relative
+  margin of 1e-9 and the stock ``handle_collisions`` decides the pairs ``_apart`` leaves. NaN never
+  proves anything: unknown entities and NaN results go through the stock code.
 * **Caching** only inside one ``act`` call, while positions, headings and speeds are constant: the
   coordinates of every road entity on a lane, and heading cosines and sines, are computed once.
   Targets, which earlier vehicles' decisions change during the same call, are read live.
@@ -66,6 +70,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import math
+import operator
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -78,7 +83,7 @@ from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
 from highway_env.vehicle.kinematics import Vehicle
-from highway_env.vehicle.objects import Landmark, Obstacle
+from highway_env.vehicle.objects import Landmark, Obstacle, RoadObject
 
 __all__ = ["install", "is_installed"]
 
@@ -282,21 +287,25 @@ def _verify_stock() -> dict[str, Any]:
         expected=tuple(expected),
         utils_expected=tuple(utils_expected),
         clip=_probe_clip(),
-        exact_dot=_probe_dot(),
+        exact_dot=_probe_polygon_tests(),
+        exact_polygon=_probe_polygons(),
     )
     return _stock_state
 
 
 def _pristine() -> bool:
-    """Whether every mirrored class attribute and util is still the object verified at install."""
-    state = _stock_state
-    for owner, name, obj in state["expected"]:
-        if getattr(owner, name, None) is not obj:
-            return False
-    for name, func in state["utils_expected"]:
-        if getattr(utils, name, None) is not func:
-            return False
-    return _lane_module.wrap_to_pi is utils.wrap_to_pi
+    """Whether every mirrored class attribute and util is still the object verified at install.
+
+    Called twice per simulation frame, so the lookups run in C: ``map(getattr, ...)`` and ``map(operator.is_, ...)``.
+    """
+    watched = _stock_state.get("watched")
+    if watched is None:
+        pairs = [*_stock_state["expected"], *((utils, name, func) for name, func in _stock_state["utils_expected"])]
+        pairs.append((_lane_module, "wrap_to_pi", utils.wrap_to_pi))
+        owners, names, objects = (tuple(column) for column in zip(*pairs, strict=True))
+        watched = _stock_state["watched"] = (owners, names, (None,) * len(owners), objects)
+    owners, names, defaults, objects = watched
+    return all(map(operator.is_, map(getattr, owners, names, defaults), objects))
 
 
 class _LaneGeometry:
@@ -839,9 +848,6 @@ class _FastRoad:
             table.append(row)
             known.append(row is not nan_row)
             flags.append(flag)
-        columns = [list(column) for column in zip(*table, strict=True)]
-        xs, ys, headings, speeds, diagonals, half_lengths, half_widths = columns
-
         # Pairs of the stock loops, in order: vehicle i with every later vehicle, then every object.
         pairs = self._pairs.get((n, n_vehicles))
         if pairs is None:
@@ -849,40 +855,102 @@ class _FastRoad:
             in_loops = rows < n_vehicles
             pairs = self._pairs[(n, n_vehicles)] = (rows[in_loops], cols[in_loops])
         rows, cols = pairs
-        x_arr, y_arr = np.array(xs), np.array(ys)
-        diagonal_arr, speed_arr = np.array(diagonals), np.array(speeds)
-        dx = x_arr[cols] - x_arr[rows]
-        dy = y_arr[cols] - y_arr[rows]
-        squared = dx * dx + dy * dy
-        threshold = (diagonal_arr[rows] + diagonal_arr[cols]) / 2 + speed_arr[rows] * dt
-        # The stock sphere test rejects when norm > threshold: skip only pairs rejected with a margin. NaN
-        # (unknown entities) compares false, so those pairs are never skipped here.
-        near = ~((threshold < 0) | (squared * (1 - _MARGIN) > (np.abs(threshold) + _MARGIN) ** 2))
+        exact = _stock_state["exact_dot"]
+        data = np.array(table)
+        # other.position - self.position, and the stock threshold (self.diagonal + other.diagonal) / 2 + self.speed * dt
+        offsets = data[cols, :2] - data[rows, :2]
+        diagonals, speeds = data[:, 4], data[:, 3]
+        threshold = (diagonals[rows] + diagonals[cols]) / 2 + speeds[rows] * dt
+        if exact:
+            # The stock sphere test, norm(offset) > threshold, with the stock dot (see _polygon_tests). NaN
+            # (unknown entities) compares false: those pairs go on to the stock code.
+            near = ~(np.sqrt(np.matmul(offsets[:, None, :], offsets[:, :, None])[:, 0, 0]) > threshold)
+        else:
+            # Skip only pairs the stock sphere test rejects with a relative margin.
+            squared = offsets[:, 0] * offsets[:, 0] + offsets[:, 1] * offsets[:, 1]
+            near = ~((threshold < 0) | (squared * (1 - _MARGIN) > (np.abs(threshold) + _MARGIN) ** 2))
         candidates = np.flatnonzero(near)
         if candidates.size == 0:
             return
-        exact = _stock_state["exact_dot"]
+        xs, ys, headings, speed_list, _, half_lengths, half_widths = (list(c) for c in zip(*table, strict=True))
         trig: dict[int, tuple[float, float]] = {}
-        polygons: dict[int, list[list[float]]] = {}
+        # In the stock order: (i, j, -1) for a stock handle_collisions call, (i, j, k) for pair k of the batch.
+        plan: list[tuple[int, int, int]] = []
+        batch: list[tuple[int, int]] = []
         for i, j in zip(rows[candidates].tolist(), cols[candidates].tolist(), strict=True):
             first, other = entities[i], entities[j]
-            if not (known[i] and known[j]):
-                first.handle_collisions(other, dt)
+            if not (known[i] and known[j]) or other is first:
+                plan.append((i, j, -1))
                 continue
             (check_i, collidable_i), (check_j, collidable_j) = flags[i], flags[j]
-            # handle_collisions returns before any test for these (other is self cannot be told by position)
-            if other is not first and (not (check_i or check_j) or not (collidable_i and collidable_j)):
+            # handle_collisions returns before any test for these
+            if not (check_i or check_j) or not (collidable_i and collidable_j):
                 continue
-            if _apart(i, j, xs, ys, headings, speeds, half_lengths, half_widths, trig, dt):
+            if _apart(i, j, xs, ys, headings, speed_list, half_lengths, half_widths, trig, dt):
                 continue
-            if not exact or other is first:
+            if exact:
+                plan.append((i, j, len(batch)))
+                batch.append((i, j))
+            else:
+                plan.append((i, j, -1))
+        results = self._polygon_batch(entities, batch, headings, speed_list, dt) if batch else None
+        for i, j, k in plan:
+            first, other = entities[i], entities[j]
+            if k < 0 or results is None:
                 first.handle_collisions(other, dt)
                 continue
-            result = _replica_collision(first, other, i, j, xs, ys, diagonals, speeds, polygons, dt)
-            if result is None:
-                first.handle_collisions(other, dt)
-                continue
-            _apply_collision(first, other, *result)
+            intersecting, will_intersect, translations = results
+            will = bool(will_intersect[k])
+            _apply_collision(first, other, bool(intersecting[k]), will, translations[k].copy() if will else None)
+
+    @staticmethod
+    def _polygon_batch(
+        entities: list[Any], batch: list[tuple[int, int]], headings: list[float], speeds: list[float], dt: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """:func:`_polygon_tests` on the stock ``polygon()`` and ``velocity * dt`` of the entities in ``batch``.
+
+        Collision effects (impact, crashed, hit) change neither, so every pair of a frame is tested at once
+        before the effects are applied in the stock order.
+        """
+        slots: dict[int, int] = {}
+        for pair in batch:
+            for k in pair:
+                slots.setdefault(k, len(slots))
+        involved = [entities[k] for k in slots]
+        pairs = np.array([(slots[i], slots[j]) for i, j in batch])
+        if not _stock_state["exact_polygon"]:
+            polygons = np.array([entity.polygon() for entity in involved])
+            displacements = np.array([entity.velocity * dt for entity in involved])
+            return _polygon_tests(polygons, displacements, pairs)
+        # np.cos / np.sin of each heading, as RoadObject.polygon() and .direction compute them
+        trig = np.array([(np.cos(headings[k]), np.sin(headings[k])) for k in slots])
+        sizes = np.array([(entity.LENGTH, entity.WIDTH) for entity in involved], dtype=np.float64)
+        positions = np.array([entity.position for entity in involved])
+        polygons = _polygons(positions, trig[:, 0], trig[:, 1], sizes[:, 0], sizes[:, 1])
+        # velocity * dt = (speed * direction) * dt
+        displacements = (np.array([speeds[k] for k in slots])[:, None] * trig) * dt
+        return _polygon_tests(polygons, displacements, pairs)
+
+
+def _polygons(
+    positions: np.ndarray, cos: np.ndarray, sin: np.ndarray, lengths: np.ndarray, widths: np.ndarray
+) -> np.ndarray:
+    """``RoadObject.polygon()`` of many entities at once, with the stock operations: the same corner array and
+    rotation matrix per entity, one stacked ``matmul`` (the stock ``rotation @ points`` per matrix, same
+    layouts; checked at the first install by :func:`_probe_polygons`), then the translation and the closing row.
+    """
+    half_lengths, half_widths = lengths / 2, widths / 2
+    corners = np.empty((len(positions), 4, 2))
+    corners[:, 0, 0] = corners[:, 1, 0] = -half_lengths
+    corners[:, 2, 0] = corners[:, 3, 0] = +half_lengths
+    corners[:, 0, 1] = corners[:, 3, 1] = -half_widths
+    corners[:, 1, 1] = corners[:, 2, 1] = +half_widths
+    rotations = np.empty((len(positions), 2, 2))
+    rotations[:, 0, 0] = rotations[:, 1, 1] = cos
+    rotations[:, 0, 1] = -sin
+    rotations[:, 1, 0] = sin
+    points = np.matmul(rotations, corners.transpose(0, 2, 1)).transpose(0, 2, 1) + positions[:, None, :]
+    return np.concatenate((points, points[:, :1]), axis=1)
 
 
 def _apart(
@@ -940,94 +1008,84 @@ def _apart(
     return False
 
 
-def _replica_collision(
-    first: Any,
-    other: Any,
-    i: int,
-    j: int,
-    xs: list[float],
-    ys: list[float],
-    diagonals: list[float],
-    speeds: list[float],
-    polygons: dict[int, list[list[float]]],
-    dt: float,
-) -> tuple[bool, bool, np.ndarray | None] | None:
-    """``first._is_colliding(other, dt)`` with the stock arithmetic, or None to let the stock code decide.
+def _polygon_tests(
+    polygons: np.ndarray, displacements: np.ndarray, pairs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``utils.are_polygons_intersecting`` for many pairs at once, with the stock result bit for bit.
 
-    Used only when the startup probe found that NumPy's 2-vector dot product rounds like a separate multiply
-    and add (see :func:`_probe_dot`); polygons come from the stock ``polygon()`` (a BLAS matmul we do not
-    reproduce), once per entity and step.
+    Pair ``k`` is ``are_polygons_intersecting(polygons[i], polygons[j], displacements[i], displacements[j])``
+    with ``i, j = pairs[k]``. Every value the stock function computes is computed here by the same IEEE
+    operation on the same operands: elementwise ufuncs for the edge normals, the division by the norm, the
+    interval arithmetic and the translation; and every dot product (``p.dot(axis)``, ``np.linalg.norm``, which
+    is ``sqrt(x.dot(x))``, and the two ``.dot`` calls of the loop) is a ``matmul`` of a row by a column, which
+    NumPy evaluates with the very routine ``ndarray.dot`` calls (``DOUBLE_dot``, i.e. BLAS ``ddot``), so that a
+    fused multiply-add in it rounds here as it does in the stock code. :func:`_probe_polygon_tests` checks this
+    at the first install (else the stock function runs). The centre difference is the in-order sum of four rows
+    over 4, as ``a[:-1].mean(axis=0)`` computes it (probed too).
+
+    The stock loop stops early only when both flags have turned False, the (False, False, None) result;
+    otherwise it visits all eight edges and keeps the first edge with the smallest ``abs(distance)`` (which
+    ``argmin`` returns). Zero signs of projections cannot reach the results: they only meet comparisons,
+    subtractions whose results meet comparisons, and ``abs``. NaN could (NumPy's min, max and argmin propagate
+    it, the stock comparisons skip it): where one appears, or a norm is zero, the stock code must decide.
+
+    :param polygons: (M, 5, 2) ``RoadObject.polygon()`` arrays
+    :param displacements: (M, 2) ``velocity * dt`` per polygon
+    :param pairs: (K, 2) indices of each pair's first polygon (the stock ``self``) and second (``other``)
+    :return: intersecting (K,), will_intersect (K,) and the translation (K, 2) (meaningful where
+        will_intersect), or None when the stock function would meet a zero norm or a NaN
     """
-    # Fast spherical pre-check: norm(other.position - self.position) > (d1 + d2) / 2 + self.speed * dt
-    dx, dy = xs[j] - xs[i], ys[j] - ys[i]
-    if math.sqrt((0.0 + dx * dx) + dy * dy) > (diagonals[i] + diagonals[j]) / 2 + speeds[i] * dt:
-        return False, False, None
-    for k, entity in ((i, first), (j, other)):
-        if k not in polygons:
-            polygons[k] = entity.polygon().tolist()
-    a, b = polygons[i], polygons[j]
-    velocity_i, velocity_j = first.velocity, other.velocity
-    ax_, ay_ = (velocity_i * dt).tolist()
-    bx_, by_ = (velocity_j * dt).tolist()
-    if not all(math.isfinite(c) for point in (*a, *b) for c in point):
+    count = len(pairs)
+    both = polygons[pairs]  # (K, 2, 5, 2): the points of a, then of b
+    # Edge normals in the stock order, the four edges of a then of b: [-p2[1] + p1[1], p2[0] - p1[0]]
+    edges = np.empty((count, 2, 4, 2))
+    edges[..., 0] = -both[:, :, 1:, 1] + both[:, :, :-1, 1]
+    np.subtract(both[:, :, 1:, 0], both[:, :, :-1, 0], out=edges[..., 1])
+    normals = edges.reshape(count, 8, 2)
+    norms = np.sqrt(np.matmul(normals[..., None, :], normals[..., :, None])[..., 0])  # (K, 8, 1)
+    if not norms.min() > 0:
         return None
-    return _polygons_intersecting(a, b, ax_ - bx_, ay_ - by_)
-
-
-def _polygons_intersecting(
-    a: list[list[float]], b: list[list[float]], dvx: float, dvy: float
-) -> tuple[bool, bool, np.ndarray | None] | None:
-    """``utils.are_polygons_intersecting(a, b, da, db)`` with ``dv = da - db``, operation for operation.
-
-    Dot products are ``(0.0 + x0 * y0) + x1 * y1`` and norms their square roots (IEEE sqrt is correctly
-    rounded), as NumPy computes them when the probe holds. Returns None when the stock code would fail.
-    """
-    intersecting = will_intersect = True
-    min_distance = math.inf
-    translation_axis: tuple[float, float] | None = None
-    centre: tuple[float, float] | None = None
-    for polygon in (a, b):
-        for k in range(len(polygon) - 1):
-            p1x, p1y = polygon[k]
-            p2x, p2y = polygon[k + 1]
-            nx, ny = -p2y + p1y, p2x - p1x
-            norm = math.sqrt((0.0 + nx * nx) + ny * ny)
-            if not norm > 0:
-                return None
-            nx, ny = nx / norm, ny / norm
-            projections = [(0.0 + px * nx) + py * ny for px, py in a]
-            min_a, max_a = min(projections), max(projections)
-            projections = [(0.0 + px * nx) + py * ny for px, py in b]
-            min_b, max_b = min(projections), max(projections)
-            if (min_b - max_a if min_a < min_b else min_a - max_b) > 0:
-                intersecting = False
-            velocity_projection = (0.0 + nx * dvx) + ny * dvy
-            if velocity_projection < 0:
-                min_a += velocity_projection
-            else:
-                max_a += velocity_projection
-            distance = min_b - max_a if min_a < min_b else min_a - max_b
-            if distance > 0:
-                will_intersect = False
-            if not intersecting and not will_intersect:
-                return False, False, None
-            if abs(distance) < min_distance:
-                min_distance = abs(distance)
-                if centre is None:
-                    # a[:-1].mean(axis=0) - b[:-1].mean(axis=0): NumPy sums rows in order, then divides
-                    mean = [[(((p[0][c] + p[1][c]) + p[2][c]) + p[3][c]) / 4 for c in (0, 1)] for p in (a, b)]
-                    centre = (mean[0][0] - mean[1][0], mean[0][1] - mean[1][1])
-                side = (0.0 + centre[0] * nx) + centre[1] * ny
-                translation_axis = (nx, ny) if side > 0 else (-nx, -ny)
-    if not will_intersect:
-        return intersecting, will_intersect, None
-    if translation_axis is None:
+    normals /= norms
+    # Rows to project on every normal: the five points of a and of b (p.dot(normal)), the centre difference
+    # (d.dot(normal)) and the relative displacement (normal.dot(displacement_a - displacement_b)).
+    means = ((both[:, :, 0] + both[:, :, 1]) + both[:, :, 2]) + both[:, :, 3]
+    means /= 4
+    moved = displacements[pairs]
+    extra = np.empty((count, 2, 2))
+    np.subtract(means[:, 0], means[:, 1], out=extra[:, 0])
+    np.subtract(moved[:, 0], moved[:, 1], out=extra[:, 1])
+    rows = np.concatenate((both.reshape(count, 10, 2), extra), axis=1)
+    dots = np.matmul(rows[:, None, :, None, :], normals[:, :, None, :, None])[..., 0, 0]  # (K, 8, 12)
+    if not math.isfinite(dots.sum()):
         return None
-    return (
-        intersecting,
-        will_intersect,
-        np.array((min_distance * translation_axis[0], min_distance * translation_axis[1])),
-    )
+    projected = dots[..., :10].reshape(count, 8, 2, 5)
+    lows, highs = projected.min(axis=-1), projected.max(axis=-1)
+    min_a, min_b, max_a, max_b = lows[..., 0], lows[..., 1], highs[..., 0], highs[..., 1]
+    side, velocity_projection = dots[..., 10], dots[..., 11]
+    # utils.interval_distance before, and after extending a's interval by the velocity projection
+    static = np.where(min_a < min_b, min_b - max_a, min_a - max_b)
+    negative = velocity_projection < 0
+    low = np.where(negative, min_a + velocity_projection, min_a)
+    high = np.where(negative, max_a, max_a + velocity_projection)
+    swept = np.where(low < min_b, min_b - high, low - max_b)
+    intersecting = ~(static > 0).any(axis=1)
+    will_intersect = ~(swept > 0).any(axis=1)
+    distances = np.abs(swept)
+    best = distances.argmin(axis=1)
+    chosen = np.arange(count), best
+    axes = np.where((side[chosen] > 0)[:, None], normals[chosen], -normals[chosen])
+    return intersecting, will_intersect, distances[chosen][:, None] * axes
+
+
+def _polygons_intersecting(a: Any, b: Any, dvx: float, dvy: float) -> tuple[bool, bool, np.ndarray | None] | None:
+    """One pair through :func:`_polygon_tests`: ``utils.are_polygons_intersecting(a, b, da, db)`` with
+    ``dv = da - db``, or None where the stock code must decide."""
+    polygons = np.array((a, b), dtype=np.float64)
+    result = _polygon_tests(polygons, np.array(((dvx, dvy), (0.0, 0.0))), np.array([[0, 1]]))
+    if result is None:
+        return None
+    intersecting, will_intersect, translations = result
+    return bool(intersecting[0]), bool(will_intersect[0]), translations[0].copy() if will_intersect[0] else None
 
 
 def _apply_collision(
@@ -1052,12 +1110,15 @@ def _apply_collision(
             other.hit = True
 
 
-def _probe_dot() -> bool:
-    """Whether NumPy's 2-vector dot, norm and 4-row mean round like the plain expressions used above.
+def _probe_polygon_tests() -> bool:
+    """Whether the batched dot products of :func:`_polygon_tests` (and the sphere test) round like ``ndarray.dot``.
 
-    BLAS may fuse a multiply and add, which rounds differently; the probe uses inputs for which a fused and an
-    unfused evaluation (in either order) give different results, on fresh arrays and on rows of a polygon-like
-    array, and inputs for which a pairwise mean differs from an in-order one.
+    First the elementary operations, on inputs for which an unfused sum and a fused multiply-add in either order
+    give three different results: ``matmul`` of a row by a column against ``ndarray.dot`` and
+    ``np.linalg.norm``, in the layouts used (fresh vectors, rows of polygon arrays, broadcast normals), and
+    the in-order mean of four rows against ``a[:-1].mean(axis=0)``. Then whole tests against
+    ``utils.are_polygons_intersecting``, bit for bit, on rectangles near contact: rotated, parallel, touching,
+    1e-9 apart or overlapping.
     """
     from fractions import Fraction
 
@@ -1065,24 +1126,91 @@ def _probe_dot() -> bool:
         return float(Fraction(x) * Fraction(y) + Fraction(z))
 
     rng = np.random.default_rng(20240613)
-    tested = 0
-    polygon = np.zeros((5, 2))
-    while tested < 64:
+    left: list[np.ndarray] = []
+    right: list[np.ndarray] = []
+    while len(left) < 64:
         u = rng.normal(size=2) * 10.0 ** rng.uniform(-2, 4)
         v = rng.normal(size=2)
         plain = (0.0 + u[0] * v[0]) + u[1] * v[1]
-        if plain in (fused(u[1], v[1], u[0] * v[0]), fused(u[0], v[0], u[1] * v[1])):
-            continue
-        tested += 1
-        polygon[tested % 5] = u
-        results = (float(u.dot(v)), float(polygon[tested % 5].dot(v)), float(np.dot(u, v)))
-        if any(r != plain for r in results):
+        if len({plain, fused(u[1], v[1], u[0] * v[0]), fused(u[0], v[0], u[1] * v[1])}) == 3:
+            left.append(u)
+            right.append(v)
+    us, vs = np.array(left), np.array(right)
+    batched = np.matmul(us[:, None, :], vs[:, :, None])[:, 0, 0]
+    norms = np.sqrt(np.matmul(us[:, None, :], us[:, :, None])[:, 0, 0])
+    for k in range(len(us)):
+        if batched[k] != us[k].dot(vs[k]) or batched[k] != vs[k].dot(us[k]) or norms[k] != np.linalg.norm(us[k]):
             return False
-        if float(np.linalg.norm(u)) != math.sqrt((0.0 + u[0] * u[0]) + u[1] * u[1]):
+    # rows of (5, 2) arrays against broadcast normals, as in _polygon_tests
+    points, normals = us[:60].reshape(12, 5, 2), vs[:48].reshape(12, 4, 2)
+    broadcast = np.matmul(points[:, None, :, None, :], normals[:, :, None, :, None])[..., 0, 0]
+    for k, e, p in np.ndindex(*broadcast.shape):
+        if broadcast[k, e, p] != points[k, p].dot(normals[k, e]):
             return False
     rows = np.array([[1e16, 3.0], [1.0, 1e-8], [-1e16, -3.0], [1.0, 7.0], [5.0, 5.0]])
-    mean = rows[:-1].mean(axis=0).tolist()
-    return mean == [(((rows[0, c] + rows[1, c]) + rows[2, c]) + rows[3, c]) / 4 for c in (0, 1)]
+    if rows[:-1].mean(axis=0).tolist() != ((((rows[0] + rows[1]) + rows[2]) + rows[3]) / 4).tolist():
+        return False
+    return _probe_whole_tests(rng)
+
+
+def _probe_whole_tests(rng: np.random.Generator) -> bool:
+    """:func:`_polygon_tests` against ``utils.are_polygons_intersecting`` on near-contact pairs (see above)."""
+
+    class Box:
+        LENGTH, WIDTH = 5.0, 2.0
+
+        def __init__(self, x: float, y: float, heading: float) -> None:
+            self.position = np.array((x, y))
+            self.heading = heading
+
+    boxes = []
+    for k in range(48):
+        x, y, heading = rng.uniform(0, 2000), rng.uniform(-2, 14), rng.normal(0, 0.3) if k % 3 else 0.0
+        other = heading if k % 2 else heading + rng.normal(0, 0.2)
+        # centres along the first box's axis at about a length apart: touching, 1e-9 apart, overlapping
+        gap = (0.0, 1e-9, -1e-9, 0.3, -0.3, rng.normal(0, 1))[k % 6]
+        step = Box.LENGTH + gap
+        boxes.append((Box(x, y, heading), Box(x + step * np.cos(heading), y + step * np.sin(heading), other)))
+    polygons = np.array([RoadObject.polygon(box) for pair in boxes for box in pair])
+    displacements = rng.normal(0, 2, size=(len(polygons), 2)) * (rng.random((len(polygons), 1)) < 0.7)
+    pairs = np.arange(len(polygons)).reshape(-1, 2)
+    result = _polygon_tests(polygons, displacements, pairs)
+    if result is None:
+        return False
+    intersecting, will_intersect, translations = result
+    outcomes = set()
+    for k, (i, j) in enumerate(pairs.tolist()):
+        stock = utils.are_polygons_intersecting(polygons[i], polygons[j], displacements[i], displacements[j])
+        outcomes.add(stock[:2])
+        if (bool(intersecting[k]), bool(will_intersect[k])) != stock[:2]:
+            return False
+        if stock[1] and translations[k].tobytes() != stock[2].tobytes():
+            return False
+    return len(outcomes) == 3
+
+
+def _probe_polygons() -> bool:
+    """Whether :func:`_polygons` equals ``RoadObject.polygon()`` bit for bit here, on entities of several sizes,
+    headings (zero, right angles, random) and positions."""
+    rng = np.random.default_rng(20240614)
+
+    class Box:
+        def __init__(self, length: float, width: float, heading: float) -> None:
+            self.LENGTH, self.WIDTH = length, width
+            self.position = np.array((rng.uniform(-10, 5000), rng.uniform(-5, 20)))
+            self.heading = heading
+
+    headings = [0.0, np.pi / 2, -np.pi / 2, np.pi, 1e-12, *rng.normal(0, 1, size=59)]
+    boxes = [Box(*[(5.0, 2.0), (2.0, 2.0), (4.5, 1.8)][k % 3], h) for k, h in enumerate(headings)]
+    stock = np.array([RoadObject.polygon(box) for box in boxes])
+    ours = _polygons(
+        np.array([box.position for box in boxes]),
+        np.array([np.cos(box.heading) for box in boxes]),
+        np.array([np.sin(box.heading) for box in boxes]),
+        np.array([box.LENGTH for box in boxes]),
+        np.array([box.WIDTH for box in boxes]),
+    )
+    return stock.dtype == ours.dtype and stock.shape == ours.shape and stock.tobytes() == ours.tobytes()
 
 
 class _ResetHook:
