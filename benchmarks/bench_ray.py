@@ -1,9 +1,10 @@
-"""Benchmark matrix on a local Ray cluster: 2 CPUs over 1 beside the local pool's 2 workers over 1, and Ray's
-per-cell overhead, measured side by side in one run.
+"""Benchmark matrix on a local Ray cluster: 2 cells at a time over 1 beside the local pool's 2 workers over 1, and
+Ray's per-cell overhead, measured side by side in one run.
 
 Scaling: the same IDQN cells (short paper-setup budget, one seed per cell) through ``python -m ind_sb3.benchmark``
-with the local pool (1 and 2 workers) and with ``--ray`` on a local head offering 1 and 2 CPUs; every run has its
-own empty leaderboard, and all four must hold the same scores (placement changes nothing). Overhead: cells that
+with the local pool (1 and 2 workers) and with ``--ray`` on a local 2-CPU head, cells reserving 2 CPUs (one at a
+time) and 1 CPU (two at a time); every run has its own empty leaderboard, and all four must hold the same scores
+(placement changes nothing). Overhead: cells that
 cost almost nothing (the ``idle`` baseline, one evaluation episode each) on one local worker vs one Ray CPU; the
 difference per cell is what Ray adds (task submission, pickling the cell and its returned run folder, the
 driver writing it). Needs ``pip install -e ".[ray]"``.
@@ -62,23 +63,22 @@ def main(argv: list[str] | None = None) -> None:
                 root, label, config, "idqn", args.cells, "--workers", str(workers), **matrix
             )
         overhead_local, _ = run(root, "free-pool", config, "idle", args.trivial_cells, "--workers", "1", **trivial)
-        for cpus in (1, 2):
-            with LocalHead(num_cpus=cpus) as head:
+        # One head with 2 CPUs: a cell reserving both runs one at a time (1 worker), reserving one runs two at a
+        # time. (One process keeps the token of the first cluster it connected to, so one head serves all runs.)
+        with LocalHead(num_cpus=2) as head:
+            for cpus, per_cell in ((1, "2"), (2, "1")):
                 label = f"ray{cpus}"
-                walls[label], boards[label] = run(
-                    root, label, config, "idqn", args.cells, "--ray", head.address, **matrix
-                )
-                if cpus == 1:
-                    overhead_ray, _ = run(
-                        root, "free-ray", config, "idle", args.trivial_cells, "--ray", head.address, **trivial
-                    )
+                backend = ("--ray", head.address, "--cpus-per-cell", per_cell)
+                walls[label], boards[label] = run(root, label, config, "idqn", args.cells, *backend, **matrix)
+            backend = ("--ray", head.address, "--cpus-per-cell", "2")
+            overhead_ray, _ = run(root, "free-ray", config, "idle", args.trivial_cells, *backend, **trivial)
     scores = [board["score"].tolist() for board in boards.values()]
     same = all(s == scores[0] for s in scores)
     print(f"benchmark matrix: {args.cells} IDQN cells of {args.episodes} paper-setup episodes (+5 eval episodes)")
     for label, wall in walls.items():
         print(f"  {label:<6}: {wall:7.1f} s")
     print(f"  local pool, 2 workers / 1 worker: {walls['pool1'] / walls['pool2']:.2f}x (ideal 2.00x on 2 cores)")
-    print(f"  Ray,        2 CPUs / 1 CPU     : {walls['ray1'] / walls['ray2']:.2f}x (ideal 2.00x on 2 cores)")
+    print(f"  Ray, 2 cells at a time / 1     : {walls['ray1'] / walls['ray2']:.2f}x (ideal 2.00x on 2 cores)")
     print(f"  Ray 2 CPUs over local pool 2 workers (wall): {walls['pool2'] / walls['ray2']:.2f}x")
     print(f"  same leaderboard scores on all four: {'yes' if same else 'NO'}")
     per_cell = (overhead_ray - overhead_local) / args.trivial_cells
