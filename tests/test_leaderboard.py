@@ -729,9 +729,11 @@ def test_cli_on_the_issue_board_keeps_rankings_and_existing_plots(tmp_path: Path
     curves.write_bytes(b"the committed learning curves")
     intervals.write_bytes(b"the committed score intervals")
 
+    committed = to_markdown(summarize(read_leaderboard(PROJECT_ROOT / "leaderboards" / "paper.csv"), reps=300))
+    (idqn_row,) = [line for line in committed.splitlines() if "| idqn |" in line]
     assert main([str(board), "--reps", "300", "--runs"]) == 0
     out, err = capsys.readouterr()
-    assert "| idqn | 3 | 16.2 [15.9, 16.9] |" in out  # the 1000-episode ranking is unchanged
+    assert idqn_row in out  # the 1000-episode ranking is unchanged by the quick row
     assert "| idqn | 1 | 3.5 [3.5, 3.5] |" in out  # the quick run has a ranking of its own
     assert "2 separate rankings" in out
     assert "| idqn | 0 | 3 episodes |" in out and "| idqn | 0 | 1000 episodes |" in out  # per-run table
