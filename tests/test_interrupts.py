@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -20,6 +18,8 @@ from ind_sb3.coordinator import Progress
 from ind_sb3.metrics import EpisodeRecord
 from ind_sb3.run_folder import RunFolder
 from ind_sb3.training import TrainResult
+
+from .conftest import start_run_until_episodes
 
 TINY = ["--set", "env.vehicles_count=5", "--set", "env.duration=6", "--set", "dqn.learning_starts=10", "--no-progress"]
 
@@ -111,21 +111,7 @@ def test_repeated_ctrl_c_lets_the_run_finish_its_save(tmp_path, presses):
     ignored.
     """
     out = tmp_path / "runs"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "ind_sb3.run", *TINY, "--episodes", "10000", "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 120
-    episodes = None
-    while time.monotonic() < deadline and proc.poll() is None:
-        found = list(out.glob("*/episodes.csv"))
-        if found and len(found[0].read_text().splitlines()) > 3 * 3:
-            episodes = found[0]
-            break
-        time.sleep(0.2)
-    assert episodes is not None, proc.communicate()
+    proc, episodes = start_run_until_episodes(out, TINY)
     folder = episodes.parent
     sent = 0
     while sent < presses and proc.poll() is None and not (folder / "summary.yaml").exists():

@@ -14,6 +14,8 @@ from stable_baselines3 import DQN, PPO
 
 from ind_sb3.run import main
 
+from .conftest import start_run_until_episodes
+
 TINY = [
     "--set",
     "env.vehicles_count=5",
@@ -207,24 +209,9 @@ def test_edited_derived_agents_block_is_rejected(tmp_path, capsys):
 def test_ctrl_c_keeps_the_models_and_episodes_trained_so_far(tmp_path):
     """SIGINT mid-training (it lands inside whichever model's learn() is running): exit 130, nothing lost."""
     import signal
-    import time
 
     out = tmp_path / "runs"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "ind_sb3.run", *TINY, "--episodes", "10000", "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 120
-    episodes = None
-    while time.monotonic() < deadline and proc.poll() is None:
-        found = list(out.glob("*/episodes.csv"))
-        if found and len(found[0].read_text().splitlines()) > 3 * 3:  # header + 3 agents x 3 episodes
-            episodes = found[0]
-            break
-        time.sleep(0.2)
-    assert episodes is not None, proc.communicate()
+    proc, episodes = start_run_until_episodes(out, TINY)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
