@@ -174,6 +174,11 @@ def test_two_workers_share_one_study_and_budget(config, study_name, tmp_path):
     assert sorted(int(line.split()[1]) for line in done) == [0, 1, 2, 3]  # each trial reported once
 
 
+# Long enough that the trial is still running when the test kills its worker, even on a fast idle machine (24
+# episodes once finished within the test's polling).
+KILLED_TRIAL_EPISODES = 200
+
+
 def test_killed_worker_trial_is_failed_by_heartbeat_and_retried(config, study_name, tmp_path):
     args = tune_args(
         config,
@@ -182,7 +187,7 @@ def test_killed_worker_trial_is_failed_by_heartbeat_and_retried(config, study_na
         "--trials",
         "1",
         "--episodes",
-        "24",
+        str(KILLED_TRIAL_EPISODES),
         "--heartbeat",
         "1",
         "--grace-period",
@@ -197,7 +202,7 @@ def test_killed_worker_trial_is_failed_by_heartbeat_and_retried(config, study_na
             time.sleep(0.2)
             with contextlib.suppress(KeyError):  # the worker has not created the study yet
                 running = load(study_name).get_trials(states=(TrialState.RUNNING,))
-        time.sleep(0.5)  # well inside the trial, which takes seconds
+        time.sleep(0.5)  # past the trial's first heartbeat, well before its end (it takes many seconds)
     finally:
         worker.send_signal(signal.SIGKILL)
         worker.communicate()
@@ -211,7 +216,7 @@ def test_killed_worker_trial_is_failed_by_heartbeat_and_retried(config, study_na
     retried = RetryHeartbeatStaleTrialCallback.retried_trial_number
     (retry,) = [t for t in trials if retried(t) == killed.number]
     assert retry.state == TrialState.COMPLETE and retry.params == trials[killed.number].params
-    assert retry.user_attrs["train_episodes"] == 24
+    assert retry.user_attrs["train_episodes"] == KILLED_TRIAL_EPISODES
     assert len(trials) == 2  # the killed trial and its retry: the budget of 1 finished trial is met
 
 
