@@ -36,7 +36,7 @@ from pathlib import Path
 
 #: (function name, path suffix of its file, part). A sample goes to the deepest frame of its stack listed here.
 PARTS: tuple[tuple[str, str, str], ...] = (
-    # our env (ind_sb3/env.py) and highway-env's
+    # our env (ind_sb3/env.py, its scenario) and highway-env's
     ("step", "ind_sb3/env.py", "env: our step overhead (actions, distances, bookkeeping)"),
     ("reset", "ind_sb3/env.py", "env: reset (highway-env spawns traffic)"),
     ("_observe", "ind_sb3/env.py", "env: observation"),
@@ -44,7 +44,9 @@ PARTS: tuple[tuple[str, str, str], ...] = (
     ("_is_terminated", "highway_env/envs/highway_env.py", "env: rewards, terminations, infos"),
     ("_is_truncated", "highway_env/envs/highway_env.py", "env: rewards, terminations, infos"),
     ("_agent_info", "ind_sb3/env.py", "env: rewards, terminations, infos"),
-    ("_as_ego", "ind_sb3/env.py", "env: rewards, terminations, infos"),
+    ("as_ego", "ind_sb3/scenarios/base.py", "env: rewards, terminations, infos"),
+    ("agent_reward", "ind_sb3/scenarios/base.py", "env: rewards, terminations, infos"),
+    ("agent_terminated", "ind_sb3/scenarios/base.py", "env: rewards, terminations, infos"),
     ("_simulate", "highway_env/envs/common/abstract.py", "sim: other (frame loop, action types)"),
     ("act", "highway_env/envs/common/action.py", "sim: vehicle act (IDM/MOBIL, lane control)"),
     ("act", "ind_sb3/fast_sim.py", "sim: vehicle act (IDM/MOBIL, lane control)"),

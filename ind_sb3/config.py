@@ -10,7 +10,6 @@ import contextlib
 import copy
 import dataclasses
 import difflib
-import inspect
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -21,23 +20,6 @@ import yaml
 class ConfigError(ValueError):
     """A user-facing configuration mistake; its message is one line meant for the terminal."""
 
-
-#: The paper's setup (Abi Hana, "Multi-Agent RL Benchmark on Highway Environment"): 3 autonomous vehicles among
-#: 10 human-driven ones at density 5, Kinematics observation with the heading feature, discrete meta-actions.
-#: ``observation`` and ``action`` are the *per-agent* highway-env configs; the env wraps them in highway-env's
-#: MultiAgentObservation / MultiAgentAction.
-DEFAULT_ENV_CONFIG: dict[str, Any] = {
-    "controlled_vehicles": 3,
-    "vehicles_count": 10,
-    "vehicles_density": 5,
-    "observation": {
-        "type": "Kinematics",
-        "features": ["presence", "x", "y", "vx", "vy", "cos_h"],
-    },
-    "action": {"type": "DiscreteMetaAction"},
-}
-
-SUPPORTED_ENV_IDS = ("highway-v0", "highway-fast-v0")
 
 #: Run seeds stay below this; env seeds from it upwards are evaluation scenes (see ind_sb3.evaluate).
 TRAINING_SEED_LIMIT = 1_000_000
@@ -62,89 +44,18 @@ def deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, 
     return merged
 
 
-def _env_class(env_id: str) -> Any:
-    import gymnasium
-    import highway_env  # noqa: F401  (registers the highway-env ids)
+def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
+    """The full, checked env config of ``env_id``: :func:`ind_sb3.scenarios.validate_env_config`."""
+    from ind_sb3.scenarios import validate_env_config as validate
 
-    if env_id not in SUPPORTED_ENV_IDS:
-        raise ConfigError(
-            f"unknown env id {env_id!r}{closest(env_id, SUPPORTED_ENV_IDS)}; accepted: " + ", ".join(SUPPORTED_ENV_IDS)
-        )
-    entry_point = gymnasium.spec(env_id).entry_point
-    module_name, class_name = str(entry_point).split(":")
-    module = __import__(module_name, fromlist=[class_name])
-    return getattr(module, class_name)
+    return validate(env_id, config)
 
 
-def _check_keys(given: Mapping[str, Any], accepted: Iterable[str], where: str) -> None:
+def check_keys(given: Mapping[str, Any], accepted: Iterable[str], where: str) -> None:
     accepted = sorted(accepted)
     for key in given:
         if key not in accepted:
             raise ConfigError(f"unknown {where} key {key!r}{closest(key, accepted)}; accepted: " + ", ".join(accepted))
-
-
-def _init_params(cls: type) -> set[str]:
-    params: set[str] = set()
-    for klass in cls.__mro__:
-        if "__init__" in vars(klass):
-            params |= {
-                p for p in inspect.signature(vars(klass)["__init__"]).parameters if p not in ("self", "env", "kwargs")
-            }
-    return params
-
-
-def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
-    """Merge ``config`` over :data:`DEFAULT_ENV_CONFIG` and reject unknown keys with the closest valid ones.
-
-    highway-env itself silently ignores unknown keys, so a typo such as ``vehicle_density`` would otherwise run
-    the default traffic without a word.
-
-    :param env_id: a supported highway-env id
-    :param config: highway-env config deltas (``observation`` / ``action`` are per-agent configs)
-    :return: the full highway-env config (every key of the env's ``default_config()``)
-    """
-    from highway_env.envs.common.action import DiscreteMetaAction
-    from highway_env.envs.common.observation import KinematicObservation
-
-    from ind_sb3.observation import KINEMATICS_FEATURES
-
-    env_cls = _env_class(env_id)
-    _check_keys(config, env_cls.default_config(), f"{env_id} config")
-    merged = deep_merge(deep_merge(env_cls.default_config(), DEFAULT_ENV_CONFIG), config)
-    obs_cfg, act_cfg = merged["observation"], merged["action"]
-    if not isinstance(obs_cfg, Mapping) or obs_cfg.get("type") != "Kinematics":
-        raise ConfigError(
-            "observation.type must be 'Kinematics' (the per-agent observation; ind_sb3 wraps it for "
-            f"every agent), got {obs_cfg.get('type') if isinstance(obs_cfg, Mapping) else obs_cfg!r}"
-        )
-    if not isinstance(act_cfg, Mapping) or act_cfg.get("type") != "DiscreteMetaAction":
-        raise ConfigError(
-            "action.type must be 'DiscreteMetaAction' (the per-agent action; ind_sb3 wraps it for "
-            f"every agent), got {act_cfg.get('type') if isinstance(act_cfg, Mapping) else act_cfg!r}"
-        )
-    _check_keys(obs_cfg, _init_params(KinematicObservation) | {"type"}, "observation")
-    _check_keys(act_cfg, _init_params(DiscreteMetaAction) | {"type"}, "action")
-    unknown = set(obs_cfg.get("features", [])) - set(KINEMATICS_FEATURES)
-    if unknown:
-        name = sorted(unknown)[0]
-        raise ConfigError(
-            f"unknown observation feature {name!r}{closest(name, KINEMATICS_FEATURES)}; accepted: "
-            + ", ".join(KINEMATICS_FEATURES)
-        )
-    n = merged["controlled_vehicles"]
-    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-        raise ConfigError(f"controlled_vehicles (agents) must be an integer >= 1, got {n!r}")
-    for key in ("vehicles_count", "duration", "lanes_count"):
-        value = merged.get(key)
-        if (
-            not isinstance(value, int | float)
-            or isinstance(value, bool)
-            or value < (0 if key == "vehicles_count" else 1)
-        ):
-            raise ConfigError(f"{key} must be a number >= {0 if key == 'vehicles_count' else 1}, got {value!r}")
-    if not isinstance(merged["vehicles_density"], int | float) or merged["vehicles_density"] <= 0:
-        raise ConfigError(f"vehicles_density must be a number > 0, got {merged['vehicles_density']!r}")
-    return merged
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -159,9 +70,9 @@ class ExperimentConfig:
     name: str = "default"
     """Experiment name: names run folders and the leaderboard file."""
     env_id: str = "highway-v0"
-    """A highway-env id whose reward is highway-env's HighwayEnv reward."""
+    """A highway-env id of a registered scenario (:data:`ind_sb3.scenarios.SCENARIOS`)."""
     env: dict[str, Any] = dataclasses.field(default_factory=dict)
-    """highway-env config deltas over :data:`DEFAULT_ENV_CONFIG` (``observation`` / ``action`` merged per key)."""
+    """highway-env config deltas over the scenario's defaults (``observation`` / ``action`` merged per key)."""
     algo: list[str] = dataclasses.field(default_factory=lambda: ["dqn"])
     """One algorithm per agent (a single name applies to every agent)."""
     episodes: int | None = None
@@ -326,7 +237,7 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
     """
     from ind_sb3.agents import ALGORITHMS, validate_hyperparams
 
-    _check_keys(data, EXPERIMENT_KEYS, "experiment")
+    check_keys(data, EXPERIMENT_KEYS, "experiment")
     exp = ExperimentConfig()
     exp.name = str(data.get("name", exp.name))
     exp.tag = str(data.get("tag") or "")

@@ -1,15 +1,15 @@
 """highway-env with several controlled vehicles as a PettingZoo ``ParallelEnv`` with per-agent rewards.
 
-highway-env's ``highway-v0`` computes reward, termination and info for controlled vehicle 0 only. This env steps
-the same simulation but evaluates highway-env's *own* ``_reward`` / ``_rewards`` / ``_is_terminated`` once per
-agent, with that agent's vehicle in the ego slot, so every agent gets exactly the formula (coefficients,
-normalisation, on-road factor) highway-env gives vehicle 0.
+highway-env's scenarios compute reward, termination and info for controlled vehicle 0 only (or, on the
+intersection, their mean over the controlled vehicles). This env steps the same simulation but asks the id's
+:class:`~ind_sb3.scenarios.base.Scenario` for each agent's own reward, termination and success, computed with
+highway-env's formulas for that agent's vehicle; the scenario also spawns N controlled vehicles where
+highway-env spawns one, and does what the scenario's own ``step`` does besides the simulation.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar, cast
 
 import gymnasium
@@ -17,7 +17,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ind_sb3.config import validate_env_config
+from ind_sb3.scenarios import scenario_class, validate_env_config
+from ind_sb3.scenarios.base import Scenario
 
 AgentID = str
 
@@ -38,13 +39,14 @@ def highway_config(env_config: Mapping[str, Any]) -> dict[str, Any]:
 class HighwayMultiAgentEnv(ParallelEnv):
     """Several learning vehicles on one highway-env road, each with its own reward and termination.
 
-    An agent is done when its vehicle crashes (or leaves the road with ``offroad_terminal``); every agent still
-    driving is truncated at the time limit; the shared episode ends when every agent is done. A finished agent
-    leaves :attr:`agents`, while its vehicle stays in the simulation (highway-env brakes a crashed vehicle to a
-    stop, an obstacle for the others).
+    An agent is done when its scenario says so (a crash; on some scenarios an arrival; leaving the road with
+    ``offroad_terminal``); every agent still driving is truncated at the time limit; the shared episode ends when
+    every agent is done. A finished agent leaves :attr:`agents`, while its vehicle stays in the simulation
+    (highway-env brakes a crashed vehicle to a stop, an obstacle for the others). The info of an agent's last
+    step says whether its episode was a ``success`` (the scenario's :attr:`~ind_sb3.scenarios.base.Scenario.success`).
 
-    :param env_id: a supported highway-env id
-    :param config: full env config, as returned by :func:`ind_sb3.config.validate_env_config`
+    :param env_id: a highway-env id of a registered scenario (:data:`ind_sb3.scenarios.SCENARIOS`)
+    :param config: full env config, as returned by :func:`ind_sb3.scenarios.validate_env_config`
     :param render_mode: None or ``"rgb_array"``
     :param fast_observation: compute the Kinematics observation with ind_sb3's vectorised observer (identical
         values, several times faster); False uses highway-env's own pandas implementation
@@ -73,6 +75,9 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self.render_mode = render_mode
         stock = gymnasium.make(env_id, config=highway_config(config), render_mode=render_mode)
         self.core: Any = cast(Any, stock).unwrapped
+        #: The per-agent signals of this env id's scenario.
+        self.scenario: Scenario = scenario_class(env_id)(self.core)
+        self.scenario.prepare()
         if fast_simulation:
             from ind_sb3 import fast_sim
 
@@ -85,7 +90,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         act_space = self.core.action_space[0]
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
         self.action_spaces = {a: act_space for a in self.possible_agents}
-        self._idle_action = self.core.action_type.agents_action_types[0].actions_indexes["IDLE"]
+        self._idle_action = self.scenario.idle_action()
         self._observer = None
         if fast_observation:
             from ind_sb3.observation import KinematicsObserver
@@ -156,7 +161,8 @@ class HighwayMultiAgentEnv(ParallelEnv):
     def step(self, actions: Mapping[AgentID, Any]) -> tuple[dict, dict, dict, dict, dict]:
         core = self.core
         joint = tuple(
-            int(actions[a]) if a in actions and a in self.agents else self._idle_action for a in self.possible_agents
+            self._action(actions[a]) if a in actions and a in self.agents else self._idle_action
+            for a in self.possible_agents
         )
         before = np.array([v.position for v in core.controlled_vehicles], dtype=float)
         # AbstractEnv.step without its own observation/reward/info, which would be computed for vehicle 0 only
@@ -168,33 +174,29 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._distance += np.linalg.norm(after - before, axis=1)
 
         observations = self._observe()
-        truncated_now = bool(core._is_truncated())
+        scenario = self.scenario
+        truncated_now = scenario.truncated()
         obs, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
         for agent in self.agents:
             i = self._index[agent]
-            with self._as_ego(i):
-                reward = float(core._reward(joint[i]))
-                terminated = bool(core._is_terminated())
+            reward = scenario.agent_reward(i, joint[i])
+            terminated = scenario.agent_terminated(i)
             obs[agent] = observations[i]
             rewards[agent] = reward
             terminations[agent] = terminated
             truncations[agent] = truncated_now and not terminated
             infos[agent] = self._agent_info(i)
+            if terminated or truncations[agent]:
+                infos[agent]["success"] = scenario.agent_succeeded(i, terminated, truncations[agent])
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
+        scenario.after_step()
         return obs, rewards, terminations, truncations, infos
 
-    @contextmanager
-    def _as_ego(self, index: int) -> Iterator[None]:
-        """Put controlled vehicle ``index`` in highway-env's ego slot (``env.vehicle``) for the duration."""
-        vehicles = self.core.controlled_vehicles
-        if index == 0:
-            yield
-            return
-        vehicles[0], vehicles[index] = vehicles[index], vehicles[0]
-        try:
-            yield
-        finally:
-            vehicles[0], vehicles[index] = vehicles[index], vehicles[0]
+    def _action(self, action: Any) -> Any:
+        """One agent's action as highway-env's action type takes it (an int for discrete action spaces)."""
+        if isinstance(self.action_spaces[self.possible_agents[0]], spaces.Discrete):
+            return int(action)
+        return np.asarray(action, dtype=np.float32)
 
     def _agent_info(self, index: int) -> dict[str, Any]:
         vehicle = self.core.controlled_vehicles[index]
@@ -211,15 +213,18 @@ class HighwayMultiAgentEnv(ParallelEnv):
             "lane": int(vehicle.lane_index[2]),
             "right_lane": int(vehicle.lane_index[2]) == len(lanes) - 1,
             "on_road": bool(vehicle.on_road),
+            **self.scenario.agent_info(index),
         }
 
-    def replace_controlled_vehicles(self, factory: Callable[[Any], Any]) -> None:
+    def replace_controlled_vehicles(self, factory: Callable[[Any], Any] | None = None) -> None:
         """Swap every controlled vehicle for ``factory(vehicle)`` (same state, other driver), after a reset.
 
-        The new vehicles take the old ones' places on the road, in ``controlled_vehicles`` and in the
-        observation and action types, so rewards and observations follow them.
+        ``factory`` defaults to the scenario's rule-based (IDM/MOBIL) driver. The new vehicles take the old ones'
+        places on the road, in ``controlled_vehicles`` and in the observation and action types, so rewards and
+        observations follow them.
         """
         core = self.core
+        factory = factory or self.scenario.rule_based_vehicle
         for i, old in enumerate(core.controlled_vehicles):
             new = factory(old)
             core.road.vehicles[core.road.vehicles.index(old)] = new
@@ -250,12 +255,13 @@ def make_env(
     fast_observation: bool = True,
     fast_simulation: bool = True,
 ) -> HighwayMultiAgentEnv:
-    """Build the multi-agent highway env, the paper's setup by default.
+    """Build the multi-agent env of a highway-env id, the paper's setup by default.
 
-    :param env_id: ``highway-v0`` (default) or ``highway-fast-v0``
-    :param config: highway-env config merged over the defaults (3 agents, 10 vehicles, density 5, Kinematics
-        with ``cos_h``, DiscreteMetaAction); nested ``observation`` / ``action`` dicts are merged per key and
-        unknown keys are rejected with the closest valid ones
+    :param env_id: an id of a registered scenario (:func:`ind_sb3.scenarios.env_ids`): ``highway-v0`` (default),
+        ``highway-fast-v0``, ...
+    :param config: highway-env config merged over the scenario's defaults (highway: 3 agents, 10 vehicles,
+        density 5, Kinematics with ``cos_h``, DiscreteMetaAction); nested ``observation`` / ``action`` dicts are
+        merged per key and unknown keys are rejected with the closest valid ones
     :param render_mode: None or ``"rgb_array"``
     :param fast_observation: use ind_sb3's vectorised Kinematics observation (identical values)
     :param fast_simulation: use ind_sb3's faster simulation step (bit-identical trajectories)

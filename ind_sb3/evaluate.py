@@ -128,28 +128,19 @@ class RandomPolicy:
 class IDMPolicy:
     """highway-env's rule-based driver: IDM (longitudinal) + MOBIL (lane changes) drives every controlled vehicle.
 
-    At each reset every controlled vehicle is replaced by highway-env's ``IDMVehicle`` in the same state, with
-    the top speed of the discrete meta-actions (the reward's full speed) as its desired speed; it then drives
-    itself inside the simulation and the meta-actions passed to it are ignored.
+    At each reset every controlled vehicle is replaced by the scenario's rule-based vehicle in the same state
+    (:meth:`ind_sb3.scenarios.base.Scenario.rule_based_vehicle`; on highway, ``IDMVehicle`` with the top speed of
+    the discrete meta-actions, the reward's full speed, as its desired speed); it then drives itself inside the
+    simulation and the actions passed to it are ignored.
     """
 
     name = "idm"
 
     def reset(self, env: HighwayMultiAgentEnv) -> None:
-        from highway_env.vehicle.behavior import IDMVehicle
-
-        top_speed = float(np.max(env.core.action_type.agents_action_types[0].target_speeds))
-
-        def to_idm(vehicle: Any) -> Any:
-            idm = IDMVehicle.create_from(vehicle)
-            idm.target_speed = top_speed
-            return idm
-
-        env.replace_controlled_vehicles(to_idm)
+        env.replace_controlled_vehicles()  # the scenario's rule-based driver
 
     def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
-        idle = env.core.action_type.agents_action_types[0].actions_indexes["IDLE"]
-        return dict.fromkeys(observations, int(idle))
+        return dict.fromkeys(observations, env.scenario.idle_action())
 
 
 BASELINES: dict[str, Callable[[int], Policy]] = {

@@ -1,0 +1,107 @@
+"""The scenario registry: every highway-env traffic situation ind_sb3 drives, one module each.
+
+:data:`SCENARIOS` maps a scenario name to its :class:`~ind_sb3.scenarios.base.Scenario` class;
+:func:`scenario_class` finds the scenario of a highway-env id; :func:`validate_env_config` builds and checks the
+full env config of an id. See :mod:`ind_sb3.scenarios.base` for what a scenario defines.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Mapping
+from typing import Any
+
+from ind_sb3.config import ConfigError, check_keys, closest, deep_merge
+from ind_sb3.scenarios.base import Scenario
+from ind_sb3.scenarios.highway import HighwayScenario
+
+__all__ = ["SCENARIOS", "Scenario", "env_ids", "scenario_class", "validate_env_config"]
+
+#: name -> scenario class; adding a scenario is one module and one entry here.
+SCENARIOS: dict[str, type[Scenario]] = {cls.name: cls for cls in (HighwayScenario,)}
+
+
+def env_ids() -> tuple[str, ...]:
+    """Every highway-env id some scenario drives, in registry order."""
+    return tuple(env_id for cls in SCENARIOS.values() for env_id in cls.env_ids)
+
+
+def scenario_class(env_id: str) -> type[Scenario]:
+    """The scenario that drives ``env_id``; :class:`ConfigError` naming the accepted ids otherwise."""
+    for cls in SCENARIOS.values():
+        if env_id in cls.env_ids:
+            return cls
+    accepted = env_ids()
+    raise ConfigError(f"unknown env id {env_id!r}{closest(env_id, accepted)}; accepted: " + ", ".join(accepted))
+
+
+def _env_class(env_id: str) -> Any:
+    import gymnasium
+    import highway_env  # noqa: F401  (registers the highway-env ids)
+
+    entry_point = gymnasium.spec(env_id).entry_point
+    module_name, class_name = str(entry_point).split(":")
+    module = __import__(module_name, fromlist=[class_name])
+    return getattr(module, class_name)
+
+
+def _init_params(cls: type) -> set[str]:
+    params: set[str] = set()
+    for klass in cls.__mro__:
+        if "__init__" in vars(klass):
+            params |= {
+                p for p in inspect.signature(vars(klass)["__init__"]).parameters if p not in ("self", "env", "kwargs")
+            }
+    return params
+
+
+def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
+    """Merge ``config`` over the scenario's defaults and reject unknown keys with the closest valid ones.
+
+    highway-env itself silently ignores unknown keys, so a typo such as ``vehicle_density`` would otherwise run
+    the default traffic without a word.
+
+    :param env_id: a highway-env id of a registered scenario
+    :param config: highway-env config deltas (``observation`` / ``action`` are per-agent configs)
+    :return: the full highway-env config (every key of the env's ``default_config()``)
+    """
+    from highway_env.envs.common import action as action_module
+    from highway_env.envs.common.observation import KinematicObservation
+
+    from ind_sb3.observation import KINEMATICS_FEATURES
+
+    scenario = scenario_class(env_id)
+    env_cls = _env_class(env_id)
+    check_keys(config, env_cls.default_config(), f"{env_id} config")
+    # The id's own per-agent observation/action defaults apply only if the scenario keeps their type.
+    merged = deep_merge(deep_merge(env_cls.default_config(), scenario.default_config), config)
+    obs_cfg, act_cfg = merged["observation"], merged["action"]
+    if not isinstance(obs_cfg, Mapping) or obs_cfg.get("type") != "Kinematics":
+        raise ConfigError(
+            "observation.type must be 'Kinematics' (the per-agent observation; ind_sb3 wraps it for "
+            f"every agent), got {obs_cfg.get('type') if isinstance(obs_cfg, Mapping) else obs_cfg!r}"
+        )
+    act_type = act_cfg.get("type") if isinstance(act_cfg, Mapping) else act_cfg
+    if act_type not in scenario.action_types:
+        raise ConfigError(
+            f"action.type must be {' or '.join(repr(t) for t in scenario.action_types)} on {env_id} (the "
+            f"per-agent action; ind_sb3 wraps it for every agent), got {act_type!r}"
+        )
+    action_class = getattr(action_module, str(act_type))
+    check_keys(obs_cfg, _init_params(KinematicObservation) | {"type"}, "observation")
+    check_keys(act_cfg, _init_params(action_class) | {"type"}, "action")
+    unknown = set(obs_cfg.get("features", [])) - set(KINEMATICS_FEATURES)
+    if unknown:
+        name = sorted(unknown)[0]
+        raise ConfigError(
+            f"unknown observation feature {name!r}{closest(name, KINEMATICS_FEATURES)}; accepted: "
+            + ", ".join(KINEMATICS_FEATURES)
+        )
+    n = merged["controlled_vehicles"]
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        raise ConfigError(f"controlled_vehicles (agents) must be an integer >= 1, got {n!r}")
+    duration = merged.get("duration")
+    if not isinstance(duration, int | float) or isinstance(duration, bool) or duration < 1:
+        raise ConfigError(f"duration must be a number >= 1, got {duration!r}")
+    scenario.validate(merged)
+    return merged
