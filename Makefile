@@ -15,8 +15,8 @@ slow:
 	$(PY) -m pytest -m slow
 
 lint:
-	$(PY) -m ruff check ind_sb3 tests benchmarks tuning
-	$(PY) -m ruff format --check ind_sb3 tests benchmarks tuning
+	$(PY) -m ruff check ind_sb3 tests benchmarks
+	$(PY) -m ruff format --check ind_sb3 tests benchmarks
 
 type:
 	$(PY) -m mypy

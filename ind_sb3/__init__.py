@@ -3,12 +3,13 @@
 The public API, importable from the package (``from ind_sb3 import make_env``)::
 
     make_env, HighwayMultiAgentEnv        the per-agent highway ParallelEnv (ind_sb3.env)
+    SCENARIOS                             the scenario registry: highway-env situations (ind_sb3.scenarios)
     ExperimentConfig, load_experiment,    experiments: YAML, --set overrides, validation (ind_sb3.config)
     DEFAULT_EXPERIMENT, ConfigError
     train, TrainResult, check_buildable   training one model per agent (ind_sb3.training)
     Coordinator, AgentVecEnv              the round-robin coordinator and each model's VecEnv (ind_sb3.coordinator)
-    ALGORITHMS, DEFAULT_HYPERPARAMS,      the algorithm registry and its defaults (ind_sb3.agents)
-    build_model
+    ALGORITHMS                            the algorithm registry (ind_sb3.algorithms)
+    DEFAULT_HYPERPARAMS, build_model      per-agent SB3 models: defaults and building (ind_sb3.agents)
     KinematicsCNN                         the paper's CNN features extractor (ind_sb3.features)
     evaluate_run_dir, evaluate_baseline,  held-out evaluation (ind_sb3.evaluate)
     BASELINES
@@ -35,7 +36,8 @@ _EXPORTS: dict[str, str] = {
     "check_buildable": "ind_sb3.training",
     "Coordinator": "ind_sb3.coordinator",
     "AgentVecEnv": "ind_sb3.coordinator",
-    "ALGORITHMS": "ind_sb3.agents",
+    "SCENARIOS": "ind_sb3.scenarios",
+    "ALGORITHMS": "ind_sb3.algorithms",
     "DEFAULT_HYPERPARAMS": "ind_sb3.agents",
     "build_model": "ind_sb3.agents",
     "KinematicsCNN": "ind_sb3.features",
@@ -49,6 +51,7 @@ __all__ = [
     "BASELINES",
     "DEFAULT_EXPERIMENT",
     "DEFAULT_HYPERPARAMS",
+    "SCENARIOS",
     "AgentVecEnv",
     "ConfigError",
     "Coordinator",
@@ -66,12 +69,14 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from ind_sb3.agents import ALGORITHMS, DEFAULT_HYPERPARAMS, build_model
+    from ind_sb3.agents import DEFAULT_HYPERPARAMS, build_model
+    from ind_sb3.algorithms import ALGORITHMS
     from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, load_experiment
     from ind_sb3.coordinator import AgentVecEnv, Coordinator
     from ind_sb3.env import HighwayMultiAgentEnv, make_env
     from ind_sb3.evaluate import BASELINES, evaluate_baseline, evaluate_run_dir
     from ind_sb3.features import KinematicsCNN
+    from ind_sb3.scenarios import SCENARIOS
     from ind_sb3.training import TrainResult, check_buildable, train
 
 

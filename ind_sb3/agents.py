@@ -1,7 +1,7 @@
-"""One Stable-Baselines3 model per agent: the algorithm registry, default hyperparameters and their validation.
+"""One Stable-Baselines3 model per agent: hyperparameter resolution, validation and model building.
 
-Adding an algorithm is one entry in :data:`ALGORITHMS` and one in :data:`DEFAULT_HYPERPARAMS`: the coordinator
-drives any SB3 algorithm through its own ``learn()``.
+The algorithms themselves (SB3 class, defaults, search space, board names) are registered in
+:mod:`ind_sb3.algorithms`.
 """
 
 from __future__ import annotations
@@ -10,43 +10,15 @@ import inspect
 from collections.abc import Mapping
 from typing import Any
 
-from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
+from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.config import ConfigError, ExperimentConfig, closest
 from ind_sb3.features import policy_kwargs
 
-ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"dqn": DQN, "ppo": PPO}
-
-#: Defaults follow highway-env's own Stable-Baselines3 examples for highway-v0 (short horizon gamma=0.8, small
-#: replay buffer, frequent target updates), which learn within a few thousand steps; SB3's generic defaults
-#: (1M buffer, target update every 10k steps) are made for Atari-length runs. DQN explores over 30% of the
-#: budget rather than SB3's 10%: with several agents, each one's early experience is noisier.
-DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
-    "dqn": {
-        "learning_rate": 5e-4,
-        "buffer_size": 15_000,
-        "learning_starts": 200,
-        "batch_size": 32,
-        "gamma": 0.8,
-        "train_freq": 1,
-        "gradient_steps": 1,
-        "target_update_interval": 50,
-        "exploration_fraction": 0.3,
-        "exploration_final_eps": 0.05,
-    },
-    "ppo": {
-        "learning_rate": 5e-4,
-        "n_steps": 512,
-        "batch_size": 64,
-        "n_epochs": 10,
-        "gamma": 0.8,
-        "gae_lambda": 0.95,
-        "clip_range": 0.2,
-        "ent_coef": 0.0,
-    },
-}
+#: Each algorithm's defaults outside any scenario section (``default`` in ``ind_sb3/algorithms/<algo>.yml``).
+DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {name: algo.defaults() for name, algo in ALGORITHMS.items()}
 
 # Set by the harness, not by the user.
 _RESERVED = {"self", "policy", "env", "seed", "verbose", "tensorboard_log", "_init_setup_model", "device"}
@@ -76,7 +48,7 @@ _RANGES: dict[str, tuple[float, float, bool, bool]] = {
 
 def accepted_hyperparams(algo: str) -> dict[str, Any]:
     """The constructor kwargs a user may set for ``algo``, with SB3's defaults."""
-    signature = inspect.signature(ALGORITHMS[algo].__init__)
+    signature = inspect.signature(ALGORITHMS[algo].sb3_class.__init__)
     return {name: p.default for name, p in signature.parameters.items() if name not in _RESERVED}
 
 
@@ -128,21 +100,32 @@ def validate_hyperparams(algo: str, hyperparams: Mapping[str, Any]) -> None:
         _check_type(algo, key, value, accepted[key])
 
 
-def resolved_hyperparams(algo: str, hyperparams: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """ind_sb3's defaults for ``algo`` with the user's overrides: what a run folder records."""
-    return {**DEFAULT_HYPERPARAMS[algo], **(hyperparams or {})}
+def resolved_hyperparams(
+    algo: str, hyperparams: Mapping[str, Any] | None = None, scenario: str | None = None
+) -> dict[str, Any]:
+    """ind_sb3's defaults for ``algo`` (in ``scenario``) with the user's overrides: what a run folder records."""
+    return {**ALGORITHMS[algo].defaults(scenario), **(hyperparams or {})}
 
 
 def resolve_hyperparams(exp: ExperimentConfig) -> None:
     """Write ind_sb3's defaults into ``exp.hyperparams``, so a run folder reruns the same if the defaults change."""
-    exp.hyperparams = {algo: resolved_hyperparams(algo, exp.hyperparams.get(algo)) for algo in sorted(set(exp.algo))}
+    scenario = exp.scenario
+    exp.hyperparams = {
+        algo: resolved_hyperparams(algo, exp.hyperparams.get(algo), scenario) for algo in sorted(set(exp.algo))
+    }
 
 
 def model_kwargs(
-    algo: str, hyperparams: Mapping[str, Any] | None = None, extractor: Mapping[str, Any] | None = None
+    algo: str,
+    hyperparams: Mapping[str, Any] | None = None,
+    extractor: Mapping[str, Any] | None = None,
+    scenario: str | None = None,
 ) -> dict[str, Any]:
-    """The SB3 constructor kwargs of one agent: ind_sb3's defaults, the user's overrides, the paper's CNN."""
-    kwargs = resolved_hyperparams(algo, hyperparams)
+    """The SB3 constructor kwargs of one agent: ind_sb3's defaults, the user's overrides, the paper's CNN.
+
+    :param scenario: the scenario whose section of the algorithm's defaults applies (None: the ``default`` one)
+    """
+    kwargs = resolved_hyperparams(algo, hyperparams, scenario)
     for key in (
         "buffer_size",
         "batch_size",
@@ -167,19 +150,21 @@ def build_model(
     hyperparams: Mapping[str, Any] | None = None,
     extractor: Mapping[str, Any] | None = None,
     verbose: int = 0,
+    scenario: str | None = None,
 ) -> BaseAlgorithm:
     """Build one agent's SB3 model on its own single-agent view of the shared env.
 
     :param algo: a key of :data:`ALGORITHMS`
     :param env: the agent's VecEnv (one env)
     :param seed: the model's seed (the run seed plus the agent index); None leaves the global RNGs alone
-    :param hyperparams: constructor kwargs over :data:`DEFAULT_HYPERPARAMS`
+    :param hyperparams: constructor kwargs over the algorithm's defaults
     :param extractor: :class:`ind_sb3.features.KinematicsCNN` kwargs
+    :param scenario: the scenario whose section of the algorithm's defaults applies (None: the ``default`` one)
     :raises ConfigError: when SB3 itself rejects the hyperparameters, or the extractor does not fit the observation
     """
-    kwargs = model_kwargs(algo, hyperparams, extractor)
+    kwargs = model_kwargs(algo, hyperparams, extractor, scenario)
     try:
-        return ALGORITHMS[algo]("MlpPolicy", env, seed=seed, verbose=verbose, device="cpu", **kwargs)
+        return ALGORITHMS[algo].sb3_class("MlpPolicy", env, seed=seed, verbose=verbose, device="cpu", **kwargs)
     except ConfigError:  # the extractor's own message names its key
         raise
     except (AssertionError, ValueError, TypeError) as exc:

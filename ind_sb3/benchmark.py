@@ -39,17 +39,16 @@ from typing import Any
 
 import yaml
 
+from ind_sb3.algorithms import ALGORITHMS, independent_methods, shared_methods
 from ind_sb3.cli import ArgumentParser
-from ind_sb3.config import ConfigError, ExperimentConfig, closest, load_experiment, load_yaml
+from ind_sb3.config import ConfigError, ExperimentConfig, closest, load_experiment, load_yaml, with_run_settings
 from ind_sb3.evaluate import BASELINES, DEFAULT_EVAL_EPISODES, METRICS
 from ind_sb3.heldout import DEFAULT_CURVE_EPISODES
 
-LEARNERS = {"idqn": "dqn", "ippo": "ppo"}
-SHARED = {"ps-dqn": "dqn", "ps-ppo": "ppo"}
-
 
 def method_names() -> list[str]:
-    return [*LEARNERS, *SHARED, *BASELINES]
+    """Every method name a benchmark accepts (besides per-agent lists): learners, parameter sharing, baselines."""
+    return [*independent_methods(), *shared_methods(), *BASELINES]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,12 +76,10 @@ class Cell:
 
 def parse_method(method: str) -> tuple[str, list[str] | str]:
     """``(kind, algos)``: kind is learner, shared or baseline."""
-    from ind_sb3.agents import ALGORITHMS
-
-    if method in LEARNERS:
-        return "learner", LEARNERS[method]
-    if method in SHARED:
-        return "shared", SHARED[method]
+    if method in independent_methods():
+        return "learner", independent_methods()[method]
+    if method in shared_methods():
+        return "shared", shared_methods()[method]
     if method in BASELINES:
         return "baseline", method
     parts = method.split(",")
@@ -100,15 +97,14 @@ def cell_experiment(cell: Cell) -> ExperimentConfig:
     from ind_sb3.agents import resolve_hyperparams
 
     data: dict[str, Any] = yaml.safe_load(cell.config_text) if cell.config_text else load_yaml(cell.config_path)
-    data.pop("agents", None)
     kind, algos = parse_method(cell.method)
-    if kind != "baseline":
-        data["algo"] = algos
-    data["seed"] = cell.seed
-    if cell.episodes is not None:
-        data["episodes"], data["timesteps"] = cell.episodes, None
-    if cell.timesteps is not None:
-        data["timesteps"], data["episodes"] = cell.timesteps, None
+    data = with_run_settings(
+        data,
+        algo=None if kind == "baseline" else algos,
+        seed=cell.seed,
+        episodes=cell.episodes,
+        timesteps=cell.timesteps,
+    )
     if data.get("episodes") is None and data.get("timesteps") is None:
         data["episodes"] = 1  # baselines do not train; a budget keeps the config valid
     exp = load_experiment(base=data)
@@ -393,7 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--algos",
         nargs="+",
-        default=["idqn", "ippo", "ps-dqn", "ps-ppo", *BASELINES],
+        default=method_names(),
         help="methods (default: all): " + " ".join(method_names()),
     )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="seeds (default: 0 1 2)")

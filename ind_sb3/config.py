@@ -92,13 +92,20 @@ class ExperimentConfig:
     def n_agents(self) -> int:
         return int(self.env["controlled_vehicles"])
 
+    @property
+    def scenario(self) -> str:
+        """Name of the scenario of :attr:`env_id` (:data:`ind_sb3.scenarios.SCENARIOS`)."""
+        from ind_sb3.scenarios import scenario_class
+
+        return scenario_class(self.env_id).name
+
     def agent_specs(self) -> list[dict[str, Any]]:
         """Each agent's algorithm, model seed and exact SB3 constructor kwargs, in a YAML-friendly form."""
         from ind_sb3.agents import model_kwargs
 
         specs = []
         for i, algo in enumerate(self.algo):
-            kwargs = model_kwargs(algo, self.hyperparams.get(algo), self.extractor)
+            kwargs = model_kwargs(algo, self.hyperparams.get(algo), self.extractor, self.scenario)
             policy = dict(kwargs["policy_kwargs"])
             extractor_class = policy["features_extractor_class"]
             policy["features_extractor_class"] = f"{extractor_class.__module__}.{extractor_class.__qualname__}"
@@ -203,7 +210,7 @@ def apply_override(data: dict[str, Any], path: list[str], value: Any) -> None:
     ``env.X``, ``extractor.X``, top-level experiment keys, and ``<algo>.X`` (shorthand for
     ``hyperparams.<algo>.X``) are accepted.
     """
-    from ind_sb3.agents import ALGORITHMS
+    from ind_sb3.algorithms import ALGORITHMS
 
     head = path[0]
     if head in ALGORITHMS:
@@ -224,6 +231,40 @@ def apply_override(data: dict[str, Any], path: list[str], value: Any) -> None:
     node[path[-1]] = value
 
 
+def with_run_settings(
+    raw: Mapping[str, Any],
+    *,
+    algo: str | list[str] | None = None,
+    seed: int | None = None,
+    episodes: int | None = None,
+    timesteps: int | None = None,
+    agents: int | None = None,
+) -> dict[str, Any]:
+    """A copy of raw experiment data with a run's algorithm, seed, budget and agent count set (None: keep).
+
+    The one place where ``run``'s, ``benchmark``'s and ``tune``'s flags meet the YAML: a budget replaces the
+    other kind of budget, and the derived ``agents`` list is dropped when what it derives from changes.
+
+    :raises ConfigError: on an agent count below 1
+    """
+    data = copy.deepcopy(dict(raw))
+    if algo is not None:
+        data["algo"] = algo
+    if agents is not None:
+        if agents < 1:
+            raise ConfigError(f"--agents must be an integer >= 1, got {agents}")
+        data["env"] = {**(data.get("env") or {}), "controlled_vehicles": agents}
+    if episodes is not None:
+        data["episodes"], data["timesteps"] = episodes, None
+    if timesteps is not None:
+        data["timesteps"], data["episodes"] = timesteps, None
+    if seed is not None:
+        data["seed"] = seed
+    if any(v is not None for v in (algo, agents, seed)):
+        data.pop("agents", None)  # derived: recomputed from the changed keys
+    return data
+
+
 def _as_int(value: Any, name: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value or value < minimum:
         raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
@@ -235,7 +276,8 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
 
     :raises ConfigError: on any unknown key, wrong type or inconsistent value
     """
-    from ind_sb3.agents import ALGORITHMS, validate_hyperparams
+    from ind_sb3.agents import validate_hyperparams
+    from ind_sb3.algorithms import ALGORITHMS
 
     check_keys(data, EXPERIMENT_KEYS, "experiment")
     exp = ExperimentConfig()

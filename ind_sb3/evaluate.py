@@ -312,7 +312,7 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
 
     :raises ConfigError: when the folder is missing or is not an ind_sb3 run folder
     """
-    from ind_sb3.agents import ALGORITHMS
+    from ind_sb3.algorithms import ALGORITHMS, learner_method
 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
@@ -340,18 +340,11 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
                 f"{str(run_dir)!r} has no saved model {str(path.relative_to(run_dir))!r} (did the training finish?)"
             )
         try:
-            models[agent] = ALGORITHMS[algo].load(path, device="cpu")
+            models[agent] = ALGORITHMS[algo].sb3_class.load(path, device="cpu")
         except Exception as exc:
             raise ConfigError(f"cannot load {str(path)!r} with SB3 {algo.upper()}: {exc}") from None
-    name = f"ps-{exp.algo[0]}" if shared else _learner_name(exp.algo)
+    name = ALGORITHMS[exp.algo[0]].shared_method if shared else learner_method(exp.algo)
     return exp, ModelPolicy(models, name)
-
-
-def _learner_name(algos: Sequence[str]) -> str:
-    """Leaderboard name of independent learners: idqn, ippo, or the per-agent list."""
-    if len(set(algos)) == 1:
-        return f"i{algos[0]}"
-    return "-".join(algos)
 
 
 class EvaluationExistsError(ConfigError):

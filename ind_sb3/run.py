@@ -15,7 +15,6 @@ continues an unfinished run from its latest one, in the same folder, to its conf
 from __future__ import annotations
 
 import argparse
-import copy
 import signal
 import sys
 import threading
@@ -25,8 +24,16 @@ from typing import Any
 
 import pandas as pd
 
+from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.cli import ArgumentParser
-from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, load_experiment, load_yaml
+from ind_sb3.config import (
+    DEFAULT_EXPERIMENT,
+    ConfigError,
+    ExperimentConfig,
+    load_experiment,
+    load_yaml,
+    with_run_settings,
+)
 from ind_sb3.coordinator import Progress
 from ind_sb3.heldout import DEFAULT_CURVE_EPISODES
 from ind_sb3.metrics import EpisodeRecord
@@ -130,20 +137,15 @@ def _curve_settings(args: argparse.Namespace) -> tuple[int, int]:
 
 def experiment_from_args(args: argparse.Namespace) -> ExperimentConfig:
     """Combine the YAML (or built-in default), the flags and the ``--set`` overrides, then validate."""
-    data: dict[str, Any] = load_yaml(args.config) if args.config else copy.deepcopy(DEFAULT_EXPERIMENT)
-    if args.algo is not None:
-        data["algo"] = args.algo
-    if args.agents is not None:
-        if args.agents < 1:
-            raise ConfigError(f"--agents must be an integer >= 1, got {args.agents}")
-        data["env"] = {**(data.get("env") or {}), "controlled_vehicles": args.agents}
-    if args.episodes is not None:
-        data["episodes"], data["timesteps"] = args.episodes, None
-    if args.timesteps is not None:
-        data["timesteps"], data["episodes"] = args.timesteps, None
-    if args.seed is not None:
-        data["seed"] = args.seed
-    if any(v is not None for v in (args.algo, args.agents, args.seed)) or args.overrides:
+    data = with_run_settings(
+        load_yaml(args.config) if args.config else DEFAULT_EXPERIMENT,
+        algo=args.algo,
+        seed=args.seed,
+        episodes=args.episodes,
+        timesteps=args.timesteps,
+        agents=args.agents,
+    )
+    if args.overrides:
         data.pop("agents", None)  # derived: recomputed from the overridden keys
     return load_experiment(None, args.overrides, base=data)
 
@@ -291,7 +293,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
                 )
             # Builds the env and every model once: a setting they reject fails here, before a run folder exists.
             check_buildable(exp, shared=shared, fast_observation=not args.stock_observation)
-            names = [f"ps-{exp.algo[0]}"] if shared else exp.algo
+            names = [ALGORITHMS[exp.algo[0]].shared_method] if shared else exp.algo
             folder = RunFolder(args.out, RunFolder.stem(exp.name, names, exp.seed))
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -247,7 +247,7 @@ def shared_config(exp: ExperimentConfig, algo: str) -> dict[str, Any]:
     """
     from ind_sb3.agents import resolved_hyperparams
 
-    full = resolved_hyperparams(algo, exp.hyperparams.get(algo))
+    full = resolved_hyperparams(algo, exp.hyperparams.get(algo), exp.scenario)
     data = dataclasses.replace(exp, algo=[algo] * exp.n_agents, hyperparams={algo: full}).to_dict()
     for spec in data["agents"]:
         spec["seed"] = exp.seed
@@ -256,7 +256,7 @@ def shared_config(exp: ExperimentConfig, algo: str) -> dict[str, Any]:
 
 
 def _check_algo(algo: str) -> str:
-    from ind_sb3.agents import ALGORITHMS
+    from ind_sb3.algorithms import ALGORITHMS
 
     name = str(algo).strip().lower()
     if name not in ALGORITHMS:
@@ -312,7 +312,12 @@ def train_shared(
     try:
         # Seeds Python, NumPy, torch and the action space, and (through AgentEndVecEnv.seed) the first reset.
         model = build_model(
-            algo, vec_env, seed=exp.seed, hyperparams=exp.hyperparams.get(algo), extractor=exp.extractor
+            algo,
+            vec_env,
+            seed=exp.seed,
+            hyperparams=exp.hyperparams.get(algo),
+            extractor=exp.extractor,
+            scenario=exp.scenario,
         )
         if folder is None:
             model.set_logger(Logger(folder=None, output_formats=[]))
@@ -369,7 +374,10 @@ def _write_results(
     model: BaseAlgorithm,
     wall: float,
 ) -> None:
-    title = f"{exp.name}: ps-{algo}, one model for {exp.n_agents} agents, {exp.env_id}, seed {exp.seed}"
+    from ind_sb3.algorithms import ALGORITHMS
+
+    method = ALGORITHMS[algo].shared_method
+    title = f"{exp.name}: {method}, one model for {exp.n_agents} agents, {exp.env_id}, seed {exp.seed}"
     folder.write_results(
-        result, wall, title, {"experiment": exp.name, "policy": f"ps-{algo}", "config_hash": config_hash(config)}
+        result, wall, title, {"experiment": exp.name, "policy": method, "config_hash": config_hash(config)}
     )

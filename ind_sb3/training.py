@@ -17,7 +17,8 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.vec_env import VecEnv
 
-from ind_sb3.agents import ALGORITHMS, build_model, model_kwargs
+from ind_sb3.agents import build_model, model_kwargs
+from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.config import ConfigError, ExperimentConfig
 from ind_sb3.coordinator import AgentVecEnv, Coordinator, EpisodeCallback, Progress, Snapshot, restore_random_state
 from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
@@ -111,7 +112,7 @@ def _check_extractor_fits(exp: ExperimentConfig, observation_space: spaces.Box) 
 
 def _check_algo_fits(algo: str, exp: ExperimentConfig, n_envs: int) -> None:
     """The constructor checks SB3 makes (and one it makes only inside ``learn()``), with the key that fails."""
-    kwargs = model_kwargs(algo, exp.hyperparams.get(algo), exp.extractor)
+    kwargs = model_kwargs(algo, exp.hyperparams.get(algo), exp.extractor, exp.scenario)
     if algo == "ppo" and kwargs.get("normalize_advantage", True):
         n_steps, batch_size = kwargs["n_steps"], kwargs["batch_size"]
         if n_steps * n_envs < 2:
@@ -170,7 +171,14 @@ def check_buildable(exp: ExperimentConfig, shared: bool = False, fast_observatio
             _check_algo_fits(algo, exp, n_envs)
             vec_env = _SpacesVecEnv(n_envs, observation_space, action_space)
             try:
-                build_model(algo, vec_env, seed=None, hyperparams=exp.hyperparams.get(algo), extractor=exp.extractor)
+                build_model(
+                    algo,
+                    vec_env,
+                    seed=None,
+                    hyperparams=exp.hyperparams.get(algo),
+                    extractor=exp.extractor,
+                    scenario=exp.scenario,
+                )
             except ConfigError:
                 raise
             except Exception as exc:
@@ -188,7 +196,12 @@ def build_models(
     for i, (agent, algo) in enumerate(zip(env.possible_agents, exp.algo, strict=True)):
         vec_env = AgentVecEnv(env.observation_space(agent), env.action_space(agent))
         model = build_model(
-            algo, vec_env, seed=exp.seed + i, hyperparams=exp.hyperparams.get(algo), extractor=exp.extractor
+            algo,
+            vec_env,
+            seed=exp.seed + i,
+            hyperparams=exp.hyperparams.get(algo),
+            extractor=exp.extractor,
+            scenario=exp.scenario,
         )
         _set_logger(model, log_dir, agent)
         models[agent] = model
@@ -241,7 +254,8 @@ def train(
             models = build_models(exp, env, log_dir)
         else:
             agent_envs = {a: AgentVecEnv(env.observation_space(a), env.action_space(a)) for a in env.possible_agents}
-            restored = load_checkpoint(resume_from, ALGORITHMS, agent_envs, algos)
+            classes = {name: algorithm.sb3_class for name, algorithm in ALGORITHMS.items()}
+            restored = load_checkpoint(resume_from, classes, agent_envs, algos)
             resume = restored.snapshot
             models = dict(resume.models)
             for agent, model in models.items():

@@ -50,21 +50,14 @@ from optuna.trial import FrozenTrial, TrialState
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import Logger
 
-from ind_sb3.agents import ALGORITHMS, DEFAULT_HYPERPARAMS, build_model, validate_hyperparams
+from ind_sb3.agents import build_model, resolved_hyperparams, validate_hyperparams
+from ind_sb3.algorithms import ALGORITHMS, spaces
 from ind_sb3.cli import ArgumentParser
-from ind_sb3.config import ConfigError, ExperimentConfig, build_experiment, closest, load_yaml
+from ind_sb3.config import ConfigError, ExperimentConfig, build_experiment, closest, load_yaml, with_run_settings
 from ind_sb3.coordinator import AgentVecEnv, Coordinator, Progress
 from ind_sb3.env import HighwayMultiAgentEnv
 from ind_sb3.evaluate import ModelPolicy, evaluate_policy, evaluation_seeds, summarize_episodes
 from ind_sb3.features import EXTRACTOR_DEFAULTS, validate_extractor_kwargs
-
-try:
-    from tuning import spaces
-except ModuleNotFoundError as exc:  # pragma: no cover  (an install that does not package tuning/)
-    raise ModuleNotFoundError(
-        "ind_sb3.tune needs the tuning package (tuning/spaces.py): run from the repository root, or install "
-        "ind_sb3 with tuning* in pyproject's packages"
-    ) from exc
 
 #: The evaluation seed of tuning (see :func:`ind_sb3.evaluate.evaluation_seeds`): its scenes are held out from
 #: training like every evaluation scene, and also differ from the scenes the benchmark evaluates runs on
@@ -367,7 +360,7 @@ def _budget(exp: ExperimentConfig) -> int:
 
 def default_point(settings: TuneSettings) -> dict[str, Any]:
     """The raw parameters of ind_sb3's defaults in the study's space (per agent: one copy per agent prefix)."""
-    point = spaces.DEFAULT_POINTS.get(settings.algo, {})
+    point = ALGORITHMS[settings.algo].default_point
     if not settings.per_agent:
         return dict(point)
     agents = [f"agent_{i}" for i in range(settings.experiment_config().n_agents)]
@@ -377,9 +370,10 @@ def default_point(settings: TuneSettings) -> dict[str, Any]:
 def create_or_load_study(settings: TuneSettings, storage: BaseStorage) -> optuna.Study:
     """Create the study, or load it to resume; a resumed study must have been created with the same setup.
 
-    A new study's first trial is ind_sb3's defaults (:data:`tuning.spaces.DEFAULT_POINTS`), enqueued once by
-    the worker that created the study. On PostgreSQL the creation, the record of the setup and that enqueue run
-    under :func:`creation_lock`: a worker started at the same moment loads the study only once it is complete.
+    A new study's first trial is ind_sb3's defaults (:attr:`ind_sb3.algorithms.Algorithm.default_point`),
+    enqueued once by the worker that created the study. On PostgreSQL the creation, the record of the setup and
+    that enqueue run under :func:`creation_lock`: a worker started at the same moment loads the study only once it
+    is complete.
 
     :raises ConfigError: when the stored study was created with another algorithm, budget, evaluation or env
     """
@@ -475,13 +469,14 @@ AgentParams = tuple[dict[str, Any], dict[str, Any]]
 
 
 def sample_agent_params(
-    trial: spaces.Suggester, algo: str, agents: Sequence[str], per_agent: bool
+    trial: spaces.Suggester, algo: str, agents: Sequence[str], per_agent: bool, scenario: str | None = None
 ) -> dict[str, AgentParams]:
     """Sample the trial's hyperparameters: one set for all agents, or one per agent (``agent_i.<param>``).
 
-    :raises ConfigError: when the search space produced a set SB3 would reject (a bug in :mod:`tuning.spaces`)
+    :raises ConfigError: when the search space produced a set SB3 would reject (a bug in
+        :mod:`ind_sb3.algorithms.spaces`)
     """
-    space = spaces.SPACES[algo]
+    space = ALGORITHMS[algo].space
     if per_agent:
         sampled = {agent: space(spaces.PrefixedTrial(trial, f"{agent}.")) for agent in agents}
     else:
@@ -491,7 +486,7 @@ def sample_agent_params(
     for agent, (hyperparams, extractor) in sampled.items():
         validate_hyperparams(algo, hyperparams)
         validate_extractor_kwargs(extractor)
-        params[agent] = ({**DEFAULT_HYPERPARAMS[algo], **hyperparams}, {**EXTRACTOR_DEFAULTS, **extractor})
+        params[agent] = (resolved_hyperparams(algo, hyperparams, scenario), {**EXTRACTOR_DEFAULTS, **extractor})
     return params
 
 
@@ -539,7 +534,9 @@ def build_agent_models(
     for i, (agent, algo) in enumerate(zip(env.possible_agents, exp.algo, strict=True)):
         hyperparams, extractor = params[agent]
         vec_env = AgentVecEnv(env.observation_space(agent), env.action_space(agent))
-        model = build_model(algo, vec_env, seed=exp.seed + i, hyperparams=hyperparams, extractor=extractor)
+        model = build_model(
+            algo, vec_env, seed=exp.seed + i, hyperparams=hyperparams, extractor=extractor, scenario=exp.scenario
+        )
         model.set_logger(Logger(folder=None, output_formats=[]))
         models[agent] = model
     return models
@@ -632,7 +629,7 @@ class Objective:
         settings = self.settings
         exp = settings.experiment_config()
         agents = [f"agent_{i}" for i in range(exp.n_agents)]
-        params = sample_agent_params(trial, settings.algo, agents, settings.per_agent)
+        params = sample_agent_params(trial, settings.algo, agents, settings.per_agent, exp.scenario)
         trial.set_user_attr("hyperparams", params[agents[0]][0])
         trial.set_user_attr("extractor", params[agents[0]][1])
         if settings.per_agent:
@@ -961,7 +958,7 @@ def export_best(study: optuna.Study, settings: TuneSettings) -> Path | None:
     exp = settings.experiment_config()
     budget = f"{exp.episodes} training episodes" if exp.episodes is not None else f"{exp.timesteps} timesteps"
     finished = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED)))
-    learner = f"i{settings.algo}"
+    learner = ALGORITHMS[settings.algo].independent_method
     lines = [
         f"Tuned {learner} hyperparameters for experiment {exp.name!r}, written by python -m ind_sb3.tune.",
         f"Study {settings.study!r} ({_shown_url(settings.storage)}): best of {finished} finished trials is "
@@ -1150,15 +1147,9 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
             " (a live trial would be failed between two heartbeats)"
         )
 
-    data = load_yaml(args.config)
-    data.pop("agents", None)  # derived from algo, seed and hyperparams, which tuning changes
-    data["algo"] = algo
-    if args.seed is not None:
-        data["seed"] = args.seed
-    if args.episodes is not None:
-        data["episodes"], data["timesteps"] = args.episodes, None
-    if args.timesteps is not None:
-        data["timesteps"], data["episodes"] = args.timesteps, None
+    data = with_run_settings(
+        load_yaml(args.config), algo=algo, seed=args.seed, episodes=args.episodes, timesteps=args.timesteps
+    )
     exp = build_experiment(data)
     if not args.report:
         from ind_sb3.training import check_buildable

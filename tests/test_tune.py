@@ -7,6 +7,7 @@ import shlex
 import socket
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -17,11 +18,11 @@ import yaml
 from optuna.trial import TrialState
 
 from ind_sb3 import tune
-from ind_sb3.agents import ALGORITHMS, DEFAULT_HYPERPARAMS, validate_hyperparams
+from ind_sb3.agents import DEFAULT_HYPERPARAMS, validate_hyperparams
+from ind_sb3.algorithms import ALGORITHMS, spaces
 from ind_sb3.config import load_experiment
 from ind_sb3.coordinator import live_learners
 from ind_sb3.features import EXTRACTOR_DEFAULTS
-from tuning import spaces
 
 TINY_EXPERIMENT: dict[str, Any] = {
     "name": "tiny",
@@ -72,10 +73,10 @@ def paths(tmp_path: Path) -> dict[str, Path]:
 @pytest.fixture
 def tiny(paths: dict[str, Path], monkeypatch: pytest.MonkeyPatch) -> dict[str, Path]:
     """``paths``, with the tiny search spaces in place of the real ones."""
-    monkeypatch.setitem(spaces.SPACES, "dqn", tiny_dqn)
-    monkeypatch.setitem(spaces.SPACES, "ppo", tiny_ppo)
-    monkeypatch.setitem(spaces.DEFAULT_POINTS, "dqn", {"learning_rate": 1e-3, "one_minus_gamma": 0.2})
-    monkeypatch.setitem(spaces.DEFAULT_POINTS, "ppo", {"learning_rate": 1e-3})
+    dqn_point = {"learning_rate": 1e-3, "one_minus_gamma": 0.2}
+    ppo_point = {"learning_rate": 1e-3}
+    monkeypatch.setitem(ALGORITHMS, "dqn", replace(ALGORITHMS["dqn"], space=tiny_dqn, default_point=dqn_point))
+    monkeypatch.setitem(ALGORITHMS, "ppo", replace(ALGORITHMS["ppo"], space=tiny_ppo, default_point=ppo_point))
     return paths
 
 
@@ -325,7 +326,7 @@ def test_search_spaces_only_produce_valid_hyperparameters(algo):
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
     for _ in range(200):
         trial = study.ask()
-        hyperparams, extractor = spaces.SPACES[algo](trial)
+        hyperparams, extractor = ALGORITHMS[algo].space(trial)
         validate_hyperparams(algo, hyperparams)
         assert set(extractor) == {"n_filters", "features_dim"}
         if algo == "ppo":
@@ -351,9 +352,9 @@ class RecordingTrial(optuna.trial.FixedTrial):
 
 @pytest.mark.parametrize("algo", sorted(ALGORITHMS))
 def test_default_point_gives_the_default_hyperparameters(algo):
-    trial = RecordingTrial(spaces.DEFAULT_POINTS[algo])
-    hyperparams, extractor = spaces.SPACES[algo](trial)
-    assert sorted(trial.asked) == sorted(spaces.DEFAULT_POINTS[algo])  # every raw value used, none missing
+    trial = RecordingTrial(ALGORITHMS[algo].default_point)
+    hyperparams, extractor = ALGORITHMS[algo].space(trial)
+    assert sorted(trial.asked) == sorted(ALGORITHMS[algo].default_point)  # every raw value used, none missing
     expected = dict(DEFAULT_HYPERPARAMS[algo])
     if algo == "ppo":
         assert hyperparams.pop("ent_coef") == pytest.approx(0.0, abs=1e-8)

@@ -1,11 +1,12 @@
-"""Optuna search spaces of the independent learners, one ``sample_<algo>(trial)`` per algorithm.
+"""Optuna search spaces of the learners, one ``sample_<algo>(trial)`` and one default point per algorithm.
 
 rl-baselines3-zoo style: each function samples *raw* values (``one_minus_gamma`` on a log scale, batch sizes
 as powers of two), then converts them into Stable-Baselines3 constructor kwargs. It returns
-``(hyperparams, extractor)``: kwargs over :data:`ind_sb3.agents.DEFAULT_HYPERPARAMS` and
+``(hyperparams, extractor)``: kwargs over the algorithm's defaults (:meth:`ind_sb3.algorithms.Algorithm.defaults`) and
 :class:`ind_sb3.features.KinematicsCNN` kwargs over its defaults (the paper's 2x2 kernel is kept: only the
 widths are tuned). Every set a space can produce passes :func:`ind_sb3.agents.validate_hyperparams` by
-construction (``tests/test_tune.py`` samples each space to check it).
+construction (``tests/test_tune.py`` samples each space to check it). :data:`ind_sb3.algorithms.ALGORITHMS` names
+each algorithm's space and default point.
 
 The ranges suit highway-v0's short horizon (episodes of a few dozen decisions, ``gamma`` 0.8 in highway-env's
 own examples) and budgets of a few hundred to a few thousand shared episodes.
@@ -112,38 +113,37 @@ def sample_ppo(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
     return hyperparams, _extractor(trial)
 
 
-#: Search space per algorithm (a key of :data:`ind_sb3.agents.ALGORITHMS`).
-SPACES: dict[str, Space] = {"dqn": sample_dqn, "ppo": sample_ppo}
-
 _WIDTHS = {"n_filters_pow": 6, "features_dim_pow": 6}  # the paper's 64 maps and 64 units
 
-#: The raw values under which each space gives ind_sb3's defaults (:data:`ind_sb3.agents.DEFAULT_HYPERPARAMS`,
-#: the paper's CNN). A new study runs this point as its first trial (``optuna.Study.enqueue_trial``), so its
-#: best trial is never worse than the defaults on the study's own objective, and the trials table shows what
-#: tuning gained. PPO's ``ent_coef`` 0 is outside the log scale; its point has the scale's floor, 1e-8.
-DEFAULT_POINTS: dict[str, dict[str, Any]] = {
-    "dqn": {
-        "train_freq": 1,
-        "subsample_steps": 1,
-        "learning_rate": 5e-4,
-        "one_minus_gamma": 0.2,
-        "batch_size_pow": 5,
-        "buffer_size": 15_000,
-        "learning_starts": 200,
-        "exploration_fraction": 0.3,
-        "exploration_final_eps": 0.05,
-        "target_update_interval": 50,
-        **_WIDTHS,
-    },
-    "ppo": {
-        "n_steps_pow": 9,
-        "learning_rate": 5e-4,
-        "batch_size_pow": 6,
-        "n_epochs": 10,
-        "one_minus_gamma": 0.2,
-        "one_minus_gae_lambda": 0.05,
-        "clip_range": 0.2,
-        "ent_coef": 1e-8,
-        **_WIDTHS,
-    },
+# The raw values under which each space gives ind_sb3's defaults (the ``default`` sections of dqn.yml / ppo.yml,
+# the paper's CNN). A new study runs this point as its first trial (``optuna.Study.enqueue_trial``), so its best
+# trial is never worse than the defaults on the study's own objective, and the trials table shows what tuning
+# gained. PPO's ``ent_coef`` 0 is outside the log scale; its point has the scale's floor, 1e-8.
+
+#: DQN's defaults in :func:`sample_dqn`'s raw values.
+DQN_DEFAULT_POINT: dict[str, Any] = {
+    "train_freq": 1,
+    "subsample_steps": 1,
+    "learning_rate": 5e-4,
+    "one_minus_gamma": 0.2,
+    "batch_size_pow": 5,
+    "buffer_size": 15_000,
+    "learning_starts": 200,
+    "exploration_fraction": 0.3,
+    "exploration_final_eps": 0.05,
+    "target_update_interval": 50,
+    **_WIDTHS,
+}
+
+#: PPO's defaults in :func:`sample_ppo`'s raw values.
+PPO_DEFAULT_POINT: dict[str, Any] = {
+    "n_steps_pow": 9,
+    "learning_rate": 5e-4,
+    "batch_size_pow": 6,
+    "n_epochs": 10,
+    "one_minus_gamma": 0.2,
+    "one_minus_gae_lambda": 0.05,
+    "clip_range": 0.2,
+    "ent_coef": 1e-8,
+    **_WIDTHS,
 }

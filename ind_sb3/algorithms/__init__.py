@@ -1,0 +1,90 @@
+"""The algorithm registry: every Stable-Baselines3 algorithm ind_sb3 trains, one :class:`Algorithm` entry each.
+
+An entry holds the SB3 class, the default hyperparameters (``<name>.yml`` beside this module: a ``default``
+section and optional per-scenario sections, as rl-baselines3-zoo's ``hyperparams/<algo>.yml``), the Optuna search
+space and the raw point of the defaults in it (:mod:`ind_sb3.algorithms.spaces`), and the method names its
+learners get on the boards: ``i<name>`` for independent learners (one model per agent), ``ps-<name>`` for
+parameter sharing (one model for all agents).
+
+Adding an SB3 algorithm is one entry in :data:`ALGORITHMS`, its ``<name>.yml`` and its search space; the
+coordinator drives any SB3 algorithm through its own ``learn()``, and the run, benchmark, evaluate and tune
+commands take their algorithm and method names from here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from ind_sb3.algorithms import spaces
+
+__all__ = ["ALGORITHMS", "Algorithm", "independent_methods", "learner_method", "shared_methods"]
+
+_HERE = Path(__file__).resolve().parent
+
+
+@functools.cache
+def _defaults_file(name: str) -> dict[str, dict[str, Any]]:
+    data = yaml.safe_load((_HERE / f"{name}.yml").read_text())
+    assert isinstance(data, dict) and isinstance(data.get("default"), dict), f"{name}.yml needs a default section"
+    return data
+
+
+@dataclasses.dataclass(frozen=True)
+class Algorithm:
+    """One SB3 algorithm as ind_sb3 uses it."""
+
+    name: str
+    """Registry key, as written in experiment YAMLs (``algo: dqn``) and ``--set dqn.<key>=...``."""
+    sb3_class: type[BaseAlgorithm]
+    """The Stable-Baselines3 class, used as it is."""
+    space: spaces.Space
+    """Optuna search space: samples raw values, returns ``(SB3 kwargs, extractor kwargs)``."""
+    default_point: Mapping[str, Any]
+    """The space's raw values that give :meth:`defaults` and the paper's CNN (a new study's first trial)."""
+
+    @property
+    def independent_method(self) -> str:
+        """Board name of independent learners of this algorithm (``idqn``)."""
+        return f"i{self.name}"
+
+    @property
+    def shared_method(self) -> str:
+        """Board name of the parameter-sharing baseline of this algorithm (``ps-dqn``)."""
+        return f"ps-{self.name}"
+
+    def defaults(self, scenario: str | None = None) -> dict[str, Any]:
+        """ind_sb3's default SB3 kwargs: the ``default`` section, with the scenario's section merged over it."""
+        data = _defaults_file(self.name)
+        return {**data["default"], **(data.get(scenario or "") or {})}
+
+
+#: name -> algorithm.
+ALGORITHMS: dict[str, Algorithm] = {
+    "dqn": Algorithm("dqn", DQN, spaces.sample_dqn, spaces.DQN_DEFAULT_POINT),
+    "ppo": Algorithm("ppo", PPO, spaces.sample_ppo, spaces.PPO_DEFAULT_POINT),
+}
+
+
+def independent_methods() -> dict[str, str]:
+    """Board method name of independent learners -> algorithm (``{"idqn": "dqn", ...}``)."""
+    return {algo.independent_method: name for name, algo in ALGORITHMS.items()}
+
+
+def shared_methods() -> dict[str, str]:
+    """Board method name of parameter sharing -> algorithm (``{"ps-dqn": "dqn", ...}``)."""
+    return {algo.shared_method: name for name, algo in ALGORITHMS.items()}
+
+
+def learner_method(algos: Sequence[str]) -> str:
+    """Board name of independent learners with these per-agent algorithms: ``idqn``, or ``dqn-ppo-dqn``."""
+    if len(set(algos)) == 1:
+        return ALGORITHMS[algos[0]].independent_method
+    return "-".join(algos)
