@@ -321,15 +321,14 @@ def _train_cell(
     finished (a kill during the evaluation), else start it. Returns the folder, (episodes, env steps) trained
     and the training wall time.
     """
-    from ind_sb3.run_folder import RunFolder
+    from ind_sb3.run_folder import RunFolder, finished_summary
     from ind_sb3.training import check_resumable
 
     path = cell_run_dir(cell, exp, out, algo_name)
     resume = False
     if path.exists():
-        summary_path = path / "summary.yaml"
-        summary = yaml.safe_load(summary_path.read_text()) if summary_path.exists() else None
-        if summary and not summary.get("interrupted") and any((path / "models").glob("*.zip")):
+        summary = finished_summary(path)
+        if summary is not None and any((path / "models").glob("*.zip")):
             return RunFolder.reopen(path), (int(summary["episodes"]), int(summary["env_steps"])), summary["wall_time_s"]
         try:
             check_resumable(path)

@@ -36,19 +36,27 @@ Fallback to highway-env's own ``KinematicObservation`` (same results, stock spee
   ``direction``, when a position is not a float64 array of shape (2,) or when a heading is not a Python or
   NumPy float64/int scalar.
 
+* always, when the source of a highway-env function this module reproduces differs from highway-env 1.12.1
+  (SHA-256 digests checked once per process; the observer then warns once and uses the stock code).
+
 The vectorised path also assumes that ``np.cos``/``np.sin`` give the same result on an array as on a
 scalar, which holds for NumPy's float64 loops and is checked by the tests.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import hashlib
+import inspect
+import warnings
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
+from highway_env import utils
 from highway_env.envs.common.observation import KinematicObservation
 from highway_env.road.lane import AbstractLane, StraightLane
+from highway_env.road.road import Road
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import RoadObject
 
@@ -91,6 +99,78 @@ _HEADING_TYPES: frozenset[type] = frozenset((float, int, np.float64))
 _FLOAT64 = np.dtype(np.float64)
 
 _kind_cache: dict[type, int] = {}
+
+#: SHA-256 (first 16 hex digits) of the source of every highway-env function this module reproduces, as released
+#: in highway-env 1.12.1: the observation itself, the perception (``close_objects_to``, ``lane_distance_to``)
+#: and the per-vehicle values (``to_dict`` and the properties it reads), and the normalisation.
+_STOCK_DIGESTS: dict[str, str] = {
+    "KinematicObservation.__init__": "2e1ef3c82904affd",
+    "KinematicObservation.observe": "bc4a7a71c6c3a8ee",
+    "KinematicObservation.normalize_obs": "81370e6f2cc10bb0",
+    "KinematicObservation.space": "d2b3552ba5be6497",
+    "Road.close_objects_to": "47179eca9acfb7e7",
+    "Vehicle.to_dict": "9196357e8d9ad247",
+    "Vehicle.velocity": "8306b4e7bb130034",
+    "Vehicle.destination_direction": "fe5ff549d2d4fb5a",
+    "Vehicle.lane_offset": "9cb254498a1c8cef",
+    "RoadObject.to_dict": "ed4d3778d2d84c34",
+    "RoadObject.direction": "a4c77726611faa88",
+    "RoadObject.lane_distance_to": "4db4f2b77cf0bdbe",
+    "utils.lmap": "ed6e74b005122a31",
+}
+
+
+def _reproduced() -> dict[str, Callable[..., Any]]:
+    """The installed highway-env functions :data:`_STOCK_DIGESTS` names (property getters for properties)."""
+
+    def function(obj: Any) -> Any:
+        return obj.fget if isinstance(obj, property) else obj
+
+    return {
+        "KinematicObservation.__init__": KinematicObservation.__init__,
+        "KinematicObservation.observe": KinematicObservation.observe,
+        "KinematicObservation.normalize_obs": KinematicObservation.normalize_obs,
+        "KinematicObservation.space": KinematicObservation.space,
+        "Road.close_objects_to": Road.close_objects_to,
+        "Vehicle.to_dict": Vehicle.to_dict,
+        "Vehicle.velocity": function(vars(Vehicle)["velocity"]),
+        "Vehicle.destination_direction": function(vars(Vehicle)["destination_direction"]),
+        "Vehicle.lane_offset": function(vars(Vehicle)["lane_offset"]),
+        "RoadObject.to_dict": RoadObject.to_dict,
+        "RoadObject.direction": function(vars(RoadObject)["direction"]),
+        "RoadObject.lane_distance_to": RoadObject.lane_distance_to,
+        "utils.lmap": utils.lmap,
+    }
+
+
+_source_problems: list[str] | None = None
+
+
+def source_problems() -> list[str]:
+    """The reproduced highway-env functions whose source differs from 1.12.1's (checked once per process).
+
+    A non-empty list makes every :class:`KinematicsObserver` use highway-env's own code, after one warning.
+    """
+    global _source_problems
+    if _source_problems is None:
+        problems = []
+        for name, func in _reproduced().items():
+            try:
+                source = inspect.getsource(func)
+            except (OSError, TypeError):
+                problems.append(f"no source for {name}")
+                continue
+            if hashlib.sha256(source.encode()).hexdigest()[:16] != _STOCK_DIGESTS[name]:
+                problems.append(f"{name} differs from highway-env 1.12.1")
+        _source_problems = problems
+        if problems:
+            warnings.warn(
+                "ind_sb3.observation uses highway-env's own Kinematics observation (same values, stock speed): "
+                + "; ".join(problems),
+                RuntimeWarning,
+                stacklevel=3,
+            )
+    return _source_problems
 
 
 def _kind_of(cls: type) -> int:
@@ -211,6 +291,7 @@ class KinematicsObserver:
             not isinstance(cfg.get("features") or [], list)
             or len(self._column) != len(self.features)
             or not set(self.features) <= set(KINEMATICS_FEATURES)
+            or bool(source_problems())
         )
         self._relative_columns: np.ndarray = np.array(
             [j for j, f in enumerate(self.features) if f in _RELATIVE_KEYS], dtype=np.intp

@@ -182,6 +182,18 @@ def record_row(record: EpisodeRecord) -> dict[str, Any]:
     return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()}
 
 
+def finished_summary(run_dir: str | Path) -> dict[str, Any] | None:
+    """The ``summary.yaml`` of a run that finished its budget, or None (no summary yet, or an interrupted run's).
+
+    The one test of "this run is done" that ``run --resume`` and the benchmark's cell reuse both apply.
+    """
+    path = Path(run_dir) / "summary.yaml"
+    if not path.exists():
+        return None
+    summary = yaml.safe_load(path.read_text()) or {}
+    return None if summary.get("interrupted", False) else summary
+
+
 class RunFolder:
     """Creates a new run folder (never reusing one) and writes every file in it.
 

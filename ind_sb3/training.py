@@ -24,7 +24,7 @@ from ind_sb3.coordinator import AgentVecEnv, Coordinator, EpisodeCallback, Progr
 from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.heldout import DEFAULT_CURVE_EPISODES, HeldOutCurve
 from ind_sb3.metrics import EpisodeRecord
-from ind_sb3.run_folder import RunFolder, config_hash
+from ind_sb3.run_folder import RunFolder, config_hash, finished_summary
 
 
 @dataclasses.dataclass
@@ -416,14 +416,12 @@ def check_resumable(run_dir: str | Path) -> tuple[dict[str, Any], bool]:
     path = Path(run_dir)
     if not (path / "config.yaml").is_file():
         raise ConfigError(f"--resume {str(run_dir)!r}: not a run folder (no config.yaml); give a folder under runs/")
-    summary_path = path / "summary.yaml"
-    if summary_path.exists():
-        summary = yaml.safe_load(summary_path.read_text()) or {}
-        if not summary.get("interrupted", False):
-            raise ConfigError(
-                f"--resume {str(run_dir)!r}: the run is finished ({summary.get('episodes')} episodes); "
-                "nothing to resume (start a new run instead)"
-            )
+    summary = finished_summary(path)
+    if summary is not None:
+        raise ConfigError(
+            f"--resume {str(run_dir)!r}: the run is finished ({summary.get('episodes')} episodes); "
+            "nothing to resume (start a new run instead)"
+        )
     config = load_yaml(path / "config.yaml")
     shared = bool(config.get("shared"))
     record = read_run_record(path)
