@@ -23,7 +23,8 @@ from ind_sb3.evaluate import ModelPolicy, evaluate_policy, evaluation_seeds
 from ind_sb3.metrics import EpisodeRecord
 
 #: The evaluation seed of the curves' scenes (see :func:`ind_sb3.evaluate.evaluation_seeds`): the benchmark's
-#: final evaluations use the cell seed (0..997) and tuning uses 999 (:data:`ind_sb3.tune.TUNING_EVAL_SEED`).
+#: final evaluations use the cell seed (0..997) and tuning uses 999
+#: (:data:`ind_sb3.tuning.settings.TUNING_EVAL_SEED`).
 CURVE_EVAL_SEED = 998
 
 #: Held-out scenes per point of the curve.

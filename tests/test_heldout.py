@@ -19,7 +19,7 @@ from ind_sb3.run import main
 from ind_sb3.run_folder import RunFolder
 from ind_sb3.shared import train_shared
 from ind_sb3.training import train, train_into
-from ind_sb3.tune import TUNING_EVAL_SEED
+from ind_sb3.tuning.settings import TUNING_EVAL_SEED
 from tests.test_checkpoint import _Kill, experiment, same_weights
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

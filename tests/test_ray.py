@@ -155,6 +155,7 @@ def test_tuning_workers_run_as_ray_tasks_on_one_postgresql_study(cluster, tiny, 
     import psycopg2
 
     from ind_sb3 import tune
+    from ind_sb3.tuning.storage import rdb_url
 
     config, name = tiny
     database = f"test_ray_{uuid.uuid4().hex[:10]}"
@@ -168,7 +169,7 @@ def test_tuning_workers_run_as_ray_tasks_on_one_postgresql_study(cluster, tiny, 
         argv += ["--episodes", "2", "--evals", "1", "--eval-episodes", "1", "--out", str(tmp_path / "out")]
         argv += ["--export", str(tmp_path / "tuned.yaml"), "--ray", cluster["address"]]
         assert tune.main(argv) == 0, capsys.readouterr().err
-        storage = optuna.storages.RDBStorage(tune._rdb_url(url))
+        storage = optuna.storages.RDBStorage(rdb_url(url))
         study = optuna.load_study(study_name=f"{name}-dqn", storage=storage)
         done = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
         finished = [t for t in study.trials if t.state in done]

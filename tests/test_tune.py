@@ -23,6 +23,11 @@ from ind_sb3.algorithms import ALGORITHMS, spaces
 from ind_sb3.config import load_experiment
 from ind_sb3.coordinator import live_learners
 from ind_sb3.features import EXTRACTOR_DEFAULTS
+from ind_sb3.tuning import objective
+from ind_sb3.tuning.report import export_origin, study_holds
+from ind_sb3.tuning.settings import TuneSettings
+from ind_sb3.tuning.storage import open_storage, rdb_url
+from ind_sb3.tuning.study import create_or_load_study, evaluation_points
 
 TINY_EXPERIMENT: dict[str, Any] = {
     "name": "tiny",
@@ -196,7 +201,7 @@ def test_pruned_trials_stop_training_early(tiny, monkeypatch):
         calls.append(len(calls))
         return {"joint": {"score": 100.0 - len(calls), "crash_rate": 0.0}}
 
-    monkeypatch.setattr(tune, "evaluate_models", decreasing)
+    monkeypatch.setattr(objective, "evaluate_models", decreasing)
     assert tune.main(tune_args(tiny, "--trials", "3", "--pruner", "median", "--startup-trials", "1")) == 0
     trials = load(tiny).trials
     assert [t.state for t in trials] == [TrialState.COMPLETE, TrialState.PRUNED, TrialState.PRUNED]
@@ -210,7 +215,7 @@ def test_pruned_trials_stop_training_early(tiny, monkeypatch):
 
 
 def test_nan_score_prunes_instead_of_crashing(tiny, monkeypatch, capsys):
-    monkeypatch.setattr(tune, "evaluate_models", lambda *args: {"joint": {"score": math.nan, "crash_rate": 0.0}})
+    monkeypatch.setattr(objective, "evaluate_models", lambda *args: {"joint": {"score": math.nan, "crash_rate": 0.0}})
     assert tune.main(tune_args(tiny, "--trials", "2")) == 0
     trials = load(tiny).trials
     assert [t.state for t in trials] == [TrialState.PRUNED, TrialState.PRUNED]
@@ -365,9 +370,9 @@ def test_default_point_gives_the_default_hyperparameters(algo):
 
 
 def test_evaluation_points_are_evenly_spaced_and_end_at_the_budget():
-    assert tune.evaluation_points(1000, 4) == [250, 500, 750, 1000]
-    assert tune.evaluation_points(5, 2) == [2, 5]
-    assert tune.evaluation_points(3, 3) == [1, 2, 3]
+    assert evaluation_points(1000, 4) == [250, 500, 750, 1000]
+    assert evaluation_points(5, 2) == [2, 5]
+    assert evaluation_points(3, 3) == [1, 2, 3]
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -393,13 +398,13 @@ def test_export_of_another_study_is_never_replaced(tiny, monkeypatch, capsys):
     assert not load(tiny).get_trials(states=(TrialState.COMPLETE,))
 
     assert tune.main([*args, "--trials", "1", "--force"]) == 0
-    origin = tune.export_origin(export.read_text())
+    origin = export_origin(export.read_text())
     assert origin is not None and origin["study"] == "tiny-dqn" and origin["trial"] == 0
     # The study it came from may update it: resuming, or --report.
     assert tune.main([*args, "--trials", "2"]) == 0
     assert tune.main([*args, "--trials", "2", "--report"]) == 0
     exported = export.read_text()
-    assert tune.export_origin(exported)["trial"] == load(tiny).best_trial.number  # type: ignore[index]
+    assert export_origin(exported)["trial"] == load(tiny).best_trial.number  # type: ignore[index]
 
     # Another study (here: the same name in a fresh storage) must not replace it ...
     capsys.readouterr()
@@ -426,23 +431,23 @@ def test_the_issues_tiny_study_leaves_the_committed_export_alone(tmp_path, monke
 
 
 def test_the_committed_export_is_recognised_by_its_own_study(tmp_path):
-    origin = tune.export_origin((PROJECT_ROOT / "experiments/tuned/paper_dqn.yaml").read_text())
+    origin = export_origin((PROJECT_ROOT / "experiments/tuned/paper_dqn.yaml").read_text())
     assert origin == {"study": "paper-dqn", "trial": 12, "value": "14.3562"}  # from the prose header
     journal = tmp_path / "study.log"  # a copy: opening a journal may write its lock file next to it
     journal.write_bytes((PROJECT_ROOT / "tuning/results/paper-dqn/study.log").read_bytes())
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
     study = optuna.load_study(study_name="paper-dqn", storage=storage)
-    assert tune.study_holds(study, origin)
-    assert not tune.study_holds(study, {**origin, "value": "14.3563"})
-    assert not tune.study_holds(study, {**origin, "trial": 11})
-    assert not tune.study_holds(study, {**origin, "started": "2020-01-01T00:00:00"})
+    assert study_holds(study, origin)
+    assert not study_holds(study, {**origin, "value": "14.3563"})
+    assert not study_holds(study, {**origin, "trial": 11})
+    assert not study_holds(study, {**origin, "started": "2020-01-01T00:00:00"})
 
 
 # ------------------------------------------------------------------------------------------------------------
 # Workers started together on a new storage (the PostgreSQL tests use these helpers too)
 # ------------------------------------------------------------------------------------------------------------
 
-Job = tune.TuneSettings | list[str]
+Job = TuneSettings | list[str]
 """What a process does once released: open the storage and the study (settings), or run ``tune.main(argv)``
 (``{process}`` in an argument becomes the process's index, e.g. for an ``--out`` of its own)."""
 
@@ -460,8 +465,8 @@ def _run_when_released(process: int, jobs: list[Job], barrier: Any, results: Any
         try:
             barrier.wait(timeout=120)
             with contextlib.redirect_stdout(output), contextlib.redirect_stderr(output):
-                if isinstance(job, tune.TuneSettings):
-                    tune.create_or_load_study(job, tune.open_storage(job))
+                if isinstance(job, TuneSettings):
+                    create_or_load_study(job, open_storage(job))
                     code = 0
                 else:
                     code = tune.main([arg.replace("{process}", str(process)) for arg in job])
@@ -508,7 +513,7 @@ def test_workers_started_together_on_new_sqlite_databases_all_open_it(paths, tmp
         rounds.append(tune.settings_from_args(tune.build_parser().parse_args(argv), argv))
     for settings, outcomes in zip(rounds, run_together(list(rounds), processes=4), strict=True):
         assert outcomes == [(0, "")] * 4, outcomes
-        storage = tune._rdb_url(settings.storage)
+        storage = rdb_url(settings.storage)
         assert optuna.get_all_study_names(storage) == ["s"]
         (trial,) = optuna.load_study(study_name="s", storage=storage).trials  # the defaults, enqueued once
         assert trial.state == TrialState.WAITING and trial.user_attrs["defaults"] is True

@@ -27,6 +27,9 @@ from optuna.trial import TrialState
 
 from ind_sb3 import tune
 from ind_sb3.config import ConfigError
+from ind_sb3.tuning.settings import TuneSettings
+from ind_sb3.tuning.storage import CREATION_LOCK_KEY, open_storage, rdb_url
+from ind_sb3.tuning.study import create_or_load_study
 from tests.test_tune import run_together
 
 pytestmark = pytest.mark.postgres
@@ -84,13 +87,13 @@ def study_name() -> Any:
     name = f"test-tune-{uuid.uuid4().hex[:12]}"
     yield name
     with contextlib.suppress(KeyError):  # the test failed before the study was created
-        optuna.delete_study(study_name=name, storage=tune._rdb_url(URL))
+        optuna.delete_study(study_name=name, storage=rdb_url(URL))
 
 
 @contextlib.contextmanager
 def _storage(url: str) -> Iterator[optuna.storages.RDBStorage]:
     """The storage at ``url``; its connections are closed afterwards, so that the database drops quickly."""
-    storage = optuna.storages.RDBStorage(tune._rdb_url(url))
+    storage = optuna.storages.RDBStorage(rdb_url(url))
     try:
         yield storage
     finally:
@@ -155,7 +158,7 @@ def spawn(args: list[str]) -> subprocess.Popen[str]:
 
 
 def load(study: str) -> optuna.Study:
-    return optuna.load_study(study_name=study, storage=tune._rdb_url(URL))
+    return optuna.load_study(study_name=study, storage=rdb_url(URL))
 
 
 def test_two_workers_share_one_study_and_budget(config, study_name, tmp_path):
@@ -220,7 +223,7 @@ def test_killed_worker_trial_is_failed_by_heartbeat_and_retried(config, study_na
     assert len(trials) == 2  # the killed trial and its retry: the budget of 1 finished trial is met
 
 
-def _settings(argv: list[str]) -> tune.TuneSettings:
+def _settings(argv: list[str]) -> TuneSettings:
     return tune.settings_from_args(tune.build_parser().parse_args(argv), argv)
 
 
@@ -271,21 +274,21 @@ def test_tune_commands_started_together_on_a_new_database_all_succeed(config, ne
 def test_a_held_creation_lock_makes_workers_wait_then_say_so(config, new_database, tmp_path, monkeypatch):
     url = new_database()
     settings = _settings(tune_args(config, "s", tmp_path / "out", "--storage", url, "--trials", "1"))
-    monkeypatch.setattr(tune, "CREATION_LOCK_TIMEOUT_S", 1)
+    monkeypatch.setattr("ind_sb3.tuning.storage.CREATION_LOCK_TIMEOUT_S", 1)
     database = url.rsplit("/", 1)[1]
     import psycopg2
 
     holder = psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname=database)
     try:
         with holder.cursor() as cursor:
-            cursor.execute("SELECT pg_advisory_lock(%s)", (tune.CREATION_LOCK_KEY,))
+            cursor.execute("SELECT pg_advisory_lock(%s)", (CREATION_LOCK_KEY,))
         holder.commit()
         with pytest.raises(ConfigError) as error:
-            tune.open_storage(settings)
+            open_storage(settings)
         assert str(error.value).startswith(f"storage {url}: waited 1 s for another worker to finish creating")
         assert _admin("SELECT count(*) FROM pg_tables WHERE schemaname = 'public'", database) == [(0,)]
     finally:
         holder.close()  # the server releases the lock with the connection, as when a worker is killed
-    storage = tune.open_storage(settings)  # the lock is free again: this worker creates the tables
-    tune.create_or_load_study(settings, storage)
+    storage = open_storage(settings)  # the lock is free again: this worker creates the tables
+    create_or_load_study(settings, storage)
     assert optuna.get_all_study_names(storage) == ["s"]

@@ -1,0 +1,230 @@
+"""One trial: sample its hyperparameters, build one model per agent, train with evaluations, report them to the
+pruner; diverged training (NaN or infinite values) prunes the trial.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import optuna
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.logger import Logger
+
+from ind_sb3.agents import build_model, resolved_hyperparams, validate_hyperparams
+from ind_sb3.algorithms import ALGORITHMS, spaces
+from ind_sb3.config import ExperimentConfig
+from ind_sb3.coordinator import AgentVecEnv, Coordinator, Progress
+from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.evaluate import ModelPolicy, evaluate_policy, evaluation_seeds, summarize_episodes
+from ind_sb3.features import EXTRACTOR_DEFAULTS, validate_extractor_kwargs
+from ind_sb3.tuning.settings import BUDGET_STATES, TuneSettings, per_trial_budget
+from ind_sb3.tuning.study import evaluation_points, worker_id
+
+AgentParams = tuple[dict[str, Any], dict[str, Any]]
+"""One agent's full SB3 kwargs (ind_sb3's defaults with the sampled values) and extractor kwargs."""
+
+
+def sample_agent_params(
+    trial: spaces.Suggester, algo: str, agents: Sequence[str], per_agent: bool, scenario: str | None = None
+) -> dict[str, AgentParams]:
+    """Sample the trial's hyperparameters: one set for all agents, or one per agent (``agent_i.<param>``).
+
+    :raises ConfigError: when the search space produced a set SB3 would reject (a bug in
+        :mod:`ind_sb3.algorithms.spaces`)
+    """
+    space = ALGORITHMS[algo].space
+    if per_agent:
+        sampled = {agent: space(spaces.PrefixedTrial(trial, f"{agent}.")) for agent in agents}
+    else:
+        shared = space(trial)
+        sampled = dict.fromkeys(agents, shared)
+    params: dict[str, AgentParams] = {}
+    for agent, (hyperparams, extractor) in sampled.items():
+        validate_hyperparams(algo, hyperparams)
+        validate_extractor_kwargs(extractor)
+        params[agent] = (resolved_hyperparams(algo, hyperparams, scenario), {**EXTRACTOR_DEFAULTS, **extractor})
+    return params
+
+
+class Diverged(Exception):
+    """Training produced NaN or infinite values (losses, action probabilities, weights)."""
+
+
+_NON_FINITE = re.compile(r"\b(nan|inf|infinity)\b", re.IGNORECASE)
+
+
+def _is_divergence(exc: BaseException) -> bool:
+    # torch distributions raise ValueError ("... found invalid values: tensor([[nan, ...") and
+    # torch.multinomial RuntimeError ("probability tensor contains either inf, nan or element < 0") when a
+    # network blew up.
+    return isinstance(exc, ValueError | RuntimeError | FloatingPointError) and bool(_NON_FINITE.search(str(exc)))
+
+
+def _check_finite(models: Mapping[str, BaseAlgorithm]) -> None:
+    # A DQN whose Q-network went NaN raises nothing: argmax over NaN still returns an action.
+    for agent, model in models.items():
+        for name, tensor in model.policy.state_dict().items():
+            if tensor.is_floating_point() and not bool(tensor.isfinite().all()):
+                raise Diverged(f"{agent}'s {name} has non-finite values")
+
+
+def evaluate_models(
+    policy: ModelPolicy, env: HighwayMultiAgentEnv, seeds: Sequence[int], algos: Mapping[str, str]
+) -> dict[str, dict[str, float]]:
+    """Deterministic evaluation on the given scenes; :func:`ind_sb3.evaluate.summarize_episodes` of it."""
+    return summarize_episodes(evaluate_policy(policy, env, seeds, algos=algos).frame())
+
+
+EvaluationCallback = Callable[[int, dict[str, dict[str, float]]], None]
+
+
+def build_agent_models(
+    exp: ExperimentConfig, env: HighwayMultiAgentEnv, params: Mapping[str, AgentParams]
+) -> dict[str, BaseAlgorithm]:
+    """One model per agent with its own hyperparameters (agent i seeded with ``exp.seed + i``), no logging.
+
+    :func:`ind_sb3.training.build_models` takes one set per algorithm from the experiment; ``--per-agent``
+    needs one per agent.
+    """
+    models = {}
+    for i, (agent, algo) in enumerate(zip(env.possible_agents, exp.algo, strict=True)):
+        hyperparams, extractor = params[agent]
+        vec_env = AgentVecEnv(env.observation_space(agent), env.action_space(agent))
+        model = build_model(
+            algo, vec_env, seed=exp.seed + i, hyperparams=hyperparams, extractor=extractor, scenario=exp.scenario
+        )
+        model.set_logger(Logger(folder=None, output_formats=[]))
+        models[agent] = model
+    return models
+
+
+def train_and_evaluate(
+    exp: ExperimentConfig,
+    params: Mapping[str, AgentParams],
+    points: Sequence[int],
+    seeds: Sequence[int],
+    on_evaluation: EvaluationCallback,
+    progress: Progress | None = None,
+) -> Progress:
+    """Train one model per agent on the experiment, evaluating them at ``points`` of the budget.
+
+    Intermediate evaluations run in the coordinator's ``on_episode`` callback: every model's ``learn()`` is then
+    suspended waiting for the coordinator, so ``predict`` is safe; they use a separate env, so the training
+    episodes are untouched. The last evaluation runs after training. ``on_evaluation(step, summary)`` may
+    raise (to prune): the coordinator then stops every model's ``learn()`` and the exception propagates.
+
+    :param exp: the experiment (its budget, seed and env; ``exp.algo`` per agent)
+    :param params: each agent's hyperparameters
+    :param points: training progress at each evaluation (shared episodes, or timesteps per model)
+    :param seeds: evaluation env seeds
+    :param on_evaluation: called with the point and :func:`evaluate_models`'s summary
+    :param progress: counters updated in place, so a caller still has them when training stops early
+    :raises Diverged: when training produced non-finite values
+    """
+    env = HighwayMultiAgentEnv(exp.env_id, exp.env)
+    eval_env = HighwayMultiAgentEnv(exp.env_id, exp.env)
+    progress = progress if progress is not None else Progress()
+    try:
+        models = build_agent_models(exp, env, params)
+        algos = dict(zip(env.possible_agents, exp.algo, strict=True))
+        policy = ModelPolicy(models, "-".join(sorted(set(exp.algo))))
+        pending = list(points[:-1])
+
+        def evaluate(step: int) -> None:
+            _check_finite(models)
+            on_evaluation(step, evaluate_models(policy, eval_env, seeds, algos))
+
+        def on_episode(records: Any, current: Progress) -> None:
+            done = current.episodes if exp.episodes is not None else min(current.agent_steps.values())
+            passed = [point for point in pending if done >= point]
+            if passed:
+                # Long episodes can pass several points at once: one evaluation, at the latest of them.
+                del pending[: len(passed)]
+                evaluate(passed[-1])
+
+        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos)
+        try:
+            coordinator.learn(episodes=exp.episodes, timesteps=exp.timesteps, on_episode=on_episode, progress=progress)
+        except (ValueError, RuntimeError, FloatingPointError) as exc:
+            if _is_divergence(exc):
+                raise Diverged(str(exc).strip().splitlines()[0]) from exc
+            raise
+        evaluate(points[-1])
+    finally:
+        env.close()
+        eval_env.close()
+    return progress
+
+
+class OverBudget(Exception):
+    """A trial started after other workers used up the budget: it fails, uncounted, and the worker stops."""
+
+
+class Objective:
+    """The Optuna objective: the last evaluation's joint score of a training run with the trial's parameters.
+
+    :param settings: the tuning settings
+    """
+
+    def __init__(self, settings: TuneSettings) -> None:
+        self.settings = settings
+
+    def _check_budget(self, trial: optuna.Trial) -> None:
+        # MaxTrialsCallback stops a worker after a trial; two workers finishing at the same moment can both
+        # see budget left and both start one. Trial numbers are unique, so the lower numbers win.
+        ahead = sum(1 for t in trial.study.get_trials(deepcopy=False, states=BUDGET_STATES) if t.number < trial.number)
+        if ahead >= self.settings.trials:
+            trial.set_user_attr("over_budget", True)
+            trial.study.stop()
+            raise OverBudget(f"trial {trial.number} started after the budget of {self.settings.trials} was used")
+
+    def __call__(self, trial: optuna.Trial) -> float:
+        trial.set_user_attr("worker", worker_id())
+        trial.set_user_attr("worker_trial", trial.number)
+        self._check_budget(trial)
+        settings = self.settings
+        exp = settings.experiment_config()
+        agents = [f"agent_{i}" for i in range(exp.n_agents)]
+        params = sample_agent_params(trial, settings.algo, agents, settings.per_agent, exp.scenario)
+        trial.set_user_attr("hyperparams", params[agents[0]][0])
+        trial.set_user_attr("extractor", params[agents[0]][1])
+        if settings.per_agent:
+            trial.set_user_attr("per_agent_hyperparams", {a: p[0] for a, p in params.items()})
+            trial.set_user_attr("per_agent_extractor", {a: p[1] for a, p in params.items()})
+        points = evaluation_points(per_trial_budget(exp), settings.evals)
+        seeds = evaluation_seeds(settings.eval_seed, settings.eval_episodes)
+        scores: list[float] = []
+        crash_rates: list[float] = []
+
+        def report(step: int, summary: dict[str, dict[str, float]]) -> None:
+            score = float(summary["joint"]["score"])
+            scores.append(score)
+            crash_rates.append(float(summary["joint"]["crash_rate"]))
+            trial.set_user_attr("eval_steps", points[: len(scores)])
+            trial.set_user_attr("scores", [s if math.isfinite(s) else str(s) for s in scores])
+            trial.set_user_attr("crash_rates", crash_rates)
+            trial.set_user_attr("crash_rate", crash_rates[-1])
+            if not math.isfinite(score):
+                trial.set_user_attr("pruned_reason", f"non-finite score {score} at step {step}")
+                raise optuna.TrialPruned(f"non-finite score {score} at step {step}")
+            trial.report(score, step)
+            if step != points[-1] and trial.should_prune():
+                trial.set_user_attr("pruned_reason", f"{settings.pruner} pruner at step {step}")
+                raise optuna.TrialPruned(f"score {score:.3f} at step {step}")
+
+        progress = Progress()
+        start = time.perf_counter()
+        try:
+            train_and_evaluate(exp, params, points, seeds, report, progress)
+        except Diverged as exc:
+            trial.set_user_attr("pruned_reason", f"diverged: {exc}")
+            raise optuna.TrialPruned(f"diverged: {exc}") from None
+        finally:
+            trial.set_user_attr("wall_time_s", round(time.perf_counter() - start, 2))
+            trial.set_user_attr("train_episodes", progress.episodes)
+            trial.set_user_attr("train_env_steps", progress.env_steps)
+        return scores[-1]

@@ -1,0 +1,161 @@
+"""The study: its sampler and pruner, the evaluation points of a trial, creating or resuming it, its budget of
+trials, and the release of trials whose worker died.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
+import optuna
+from optuna.storages import BaseStorage, RetryHeartbeatStaleTrialCallback
+from optuna.trial import TrialState
+
+from ind_sb3.algorithms import ALGORITHMS
+from ind_sb3.config import ConfigError
+from ind_sb3.tuning.settings import BUDGET_STATES, TuneSettings
+from ind_sb3.tuning.storage import creation_lock, storage_kind
+
+_SAMPLER_SEED_STRIDE = 10_007  # workers of later runs of a study get other seeds than those of earlier runs
+
+
+def make_sampler(settings: TuneSettings, worker: int, existing: int) -> optuna.samplers.BaseSampler:
+    """One worker's TPE sampler, seeded from ``settings.sampler_seed`` when it is given.
+
+    :param worker: index of the worker among its command's workers
+    :param existing: trials the study had when the command started
+    """
+    seed = None
+    if settings.sampler_seed is not None:
+        # Distinct per worker (they would otherwise sample the same points), and per run of the study: TPE's
+        # random startup trials restart their random stream with the seed.
+        seed = settings.sampler_seed + worker + _SAMPLER_SEED_STRIDE * existing
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        # constant_liar: a worker treats the others' running trials as bad, so it samples elsewhere.
+        return optuna.samplers.TPESampler(seed=seed, constant_liar=True)
+
+
+def evaluation_points(budget: int, evals: int) -> list[int]:
+    """Training progress (shared episodes, or timesteps per model) at which a trial is evaluated.
+
+    :param budget: the per-trial budget
+    :param evals: number of evaluations, the last one at the end of training
+    """
+    return [round(budget * k / evals) for k in range(1, evals + 1)]
+
+
+def make_pruner(settings: TuneSettings, points: Sequence[int]) -> optuna.pruners.BasePruner:
+    """The pruner; it never prunes at the first evaluations (a third of them), which are mostly noise."""
+    warmup = points[min(len(points) // 3, len(points) - 1)]
+    if settings.pruner == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=settings.startup_trials, n_warmup_steps=warmup)
+    if settings.pruner == "halving":
+        return optuna.pruners.SuccessiveHalvingPruner(min_resource=max(points[0], 1), reduction_factor=3)
+    return optuna.pruners.NopPruner()
+
+
+def default_point(settings: TuneSettings) -> dict[str, Any]:
+    """The raw parameters of ind_sb3's defaults in the study's space (per agent: one copy per agent prefix)."""
+    point = ALGORITHMS[settings.algo].default_point
+    if not settings.per_agent:
+        return dict(point)
+    agents = [f"agent_{i}" for i in range(settings.experiment_config().n_agents)]
+    return {f"{agent}.{name}": value for agent in agents for name, value in point.items()}
+
+
+def create_or_load_study(settings: TuneSettings, storage: BaseStorage) -> optuna.Study:
+    """Create the study, or load it to resume; a resumed study must have been created with the same setup.
+
+    A new study's first trial is ind_sb3's defaults (:attr:`ind_sb3.algorithms.Algorithm.default_point`),
+    enqueued once by the worker that created the study. On PostgreSQL the creation, the record of the setup and
+    that enqueue run under :func:`~ind_sb3.tuning.storage.creation_lock`: a worker started at the same moment
+    loads the study only once it is complete.
+
+    :raises ConfigError: when the stored study was created with another algorithm, budget, evaluation or env
+    """
+    identity = settings.identity()
+    point = default_point(settings)
+    with creation_lock(settings.storage):  # held briefly: everything that can be computed before is
+        try:  # exactly one of several workers started at once creates the study (the storage serialises it)
+            study = optuna.create_study(storage=storage, study_name=settings.study, direction="maximize")
+            created = True
+        except optuna.exceptions.DuplicatedStudyError:
+            study = optuna.load_study(storage=storage, study_name=settings.study)
+            created = False
+        if study.direction != optuna.study.StudyDirection.MAXIMIZE:
+            raise ConfigError(f"study {settings.study!r} exists and minimizes; ind_sb3 studies maximize the score")
+        recorded = study.user_attrs.get("ind_sb3")
+        if recorded is None:  # a new study (or, without the lock, one whose creator has not recorded its setup yet)
+            study.set_user_attr("ind_sb3", identity)
+        elif recorded != identity:
+            key = next(k for k in identity if recorded.get(k) != identity[k])
+            raise ConfigError(
+                f"study {settings.study!r} was created with {key}={recorded.get(key)!r}, this command has "
+                f"{key}={identity[key]!r}; resume it with its own settings, or pick another --study"
+            )
+        if created and point:
+            study.enqueue_trial(point, user_attrs={"defaults": True})
+    return study
+
+
+def budget_used(study: optuna.Study) -> int:
+    """Trials that count against ``--trials``: complete, pruned and running."""
+    return len(study.get_trials(deepcopy=False, states=BUDGET_STATES))
+
+
+def worker_id() -> str:
+    """``host:pid`` of this process, recorded on each trial it runs (see :func:`release_dead_trials`)."""
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def release_dead_trials(study: optuna.Study, settings: TuneSettings) -> list[int]:
+    """Fail the running trials whose worker died, and enqueue their retries; return their numbers.
+
+    RDB storages do this with heartbeats (:func:`optuna.storages.fail_stale_trials`). The journal file has
+    none, but it serves one machine: a running trial whose worker process (recorded as ``host:pid`` when the
+    trial starts) no longer exists on this host will never finish. (A trial killed between its start and that
+    record stays RUNNING and keeps one unit of the budget.)
+    """
+    if storage_kind(settings.storage) == "rdb":
+        running = {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            optuna.storages.fail_stale_trials(study)
+        failed = study.get_trials(deepcopy=False, states=(TrialState.FAIL,))
+        return sorted(t.number for t in failed if t.number in running)
+    host = socket.gethostname()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        retry = RetryHeartbeatStaleTrialCallback(max_retry=settings.max_retry)
+    released = []
+    for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        worker_host, _, pid = str(trial.user_attrs.get("worker", "")).rpartition(":")
+        # A retry inherits its failed trial's user attributes: "worker_trial" tells whose "worker" they are.
+        if trial.user_attrs.get("worker_trial") != trial.number:
+            continue
+        if worker_host != host or not pid.isdigit() or _pid_alive(int(pid)):
+            continue
+        try:
+            study.tell(trial.number, state=TrialState.FAIL)
+        except (optuna.exceptions.UpdateFinishedTrialError, ValueError):
+            continue  # another worker released it first
+        failed_trial = next(t for t in study.get_trials(deepcopy=True) if t.number == trial.number)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            retry(study, failed_trial)
+        released.append(trial.number)
+    return released
