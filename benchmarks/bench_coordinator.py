@@ -32,8 +32,9 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from ind_sb3.agents import build_model
-from ind_sb3.config import ExperimentConfig, load_experiment
+from ind_sb3.config import ExperimentConfig
 from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.experiment import load_experiment
 from ind_sb3.training import train
 
 #: One learning vehicle among the paper's traffic, short episodes so that resets are part of the measurement.

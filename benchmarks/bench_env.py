@@ -39,8 +39,8 @@ import highway_env  # noqa: F401  (registers the environments)
 import numpy as np
 
 from ind_sb3 import fast_sim
-from ind_sb3.config import validate_env_config
 from ind_sb3.env import HighwayMultiAgentEnv, highway_config, make_env
+from ind_sb3.scenarios import validate_env_config
 
 Plan = list[list[tuple[int, ...]]]
 

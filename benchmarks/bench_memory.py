@@ -30,7 +30,7 @@ def child(buffer_size: int | None, episodes: int, seed: int) -> None:
     """Train once and print the measurements as one JSON line (runs in the child process)."""
     import numpy as np
 
-    from ind_sb3.config import load_experiment
+    from ind_sb3.experiment import load_experiment
     from ind_sb3.training import train
 
     hyperparams = {} if buffer_size is None else {"dqn": {"buffer_size": buffer_size}}

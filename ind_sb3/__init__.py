@@ -4,7 +4,7 @@ The public API, importable from the package (``from ind_sb3 import make_env``)::
 
     make_env, HighwayMultiAgentEnv        the per-agent highway ParallelEnv (ind_sb3.env)
     SCENARIOS                             the scenario registry: highway-env situations (ind_sb3.scenarios)
-    ExperimentConfig, load_experiment,    experiments: YAML, --set overrides, validation (ind_sb3.config)
+    ExperimentConfig, load_experiment,    experiments: data (ind_sb3.config), validated (ind_sb3.experiment)
     DEFAULT_EXPERIMENT, ConfigError
     train, TrainResult, check_buildable   training one model per agent (ind_sb3.training)
     Coordinator, AgentVecEnv              the round-robin coordinator and each model's VecEnv (ind_sb3.coordinator)
@@ -28,11 +28,11 @@ _EXPORTS: dict[str, str] = {
     "make_env": "ind_sb3.env",
     "HighwayMultiAgentEnv": "ind_sb3.env",
     "ExperimentConfig": "ind_sb3.config",
-    "load_experiment": "ind_sb3.config",
+    "load_experiment": "ind_sb3.experiment",
     "DEFAULT_EXPERIMENT": "ind_sb3.config",
     "ConfigError": "ind_sb3.config",
     "train": "ind_sb3.training",
-    "TrainResult": "ind_sb3.training",
+    "TrainResult": "ind_sb3.coordinator",
     "check_buildable": "ind_sb3.training",
     "Coordinator": "ind_sb3.coordinator",
     "AgentVecEnv": "ind_sb3.coordinator",
@@ -71,13 +71,14 @@ __all__ = [
 if TYPE_CHECKING:
     from ind_sb3.agents import DEFAULT_HYPERPARAMS, build_model
     from ind_sb3.algorithms import ALGORITHMS
-    from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, load_experiment
-    from ind_sb3.coordinator import AgentVecEnv, Coordinator
+    from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig
+    from ind_sb3.coordinator import AgentVecEnv, Coordinator, TrainResult
     from ind_sb3.env import HighwayMultiAgentEnv, make_env
     from ind_sb3.evaluate import BASELINES, evaluate_baseline, evaluate_run_dir
+    from ind_sb3.experiment import load_experiment
     from ind_sb3.features import KinematicsCNN
     from ind_sb3.scenarios import SCENARIOS
-    from ind_sb3.training import TrainResult, check_buildable, train
+    from ind_sb3.training import check_buildable, train
 
 
 def __getattr__(name: str) -> Any:

@@ -16,6 +16,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.config import ConfigError, ExperimentConfig, closest
 from ind_sb3.features import policy_kwargs
+from ind_sb3.scenarios import scenario_name
 
 #: Each algorithm's defaults outside any scenario section (``default`` in ``ind_sb3/algorithms/<algo>.yml``).
 DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {name: algo.defaults() for name, algo in ALGORITHMS.items()}
@@ -109,7 +110,7 @@ def resolved_hyperparams(
 
 def resolve_hyperparams(exp: ExperimentConfig) -> None:
     """Write ind_sb3's defaults into ``exp.hyperparams``, so a run folder reruns the same if the defaults change."""
-    scenario = exp.scenario
+    scenario = scenario_name(exp.env_id)
     exp.hyperparams = {
         algo: resolved_hyperparams(algo, exp.hyperparams.get(algo), scenario) for algo in sorted(set(exp.algo))
     }

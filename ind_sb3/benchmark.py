@@ -41,8 +41,9 @@ import yaml
 
 from ind_sb3.algorithms import ALGORITHMS, independent_methods, shared_methods
 from ind_sb3.cli import ArgumentParser
-from ind_sb3.config import ConfigError, ExperimentConfig, closest, load_experiment, load_yaml, with_run_settings
+from ind_sb3.config import ConfigError, ExperimentConfig, closest, load_yaml, with_run_settings
 from ind_sb3.evaluate import BASELINES, DEFAULT_EVAL_EPISODES, METRICS
+from ind_sb3.experiment import experiment_record, load_experiment
 from ind_sb3.heldout import DEFAULT_CURVE_EPISODES
 
 
@@ -125,7 +126,7 @@ def cell_hash(cell: Cell, exp: ExperimentConfig) -> str:
     kind, _ = parse_method(cell.method)
     if kind == "baseline":
         return config_hash({"env_id": exp.env_id, "env": exp.env})
-    return config_hash({**exp.to_dict(), "method": cell.method})
+    return config_hash({**experiment_record(exp), "method": cell.method})
 
 
 def cell_budget(cell: Cell, exp: ExperimentConfig) -> str:

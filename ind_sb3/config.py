@@ -1,4 +1,8 @@
-"""Experiment configuration: defaults, YAML loading, ``--set`` overrides and validation with clear messages.
+"""Experiment configuration as data: the experiment dataclass, defaults, YAML reading, ``--set`` parsing.
+
+A leaf module: it imports nothing else of ind_sb3, so every other module may import it. Turning raw data into a
+validated :class:`ExperimentConfig` needs the registries (scenarios, algorithms, the extractor) and lives in
+:mod:`ind_sb3.experiment`.
 
 Every user-facing mistake raises :class:`ConfigError` with one line that says what is wrong and what is
 accepted; the entry points turn it into ``error: ...`` and exit code 2.
@@ -44,13 +48,6 @@ def deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, 
     return merged
 
 
-def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
-    """The full, checked env config of ``env_id``: :func:`ind_sb3.scenarios.validate_env_config`."""
-    from ind_sb3.scenarios import validate_env_config as validate
-
-    return validate(env_id, config)
-
-
 def check_keys(given: Mapping[str, Any], accepted: Iterable[str], where: str) -> None:
     accepted = sorted(accepted)
     for key in given:
@@ -65,7 +62,11 @@ def check_keys(given: Mapping[str, Any], accepted: Iterable[str], where: str) ->
 
 @dataclasses.dataclass
 class ExperimentConfig:
-    """Everything needed to (re)run one training run: written back as the run folder's ``config.yaml``."""
+    """Everything needed to (re)run one training run: written back as the run folder's ``config.yaml``.
+
+    Build one with :func:`ind_sb3.experiment.load_experiment` (validated); :func:`ind_sb3.experiment.experiment_record`
+    is what a run folder records.
+    """
 
     name: str = "default"
     """Experiment name: names run folders and the leaderboard file."""
@@ -91,45 +92,6 @@ class ExperimentConfig:
     @property
     def n_agents(self) -> int:
         return int(self.env["controlled_vehicles"])
-
-    @property
-    def scenario(self) -> str:
-        """Name of the scenario of :attr:`env_id` (:data:`ind_sb3.scenarios.SCENARIOS`)."""
-        from ind_sb3.scenarios import scenario_class
-
-        return scenario_class(self.env_id).name
-
-    def agent_specs(self) -> list[dict[str, Any]]:
-        """Each agent's algorithm, model seed and exact SB3 constructor kwargs, in a YAML-friendly form."""
-        from ind_sb3.agents import model_kwargs
-
-        specs = []
-        for i, algo in enumerate(self.algo):
-            kwargs = model_kwargs(algo, self.hyperparams.get(algo), self.extractor, self.scenario)
-            policy = dict(kwargs["policy_kwargs"])
-            extractor_class = policy["features_extractor_class"]
-            policy["features_extractor_class"] = f"{extractor_class.__module__}.{extractor_class.__qualname__}"
-            kwargs["policy_kwargs"] = policy
-            kwargs = {k: list(v) if isinstance(v, tuple) else v for k, v in kwargs.items()}
-            specs.append(
-                {
-                    "agent": f"agent_{i}",
-                    "algo": algo,
-                    "seed": self.seed + i,
-                    "policy": "MlpPolicy",
-                    "kwargs": kwargs,
-                }
-            )
-        return specs
-
-    def to_dict(self) -> dict[str, Any]:
-        """The experiment as written to a run folder's ``config.yaml``: loadable again with ``--config``.
-
-        ``agents`` is derived (each agent's algorithm, seed and SB3 constructor kwargs), written for the record.
-        """
-        data = dataclasses.asdict(self)
-        data["agents"] = self.agent_specs()
-        return data
 
 
 EXPERIMENT_KEYS = (*(f.name for f in dataclasses.fields(ExperimentConfig)), "agents")
@@ -204,33 +166,6 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     return path, value
 
 
-def apply_override(data: dict[str, Any], path: list[str], value: Any) -> None:
-    """Apply an override to raw experiment data.
-
-    ``env.X``, ``extractor.X``, top-level experiment keys, and ``<algo>.X`` (shorthand for
-    ``hyperparams.<algo>.X``) are accepted.
-    """
-    from ind_sb3.algorithms import ALGORITHMS
-
-    head = path[0]
-    if head in ALGORITHMS:
-        path = ["hyperparams", *path]
-        head = "hyperparams"
-    if head not in EXPERIMENT_KEYS:
-        accepted = [*EXPERIMENT_KEYS, *ALGORITHMS]
-        raise ConfigError(
-            f"unknown --set key {'.'.join(path)!r}{closest(head, accepted)}; accepted: env.<key>, "
-            f"<algo>.<hyperparameter> for algo in {', '.join(ALGORITHMS)}, extractor.<key>, "
-            "or one of " + ", ".join(EXPERIMENT_KEYS)
-        )
-    node = data
-    for part in path[:-1]:
-        if not isinstance(node.get(part), dict):
-            node[part] = {}
-        node = node[part]
-    node[path[-1]] = value
-
-
 def with_run_settings(
     raw: Mapping[str, Any],
     *,
@@ -265,102 +200,8 @@ def with_run_settings(
     return data
 
 
-def _as_int(value: Any, name: str, minimum: int) -> int:
+def as_int(value: Any, name: str, minimum: int) -> int:
+    """``value`` as an int, or one :class:`ConfigError` line naming ``name`` and the accepted range."""
     if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value or value < minimum:
         raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
-
-
-def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
-    """Validate raw experiment data (YAML + overrides) into an :class:`ExperimentConfig`.
-
-    :raises ConfigError: on any unknown key, wrong type or inconsistent value
-    """
-    from ind_sb3.agents import validate_hyperparams
-    from ind_sb3.algorithms import ALGORITHMS
-
-    check_keys(data, EXPERIMENT_KEYS, "experiment")
-    exp = ExperimentConfig()
-    exp.name = str(data.get("name", exp.name))
-    exp.tag = str(data.get("tag") or "")
-    exp.env_id = str(data.get("env_id", exp.env_id))
-    env = data.get("env") or {}
-    if not isinstance(env, Mapping):
-        raise ConfigError(f"env must be a mapping of highway-env config keys, got {env!r}")
-    exp.env = validate_env_config(exp.env_id, env)
-    n_agents = exp.env["controlled_vehicles"]
-
-    algo = data.get("algo", exp.algo)
-    names = [a.strip().lower() for a in algo.split(",")] if isinstance(algo, str) else [str(a).lower() for a in algo]
-    for name in names:
-        if name not in ALGORITHMS:
-            raise ConfigError(
-                f"unknown algorithm {name!r}{closest(name, ALGORITHMS)}; accepted: "
-                + ", ".join(ALGORITHMS)
-                + " (one name, or a comma list with one per agent)"
-            )
-    if len(names) == 1:
-        names = names * n_agents
-    if len(names) != n_agents:
-        raise ConfigError(
-            f"algo list has {len(names)} entries ({','.join(names)}) but there are {n_agents} agents; "
-            "give one algorithm, or exactly one per agent"
-        )
-    exp.algo = names
-
-    episodes, timesteps = data.get("episodes"), data.get("timesteps")
-    if episodes is not None and timesteps is not None:
-        raise ConfigError("give either episodes or timesteps as the training budget, not both")
-    if episodes is None and timesteps is None:
-        raise ConfigError("no training budget: set episodes (shared episodes) or timesteps (per model)")
-    exp.episodes = None if episodes is None else _as_int(episodes, "episodes", 1)
-    exp.timesteps = None if timesteps is None else _as_int(timesteps, "timesteps", 1)
-    exp.seed = _as_int(data.get("seed", 0), "seed", 0)
-    if exp.seed >= TRAINING_SEED_LIMIT:
-        raise ConfigError(
-            f"seed must be below {TRAINING_SEED_LIMIT} (higher env seeds are held out for evaluation), got {exp.seed}"
-        )
-
-    hyperparams = data.get("hyperparams") or {}
-    if not isinstance(hyperparams, Mapping):
-        raise ConfigError(f"hyperparams must map an algorithm name to SB3 kwargs, got {hyperparams!r}")
-    for name, kwargs in hyperparams.items():
-        if name not in ALGORITHMS:
-            raise ConfigError(
-                f"unknown algorithm {name!r} in hyperparams{closest(str(name), ALGORITHMS)}; "
-                "accepted: " + ", ".join(ALGORITHMS)
-            )
-        if not isinstance(kwargs, Mapping):
-            raise ConfigError(f"hyperparams.{name} must be a mapping of SB3 {name.upper()} kwargs, got {kwargs!r}")
-        validate_hyperparams(name, kwargs)
-    exp.hyperparams = {k: dict(v) for k, v in hyperparams.items()}
-
-    extractor = data.get("extractor") or {}
-    if not isinstance(extractor, Mapping):
-        raise ConfigError(f"extractor must be a mapping, got {extractor!r}")
-    from ind_sb3.features import validate_extractor_kwargs
-
-    validate_extractor_kwargs(extractor)
-    exp.extractor = dict(extractor)
-    if "agents" in data and data["agents"] != exp.agent_specs():
-        raise ConfigError(
-            "'agents' is derived from algo, seed, hyperparams and extractor (it records each agent's "
-            "SB3 kwargs); edit those keys instead, or delete 'agents'"
-        )
-    return exp
-
-
-def load_experiment(
-    path: str | Path | None = None, overrides: Iterable[str] = (), base: Mapping[str, Any] | None = None
-) -> ExperimentConfig:
-    """Load an experiment YAML (or ``base``), apply ``--set`` overrides, validate.
-
-    :param path: YAML experiment file, or None for ``base``
-    :param overrides: ``key.path=value`` strings
-    :param base: raw experiment data used when ``path`` is None
-    """
-    data: dict[str, Any] = load_yaml(path) if path is not None else copy.deepcopy(dict(base or {}))
-    for text in overrides:
-        keys, value = parse_override(text)
-        apply_override(data, keys, value)
-    return build_experiment(data)

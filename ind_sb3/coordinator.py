@@ -619,3 +619,17 @@ class Coordinator:
         for agent, worker in workers.items():
             if worker.learning:
                 worker.exchange(replies[agent])
+
+
+@dataclasses.dataclass
+class TrainResult:
+    """What a training run returns: each agent's model, the progress counters and every finished episode.
+
+    Agents of a parameter-sharing run share one model object.
+    """
+
+    models: dict[str, BaseAlgorithm]
+    progress: Progress
+    records: list[EpisodeRecord]
+    interrupted: bool = False
+    """True when Ctrl-C ended training early: the models are those trained so far."""

@@ -29,18 +29,13 @@ import pandas as pd
 import yaml
 from gymnasium import spaces
 
+from ind_sb3.algorithms import ALGORITHMS, learner_method
 from ind_sb3.cli import ArgumentParser
-from ind_sb3.config import (
-    DEFAULT_EXPERIMENT,
-    TRAINING_SEED_LIMIT,
-    ConfigError,
-    ExperimentConfig,
-    build_experiment,
-    closest,
-    load_experiment,
-)
+from ind_sb3.config import DEFAULT_EXPERIMENT, TRAINING_SEED_LIMIT, ConfigError, ExperimentConfig, closest
 from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.experiment import build_experiment, load_experiment
 from ind_sb3.metrics import METRICS, EpisodeRecord, EpisodeTracker
+from ind_sb3.run_folder import atomic_write_text, record_row
 
 EVAL_SEED_BASE = TRAINING_SEED_LIMIT
 EVAL_SEED_STRIDE = 10_000
@@ -312,8 +307,6 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
 
     :raises ConfigError: when the folder is missing or is not an ind_sb3 run folder
     """
-    from ind_sb3.algorithms import ALGORITHMS, learner_method
-
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise ConfigError(f"run folder {str(run_dir)!r} does not exist")
@@ -378,8 +371,6 @@ def check_new_evaluation(out_dir: Path, overwrite: bool = False) -> None:
 
 def write_evaluation(out_dir: Path, result: EvalResult, summary: Mapping[str, Any], meta: Mapping[str, Any]) -> None:
     """Write ``eval.csv`` (one row per episode per agent) and ``eval_summary.yaml`` into ``out_dir``."""
-    from ind_sb3.run_folder import atomic_write_text, record_row
-
     out_dir.mkdir(parents=True, exist_ok=True)
     result.out_dir = out_dir
     rows = pd.DataFrame([record_row(r) for r in result.records])

@@ -10,6 +10,8 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
+from ind_sb3.config import ConfigError, closest
+
 EXTRACTOR_DEFAULTS: dict[str, Any] = {
     "n_filters": 64,
     "kernel_size": 2,
@@ -43,8 +45,6 @@ class KinematicsCNN(BaseFeaturesExtractor):
         super().__init__(observation_space, features_dim)
         vehicles, features = observation_space.shape
         if kernel_size > min(vehicles, features):
-            from ind_sb3.config import ConfigError  # a ValueError
-
             raise ConfigError(
                 f"extractor.kernel_size={kernel_size} does not fit the {vehicles} x {features} observation "
                 "(vehicles x features)"
@@ -64,8 +64,6 @@ class KinematicsCNN(BaseFeaturesExtractor):
 
 def validate_extractor_kwargs(kwargs: Mapping[str, Any]) -> None:
     """Reject unknown or non-positive extractor settings with one clear line."""
-    from ind_sb3.config import ConfigError, closest
-
     for key, value in kwargs.items():
         if key not in EXTRACTOR_DEFAULTS:
             raise ConfigError(

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
+from ind_sb3.checkpoint import default_checkpoint_every
 from ind_sb3.config import ExperimentConfig
 from ind_sb3.coordinator import Progress
 from ind_sb3.env import HighwayMultiAgentEnv
@@ -33,8 +34,6 @@ DEFAULT_CURVE_EPISODES = 10
 
 def default_eval_every(episodes: int | None, timesteps: int | None, max_steps: int) -> int:
     """About ten points per run: every 10% of an episode budget (a timestep budget in full-length episodes)."""
-    from ind_sb3.checkpoint import default_checkpoint_every
-
     return default_checkpoint_every(episodes, timesteps, max_steps)  # the same tenth of the budget
 
 

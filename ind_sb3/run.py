@@ -26,15 +26,9 @@ import pandas as pd
 
 from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.cli import ArgumentParser
-from ind_sb3.config import (
-    DEFAULT_EXPERIMENT,
-    ConfigError,
-    ExperimentConfig,
-    load_experiment,
-    load_yaml,
-    with_run_settings,
-)
+from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, load_yaml, with_run_settings
 from ind_sb3.coordinator import Progress
+from ind_sb3.experiment import load_experiment
 from ind_sb3.heldout import DEFAULT_CURVE_EPISODES
 from ind_sb3.metrics import EpisodeRecord
 

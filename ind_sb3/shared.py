@@ -57,13 +57,16 @@ from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
+from ind_sb3.agents import build_model, resolved_hyperparams
+from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.config import ConfigError, ExperimentConfig, closest
-from ind_sb3.coordinator import EpisodeCallback, Progress
+from ind_sb3.coordinator import EpisodeCallback, Progress, TrainResult
 from ind_sb3.env import AgentID, HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.experiment import experiment_record
 from ind_sb3.heldout import HeldOutCurve
 from ind_sb3.metrics import EpisodeRecord, EpisodeTracker
 from ind_sb3.run_folder import RunFolder, config_hash
-from ind_sb3.training import TrainResult
+from ind_sb3.scenarios import scenario_name
 
 #: Name of the shared model in a run folder (``models/shared.zip``, ``logs/shared/``).
 SHARED_MODEL = "shared"
@@ -245,10 +248,8 @@ def shared_config(exp: ExperimentConfig, algo: str) -> dict[str, Any]:
     defaults change), plus ``shared: "shared"`` naming the one model; every agent's recorded seed is the run seed,
     the shared model's seed.
     """
-    from ind_sb3.agents import resolved_hyperparams
-
-    full = resolved_hyperparams(algo, exp.hyperparams.get(algo), exp.scenario)
-    data = dataclasses.replace(exp, algo=[algo] * exp.n_agents, hyperparams={algo: full}).to_dict()
+    full = resolved_hyperparams(algo, exp.hyperparams.get(algo), scenario_name(exp.env_id))
+    data = experiment_record(dataclasses.replace(exp, algo=[algo] * exp.n_agents, hyperparams={algo: full}))
     for spec in data["agents"]:
         spec["seed"] = exp.seed
     data["shared"] = SHARED_MODEL
@@ -256,8 +257,6 @@ def shared_config(exp: ExperimentConfig, algo: str) -> dict[str, Any]:
 
 
 def _check_algo(algo: str) -> str:
-    from ind_sb3.algorithms import ALGORITHMS
-
     name = str(algo).strip().lower()
     if name not in ALGORITHMS:
         raise ConfigError(
@@ -293,8 +292,6 @@ def train_shared(
     :return: every agent mapped to the one shared model, the progress and the training records
     :raises ConfigError: on an unknown algorithm, a missing budget, or hyperparameters SB3 rejects
     """
-    from ind_sb3.agents import build_model
-
     algo = _check_algo(algo)
     if (exp.episodes is None) == (exp.timesteps is None):
         raise ConfigError("give exactly one training budget: episodes (shared episodes) or timesteps (per agent)")
@@ -317,7 +314,7 @@ def train_shared(
             seed=exp.seed,
             hyperparams=exp.hyperparams.get(algo),
             extractor=exp.extractor,
-            scenario=exp.scenario,
+            scenario=scenario_name(exp.env_id),
         )
         if folder is None:
             model.set_logger(Logger(folder=None, output_formats=[]))
@@ -374,8 +371,6 @@ def _write_results(
     model: BaseAlgorithm,
     wall: float,
 ) -> None:
-    from ind_sb3.algorithms import ALGORITHMS
-
     method = ALGORITHMS[algo].shared_method
     title = f"{exp.name}: {method}, one model for {exp.n_agents} agents, {exp.env_id}, seed {exp.seed}"
     folder.write_results(

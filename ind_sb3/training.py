@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import time
 import warnings
@@ -19,21 +18,32 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from ind_sb3.agents import build_model, model_kwargs
 from ind_sb3.algorithms import ALGORITHMS
-from ind_sb3.config import ConfigError, ExperimentConfig
-from ind_sb3.coordinator import AgentVecEnv, Coordinator, EpisodeCallback, Progress, Snapshot, restore_random_state
+from ind_sb3.checkpoint import (
+    default_checkpoint_every,
+    latest_checkpoint,
+    load_checkpoint,
+    read_run_record,
+    write_checkpoint,
+    write_run_record,
+)
+from ind_sb3.config import ConfigError, ExperimentConfig, load_yaml
+from ind_sb3.coordinator import (
+    AgentVecEnv,
+    Coordinator,
+    EpisodeCallback,
+    Progress,
+    Snapshot,
+    TrainResult,
+    restore_random_state,
+)
 from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.experiment import experiment_record
+from ind_sb3.features import EXTRACTOR_DEFAULTS, KinematicsCNN
 from ind_sb3.heldout import DEFAULT_CURVE_EPISODES, HeldOutCurve
 from ind_sb3.metrics import EpisodeRecord
 from ind_sb3.run_folder import RunFolder, config_hash, finished_summary
-
-
-@dataclasses.dataclass
-class TrainResult:
-    models: dict[str, BaseAlgorithm]
-    progress: Progress
-    records: list[EpisodeRecord]
-    interrupted: bool = False
-    """True when Ctrl-C ended training early: the models are those trained so far."""
+from ind_sb3.scenarios import scenario_name
+from ind_sb3.shared import shared_config, train_shared
 
 
 def _first_line(exc: BaseException) -> str:
@@ -77,8 +87,6 @@ class _SpacesVecEnv(VecEnv):
 def _check_extractor_fits(exp: ExperimentConfig, observation_space: spaces.Box) -> None:
     import torch as th
 
-    from ind_sb3.features import EXTRACTOR_DEFAULTS, KinematicsCNN
-
     extractor = {**EXTRACTOR_DEFAULTS, **exp.extractor}
     vehicles, features = observation_space.shape
     kernel = extractor["kernel_size"]
@@ -112,7 +120,7 @@ def _check_extractor_fits(exp: ExperimentConfig, observation_space: spaces.Box) 
 
 def _check_algo_fits(algo: str, exp: ExperimentConfig, n_envs: int) -> None:
     """The constructor checks SB3 makes (and one it makes only inside ``learn()``), with the key that fails."""
-    kwargs = model_kwargs(algo, exp.hyperparams.get(algo), exp.extractor, exp.scenario)
+    kwargs = model_kwargs(algo, exp.hyperparams.get(algo), exp.extractor, scenario_name(exp.env_id))
     if algo == "ppo" and kwargs.get("normalize_advantage", True):
         n_steps, batch_size = kwargs["n_steps"], kwargs["batch_size"]
         if n_steps * n_envs < 2:
@@ -177,7 +185,7 @@ def check_buildable(exp: ExperimentConfig, shared: bool = False, fast_observatio
                     seed=None,
                     hyperparams=exp.hyperparams.get(algo),
                     extractor=exp.extractor,
-                    scenario=exp.scenario,
+                    scenario=scenario_name(exp.env_id),
                 )
             except ConfigError:
                 raise
@@ -201,7 +209,7 @@ def build_models(
             seed=exp.seed + i,
             hyperparams=exp.hyperparams.get(algo),
             extractor=exp.extractor,
-            scenario=exp.scenario,
+            scenario=scenario_name(exp.env_id),
         )
         _set_logger(model, log_dir, agent)
         models[agent] = model
@@ -243,10 +251,8 @@ def train(
     :param resume_from: a checkpoint folder to continue from (the run computes what the uninterrupted one does)
     :param curve: held-out evaluations at its points (the training is the same with or without them)
     """
-    from ind_sb3.checkpoint import load_checkpoint, write_checkpoint
-
     env = HighwayMultiAgentEnv(exp.env_id, exp.env, fast_observation=fast_observation)
-    run_hash = config_hash(exp.to_dict())
+    run_hash = config_hash(experiment_record(exp))
     try:
         algos = dict(zip(env.possible_agents, exp.algo, strict=True))
         resume = None
@@ -333,7 +339,6 @@ def train_into(
     :param curve_episodes: held-out scenes per evaluation
     :return: the training result and the files written at the end (models, learning curve)
     """
-    from ind_sb3.checkpoint import default_checkpoint_every, latest_checkpoint, write_run_record
 
     def record(records: list[EpisodeRecord], progress: Progress) -> None:
         if not shared:  # the shared trainer appends its own rows
@@ -357,8 +362,6 @@ def train_into(
         "curve_episodes": curve_episodes,
     }
     if shared:
-        from ind_sb3.shared import shared_config, train_shared
-
         if not resume:
             write_run_record(folder.path, resume_hash(shared_config(exp, exp.algo[0])), record_settings)
         result = train_shared(
@@ -373,8 +376,8 @@ def train_into(
         plot = folder.path / "learning_curve.png"
         return result, [*sorted(folder.path.glob("models/*.zip")), *([plot] if plot.exists() else [])]
     if not resume:
-        folder.write_start(exp.to_dict(), list(argv))
-        write_run_record(folder.path, resume_hash(exp.to_dict()), record_settings)
+        folder.write_start(experiment_record(exp), list(argv))
+        write_run_record(folder.path, resume_hash(experiment_record(exp)), record_settings)
     if checkpoint_every is None:
         checkpoint_every = default_checkpoint_every(exp.episodes, exp.timesteps, max_episode_steps(exp.env))
     result = train(
@@ -389,7 +392,7 @@ def train_into(
     )
     result.records = [*earlier, *result.records]
     title = f"{exp.name}: {exp.n_agents} agents ({','.join(exp.algo)}), {exp.env_id}, seed {exp.seed}"
-    summary: dict[str, Any] = {"experiment": exp.name, "config_hash": config_hash(exp.to_dict())}
+    summary: dict[str, Any] = {"experiment": exp.name, "config_hash": config_hash(experiment_record(exp))}
     if resume:
         summary["resumed_from_episode"] = resumed_from
     wall = result.progress.wall_time_before + time.perf_counter() - start
@@ -410,9 +413,6 @@ def check_resumable(run_dir: str | Path) -> tuple[dict[str, Any], bool]:
 
     :raises ConfigError: for a folder that is not a run, a finished run, or a run whose ``config.yaml`` was edited
     """
-    from ind_sb3.checkpoint import read_run_record
-    from ind_sb3.config import ConfigError, load_yaml
-
     path = Path(run_dir)
     if not (path / "config.yaml").is_file():
         raise ConfigError(f"--resume {str(run_dir)!r}: not a run folder (no config.yaml); give a folder under runs/")

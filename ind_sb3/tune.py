@@ -38,8 +38,9 @@ import optuna
 
 from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.cli import ArgumentParser
-from ind_sb3.config import ConfigError, build_experiment, closest, load_yaml, with_run_settings
+from ind_sb3.config import ConfigError, closest, load_yaml, with_run_settings
 from ind_sb3.evaluate import evaluation_seeds
+from ind_sb3.experiment import build_experiment
 from ind_sb3.tuning.report import check_export_target, export_best, print_summary, write_report
 from ind_sb3.tuning.settings import PRUNERS, TUNING_EVAL_SEED, TuneSettings, per_trial_budget
 from ind_sb3.tuning.storage import open_storage, shown_url, storage_kind

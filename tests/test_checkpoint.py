@@ -15,7 +15,7 @@ import torch
 import yaml
 
 from ind_sb3.checkpoint import latest_checkpoint
-from ind_sb3.config import load_experiment
+from ind_sb3.experiment import load_experiment
 from ind_sb3.training import train
 
 # DQN with train_freq 3 (a checkpoint falls inside its collection phase) and an episode-unit train_freq, PPO with

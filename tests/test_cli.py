@@ -15,7 +15,8 @@ import yaml
 
 from ind_sb3 import benchmark, evaluate, leaderboard, run, tune
 from ind_sb3.cli import ArgumentParser, plain_text
-from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, load_experiment
+from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError
+from ind_sb3.experiment import load_experiment
 from ind_sb3.training import check_buildable
 
 MAINS: dict[str, Callable[[list[str]], int]] = {

@@ -12,8 +12,8 @@ import torch
 from stable_baselines3 import DQN, PPO
 
 from ind_sb3.agents import model_kwargs
-from ind_sb3.config import load_experiment
 from ind_sb3.coordinator import live_learners
+from ind_sb3.experiment import load_experiment
 from ind_sb3.training import build_models, train
 
 from .conftest import stock_single_agent_config

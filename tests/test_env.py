@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-from ind_sb3.config import ConfigError, validate_env_config
+from ind_sb3.config import ConfigError
 from ind_sb3.env import make_env
+from ind_sb3.scenarios import validate_env_config
 
 from .conftest import stock_single_agent_config
 

@@ -9,7 +9,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ind_sb3.config import load_experiment
 from ind_sb3.env import make_env
 from ind_sb3.evaluate import (
     EVAL_SEED_BASE,
@@ -21,6 +20,7 @@ from ind_sb3.evaluate import (
     main,
     summarize_episodes,
 )
+from ind_sb3.experiment import load_experiment
 from ind_sb3.metrics import EpisodeTracker
 from ind_sb3.run import main as run_main
 

@@ -15,8 +15,8 @@ from highway_env.road.road import Road
 from highway_env.vehicle.behavior import IDMVehicle
 
 from ind_sb3 import fast_sim
-from ind_sb3.config import validate_env_config
 from ind_sb3.env import HighwayMultiAgentEnv, highway_config, make_env
+from ind_sb3.scenarios import validate_env_config
 
 from .conftest import stock_single_agent_config
 

@@ -10,9 +10,9 @@ import pytest
 import yaml
 
 from ind_sb3.checkpoint import latest_checkpoint, read_run_record
-from ind_sb3.config import load_experiment
 from ind_sb3.env import HighwayMultiAgentEnv
 from ind_sb3.evaluate import evaluate_policy, evaluation_seeds, load_run
+from ind_sb3.experiment import experiment_record, load_experiment
 from ind_sb3.heldout import CURVE_EVAL_SEED, HeldOutCurve, default_eval_every
 from ind_sb3.metrics import EVALUATION_COLUMNS, EpisodeRecord
 from ind_sb3.run import main
@@ -93,7 +93,7 @@ def _curve(run_dir: Path) -> pd.DataFrame:
 
 @pytest.mark.parametrize("budget", [{"episodes": 5}, {"timesteps": 40}], ids=["episodes", "timesteps"])
 def test_the_last_point_is_the_saved_models_and_every_row_is_unique(tmp_path: Path, budget: dict) -> None:
-    data = {k: v for k, v in experiment().to_dict().items() if k != "agents"}
+    data = {k: v for k, v in experiment_record(experiment()).items() if k != "agents"}
     exp = load_experiment(base={**data, "episodes": None, "timesteps": None, **budget})
     folder = RunFolder(tmp_path, "run")
     result, _ = train_into(folder, exp, [], eval_every=1, curve_episodes=2, checkpoint_every=0)

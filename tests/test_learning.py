@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import pytest
 
-from ind_sb3.config import load_experiment
 from ind_sb3.env import HighwayMultiAgentEnv
 from ind_sb3.evaluate import ModelPolicy, RandomPolicy, evaluate_policy, evaluation_seeds, summarize_episodes
+from ind_sb3.experiment import load_experiment
 from ind_sb3.training import build_models, train
 
 pytestmark = pytest.mark.slow

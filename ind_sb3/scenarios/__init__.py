@@ -15,7 +15,7 @@ from ind_sb3.config import ConfigError, check_keys, closest, deep_merge
 from ind_sb3.scenarios.base import Scenario
 from ind_sb3.scenarios.highway import HighwayScenario
 
-__all__ = ["SCENARIOS", "Scenario", "env_ids", "scenario_class", "validate_env_config"]
+__all__ = ["SCENARIOS", "Scenario", "env_ids", "scenario_class", "scenario_name", "validate_env_config"]
 
 #: name -> scenario class; adding a scenario is one module and one entry here.
 SCENARIOS: dict[str, type[Scenario]] = {cls.name: cls for cls in (HighwayScenario,)}
@@ -33,6 +33,11 @@ def scenario_class(env_id: str) -> type[Scenario]:
             return cls
     accepted = env_ids()
     raise ConfigError(f"unknown env id {env_id!r}{closest(env_id, accepted)}; accepted: " + ", ".join(accepted))
+
+
+def scenario_name(env_id: str) -> str:
+    """Name of the scenario that drives ``env_id`` (its key in :data:`SCENARIOS`)."""
+    return scenario_class(env_id).name
 
 
 def _env_class(env_id: str) -> Any:

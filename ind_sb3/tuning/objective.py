@@ -21,6 +21,7 @@ from ind_sb3.coordinator import AgentVecEnv, Coordinator, Progress
 from ind_sb3.env import HighwayMultiAgentEnv
 from ind_sb3.evaluate import ModelPolicy, evaluate_policy, evaluation_seeds, summarize_episodes
 from ind_sb3.features import EXTRACTOR_DEFAULTS, validate_extractor_kwargs
+from ind_sb3.scenarios import scenario_name
 from ind_sb3.tuning.settings import BUDGET_STATES, TuneSettings, per_trial_budget
 from ind_sb3.tuning.study import evaluation_points, worker_id
 
@@ -95,7 +96,12 @@ def build_agent_models(
         hyperparams, extractor = params[agent]
         vec_env = AgentVecEnv(env.observation_space(agent), env.action_space(agent))
         model = build_model(
-            algo, vec_env, seed=exp.seed + i, hyperparams=hyperparams, extractor=extractor, scenario=exp.scenario
+            algo,
+            vec_env,
+            seed=exp.seed + i,
+            hyperparams=hyperparams,
+            extractor=extractor,
+            scenario=scenario_name(exp.env_id),
         )
         model.set_logger(Logger(folder=None, output_formats=[]))
         models[agent] = model
@@ -189,7 +195,7 @@ class Objective:
         settings = self.settings
         exp = settings.experiment_config()
         agents = [f"agent_{i}" for i in range(exp.n_agents)]
-        params = sample_agent_params(trial, settings.algo, agents, settings.per_agent, exp.scenario)
+        params = sample_agent_params(trial, settings.algo, agents, settings.per_agent, scenario_name(exp.env_id))
         trial.set_user_attr("hyperparams", params[agents[0]][0])
         trial.set_user_attr("extractor", params[agents[0]][1])
         if settings.per_agent:

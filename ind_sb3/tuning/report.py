@@ -17,7 +17,8 @@ import yaml
 from optuna.trial import TrialState
 
 from ind_sb3.algorithms import ALGORITHMS
-from ind_sb3.config import ConfigError, build_experiment, load_yaml
+from ind_sb3.config import ConfigError, load_yaml
+from ind_sb3.experiment import build_experiment
 from ind_sb3.tuning.settings import TuneSettings
 from ind_sb3.tuning.storage import shown_url
 

@@ -11,7 +11,8 @@ from typing import Any
 
 from optuna.trial import TrialState
 
-from ind_sb3.config import ExperimentConfig, build_experiment
+from ind_sb3.config import ExperimentConfig
+from ind_sb3.experiment import build_experiment
 
 #: The evaluation seed of tuning (see :func:`ind_sb3.evaluate.evaluation_seeds`): its scenes are held out from
 #: training like every evaluation scene, and also differ from the scenes the benchmark evaluates runs on

@@ -1,0 +1,179 @@
+"""Validated experiments: raw YAML data and ``--set`` overrides in, an :class:`ExperimentConfig` out, and back.
+
+:mod:`ind_sb3.config` holds the experiment as data; this module checks it against the registries (the
+scenario of ``env_id`` for the env config, :data:`ind_sb3.algorithms.ALGORITHMS` for the algorithms and their
+hyperparameters, the extractor's keys) and derives what a run folder records (each agent's exact SB3 kwargs).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from ind_sb3.agents import model_kwargs, validate_hyperparams
+from ind_sb3.algorithms import ALGORITHMS
+from ind_sb3.config import (
+    EXPERIMENT_KEYS,
+    TRAINING_SEED_LIMIT,
+    ConfigError,
+    ExperimentConfig,
+    as_int,
+    check_keys,
+    closest,
+    load_yaml,
+    parse_override,
+)
+from ind_sb3.features import validate_extractor_kwargs
+from ind_sb3.scenarios import scenario_name, validate_env_config
+
+__all__ = ["agent_specs", "apply_override", "build_experiment", "experiment_record", "load_experiment"]
+
+
+def agent_specs(exp: ExperimentConfig) -> list[dict[str, Any]]:
+    """Each agent's algorithm, model seed and exact SB3 constructor kwargs, in a YAML-friendly form."""
+    specs = []
+    for i, algo in enumerate(exp.algo):
+        kwargs = model_kwargs(algo, exp.hyperparams.get(algo), exp.extractor, scenario_name(exp.env_id))
+        policy = dict(kwargs["policy_kwargs"])
+        extractor_class = policy["features_extractor_class"]
+        policy["features_extractor_class"] = f"{extractor_class.__module__}.{extractor_class.__qualname__}"
+        kwargs["policy_kwargs"] = policy
+        kwargs = {k: list(v) if isinstance(v, tuple) else v for k, v in kwargs.items()}
+        specs.append(
+            {
+                "agent": f"agent_{i}",
+                "algo": algo,
+                "seed": exp.seed + i,
+                "policy": "MlpPolicy",
+                "kwargs": kwargs,
+            }
+        )
+    return specs
+
+
+def experiment_record(exp: ExperimentConfig) -> dict[str, Any]:
+    """The experiment as written to a run folder's ``config.yaml``: loadable again with ``--config``.
+
+    ``agents`` is derived (each agent's algorithm, seed and SB3 constructor kwargs), written for the record.
+    """
+    data = dataclasses.asdict(exp)
+    data["agents"] = agent_specs(exp)
+    return data
+
+
+def apply_override(data: dict[str, Any], path: list[str], value: Any) -> None:
+    """Apply an override to raw experiment data.
+
+    ``env.X``, ``extractor.X``, top-level experiment keys, and ``<algo>.X`` (shorthand for
+    ``hyperparams.<algo>.X``) are accepted.
+    """
+    head = path[0]
+    if head in ALGORITHMS:
+        path = ["hyperparams", *path]
+        head = "hyperparams"
+    if head not in EXPERIMENT_KEYS:
+        accepted = [*EXPERIMENT_KEYS, *ALGORITHMS]
+        raise ConfigError(
+            f"unknown --set key {'.'.join(path)!r}{closest(head, accepted)}; accepted: env.<key>, "
+            f"<algo>.<hyperparameter> for algo in {', '.join(ALGORITHMS)}, extractor.<key>, "
+            "or one of " + ", ".join(EXPERIMENT_KEYS)
+        )
+    node = data
+    for part in path[:-1]:
+        if not isinstance(node.get(part), dict):
+            node[part] = {}
+        node = node[part]
+    node[path[-1]] = value
+
+
+def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
+    """Validate raw experiment data (YAML + overrides) into an :class:`ExperimentConfig`.
+
+    :raises ConfigError: on any unknown key, wrong type or inconsistent value
+    """
+    check_keys(data, EXPERIMENT_KEYS, "experiment")
+    exp = ExperimentConfig()
+    exp.name = str(data.get("name", exp.name))
+    exp.tag = str(data.get("tag") or "")
+    exp.env_id = str(data.get("env_id", exp.env_id))
+    env = data.get("env") or {}
+    if not isinstance(env, Mapping):
+        raise ConfigError(f"env must be a mapping of highway-env config keys, got {env!r}")
+    exp.env = validate_env_config(exp.env_id, env)
+    n_agents = exp.env["controlled_vehicles"]
+
+    algo = data.get("algo", exp.algo)
+    names = [a.strip().lower() for a in algo.split(",")] if isinstance(algo, str) else [str(a).lower() for a in algo]
+    for name in names:
+        if name not in ALGORITHMS:
+            raise ConfigError(
+                f"unknown algorithm {name!r}{closest(name, ALGORITHMS)}; accepted: "
+                + ", ".join(ALGORITHMS)
+                + " (one name, or a comma list with one per agent)"
+            )
+    if len(names) == 1:
+        names = names * n_agents
+    if len(names) != n_agents:
+        raise ConfigError(
+            f"algo list has {len(names)} entries ({','.join(names)}) but there are {n_agents} agents; "
+            "give one algorithm, or exactly one per agent"
+        )
+    exp.algo = names
+
+    episodes, timesteps = data.get("episodes"), data.get("timesteps")
+    if episodes is not None and timesteps is not None:
+        raise ConfigError("give either episodes or timesteps as the training budget, not both")
+    if episodes is None and timesteps is None:
+        raise ConfigError("no training budget: set episodes (shared episodes) or timesteps (per model)")
+    exp.episodes = None if episodes is None else as_int(episodes, "episodes", 1)
+    exp.timesteps = None if timesteps is None else as_int(timesteps, "timesteps", 1)
+    exp.seed = as_int(data.get("seed", 0), "seed", 0)
+    if exp.seed >= TRAINING_SEED_LIMIT:
+        raise ConfigError(
+            f"seed must be below {TRAINING_SEED_LIMIT} (higher env seeds are held out for evaluation), got {exp.seed}"
+        )
+
+    hyperparams = data.get("hyperparams") or {}
+    if not isinstance(hyperparams, Mapping):
+        raise ConfigError(f"hyperparams must map an algorithm name to SB3 kwargs, got {hyperparams!r}")
+    for name, kwargs in hyperparams.items():
+        if name not in ALGORITHMS:
+            raise ConfigError(
+                f"unknown algorithm {name!r} in hyperparams{closest(str(name), ALGORITHMS)}; "
+                "accepted: " + ", ".join(ALGORITHMS)
+            )
+        if not isinstance(kwargs, Mapping):
+            raise ConfigError(f"hyperparams.{name} must be a mapping of SB3 {name.upper()} kwargs, got {kwargs!r}")
+        validate_hyperparams(name, kwargs)
+    exp.hyperparams = {k: dict(v) for k, v in hyperparams.items()}
+
+    extractor = data.get("extractor") or {}
+    if not isinstance(extractor, Mapping):
+        raise ConfigError(f"extractor must be a mapping, got {extractor!r}")
+    validate_extractor_kwargs(extractor)
+    exp.extractor = dict(extractor)
+    if "agents" in data and data["agents"] != agent_specs(exp):
+        raise ConfigError(
+            "'agents' is derived from algo, seed, hyperparams and extractor (it records each agent's "
+            "SB3 kwargs); edit those keys instead, or delete 'agents'"
+        )
+    return exp
+
+
+def load_experiment(
+    path: str | Path | None = None, overrides: Iterable[str] = (), base: Mapping[str, Any] | None = None
+) -> ExperimentConfig:
+    """Load an experiment YAML (or ``base``), apply ``--set`` overrides, validate.
+
+    :param path: YAML experiment file, or None for ``base``
+    :param overrides: ``key.path=value`` strings
+    :param base: raw experiment data used when ``path`` is None
+    """
+    data: dict[str, Any] = load_yaml(path) if path is not None else copy.deepcopy(dict(base or {}))
+    for text in overrides:
+        keys, value = parse_override(text)
+        apply_override(data, keys, value)
+    return build_experiment(data)
