@@ -14,11 +14,13 @@ from typing import Any
 from ind_sb3.config import ConfigError, check_keys, closest, deep_merge
 from ind_sb3.scenarios.base import Scenario
 from ind_sb3.scenarios.highway import HighwayScenario
+from ind_sb3.scenarios.merge import MergeScenario
+from ind_sb3.scenarios.roundabout import RoundaboutScenario
 
 __all__ = ["SCENARIOS", "Scenario", "env_ids", "scenario_class", "validate_env_config"]
 
 #: name -> scenario class; adding a scenario is one module and one entry here.
-SCENARIOS: dict[str, type[Scenario]] = {cls.name: cls for cls in (HighwayScenario,)}
+SCENARIOS: dict[str, type[Scenario]] = {cls.name: cls for cls in (HighwayScenario, MergeScenario, RoundaboutScenario)}
 
 
 def env_ids() -> tuple[str, ...]:
@@ -72,7 +74,8 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
 
     scenario = scenario_class(env_id)
     env_cls = _env_class(env_id)
-    check_keys(config, env_cls.default_config(), f"{env_id} config")
+    # A scenario may add keys its highway-env class lacks (merge-v0 has no ``duration``).
+    check_keys(config, {**env_cls.default_config(), **scenario.default_config}, f"{env_id} config")
     # The id's own per-agent observation/action defaults apply only if the scenario keeps their type.
     merged = deep_merge(deep_merge(env_cls.default_config(), scenario.default_config), config)
     obs_cfg, act_cfg = merged["observation"], merged["action"]

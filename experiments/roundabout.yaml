@@ -1,0 +1,18 @@
+# roundabout-v0 for 3 learning vehicles entering from the south, west and east, each routed across the ring to
+# the opposite exit (ind_sb3.scenarios.roundabout), among highway-env's own traffic (three cars on the ring, one
+# on the east access road). Each agent is rewarded with highway-env's roundabout reward for its own vehicle and
+# action (meta-action speed, collision, lane change), is done when it crashes and is truncated at 11 s; success
+# is leaving the ring by its exit uncrashed by then.
+name: roundabout
+env_id: roundabout-v0
+env:
+  # South, west and east entries: each agent's path passes another's entry.
+  controlled_vehicles: 3
+# Independent DQN learners by default, as in the highway experiments (the benchmark runs every method).
+algo: dqn
+# Training budget in shared episodes of 11 decisions (fewer when every agent crashes): about 8 minutes of one
+# core for training (0.48 s of CPU per episode at episode 380; the benchmark cell's held-out evaluations come on
+# top), as the highway experiments' 1000.
+episodes: 1000
+# The run seed (agent i's model uses seed + i); the benchmark's --seeds replaces it.
+seed: 0
