@@ -14,9 +14,10 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 from stable_baselines3 import DQN, PPO
 
 from ind_sb3.agents import model_kwargs
-from ind_sb3.config import ConfigError, load_experiment, validate_env_config
+from ind_sb3.config import ConfigError
 from ind_sb3.env import HighwayMultiAgentEnv, make_env
-from ind_sb3.scenarios import scenario_class
+from ind_sb3.experiment import load_experiment
+from ind_sb3.scenarios import scenario_class, validate_env_config
 from ind_sb3.training import train
 
 from .conftest import stock_single_agent_config
