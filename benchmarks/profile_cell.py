@@ -78,7 +78,7 @@ PARTS: tuple[tuple[str, str, str], ...] = (
     ("learn", "ind_sb3/coordinator.py", "coordinator: loop, VecEnv replies"),
     ("step_wait", "ind_sb3/coordinator.py", "coordinator: loop, VecEnv replies"),
     ("_switch", "ind_sb3/coordinator.py", "coordinator: greenlet switches"),
-    ("step", "ind_sb3/metrics.py", "coordinator: episode records"),
+    ("step", "ind_sb3/results/metrics.py", "coordinator: episode records"),
     ("_follow_episode_budget", "ind_sb3/coordinator.py", "coordinator: loop, VecEnv replies"),
     # whole phases: everything below them belongs to them
     ("_snapshot", "ind_sb3/coordinator.py", "checkpoint writing"),
@@ -226,7 +226,7 @@ def work(args: argparse.Namespace) -> None:
         "config": args.config,
         "method": args.method,
         "episodes": args.episodes,
-        "train_env_steps": int(row["train_timesteps"]),
+        "train_env_steps": int(row["train_env_steps"]),
         "eval_episodes": args.eval_episodes,
         "checkpoints": (args.episodes - 1) // every,
         "wall_time_s": wall,

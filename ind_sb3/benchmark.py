@@ -16,7 +16,7 @@ for the experiment YAML's own budget and is evaluated on the default 100 episode
 ``<leaderboards>/<experiment>__ep<N>__eval<M>.csv`` (``ts<N>`` for a timesteps budget; only the parts that differ),
 so that a quick check never lands in the experiment's committed board; ``--leaderboard FILE`` names the board
 instead. A rerun skips the cells whose row is already on their board (same experiment, method, seed, training
-budget, evaluation episodes and config hash: :func:`ind_sb3.leaderboard.row_identity`), so an interrupted
+budget, evaluation episodes and config hash: :func:`ind_sb3.results.schema.row_identity`), so an interrupted
 benchmark resumes where it stopped.
 
 Learner cells also write a held-out learning curve, ``evaluations.csv`` in their run folder (:mod:`ind_sb3.heldout`):
@@ -33,7 +33,7 @@ import functools
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -134,7 +134,7 @@ def cell_hash(cell: Cell, exp: ExperimentConfig) -> str:
 
 def cell_budget(cell: Cell, exp: ExperimentConfig) -> str:
     """The cell's ``train_budget`` leaderboard cell: the learners' budget, ``none`` for a baseline."""
-    from ind_sb3.leaderboard import format_budget
+    from ind_sb3.results.schema import format_budget
 
     kind, _ = parse_method(cell.method)
     if kind == "baseline":
@@ -143,10 +143,10 @@ def cell_budget(cell: Cell, exp: ExperimentConfig) -> str:
 
 
 def cell_identity(cell: Cell, exp: ExperimentConfig) -> dict[str, Any]:
-    """The identity fields of the cell's leaderboard row (:data:`ind_sb3.leaderboard.ROW_IDENTITY`).
+    """The identity fields of the cell's leaderboard row (:data:`ind_sb3.results.schema.ROW_IDENTITY`).
 
     The row a cell writes and the check that skips finished cells both use these, compared with
-    :func:`ind_sb3.leaderboard.row_identity`.
+    :func:`ind_sb3.results.schema.row_identity`.
     """
     return {
         "experiment": exp.name,
@@ -158,9 +158,45 @@ def cell_identity(cell: Cell, exp: ExperimentConfig) -> dict[str, Any]:
     }
 
 
+def row_experiment(row: Mapping[str, Any], experiments: str | Path) -> ExperimentConfig | None:
+    """The experiment a leaderboard row was made from: the cell of an experiment YAML under ``experiments`` (any
+    depth) whose identity, config hash included, is the row's, for a method the row's algo names.
+
+    Equal config hashes mean equal resolved configs, so the returned experiment is the row's run's, env included.
+
+    :param row: A leaderboard row (numbers or text cells; ``train_budget`` set).
+    :param experiments: Folder of experiment YAMLs.
+    :returns: The experiment with the row's method and seed, or ``None`` if no YAML there gives the row's identity.
+    """
+    from ind_sb3.results.schema import parse_budget, row_identity
+
+    target = row_identity(row)
+    experiment, algo, seed, budget, eval_episodes, _ = target
+    episodes, timesteps = parse_budget(budget)
+    for path in sorted(Path(experiments).rglob("*.yaml")):
+        try:
+            data = load_yaml(path)
+        except ConfigError:
+            continue
+        if str(data.get("name", experiment)) != experiment:  # the identity below checks the name too
+            continue
+        tag = str(data.get("tag") or "")
+        names = {algo, algo.removesuffix(f"-{tag}")} if tag else {algo}
+        for method in {m for name in names for m in (name, name.replace("-", ","))}:
+            try:
+                parse_method(method)
+                cell = Cell(str(path), experiment, method, seed, episodes, timesteps, eval_episodes or 0)
+                exp = cell_experiment(cell)
+            except (ConfigError, ValueError):
+                continue
+            if row_identity({**cell_identity(cell, exp), "eval_episodes": eval_episodes}) == target:
+                return exp
+    return None
+
+
 def _differences(cell: Cell) -> list[tuple[str, str]]:
     """How a cell's settings differ from its experiment's own: (board-name part, explanation) pairs."""
-    from ind_sb3.leaderboard import format_budget
+    from ind_sb3.results.schema import format_budget
 
     exp = cell_experiment(cell)
     own = cell_experiment(dataclasses.replace(cell, episodes=None, timesteps=None))
@@ -215,7 +251,7 @@ def _versions() -> str:
 
 def run_cell(cell: Cell, out: str, leaderboards: str, leaderboard: str | None = None) -> dict[str, Any]:
     """Train (learners) and evaluate one cell, then append its row to :func:`board_path`."""
-    from ind_sb3.leaderboard import append_row
+    from ind_sb3.results.board_io import append_row
 
     row = train_and_evaluate(cell, out)
     append_row(board_path(cell, leaderboards, leaderboard), row)
@@ -261,7 +297,7 @@ def train_and_evaluate(cell: Cell, out: str) -> dict[str, Any]:
     row = {
         **cell_identity(cell, exp),
         "train_episodes": train_episodes,
-        "train_timesteps": train_steps,
+        "train_env_steps": train_steps,
         **{k: round(float(joint[k]), 6) for k in (*METRICS, "score_std")},
         "wall_time_s": round(time.perf_counter() - start + max(earlier_wall, 0.0), 2),
         "steps_per_s": steps_per_s,
@@ -368,8 +404,9 @@ def _train_into(folder: Any, exp: ExperimentConfig, kind: str, cell: Cell, resum
 
 
 def finished_cells(cells: Sequence[Cell], leaderboards: str | Path, leaderboard: str | Path | None = None) -> set[Cell]:
-    """The cells whose row is already on their board: same :func:`ind_sb3.leaderboard.row_identity`."""
-    from ind_sb3.leaderboard import read_leaderboard, row_identity
+    """The cells whose row is already on their board: same :func:`ind_sb3.results.schema.row_identity`."""
+    from ind_sb3.results.board_io import read_leaderboard
+    from ind_sb3.results.schema import row_identity
 
     done: set[Cell] = set()
     on_board: dict[Path, set[tuple[Any, ...]]] = {}
@@ -560,7 +597,7 @@ def _run_all(todo: list[Cell], args: argparse.Namespace) -> int:
     """Run the cells on the chosen backend; the driver appends every row. Returns the number of failed cells."""
     from tqdm import tqdm
 
-    from ind_sb3.leaderboard import append_row
+    from ind_sb3.results.board_io import append_row
 
     failures = 0
     bar = tqdm(total=len(todo), unit="cell", disable=args.no_progress, file=sys.stderr, dynamic_ncols=True)
@@ -598,7 +635,9 @@ def _run_all(todo: list[Cell], args: argparse.Namespace) -> int:
 
 
 def _print_leaderboards(boards: list[Path]) -> None:
-    from ind_sb3.leaderboard import read_leaderboard, summarize, to_markdown
+    from ind_sb3.results.board_io import read_leaderboard
+    from ind_sb3.results.markdown import to_markdown
+    from ind_sb3.results.ranking import summarize
 
     for path in boards:
         if path.exists():

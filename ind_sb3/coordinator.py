@@ -46,7 +46,7 @@ from stable_baselines3.common.type_aliases import RolloutReturn, TrainFreq, Trai
 from stable_baselines3.common.vec_env import VecEnv
 
 from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
-from ind_sb3.metrics import EpisodeRecord, EpisodeTracker
+from ind_sb3.results.metrics import EpisodeRecord, EpisodeTracker
 
 
 class _StopLearning(BaseException):

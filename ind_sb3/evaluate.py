@@ -40,7 +40,7 @@ from ind_sb3.config import (
     load_experiment,
 )
 from ind_sb3.env import HighwayMultiAgentEnv
-from ind_sb3.metrics import METRICS, EpisodeRecord, EpisodeTracker
+from ind_sb3.results.metrics import METRIC_INFO, METRICS, EpisodeRecord, EpisodeTracker
 
 EVAL_SEED_BASE = TRAINING_SEED_LIMIT
 EVAL_SEED_STRIDE = 10_000
@@ -273,8 +273,9 @@ def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, Any]]:
     """
     df = records.copy()
     df["avg_reward"] = df["score"] / df["length"].clip(lower=1)
-    df["crash_rate"] = df["crashed"].astype(float)
-    df["spawn_crash_rate"] = df["spawn_crash"].astype(float)
+    for metric in METRIC_INFO.values():
+        if metric.record_field is not None:
+            df[metric.name] = df[metric.record_field].astype(float)
     metrics = list(METRICS)
     summary: dict[str, dict[str, Any]] = {}
     for agent, group in df.groupby("agent", sort=True):
@@ -292,12 +293,7 @@ def summary_markdown(summary: Mapping[str, Mapping[str, Any]]) -> str:
     header = "| agent | algo | " + " | ".join(METRICS) + " |"
     lines = [header, "|" + "---|" * (len(METRICS) + 2)]
     for agent, values in summary.items():
-        cells = [
-            f"{values[m]:.3f}"
-            if m in ("avg_reward", "crash_rate", "spawn_crash_rate", "right_lane_share")
-            else f"{values[m]:.2f}"
-            for m in METRICS
-        ]
+        cells = [f"{values[m]:.{METRIC_INFO[m].decimals}f}" for m in METRICS]
         lines.append(f"| {agent} | {values.get('algo', '')} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -20,7 +20,7 @@ from ind_sb3.config import ExperimentConfig
 from ind_sb3.coordinator import Progress
 from ind_sb3.env import HighwayMultiAgentEnv
 from ind_sb3.evaluate import ModelPolicy, evaluate_policy, evaluation_seeds
-from ind_sb3.metrics import EpisodeRecord
+from ind_sb3.results.metrics import EpisodeRecord
 
 #: The evaluation seed of the curves' scenes (see :func:`ind_sb3.evaluate.evaluation_seeds`): the benchmark's
 #: final evaluations use the cell seed (0..997) and tuning uses 999 (:data:`ind_sb3.tune.TUNING_EVAL_SEED`).

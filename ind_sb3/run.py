@@ -29,7 +29,7 @@ from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, load_experiment, load_yaml
 from ind_sb3.coordinator import Progress
 from ind_sb3.heldout import DEFAULT_CURVE_EPISODES
-from ind_sb3.metrics import EpisodeRecord
+from ind_sb3.results.metrics import EpisodeRecord
 
 
 def build_parser() -> argparse.ArgumentParser:

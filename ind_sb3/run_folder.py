@@ -28,14 +28,14 @@ import signal
 import subprocess
 import sys
 import threading
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from ind_sb3.config import ConfigError
-from ind_sb3.metrics import EPISODE_COLUMNS, EVALUATION_COLUMNS, EpisodeRecord
+from ind_sb3.results.metrics import EPISODE_COLUMNS, EVALUATION_COLUMNS, EpisodeRecord
 
 PACKAGES = (
     "ind_sb3",
@@ -132,7 +132,8 @@ def held_interrupts(notice: str) -> Iterator[list[int]]:
 
 def _csv_text(rows: Iterable[Mapping[str, Any]], columns: Iterable[str], header: bool) -> str:
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(columns), lineterminator="\n")
+    # extrasaction="ignore": a file keeps the columns it was started with (see RunFolder._columns).
+    writer = csv.DictWriter(buffer, fieldnames=list(columns), lineterminator="\n", extrasaction="ignore")
     if header:
         writer.writeheader()
     writer.writerows(rows)
@@ -150,6 +151,19 @@ def _whole_rows(path: Path) -> list[dict[str, str]]:
     return [row for row in csv.DictReader(lines) if None not in row and all(v is not None for v in row.values())]
 
 
+def _columns(path: Path, current: Sequence[str]) -> Sequence[str]:
+    """The columns to write to ``path``: its own header's when it has one of known columns, else ``current``.
+
+    A run folder started before a column existed (``success``) is resumed in its own format, so that its older
+    rows are never given a value they did not record.
+    """
+    if not path.exists() or path.stat().st_size == 0:
+        return current
+    with open(path, newline="") as handle:
+        header = next(csv.reader(handle), [])
+    return header if header and set(header) <= set(current) else current
+
+
 def _append_text(path: Path, text: str) -> None:
     """Append whole lines to a file in one write, flushed to disk."""
     with open(path, "ab") as handle:
@@ -159,9 +173,12 @@ def _append_text(path: Path, text: str) -> None:
 
 
 def _record_from_row(row: Mapping[str, str]) -> EpisodeRecord:
-    """An ``episodes.csv`` row back as a record (the inverse of :func:`record_row`, up to rounding)."""
+    """An ``episodes.csv`` row back as a record (the inverse of :func:`record_row`, up to rounding); a column that
+    files written before its field existed lack (``success``) takes the field's default."""
     values: dict[str, Any] = {}
     for field in dataclasses.fields(EpisodeRecord):
+        if field.name not in row and field.default is not dataclasses.MISSING:
+            continue
         raw = row[field.name]
         kind = str(field.type)
         if kind == "bool":
@@ -245,7 +262,8 @@ class RunFolder:
         after it (and a torn last line from a kill) are dropped, so every episode ends up exactly once per agent.
         """
         kept = [r for r in map(_record_from_row, _whole_rows(self.episodes_csv)) if r.episode < episodes]
-        atomic_write_text(self.episodes_csv, _csv_text((record_row(r) for r in kept), EPISODE_COLUMNS, header=True))
+        columns = _columns(self.episodes_csv, EPISODE_COLUMNS)
+        atomic_write_text(self.episodes_csv, _csv_text((record_row(r) for r in kept), columns, header=True))
         self._episodes_header = False
         return kept
 
@@ -259,7 +277,8 @@ class RunFolder:
         if not self.evaluations_csv.exists():
             return []
         kept = [row for row in _whole_rows(self.evaluations_csv) if int(row["train_episodes"]) <= train_episodes]
-        atomic_write_text(self.evaluations_csv, _csv_text(kept, EVALUATION_COLUMNS, header=True))
+        columns = _columns(self.evaluations_csv, EVALUATION_COLUMNS)
+        atomic_write_text(self.evaluations_csv, _csv_text(kept, columns, header=True))
         return sorted({int(row["train_episodes"]) for row in kept})
 
     @staticmethod
@@ -289,7 +308,8 @@ class RunFolder:
 
     def append_episodes(self, records: Iterable[EpisodeRecord]) -> None:
         """Append finished episodes; each call is one write of whole lines, flushed to disk."""
-        text = _csv_text((record_row(r) for r in records), EPISODE_COLUMNS, header=self._episodes_header)
+        columns = _columns(self.episodes_csv, EPISODE_COLUMNS)
+        text = _csv_text((record_row(r) for r in records), columns, header=self._episodes_header)
         self._episodes_header = False
         _append_text(self.episodes_csv, text)
 
@@ -301,7 +321,8 @@ class RunFolder:
         """
         header = not self.evaluations_csv.exists() or self.evaluations_csv.stat().st_size == 0
         rows = ({"train_episodes": int(train_episodes), **record_row(r)} for r in records)
-        _append_text(self.evaluations_csv, _csv_text(rows, EVALUATION_COLUMNS, header=header))
+        columns = _columns(self.evaluations_csv, EVALUATION_COLUMNS)
+        _append_text(self.evaluations_csv, _csv_text(rows, columns, header=header))
 
     def save_model(self, agent: str, model: Any) -> Path:
         """Save an SB3 model atomically (a temporary file, then a rename)."""
@@ -357,7 +378,9 @@ class RunFolder:
             try:
                 import pandas as pd
 
-                from ind_sb3.plots import plot_learning_curve  # matplotlib: a slow import, inside the try
+                from ind_sb3.results.learning_curve import (
+                    plot_learning_curve,  # matplotlib: a slow import, inside the try
+                )
 
                 plot_learning_curve(pd.DataFrame([dataclasses.asdict(r) for r in result.records]), tmp, title)
                 os.replace(tmp, curve)

@@ -61,7 +61,7 @@ from ind_sb3.config import ConfigError, ExperimentConfig, closest
 from ind_sb3.coordinator import EpisodeCallback, Progress
 from ind_sb3.env import AgentID, HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.heldout import HeldOutCurve
-from ind_sb3.metrics import EpisodeRecord, EpisodeTracker
+from ind_sb3.results.metrics import EpisodeRecord, EpisodeTracker
 from ind_sb3.run_folder import RunFolder, config_hash
 from ind_sb3.training import TrainResult
 

@@ -22,7 +22,7 @@ from ind_sb3.config import ConfigError, ExperimentConfig
 from ind_sb3.coordinator import AgentVecEnv, Coordinator, EpisodeCallback, Progress, Snapshot, restore_random_state
 from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.heldout import DEFAULT_CURVE_EPISODES, HeldOutCurve
-from ind_sb3.metrics import EpisodeRecord
+from ind_sb3.results.metrics import EpisodeRecord
 from ind_sb3.run_folder import RunFolder, config_hash
 
 

@@ -57,6 +57,7 @@ from ind_sb3.coordinator import AgentVecEnv, Coordinator, Progress
 from ind_sb3.env import HighwayMultiAgentEnv
 from ind_sb3.evaluate import ModelPolicy, evaluate_policy, evaluation_seeds, summarize_episodes
 from ind_sb3.features import EXTRACTOR_DEFAULTS, validate_extractor_kwargs
+from ind_sb3.results.metrics import METRICS
 
 try:
     from tuning import spaces
@@ -650,7 +651,8 @@ class Objective:
             trial.set_user_attr("eval_steps", points[: len(scores)])
             trial.set_user_attr("scores", [s if math.isfinite(s) else str(s) for s in scores])
             trial.set_user_attr("crash_rates", crash_rates)
-            trial.set_user_attr("crash_rate", crash_rates[-1])
+            for name in (m for m in METRICS if m in summary["joint"]):  # user_attrs_<metric> columns of trials.csv
+                trial.set_user_attr(name, float(summary["joint"][name]))
             if not math.isfinite(score):
                 trial.set_user_attr("pruned_reason", f"non-finite score {score} at step {step}")
                 raise optuna.TrialPruned(f"non-finite score {score} at step {step}")

@@ -9,7 +9,8 @@ import pytest
 import yaml
 
 from ind_sb3.benchmark import Cell, board_path, build_parser, cell_experiment, cell_identity, finished_cells, main, plan
-from ind_sb3.leaderboard import LEADERBOARD_COLUMNS, append_row, read_leaderboard
+from ind_sb3.results.board_io import append_row, read_leaderboard
+from ind_sb3.results.schema import LEADERBOARD_COLUMNS
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
@@ -65,7 +66,7 @@ def test_cells_fill_the_leaderboard_and_rerun_resumes(tiny_experiment, tmp_path,
         ("idqn", 1),
     ]
     learners = board[board["algo"] == "idqn"]
-    assert (learners["train_episodes"] == 2).all() and (learners["train_timesteps"] > 0).all()
+    assert (learners["train_episodes"] == 2).all() and (learners["train_env_steps"] > 0).all()
     assert (board[board["algo"] != "idqn"]["train_episodes"] == 0).all()
     assert (learners["train_budget"] == "2 episodes").all()
     assert (board[board["algo"] != "idqn"]["train_budget"] == "none").all()

@@ -21,7 +21,7 @@ from ind_sb3.evaluate import (
     main,
     summarize_episodes,
 )
-from ind_sb3.metrics import EpisodeTracker
+from ind_sb3.results.metrics import EpisodeTracker
 from ind_sb3.run import main as run_main
 
 SMALL = {"vehicles_count": 5, "duration": 6}

@@ -14,7 +14,7 @@ from ind_sb3.config import load_experiment
 from ind_sb3.env import HighwayMultiAgentEnv
 from ind_sb3.evaluate import evaluate_policy, evaluation_seeds, load_run
 from ind_sb3.heldout import CURVE_EVAL_SEED, HeldOutCurve, default_eval_every
-from ind_sb3.metrics import EVALUATION_COLUMNS, EpisodeRecord
+from ind_sb3.results.metrics import EVALUATION_COLUMNS, EpisodeRecord
 from ind_sb3.run import main
 from ind_sb3.run_folder import RunFolder
 from ind_sb3.shared import train_shared
@@ -141,8 +141,9 @@ def test_a_resumed_run_writes_the_uninterrupted_runs_evaluations(tmp_path: Path,
 
 def test_a_run_resumed_without_a_checkpoint_keeps_its_untrained_point(tmp_path: Path) -> None:
     folder = RunFolder(tmp_path, "run")
-    (folder.path / "evaluations.csv").write_text(
-        ",".join(EVALUATION_COLUMNS) + "\n0,0,agent_0,dqn,1.5,3,False,False,True,20.0,60.0,0.5,1\n"
+    (folder.path / "evaluations.csv").write_text(  # a folder from before the success column: its own format
+        ",".join(c for c in EVALUATION_COLUMNS if c != "success")
+        + "\n0,0,agent_0,dqn,1.5,3,False,False,True,20.0,60.0,0.5,1\n"
         "2,0,agent_0,dqn,2.5,3,False,False,True,20.0,60.0,0.5,1\n2,1,agent_0,dq"  # a torn last line
     )
     assert folder.keep_evaluations_upto(0) == [0]

@@ -15,7 +15,7 @@ import yaml
 from stable_baselines3 import DQN
 
 from ind_sb3.coordinator import Progress
-from ind_sb3.metrics import EpisodeRecord
+from ind_sb3.results.metrics import EpisodeRecord
 from ind_sb3.run_folder import RunFolder
 from ind_sb3.training import TrainResult
 
@@ -59,13 +59,13 @@ def _files(folder: RunFolder) -> list[str]:
 
 
 def test_ctrl_c_while_the_curve_is_drawn_keeps_models_and_summary(tmp_path, monkeypatch, capsys):
-    import ind_sb3.plots
+    import ind_sb3.results.learning_curve
 
     def interrupted_plot(episodes: pd.DataFrame, path: Path, title: str) -> Path:
         Path(path).write_bytes(b"half a png")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(ind_sb3.plots, "plot_learning_curve", interrupted_plot)
+    monkeypatch.setattr(ind_sb3.results.learning_curve, "plot_learning_curve", interrupted_plot)
     folder = RunFolder(tmp_path, "run")
     written = folder.write_results(_result(), 1.0, "title")
     assert [p.name for p in written] == ["agent_0.zip", "agent_1.zip"]

@@ -19,18 +19,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ind_sb3.leaderboard import (
+from ind_sb3.leaderboard import main
+from ind_sb3.results.board_io import append_row, read_leaderboard
+from ind_sb3.results.markdown import to_markdown
+from ind_sb3.results.plots import plot_intervals, plot_learning_curves
+from ind_sb3.results.ranking import summarize
+from ind_sb3.results.schema import (
     LEADERBOARD_COLUMNS,
     LEGACY_COLUMNS,
+    SCHEMA_VERSION,
     LeaderboardError,
-    append_row,
-    main,
-    plot_intervals,
-    plot_learning_curves,
-    read_leaderboard,
     row_identity,
-    summarize,
-    to_markdown,
 )
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -45,7 +44,7 @@ def make_row(**overrides: Any) -> dict[str, Any]:
         "seed": 0,
         "train_budget": "500 episodes",
         "train_episodes": 500,
-        "train_timesteps": 20000,
+        "train_env_steps": 20000,
         "eval_episodes": 10,
         "score": 21.5,
         "score_std": 3.25,
@@ -53,6 +52,7 @@ def make_row(**overrides: Any) -> dict[str, Any]:
         "length": 38.5,
         "crash_rate": 0.2,
         "spawn_crash_rate": 0.0333,
+        "success_rate": 0.8,
         "mean_speed": 24.8,
         "distance": 950.0,
         "right_lane_share": 0.41,
@@ -63,6 +63,7 @@ def make_row(**overrides: Any) -> dict[str, Any]:
         "config_hash": "c0ffee",
         "run_dir": "",
         "finished_at": "2025-06-01T12:00:00+00:00",
+        "schema": SCHEMA_VERSION,
     }
     row.update(overrides)
     return row
@@ -97,7 +98,7 @@ def test_columns_are_the_documented_fixed_order() -> None:
         "seed",
         "train_budget",
         "train_episodes",
-        "train_timesteps",
+        "train_env_steps",
         "eval_episodes",
         "score",
         "score_std",
@@ -105,6 +106,7 @@ def test_columns_are_the_documented_fixed_order() -> None:
         "length",
         "crash_rate",
         "spawn_crash_rate",
+        "success_rate",
         "mean_speed",
         "distance",
         "right_lane_share",
@@ -115,12 +117,13 @@ def test_columns_are_the_documented_fixed_order() -> None:
         "config_hash",
         "run_dir",
         "finished_at",
+        "schema",
     ]
 
 
 def test_every_evaluation_metric_is_a_ranked_leaderboard_column() -> None:
-    from ind_sb3.leaderboard import METRIC_COLUMNS
-    from ind_sb3.metrics import METRICS
+    from ind_sb3.results.metrics import METRICS
+    from ind_sb3.results.schema import METRIC_COLUMNS
 
     assert set(METRICS) <= set(METRIC_COLUMNS) <= set(LEADERBOARD_COLUMNS)
 
@@ -130,7 +133,7 @@ def test_round_trip(tmp_path: Path) -> None:
     rows = [
         make_row(seed=0, score=0.1 + 0.2),  # needs full float precision to come back equal
         make_row(algo="ppo", seed=1, versions='torch=2.3, "cpu"\nbuild', score=np.float64(-3.5)),
-        make_row(algo="random", seed=2, train_timesteps=None, wall_time_s=None, run_dir=None),
+        make_row(algo="random", seed=2, train_env_steps=None, wall_time_s=None, run_dir=None),
     ]
     for row in rows:
         append_row(path, row)
@@ -142,7 +145,7 @@ def test_round_trip(tmp_path: Path) -> None:
     assert df["score"].tolist() == [0.1 + 0.2, -3.5, 21.5]
     assert df["algo"].tolist() == ["dqn", "ppo", "random"]
     assert df.loc[1, "versions"] == 'torch=2.3, "cpu"\nbuild'  # commas, quotes and newlines survive
-    assert np.isnan(df.loc[2, "train_timesteps"]) and np.isnan(df.loc[2, "wall_time_s"])
+    assert np.isnan(df.loc[2, "train_env_steps"]) and np.isnan(df.loc[2, "wall_time_s"])
     assert df.loc[2, "run_dir"] == ""
     assert df.attrs["source"] == str(path.resolve())
 
@@ -224,7 +227,8 @@ def test_concurrent_threads_lose_no_row(tmp_path: Path) -> None:
 _KILLED_WRITER = textwrap.dedent(
     """
     import sys
-    from ind_sb3.leaderboard import LEADERBOARD_COLUMNS, append_row
+    from ind_sb3.results.board_io import append_row
+    from ind_sb3.results.schema import LEADERBOARD_COLUMNS
     path, start = sys.argv[1], int(sys.argv[2])
     blob = "x" * 50_000  # large rows make each write slow, so the kill is likely to land mid-write
     seed = start
@@ -289,6 +293,7 @@ def test_sigkill_mid_append_leaves_only_complete_rows(tmp_path: Path) -> None:
 # ----------------------------------------------------------------------------------------------
 
 HEADER = ",".join(LEADERBOARD_COLUMNS)
+N_COLUMNS = len(LEADERBOARD_COLUMNS)
 
 
 def _good_line(**overrides: Any) -> str:
@@ -304,8 +309,8 @@ def _good_line(**overrides: Any) -> str:
         ("name,value\na,1\n", "missing required columns experiment, algo, seed"),
         (HEADER.replace(",crash_rate", "") + "\n", "missing required columns crash_rate"),
         (f"{HEADER}\n{_good_line(score='abc')}\n", "column score has non-numeric value 'abc' on line 2"),
-        (f"{HEADER}\n{_good_line()}\n{_good_line()[:40]}\n", "line 3 has .* fields but the header has 23"),
-        (f"{HEADER}\n{_good_line()},extra\n", "line 2 has 24 fields"),
+        (f"{HEADER}\n{_good_line()}\n{_good_line()[:40]}\n", f"line 3 has .* fields but the header has {N_COLUMNS}"),
+        (f"{HEADER}\n{_good_line()},extra\n", f"line 2 has {N_COLUMNS + 1} fields"),
         (f"{HEADER}\n{_good_line(seed=1.5)}\n", "seed on line 2 is '1.5'; expected an integer"),
         (f"{HEADER}\n{_good_line(seed='')}\n", "seed on line 2 is empty; expected an integer"),
         (f"{HEADER}\n{_good_line(algo='')}\n", "algo is empty on line 2"),
@@ -608,6 +613,7 @@ LEGACY_HEADER = ",".join(LEGACY_COLUMNS)
 
 def _legacy_line(**overrides: Any) -> str:
     row = make_row(**overrides)
+    row["train_timesteps"] = row["train_env_steps"]  # the column's name before format 3
     return ",".join("" if row[c] is None else str(row[c]) for c in LEGACY_COLUMNS)
 
 
@@ -623,16 +629,20 @@ def test_committed_boards_stay_valid_and_keep_their_rankings() -> None:
         assert (summary["n_seeds"] >= 3).all()
 
 
-def test_the_readme_rankings_are_the_committed_boards() -> None:
-    """Every ranking row the leaderboard command prints for a committed board (default metric, reps and seed)
-    stands in the README: the README's tables are the CSVs', not stale copies."""
-    readme = (PROJECT_ROOT / "README.md").read_text()
+def test_the_readme_tables_are_the_committed_boards() -> None:
+    """Every generated block of the README (rankings, probability of improvement, metrics, per-run tables, figures)
+    is what ``python -m ind_sb3.leaderboard --readme`` makes of the committed boards: no stale copies."""
+    from ind_sb3.results.readme import find_blocks, update
+
+    readme = PROJECT_ROOT / "README.md"
+    _, changed, kept = update(readme, PROJECT_ROOT / "leaderboards")
+    assert not changed, f"README blocks differ from the boards: {changed}; run python -m ind_sb3.leaderboard --readme"
+    blocks = find_blocks(readme.read_text())
     for name in ("paper", "light_traffic"):
-        table = to_markdown(summarize(read_leaderboard(PROJECT_ROOT / "leaderboards" / f"{name}.csv")))
-        rows = [line for line in table.splitlines() if line.startswith("| ") and line[2].isdigit()]
-        assert rows, name
-        stale = [line for line in rows if line not in readme]
-        assert not stale, f"README ranking of {name} differs from leaderboards/{name}.csv: {stale}"
+        kinds = {block.kind for block in blocks if block.board == name}
+        assert {"ranking", "improvement", "metrics", "runs", "figures"} <= kinds, name
+    # Only the per-agent tables, drawn from run folders that are not in git, may stand without their data here.
+    assert {label.split(":")[2] for label in kept} <= {"agents"}
 
 
 def test_row_identity_of_a_row_read_back_equals_the_written_one(tmp_path: Path) -> None:
@@ -654,19 +664,22 @@ def test_legacy_board_is_read_with_budgets_from_train_episodes(tmp_path: Path) -
     assert df["train_budget"].tolist() == ["1000 episodes", "none"]
 
 
-def test_append_keeps_a_legacy_board_in_its_format_while_it_records_the_row(tmp_path: Path) -> None:
+def test_the_first_append_to_a_legacy_board_rewrites_it_in_the_current_format(tmp_path: Path) -> None:
     path = tmp_path / "lb.csv"
-    path.write_text(f"{LEGACY_HEADER}\n{_legacy_line(train_episodes=1000)}\n")
-    append_row(path, make_row(seed=1, train_budget="1000 episodes", train_episodes=1000))
-    append_row(path, make_row(algo="idm", train_budget="none", train_episodes=0))
-    assert lines_of(path)[0] == LEGACY_HEADER  # writers of the older version can still append
-    assert read_leaderboard(path)["train_budget"].tolist() == ["1000 episodes", "1000 episodes", "none"]
-    # A timesteps budget cannot be told from train_episodes: the board gets the column, nothing is lost.
+    legacy_rows = [_legacy_line(train_episodes=1000), _legacy_line(algo="idm", train_episodes=0)]
+    path.write_text("\n".join([LEGACY_HEADER, *legacy_rows, ""]))
+    before = read_leaderboard(path)
+    assert before.attrs["schema"] == 1
     append_row(path, make_row(seed=2, train_budget="5000 timesteps", train_episodes=131))
     assert lines_of(path)[0] == HEADER
     df = read_leaderboard(path)
-    assert df["train_budget"].tolist() == ["1000 episodes", "1000 episodes", "none", "5000 timesteps"]
-    assert df["seed"].tolist() == [0, 1, 0, 2] and df["score"].tolist() == [21.5] * 4
+    assert df.attrs["schema"] == SCHEMA_VERSION and df["schema"].tolist() == [SCHEMA_VERSION] * 3
+    assert df["train_budget"].tolist() == ["1000 episodes", "none", "5000 timesteps"]
+    assert df["seed"].tolist() == [0, 0, 2] and df["score"].tolist() == [21.5] * 3
+    # The renamed column keeps its values; nothing here says what env the older rows ran on: no success rate.
+    assert df["train_env_steps"].tolist() == [make_row()["train_env_steps"]] * 3
+    assert df["success_rate"].isna().tolist() == [True, True, False]
+    pd.testing.assert_frame_equal(df.iloc[:2], before, check_like=False)
 
 
 def _issue_board() -> list[dict[str, Any]]:

@@ -10,15 +10,19 @@ import pandas as pd
 import pytest
 
 from ind_sb3.evaluate import evaluation_seeds
-from ind_sb3.leaderboard import LeaderboardError, append_row, improvement, improvement_markdown, main, read_leaderboard
-from ind_sb3.leaderboard_runs import (
+from ind_sb3.leaderboard import main
+from ind_sb3.results.board_io import append_row, read_leaderboard
+from ind_sb3.results.markdown import improvement_markdown
+from ind_sb3.results.metrics import EVALUATION_COLUMNS
+from ind_sb3.results.ranking import improvement
+from ind_sb3.results.run_results import (
     agent_results,
     agents_markdown,
     find_heldout_curves,
     heldout_curve_points,
     run_heldout_curve,
 )
-from ind_sb3.metrics import EVALUATION_COLUMNS
+from ind_sb3.results.schema import LeaderboardError
 from tests.test_leaderboard import _assert_png, make_row
 
 AGENTS = ("agent_0", "agent_1")

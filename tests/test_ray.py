@@ -87,7 +87,7 @@ def test_a_matrix_on_ray_gives_the_local_pools_scores(cluster, tiny, tmp_path, c
     local = pd.read_csv(tmp_path / "local" / "board.csv").set_index(["algo", "seed"]).sort_index()
     on_ray = pd.read_csv(tmp_path / "ray" / "board.csv").set_index(["algo", "seed"]).sort_index()
     assert len(on_ray) == len(local) == 4
-    for column in ("score", "crash_rate", "length", "train_timesteps", "config_hash"):
+    for column in ("score", "crash_rate", "length", "train_env_steps", "config_hash"):
         assert on_ray[column].tolist() == local[column].tolist(), column
     # The driver wrote the run folders the tasks returned, under its own --out.
     for run_dir in on_ray.loc["idqn", "run_dir"]:

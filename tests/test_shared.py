@@ -13,7 +13,7 @@ import yaml
 from ind_sb3.config import ConfigError, ExperimentConfig, load_experiment
 from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.evaluate import evaluate_run_dir, load_run
-from ind_sb3.metrics import EpisodeRecord
+from ind_sb3.results.metrics import EpisodeRecord
 from ind_sb3.run_folder import RunFolder
 from ind_sb3.shared import AGENT_END, make_shared_vec_env, train_shared
 

@@ -1,4 +1,4 @@
-"""Tests of ind_sb3.stats: IQM, stratified bootstrap CIs and run summaries."""
+"""Tests of ind_sb3.results.stats: IQM, stratified bootstrap CIs and run summaries."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy.typing as npt
 import pytest
 from scipy.stats import trim_mean
 
-from ind_sb3.stats import (
+from ind_sb3.results.stats import (
     Summary,
     aggregate_runs,
     bootstrap_ci,

@@ -10,7 +10,7 @@
   ``<board>_agents.png``. Independent learners differ by spawn position (agent_0 spawns rearmost).
 
 Run folders are not in git: runs without their files are skipped, and a figure is never replaced by one drawn
-from fewer runs (:func:`ind_sb3.leaderboard.draw_from_run_folders`).
+from fewer runs (:func:`ind_sb3.results.plots.draw_from_run_folders`).
 """
 
 from __future__ import annotations
@@ -23,19 +23,10 @@ from typing import Any, NamedTuple
 import numpy as np
 import pandas as pd
 
-from ind_sb3.leaderboard import (
-    _group_label,
-    _md_escape,
-    _new_figure,
-    _save,
-    _set_heading,
-    draw_from_run_folders,
-    learner_methods,
-    ranked_methods,
-    read_run_csv,
-    run_file,
-    runs_root,
-)
+from ind_sb3.results.markdown import md_escape, set_heading
+from ind_sb3.results.plots import draw_from_run_folders, group_label, new_figure, save_figure
+from ind_sb3.results.ranking import learner_methods, ranked_methods
+from ind_sb3.results.run_files import read_run_csv, run_file, runs_root
 
 _EVALUATION_COLUMNS = ["train_episodes", "episode", "agent", "score", "crashed"]
 _EVAL_COLUMNS = ["episode", "agent", "score", "crashed"]
@@ -43,7 +34,7 @@ _EVAL_COLUMNS = ["episode", "agent", "score", "crashed"]
 
 def _interval(values: np.ndarray, reps: int, seed: int) -> tuple[float, float, float]:
     """IQM over runs with its stratified-bootstrap interval (the point twice for one run)."""
-    from ind_sb3.stats import bootstrap_ci, iqm
+    from ind_sb3.results.stats import bootstrap_ci, iqm
 
     point = iqm(values)
     if values.size < 2:
@@ -71,7 +62,7 @@ def find_heldout_curves(
     """Find the ``evaluations.csv`` of a leaderboard's learner runs, one curve set per experiment and budget.
 
     :param df: Leaderboard rows.
-    :param root: Where relative run dirs are looked up (see :func:`ind_sb3.leaderboard.runs_root`).
+    :param root: Where relative run dirs are looked up (see :func:`ind_sb3.results.run_files.runs_root`).
     :returns: The curve sets with a run each at least, and the learner runs without the file (``algo seed N``).
     """
     root_dir = runs_root(df, root)
@@ -144,7 +135,7 @@ def plot_heldout_curves(
     :returns: The written path.
     """
     several = len({curve_set.experiment for curve_set in curve_sets}) > 1
-    fig = _new_figure(12.0, 0.6 + 4.0 * len(curve_sets))
+    fig = new_figure(12.0, 0.6 + 4.0 * len(curve_sets))
     axes = np.atleast_2d(fig.subplots(len(curve_sets), 2, squeeze=False))
     scenes: set[int] = set()
     for (ax_score, ax_crash), curve_set in zip(axes, curve_sets, strict=True):
@@ -154,7 +145,7 @@ def plot_heldout_curves(
                 continue
             scenes.update(points["scenes"])
             n_runs = int(points["n_runs"].iloc[0])
-            label = f"{_group_label(curve_set.experiment, method, several)} (n={n_runs} seed{'s' * (n_runs > 1)})"
+            label = f"{group_label(curve_set.experiment, method, several)} (n={n_runs} seed{'s' * (n_runs > 1)})"
             for ax, metric in ((ax_score, "score"), (ax_crash, "crash_rate")):
                 x = points["train_episodes"].to_numpy()
                 ax.plot(x, points[metric], color=f"C{i % 10}", marker="o", markersize=3, linewidth=1.8, label=label)
@@ -176,12 +167,12 @@ def plot_heldout_curves(
         f"Held-out learning curves ({per_point} fixed held-out scenes per point): IQM over seeds, "
         "shaded 95% stratified-bootstrap interval"
     )
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def draw_heldout_curves(df: pd.DataFrame, path: Path, reps: int = 2000, seed: int = 0) -> str | None:
     """Draw ``<board>_heldout.png`` from the runs that have an ``evaluations.csv`` (see
-    :func:`ind_sb3.leaderboard.draw_from_run_folders` for when it is not drawn).
+    :func:`ind_sb3.results.plots.draw_from_run_folders` for when it is not drawn).
 
     :returns: A line for stdout naming the figure, or ``None`` if nothing was written.
     """
@@ -251,7 +242,7 @@ class AgentResults(NamedTuple):
 def agent_results(
     df: pd.DataFrame, reps: int = 2000, seed: int = 0, root: str | os.PathLike[str] | None = None
 ) -> AgentResults:
-    """Per ranking (as :func:`ind_sb3.leaderboard.summarize`'s, by score) and method: per agent index the IQM
+    """Per ranking (as :func:`ind_sb3.results.ranking.summarize`'s, by score) and method: per agent index the IQM
     over seeds of each run's mean score and crash rate in its final evaluation, with stratified-bootstrap
     intervals from 2 seeds on (the point itself with one).
 
@@ -325,10 +316,10 @@ def agents_markdown(table: pd.DataFrame) -> str:
         ]
         if len(sets) > 1:
             evals = None if pd.isna(eval_episodes) else int(eval_episodes)
-            name = (f"{experiment}, " if with_experiment else "") + _set_heading(budget, evals)
-            lines = [f"**{_md_escape(name)}**", "", *lines]
+            name = (f"{experiment}, " if with_experiment else "") + set_heading(budget, evals)
+            lines = [f"**{md_escape(name)}**", "", *lines]
         for r in rows.itertuples(index=False):
-            cells = [_md_escape(r.method), _md_escape(r.agent), str(r.n_seeds)]
+            cells = [md_escape(r.method), md_escape(r.agent), str(r.n_seeds)]
             lines.append("| " + " | ".join([*cells, cell(r, "score", ".1f"), cell(r, "crash_rate", ".3f")]) + " |")
         blocks.append("\n".join(lines))
     return "\n\n".join(blocks)
@@ -344,7 +335,7 @@ def plot_agent_results(table: pd.DataFrame, path: str | os.PathLike[str]) -> Pat
     """
     sets = _sets(table)
     with_experiment = len({key[0] for key, _ in sets}) > 1
-    fig = _new_figure(12.0, 0.6 + 4.0 * len(sets))
+    fig = new_figure(12.0, 0.6 + 4.0 * len(sets))
     axes = np.atleast_2d(fig.subplots(len(sets), 2, squeeze=False))
     for (ax_score, ax_crash), ((experiment, budget, eval_episodes), rows) in zip(axes, sets, strict=True):
         methods = list(dict.fromkeys(rows["method"]))
@@ -361,7 +352,7 @@ def plot_agent_results(table: pd.DataFrame, path: str | os.PathLike[str]) -> Pat
                 )
         agents = sorted(set(rows["agent"]), key=_agent_index)
         evals = None if pd.isna(eval_episodes) else int(eval_episodes)
-        where = (f"{experiment}, " if with_experiment else "") + _set_heading(budget, evals)
+        where = (f"{experiment}, " if with_experiment else "") + set_heading(budget, evals)
         ax_score.set_title(f"{where}: score per agent", fontsize="medium")
         ax_crash.set_title("crash rate per agent", fontsize="medium")
         ax_score.set_ylabel("agent's score, IQM over seeds")
@@ -373,20 +364,27 @@ def plot_agent_results(table: pd.DataFrame, path: str | os.PathLike[str]) -> Pat
             ax.grid(alpha=0.3)
         ax_score.legend(loc="best", fontsize="small")
     fig.suptitle("Final evaluation per agent: IQM over seeds, error bars 95% stratified-bootstrap intervals")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def draw_agent_results(results: AgentResults, path: Path) -> str | None:
-    """Draw ``<board>_agents.png`` (see :func:`ind_sb3.leaderboard.draw_from_run_folders` for when it is not).
+    """Draw ``<board>_agents.png`` and write its table, ``<board>_agents.csv`` (see
+    :func:`ind_sb3.results.plots.draw_from_run_folders` for when they are not).
 
     :returns: A line for stdout naming the figure, or ``None`` if nothing was written.
     """
+
+    def draw() -> None:
+        plot_agent_results(results.table, path)
+        # The table's data beside the figure, for the README (ind_sb3.results.readme): run folders are not in git.
+        results.table.to_csv(path.with_suffix(".csv"), index=False)
+
     return draw_from_run_folders(
         "per-agent figure" if results.n_found else "per-agent table and figure",
         path,
         results.n_found,
         results.missing,
-        lambda: plot_agent_results(results.table, path),
+        draw,
         runs="runs",
         absent="final evaluation (eval.csv)",
         looked_for="final evaluation (RUN_DIR/eval/seed<s>__ep<n>/eval.csv)",

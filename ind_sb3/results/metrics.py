@@ -1,23 +1,55 @@
-"""Per-agent episode statistics, shared by training (the coordinator) and evaluation."""
+"""Per-agent episode statistics, shared by training (the coordinator) and evaluation, and the metrics made of them.
+
+:data:`METRIC_INFO` is the one list of evaluation metrics: evaluation summaries (:mod:`ind_sb3.evaluate`), benchmark
+rows, tuning reports, leaderboard columns, rankings and their plots all take their names, directions, units and
+formats from it. Adding a metric is an entry here (with the :class:`EpisodeRecord` field it averages, if it is
+not a column of its own) and a schema migration (:mod:`ind_sb3.results.schema`) for the boards written before it.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Final
 
-#: The per-agent and joint evaluation metrics, in report order: evaluation summaries, leaderboard rows and
-#: leaderboard rankings use these names.
-METRICS: tuple[str, ...] = (
-    "score",
-    "avg_reward",
-    "length",
-    "crash_rate",
-    "spawn_crash_rate",
-    "mean_speed",
-    "distance",
-    "right_lane_share",
-)
+
+@dataclasses.dataclass(frozen=True)
+class Metric:
+    """One evaluation metric: a per-agent, per-episode value averaged over episodes (and agents for the joint)."""
+
+    name: str
+    """Column name in evaluation summaries and leaderboards."""
+    unit: str
+    """What its value measures, for plot axes."""
+    higher_is_better: bool = True
+    """Ranking direction."""
+    record_field: str | None = None
+    """The :class:`EpisodeRecord` field it is the mean of (a bool field makes a rate); ``None``: the field of its
+    own name, or a value :func:`ind_sb3.evaluate.summarize_episodes` computes (``avg_reward``)."""
+    decimals: int = 2
+    """Decimals in evaluation tables."""
+
+
+#: The per-agent and joint evaluation metrics, in report order.
+METRIC_INFO: Final[dict[str, Metric]] = {
+    m.name: m
+    for m in (
+        Metric("score", "joint return per episode"),
+        Metric("avg_reward", "reward per step", decimals=3),
+        Metric("length", "steps"),
+        Metric("crash_rate", "fraction of episodes", higher_is_better=False, record_field="crashed", decimals=3),
+        Metric(
+            "spawn_crash_rate", "fraction of episodes", higher_is_better=False, record_field="spawn_crash", decimals=3
+        ),
+        Metric("success_rate", "fraction of episodes", record_field="success", decimals=3),
+        Metric("mean_speed", "m/s"),
+        Metric("distance", "m"),
+        Metric("right_lane_share", "fraction of steps", decimals=3),
+    )
+}
+
+#: The metric names, in report order: evaluation summaries, leaderboard rows and leaderboard rankings use these.
+METRICS: Final[tuple[str, ...]] = tuple(METRIC_INFO)
 
 
 @dataclasses.dataclass
@@ -45,6 +77,9 @@ class EpisodeRecord:
     """Share of the agent's steps that ended in the rightmost lane."""
     seed: int | None = None
     """The env seed of this episode when it was reset with one (evaluation), else None."""
+    success: bool = False
+    """The scenario's success (``info["success"]`` on the agent's last step), e.g. on highway uncrashed at the
+    time limit. Last, with a default, so that the files of run folders written before it still read back."""
 
     @property
     def avg_reward(self) -> float:
@@ -110,6 +145,7 @@ class EpisodeTracker:
                     distance=float(info["distance"]),
                     right_lane_share=self._right[agent] / length,
                     seed=self.seed,
+                    success=bool(info.get("success", False)),
                 )
                 self._done[agent] = record
                 finished.append(record)

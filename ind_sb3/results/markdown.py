@@ -1,0 +1,223 @@
+"""Markdown tables of a leaderboard: rankings, probability of improvement, per-run and per-method tables."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ind_sb3.results.metrics import METRIC_INFO, METRICS
+from ind_sb3.results.ranking import latest_runs, method_labels, set_keys, summarize
+from ind_sb3.results.schema import NO_TRAINING
+
+__all__ = [
+    "describe_sets",
+    "improvement_markdown",
+    "md_escape",
+    "metrics_markdown",
+    "runs_markdown",
+    "set_heading",
+    "to_markdown",
+]
+
+
+def _auto_decimals(values: np.ndarray) -> int:
+    """Pick decimals so a whole table reads like ``12.3`` or ``0.052`` consistently.
+
+    :param values: All numbers shown in the table.
+    :returns: Number of decimals.
+    """
+    finite = np.abs(values[np.isfinite(values)])
+    largest = float(finite.max()) if finite.size else 0.0
+    if largest >= 10:
+        return 1
+    if largest >= 1:
+        return 2
+    return 3
+
+
+def md_escape(text: Any) -> str:
+    """Make ``text`` safe inside a markdown table cell.
+
+    :param text: Cell content.
+    :returns: Text with pipes escaped and newlines flattened.
+    """
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def set_heading(budget: str, eval_episodes: int | None) -> str:
+    """Describe one comparable set, e.g. ``training budget 1000 episodes, 100 evaluation episodes per run``.
+
+    :param budget: The set's train_budget.
+    :param eval_episodes: The set's evaluation episodes per run.
+    :returns: The text.
+    """
+    trained = "baselines only (no training)" if budget == NO_TRAINING else f"training budget {budget}"
+    evaluated = "" if eval_episodes is None else f", {eval_episodes} evaluation episodes per run"
+    return trained + evaluated
+
+
+def to_markdown(summary_df: pd.DataFrame, decimals: int | None = None) -> str:
+    """Render a :func:`~ind_sb3.results.ranking.summarize` result as plain markdown tables, one method per line.
+
+    Point estimates and intervals are shown as ``12.3 [10.1, 14.2]``. The experiment column is shown
+    only when a table holds more than one experiment. A summary of several training budgets (or
+    evaluation-episode counts) gives one table per budget, each under a bold line naming it, with
+    the baselines in every table; a single set gives a single table without that line.
+
+    :param summary_df: Output of :func:`~ind_sb3.results.ranking.summarize`.
+    :param decimals: Decimals for all numbers; ``None`` chooses from the magnitude of the values.
+    :returns: The tables, lines joined with ``\\n`` (no trailing newline).
+    """
+    metric = summary_df.attrs.get("metric", "value")
+    pct = f"{100 * summary_df.attrs.get('confidence', 0.95):g}%"
+    shown = ["mean", "mean_ci_low", "mean_ci_high", "iqm", "iqm_ci_low", "iqm_ci_high", "std"]
+    d = _auto_decimals(summary_df[shown].to_numpy(dtype=np.float64).ravel()) if decimals is None else decimals
+    keys = set_keys(summary_df)
+    labels = method_labels(summary_df)
+    set_order = list(dict.fromkeys(keys))
+
+    def interval(point: float, low: float, high: float) -> str:
+        return f"{point:.{d}f} [{low:.{d}f}, {high:.{d}f}]"
+
+    blocks = []
+    for set_key in set_order or [("", None)]:
+        members = [i for i, k in enumerate(keys) if k == set_key]
+        with_experiment = summary_df["experiment"].iloc[members].nunique() > 1
+        header = ["rank", *(["experiment"] if with_experiment else []), "algo", "seeds"]
+        header += [f"IQM {metric} [{pct} CI]", f"mean {metric} [{pct} CI]", "std"]
+        align = ["---:", *([":---"] if with_experiment else []), ":---", "---:", "---:", "---:", "---:"]
+        lines = ["| " + " | ".join(md_escape(h) for h in header) + " |", "| " + " | ".join(align) + " |"]
+        if len(set_order) > 1:
+            lines = [f"**{md_escape(set_heading(*set_key))}**", "", *lines]
+        for i in members:
+            r = summary_df.iloc[i]
+            cells = [str(r["rank"]), *([md_escape(r["experiment"])] if with_experiment else []), md_escape(labels[i])]
+            cells += [
+                str(r["n_seeds"]),
+                interval(r["iqm"], r["iqm_ci_low"], r["iqm_ci_high"]),
+                interval(r["mean"], r["mean_ci_low"], r["mean_ci_high"]),
+                f"{r['std']:.{d}f}",
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks)
+
+
+def improvement_markdown(improvement_df: pd.DataFrame) -> str:
+    """Render :func:`~ind_sb3.results.ranking.improvement` as markdown: per set a table of learners (rows) by
+    baselines (columns), each
+    cell ``0.83 [0.61, 1.00]``; under a bold line naming the set when there are several.
+
+    :param improvement_df: Output of :func:`~ind_sb3.results.ranking.improvement`.
+    :returns: The tables (empty text when there is nothing to compare).
+    """
+    metric = improvement_df.attrs.get("metric", "score")
+    pct = f"{100 * improvement_df.attrs.get('confidence', 0.95):g}%"
+    relation = ">" if improvement_df.attrs.get("higher_is_better", True) else "<"
+    keys = list(zip(improvement_df["experiment"], set_keys(improvement_df), strict=True))
+    set_order = list(dict.fromkeys(keys))
+    with_experiment = len({experiment for experiment, _ in set_order}) > 1
+    blocks = []
+    for experiment, set_key in set_order:
+        members = improvement_df[[k == (experiment, set_key) for k in keys]]
+        baselines = list(dict.fromkeys(members["baseline"]))
+        header = [f"P(learner's {metric} {relation} baseline's) [{pct} CI]", *baselines]
+        lines = [
+            "| " + " | ".join(md_escape(h) for h in header) + " |",
+            "| " + " | ".join([":---", *["---:"] * len(baselines)]) + " |",
+        ]
+        if len(set_order) > 1:
+            name = (f"{experiment}, " if with_experiment else "") + set_heading(*set_key)
+            lines = [f"**{md_escape(name)}**", "", *lines]
+        for learner, rows in members.groupby("learner", sort=False):
+            cells = {r.baseline: f"{r.probability:.2f} [{r.ci_low:.2f}, {r.ci_high:.2f}]" for r in rows.itertuples()}
+            n_seeds = int(rows["n_learner"].iloc[0])
+            label = md_escape(f"{learner} ({n_seeds} seed{'' if n_seeds == 1 else 's'})")
+            lines.append("| " + " | ".join([label, *(cells.get(b, "") for b in baselines)]) + " |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks)
+
+
+def describe_sets(summary_df: pd.DataFrame) -> str:
+    """One sentence saying which training budgets and evaluation sizes the rankings of a summary are for.
+
+    :param summary_df: Output of :func:`~ind_sb3.results.ranking.summarize`.
+    :returns: The sentence.
+    """
+    sets = list(dict.fromkeys(set_keys(summary_df)))
+    if len(sets) == 1:
+        return f"Runs compared: {set_heading(*sets[0])} (baselines do not train)."
+    return (
+        f"{len(sets)} separate rankings, one per training budget and number of evaluation episodes: runs "
+        "trained for different budgets are never ranked together; baselines, which do not train, join every "
+        "ranking of their number of evaluation episodes."
+    )
+
+
+def runs_markdown(df: pd.DataFrame) -> str:
+    """One line per learner run (the last row of each cell): its budget, training steps, evaluation and wall time.
+
+    :param df: Leaderboard rows, e.g. from :func:`~ind_sb3.results.board_io.read_leaderboard`.
+    :returns: A markdown table (header only if no run trained).
+    """
+    runs = latest_runs(df)
+    learners = runs[runs["train_budget"] != NO_TRAINING]
+    with_experiment = learners["experiment"].nunique() > 1
+    header = [*(["experiment"] if with_experiment else []), "algo", "seed", "train budget", "train env steps"]
+    header += ["eval episodes", "score", "crash rate", "spawn crash rate", "wall time [min]"]
+    align = [*([":---"] if with_experiment else []), ":---", "---:", "---:", "---:"] + ["---:"] * 5
+
+    def number(value: Any, spec: str) -> str:
+        return "" if pd.isna(value) else format(float(value), spec)
+
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(align) + " |"]
+    for r in learners.itertuples(index=False):
+        cells = [*([md_escape(r.experiment)] if with_experiment else []), md_escape(r.algo), str(r.seed)]
+        cells += [md_escape(r.train_budget), number(r.train_env_steps, ".0f"), number(r.eval_episodes, ".0f")]
+        cells += [number(r.score, ".2f"), number(r.crash_rate, ".3f"), number(r.spawn_crash_rate, ".3f")]
+        cells.append(number(r.wall_time_s / 60 if not pd.isna(r.wall_time_s) else r.wall_time_s, ".0f"))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def metrics_markdown(df: pd.DataFrame) -> str:
+    """Every evaluation metric of every method: per ranking (by score), one line per method with the IQM over seeds
+    of each metric of :data:`ind_sb3.results.metrics.METRICS` (an empty cell where no run has a value).
+
+    :param df: Leaderboard rows, e.g. from :func:`~ind_sb3.results.board_io.read_leaderboard`.
+    :returns: The tables, under a bold line per ranking when there are several.
+    """
+    by_score = summarize(df, "score", reps=1)  # only the IQM points are shown: the bootstrap does not matter
+
+    def methods(summary: pd.DataFrame) -> list[tuple[Any, ...]]:
+        return list(zip(summary["experiment"], set_keys(summary), summary["algo"], summary["config_hash"], strict=True))
+
+    iqms: dict[tuple[tuple[Any, ...], str], float] = {}
+    for metric in METRICS:
+        summary = by_score if metric == "score" else summarize(df, metric, reps=1)
+        iqms.update({(method, metric): iqm for method, iqm in zip(methods(summary), summary["iqm"], strict=True)})
+    rows = methods(by_score)
+    labels = method_labels(by_score)
+    set_order = list(dict.fromkeys((experiment, key) for experiment, key, *_ in rows))
+    with_experiment = len({experiment for experiment, _ in set_order}) > 1
+    blocks = []
+    for experiment, key in set_order:
+        lines = [
+            "| algo | seeds | " + " | ".join(f"IQM {metric}" for metric in METRICS) + " |",
+            "| :--- | ---: | " + " | ".join("---:" for _ in METRICS) + " |",
+        ]
+        if len(set_order) > 1:
+            name = (f"{experiment}, " if with_experiment else "") + set_heading(*key)
+            lines = [f"**{md_escape(name)}**", "", *lines]
+        for i, method in enumerate(rows):
+            if method[:2] != (experiment, key):
+                continue
+            cells = [md_escape(labels[i]), str(by_score["n_seeds"].iloc[i])]
+            for metric in METRICS:
+                value = iqms.get((method, metric))
+                cells.append("" if value is None else f"{value:.{METRIC_INFO[metric].decimals}f}")
+            lines.append("| " + " | ".join(cells) + " |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks)

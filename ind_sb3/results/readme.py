@@ -1,0 +1,254 @@
+"""The README's tables of the leaderboards, generated from the board CSVs so that they never drift from them.
+
+A generated block sits between two markers::
+
+    <!-- board:paper:ranking:score -->
+    | rank | algo | ... |
+    <!-- /board -->
+
+``board`` is the board's stem (``leaderboards/<board>.csv``), then the kind of block and, for some, its metric:
+
+* ``ranking[:metric]``: the ranking table(s) of ``python -m ind_sb3.leaderboard`` (default metric ``score``);
+* ``improvement[:metric]``: the probability of improvement of each learner over each baseline;
+* ``metrics``: the IQM over seeds of every evaluation metric, per method;
+* ``runs``: one line per learner run (the ``--runs`` table);
+* ``agents``: the per-agent table, from ``leaderboards/<board>_agents.csv``, which the leaderboard command writes
+  with ``<board>_agents.png`` from the run folders (they are not in git); without that file the block is left
+  as it is;
+* ``figures``: the board's figures (``leaderboards/<board>_*.png``) that exist.
+
+Rankings use the command's defaults (2000 bootstrap replicates, seed 0), so a block equals what the command
+prints. ``python -m ind_sb3.leaderboard --readme`` rewrites every block and adds a section from
+:data:`SECTION_TEMPLATE` for each experiment board (``leaderboards/<name>.csv``, no ``__`` in the name) that has no
+block yet, e.g. a new scenario's; ``--check`` only says whether the README is up to date.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+import pandas as pd
+
+from ind_sb3.results.board_io import read_leaderboard
+from ind_sb3.results.markdown import improvement_markdown, metrics_markdown, runs_markdown, to_markdown
+from ind_sb3.results.metrics import METRICS
+from ind_sb3.results.ranking import improvement, summarize
+from ind_sb3.results.schema import LeaderboardError
+
+__all__ = ["BLOCK_KINDS", "SECTION_TEMPLATE", "Block", "agents_table_path", "find_blocks", "render_block", "update"]
+
+_BLOCK: Final[re.Pattern[str]] = re.compile(
+    r"<!-- board:(?P<board>[\w.-]+):(?P<kind>[a-z]+)(?::(?P<metric>\w+))? -->\n(?P<body>.*?)<!-- /board -->",
+    re.DOTALL,
+)
+
+#: The README section of a board that has no block yet; ``{name}`` is the board's stem.
+SECTION_TEMPLATE: Final[str] = """### {name} (`experiments/{name}.yaml`)
+
+```bash
+python -m ind_sb3.benchmark --config experiments/{name}.yaml --algos random idle slower idm idqn ippo --seeds 0 1 2 3 4
+python -m ind_sb3.leaderboard leaderboards/{name}.csv
+python -m ind_sb3.leaderboard --readme   # these tables
+```
+
+Joint score (per episode, the mean over the agents of each agent's summed reward), IQM over seeds with 95%
+stratified-bootstrap intervals:
+
+<!-- board:{name}:ranking:score -->
+<!-- /board -->
+
+Success rate (the scenario's success, per agent-episode):
+
+<!-- board:{name}:ranking:success_rate -->
+<!-- /board -->
+
+Probability of improvement of each learner over each baseline on the score:
+
+<!-- board:{name}:improvement:score -->
+<!-- /board -->
+
+Every evaluation metric, IQM over seeds:
+
+<!-- board:{name}:metrics -->
+<!-- /board -->
+
+Per learner run:
+
+<!-- board:{name}:runs -->
+<!-- /board -->
+
+<!-- board:{name}:figures -->
+<!-- /board -->
+"""
+
+_FIGURES: Final[list[tuple[str, str]]] = [
+    ("intervals", "_intervals.png"),
+    *((f"{metric.replace('_', ' ')}", f"_intervals_{metric}.png") for metric in METRICS[1:]),
+    ("per agent", "_agents.png"),
+    ("held-out curves", "_heldout.png"),
+    ("learning curves", "_curves.png"),
+]
+
+
+@dataclass(frozen=True)
+class Block:
+    """One generated block of the README."""
+
+    board: str
+    kind: str
+    metric: str | None
+    start: int
+    """Offset of the block's body (after the opening marker's line) in the README text."""
+    end: int
+    """Offset of the closing marker."""
+
+    @property
+    def label(self) -> str:
+        return f"board:{self.board}:{self.kind}" + (f":{self.metric}" if self.metric else "")
+
+
+def find_blocks(text: str) -> list[Block]:
+    """The generated blocks of a README, in order.
+
+    :param text: The README.
+    :returns: The blocks.
+    """
+    return [Block(m["board"], m["kind"], m["metric"], m.start("body"), m.end("body")) for m in _BLOCK.finditer(text)]
+
+
+def agents_table_path(board: Path) -> Path:
+    """The per-agent table the leaderboard command writes next to a board: ``<board>_agents.csv``.
+
+    :param board: The board CSV.
+    :returns: The table's file.
+    """
+    return board.with_name(f"{board.stem}_agents.csv")
+
+
+def _figures(board: Path, readme_dir: Path) -> str | None:
+    lines = []
+    for label, suffix in _FIGURES:
+        figure = board.with_name(board.stem + suffix)
+        if figure.is_file():
+            lines.append(f"![{label}]({figure.resolve().relative_to(readme_dir.resolve()).as_posix()})")
+    return "\n".join(lines)
+
+
+def _agents(board: Path) -> str | None:
+    from ind_sb3.results.run_results import agents_markdown
+
+    table = agents_table_path(board)
+    if not table.is_file():
+        return None  # drawn from run folders elsewhere: kept as it is
+    return agents_markdown(pd.read_csv(table, keep_default_na=False, na_values=[""]))
+
+
+#: The kinds of block, and whether each takes a metric (``board:NAME:ranking:crash_rate``).
+BLOCK_KINDS: Final[dict[str, bool]] = {
+    "ranking": True,
+    "improvement": True,
+    "metrics": False,
+    "runs": False,
+    "agents": False,
+    "figures": False,
+}
+
+
+def render_block(block: Block, board: Path, readme_dir: Path, reps: int = 2000, seed: int = 0) -> str | None:
+    """The content of one block, from its board.
+
+    :param block: The block.
+    :param board: Its board CSV.
+    :param readme_dir: The README's folder (figure links are relative to it).
+    :param reps: Bootstrap replicates, as the leaderboard command's default.
+    :param seed: Bootstrap seed, as the leaderboard command's default.
+    :returns: The block's lines (ending in a newline), or ``None`` to keep the block as it is.
+    :raises LeaderboardError: If the block is unknown or the board cannot be read.
+    """
+    if block.kind not in BLOCK_KINDS:
+        raise LeaderboardError(
+            f"README block {block.label}: unknown kind {block.kind!r}; expected one of {', '.join(BLOCK_KINDS)}"
+        )
+    if block.metric is not None and not BLOCK_KINDS[block.kind]:
+        raise LeaderboardError(f"README block {block.label}: {block.kind} takes no metric; expected board:NAME:kind")
+    metric = block.metric or "score"
+    renderers: dict[str, Callable[[], str | None]] = {
+        "ranking": lambda: to_markdown(summarize(_board(board), metric, reps, seed)),
+        "improvement": lambda: improvement_markdown(improvement(_board(board), metric, reps, seed)),
+        "metrics": lambda: metrics_markdown(_board(board)),
+        "runs": lambda: runs_markdown(_board(board)),
+        "agents": lambda: _agents(board),
+        "figures": lambda: _figures(board, readme_dir),
+    }
+    body = renderers[block.kind]()
+    return None if body is None else (body + "\n" if body else "")
+
+
+_BOARDS: dict[tuple[Path, float], pd.DataFrame] = {}
+
+
+def _board(path: Path) -> pd.DataFrame:
+    """A board read once per README update (and again when the file changed)."""
+    key = (path.resolve(), path.stat().st_mtime if path.exists() else 0.0)
+    if key not in _BOARDS:
+        _BOARDS[key] = read_leaderboard(path)
+    return _BOARDS[key]
+
+
+def _with_sections(text: str, boards: Path) -> tuple[str, list[str]]:
+    """``text`` with a section from :data:`SECTION_TEMPLATE` for every experiment board without a block.
+
+    Sections go before the first ``## `` heading after ``## Leaderboards`` (at the end without one).
+    """
+    present = {block.board for block in find_blocks(text)}
+    new = [
+        board.stem
+        for board in sorted(boards.glob("*.csv"))
+        if "__" not in board.stem and not board.stem.endswith("_agents") and board.stem not in present
+    ]
+    if not new:
+        return text, []
+    sections = "".join(SECTION_TEMPLATE.format(name=name) + "\n" for name in new)
+    heading = text.find("\n## Leaderboards")
+    after = text.find("\n## ", heading + 1) if heading >= 0 else -1
+    at = after + 1 if after >= 0 else len(text)
+    prefix = text[:at] if text[:at].endswith("\n\n") or at == 0 else text[:at].rstrip("\n") + "\n\n"
+    return prefix + sections + text[at:], new
+
+
+def update(readme: Path, boards: Path, reps: int = 2000, seed: int = 0) -> tuple[str, list[str], list[str]]:
+    """The README with every generated block rewritten from its board, and new boards' sections added.
+
+    :param readme: The README file.
+    :param boards: The folder of the board CSVs (``leaderboards/``).
+    :param reps: Bootstrap replicates of the rankings.
+    :param seed: Bootstrap seed.
+    :returns: The new text, the labels of the blocks that changed (and ``section:<board>`` for added sections),
+        and the blocks kept as they are (their data is not here).
+    :raises LeaderboardError: If a block names a board that does not exist or is malformed.
+    """
+    text = readme.read_text(encoding="utf-8")
+    text, added = _with_sections(text, boards)
+    changed = [f"section:{name}" for name in added]
+    kept: list[str] = []
+    pieces: list[str] = []
+    position = 0
+    for block in find_blocks(text):
+        board = boards / f"{block.board}.csv"
+        if not board.is_file():
+            raise LeaderboardError(f"README block {block.label}: no board {board}; expected a leaderboard CSV there")
+        body = render_block(block, board, readme.parent, reps, seed)
+        old = text[block.start : block.end]
+        if body is None:
+            kept.append(block.label)
+            body = old
+        elif body != old:
+            changed.append(block.label)
+        pieces += [text[position : block.start], body]
+        position = block.end
+    pieces.append(text[position:])
+    return "".join(pieces), changed, kept

@@ -1,0 +1,70 @@
+"""The README's generated tables: blocks between markers, rewritten from the boards, sections for new boards."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from ind_sb3.leaderboard import main
+from ind_sb3.results.board_io import append_row, read_leaderboard
+from ind_sb3.results.markdown import to_markdown
+from ind_sb3.results.ranking import summarize
+from ind_sb3.results.readme import find_blocks, update
+from tests.test_leaderboard import PROJECT_ROOT, make_row
+
+
+def _project(tmp_path: Path, readme: str) -> Path:
+    (tmp_path / "leaderboards").mkdir()
+    (tmp_path / "README.md").write_text(readme)
+    return tmp_path / "README.md"
+
+
+def _fill(board: Path) -> None:
+    for seed, (dqn, idle) in enumerate([(20.0, 10.0), (22.0, 11.0), (25.0, 9.0)]):
+        append_row(board, make_row(experiment=board.stem, algo="dqn", seed=seed, score=dqn))
+        append_row(board, make_row(experiment=board.stem, algo="idle", seed=seed, score=idle, train_budget="none"))
+
+
+def test_a_stale_block_is_rewritten_and_check_fails_until_then(tmp_path: Path, capsys) -> None:
+    readme = _project(
+        tmp_path, "# x\n\n<!-- board:toy:ranking:score -->\n| 1 | dqn | 3 | 99.9 |\n<!-- /board -->\n\nend\n"
+    )
+    _fill(tmp_path / "leaderboards" / "toy.csv")
+    before = readme.read_text()
+    assert main(["--readme", str(readme), "--check"]) == 1
+    assert readme.read_text() == before  # --check changes nothing
+    assert main(["--readme", str(readme)]) == 0
+    expected = to_markdown(summarize(read_leaderboard(tmp_path / "leaderboards" / "toy.csv")))
+    text = readme.read_text()
+    assert f"<!-- board:toy:ranking:score -->\n{expected}\n<!-- /board -->" in text
+    assert "99.9" not in text and text.startswith("# x\n") and text.endswith("\n\nend\n")
+    assert main(["--readme", str(readme), "--check"]) == 0
+    # A new row changes the board: the README is stale again.
+    append_row(tmp_path / "leaderboards" / "toy.csv", make_row(experiment="toy", algo="dqn", seed=3, score=1.0))
+    assert update(readme, tmp_path / "leaderboards")[1] == ["board:toy:ranking:score"]
+    capsys.readouterr()
+
+
+def test_a_board_without_blocks_gets_a_section_from_the_template(tmp_path: Path) -> None:
+    readme = _project(tmp_path, "# x\n\n## Leaderboards\n\nintro\n\n## Performance\n\nfast\n")
+    _fill(tmp_path / "leaderboards" / "intersection.csv")
+    shutil.copy(PROJECT_ROOT / "leaderboards" / "paper.csv", tmp_path / "leaderboards" / "quick__ep3.csv")
+    assert main(["--readme", str(readme)]) == 0
+    text = readme.read_text()
+    blocks = find_blocks(text)
+    assert {b.board for b in blocks} == {"intersection"}  # boards of other settings (name__...) get none
+    assert {b.kind for b in blocks} >= {"ranking", "improvement", "metrics", "runs", "figures"}
+    assert text.index("### intersection") < text.index("## Performance") and text.endswith("fast\n")
+    assert all(text[b.start : b.end].strip() for b in blocks if b.kind != "figures")  # filled in
+    assert update(readme, tmp_path / "leaderboards")[1] == []  # and up to date
+
+
+def test_blocks_naming_a_missing_board_or_kind_are_one_line_errors(tmp_path: Path, capsys) -> None:
+    readme = _project(tmp_path, "<!-- board:nope:ranking -->\n<!-- /board -->\n")
+    assert main(["--readme", str(readme)]) == 2
+    assert "no board" in capsys.readouterr().err
+    _fill(tmp_path / "leaderboards" / "toy.csv")
+    readme.write_text("<!-- board:toy:tables -->\n<!-- /board -->\n")
+    assert main(["--readme", str(readme)]) == 2
+    err = capsys.readouterr().err
+    assert "unknown kind 'tables'" in err and err.count("\n") == 1
