@@ -34,7 +34,7 @@ from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import DEFAULT_EXPERIMENT, TRAINING_SEED_LIMIT, ConfigError, ExperimentConfig, closest
 from ind_sb3.env import HighwayMultiAgentEnv
 from ind_sb3.experiment import build_experiment, load_experiment
-from ind_sb3.metrics import METRICS, EpisodeRecord, EpisodeTracker
+from ind_sb3.results.metrics import METRIC_INFO, METRICS, EpisodeRecord, EpisodeTracker
 from ind_sb3.run_folder import atomic_write_text, record_row
 
 EVAL_SEED_BASE = TRAINING_SEED_LIMIT
@@ -268,8 +268,9 @@ def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, Any]]:
     """
     df = records.copy()
     df["avg_reward"] = df["score"] / df["length"].clip(lower=1)
-    df["crash_rate"] = df["crashed"].astype(float)
-    df["spawn_crash_rate"] = df["spawn_crash"].astype(float)
+    for metric in METRIC_INFO.values():
+        if metric.record_field is not None:
+            df[metric.name] = df[metric.record_field].astype(float)
     metrics = list(METRICS)
     summary: dict[str, dict[str, Any]] = {}
     for agent, group in df.groupby("agent", sort=True):
@@ -287,12 +288,7 @@ def summary_markdown(summary: Mapping[str, Mapping[str, Any]]) -> str:
     header = "| agent | algo | " + " | ".join(METRICS) + " |"
     lines = [header, "|" + "---|" * (len(METRICS) + 2)]
     for agent, values in summary.items():
-        cells = [
-            f"{values[m]:.3f}"
-            if m in ("avg_reward", "crash_rate", "spawn_crash_rate", "right_lane_share")
-            else f"{values[m]:.2f}"
-            for m in METRICS
-        ]
+        cells = [f"{values[m]:.{METRIC_INFO[m].decimals}f}" for m in METRICS]
         lines.append(f"| {agent} | {values.get('algo', '')} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -30,7 +30,7 @@ from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, lo
 from ind_sb3.coordinator import Progress
 from ind_sb3.experiment import load_experiment
 from ind_sb3.heldout import DEFAULT_CURVE_EPISODES
-from ind_sb3.metrics import EpisodeRecord
+from ind_sb3.results.metrics import EpisodeRecord
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -40,7 +40,7 @@ from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.experiment import experiment_record
 from ind_sb3.features import EXTRACTOR_DEFAULTS, KinematicsCNN
 from ind_sb3.heldout import DEFAULT_CURVE_EPISODES, HeldOutCurve
-from ind_sb3.metrics import EpisodeRecord
+from ind_sb3.results.metrics import EpisodeRecord
 from ind_sb3.run_folder import RunFolder, config_hash, finished_summary
 from ind_sb3.scenarios import scenario_name
 from ind_sb3.shared import shared_config, train_shared
