@@ -7,7 +7,8 @@ Example::
 
 Methods: ``idqn`` / ``ippo`` (independent learners, one SB3 model per agent), any per-agent list such as
 ``dqn,ppo,dqn``, ``ps-dqn`` / ``ps-ppo`` (one model shared by all agents, through SuperSuit), and the baselines
-``random``, ``idle``, ``slower``, ``idm`` (evaluated only). Learners train on the experiment's budget (or
+``random``, ``idle``, ``slower``, ``idm`` (evaluated only; a scenario lists those that apply to it, e.g. racetrack
+has no idle or slower meta-action). Learners train on the experiment's budget (or
 ``--episodes`` / ``--timesteps``) and are evaluated on held-out seeds like the baselines.
 
 Each finished cell appends one row to its experiment's board, ``<leaderboards>/<experiment>.csv``, when it trains
@@ -393,8 +394,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--algos",
         nargs="+",
-        default=["idqn", "ippo", "ps-dqn", "ps-ppo", *BASELINES],
-        help="methods (default: all): " + " ".join(method_names()),
+        help="methods (default: every learner and the baselines of each experiment's scenario): "
+        + " ".join(method_names()),
     )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="seeds (default: 0 1 2)")
     budget = parser.add_mutually_exclusive_group()
@@ -482,17 +483,29 @@ def plan(args: argparse.Namespace) -> list[Cell]:
     evaluation_seeds(0, args.curve_episodes)  # rejects more scenes than an evaluation seed's block holds
     if any(seed < 0 for seed in args.seeds):
         raise ConfigError(f"--seeds must be integers >= 0, got {args.seeds}")
-    args.algos = list(dict.fromkeys(args.algos))  # a method named twice is one set of cells
+    if args.algos is not None:
+        args.algos = list(dict.fromkeys(args.algos))  # a method named twice is one set of cells
+        for method in args.algos:
+            parse_method(method)
     args.seeds = list(dict.fromkeys(args.seeds))
-    for method in args.algos:
-        parse_method(method)
+    from ind_sb3.evaluate import check_baseline
+    from ind_sb3.scenarios import scenario_class
     from ind_sb3.training import check_buildable
 
     cells = []
     for config_path in args.config:
-        name = str(load_experiment(base={**load_yaml(config_path), "episodes": 1, "timesteps": None}).name)
-        for method in args.algos:
+        base = load_experiment(base={**load_yaml(config_path), "episodes": 1, "timesteps": None})
+        name = str(base.name)
+        methods = args.algos
+        if methods is None:
+            methods = [*LEARNERS, *SHARED, *scenario_class(base.env_id).baselines]
+        for method in methods:
             kind, _ = parse_method(method)
+            if kind == "baseline":
+                try:
+                    check_baseline(method, base.env_id)
+                except ConfigError as exc:
+                    raise ConfigError(f"{config_path}, method {method}: {exc}") from None
             for seed in args.seeds:
                 cell = Cell(
                     str(config_path),

@@ -108,7 +108,7 @@ class ConstantPolicy:
 
 
 class RandomPolicy:
-    """Uniformly random meta-actions from a seeded generator."""
+    """Uniformly random discrete actions from a seeded generator."""
 
     name = "random"
 
@@ -442,6 +442,23 @@ def evaluate_run_dir(
     return result, summary
 
 
+def check_baseline(name: str, env_id: str) -> None:
+    """Refuse an unknown baseline, or one the env id's scenario does not list (say, ``idle`` on racetrack-v0).
+
+    :raises ConfigError: naming the baselines accepted there
+    """
+    from ind_sb3.scenarios import scenario_class
+
+    if name not in BASELINES:
+        raise ConfigError(f"unknown baseline {name!r}{closest(name, BASELINES)}; accepted: " + ", ".join(BASELINES))
+    scenario = scenario_class(env_id)
+    if name not in scenario.baselines:
+        raise ConfigError(
+            f"baseline {name!r} does not apply to {env_id} (the {scenario.name} scenario); accepted there: "
+            + ", ".join(scenario.baselines)
+        )
+
+
 def evaluate_baseline(
     name: str,
     exp: ExperimentConfig,
@@ -451,8 +468,7 @@ def evaluate_baseline(
     fast_observation: bool = True,
 ) -> tuple[EvalResult, dict[str, Any]]:
     """Evaluate a baseline policy (no training) on the experiment's env."""
-    if name not in BASELINES:
-        raise ConfigError(f"unknown baseline {name!r}{closest(name, BASELINES)}; accepted: " + ", ".join(BASELINES))
+    check_baseline(name, exp.env_id)
     seed = exp.seed if seed is None else seed
     env = HighwayMultiAgentEnv(
         exp.env_id,
@@ -509,6 +525,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.baseline is not None:
             # Without --config: the same experiment as python -m ind_sb3.run without --config.
             exp = load_experiment(args.config) if args.config else load_experiment(base=DEFAULT_EXPERIMENT)
+            check_baseline(args.baseline, exp.env_id)
             seed = exp.seed if args.seed is None else args.seed
             out = evaluation_dir(args.out or f"runs/{exp.name}__{args.baseline}__eval", seed, args.episodes)
             check_new_evaluation(out, args.force)
