@@ -5,7 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -54,3 +54,71 @@ def start_run_until_episodes(out: Path, args: list[str], episodes: int = 3) -> t
             return proc, found[0]
         time.sleep(0.2)
     raise AssertionError(f"no {episodes} episodes written: {proc.communicate()}")
+
+
+def assert_same_episodes(env_a: Any, env_b: Any, seeds: list[int], n_actions: int) -> int:
+    """Drive two multi-agent envs with the same seeded random actions; every returned value must be equal.
+
+    :return: the number of steps compared
+    """
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    steps = 0
+    for seed in seeds:
+        obs_a, _ = env_a.reset(seed=seed)
+        obs_b, _ = env_b.reset(seed=seed)
+        assert obs_a.keys() == obs_b.keys() and all(np.array_equal(obs_a[a], obs_b[a]) for a in obs_a)
+        while env_a.agents:
+            actions = {agent: int(rng.integers(n_actions)) for agent in env_a.agents}
+            result_a, result_b = env_a.step(actions), env_b.step(actions)
+            steps += 1
+            assert all(np.array_equal(result_a[0][a], result_b[0][a]) for a in result_a[0])
+            assert result_a[1:] == result_b[1:]  # rewards, terminations, truncations, infos
+            assert env_a.agents == env_b.agents
+        assert not env_b.agents
+    return steps
+
+
+def check_scenario_env(env_id: str, config: dict[str, Any], num_cycles: int, seeds: list[int]) -> None:
+    """PettingZoo's API and seed tests, and the same episodes with ind_sb3's fast paths on and off."""
+    from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+    from ind_sb3.env import make_env
+
+    parallel_api_test(make_env(env_id, config=config), num_cycles=num_cycles)
+    parallel_seed_test(lambda: make_env(env_id, config=config), num_cycles=num_cycles // 2)
+    fast = make_env(env_id, config=config, fast_observation=True, fast_simulation=True)
+    stock = make_env(env_id, config=config, fast_observation=False, fast_simulation=False)
+    assert assert_same_episodes(fast, stock, seeds, n_actions=int(fast.action_space("agent_0").n)) > 10
+
+
+def compare_with_stock(
+    env: Any, stock: Any, seeds: list[int], choose: Callable[[], int], to_stock: Callable[[int], Any] = int
+) -> list[dict[str, Any]]:
+    """Step ind_sb3's one-agent env and the stock env alike; observations, rewards and ends must be equal.
+
+    :param choose: the next action of the agent
+    :param to_stock: the stock env's form of that action
+    :return: the agent's last info of every episode
+    """
+    import numpy as np
+
+    last_infos = []
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        stock_obs, _ = stock.reset(seed=seed)
+        assert np.array_equal(obs["agent_0"], stock_obs)
+        done = False
+        while not done:
+            action = choose()
+            obs, rewards, terminations, truncations, infos = env.step({"agent_0": action})
+            stock_obs, reward, terminated, truncated, _ = stock.step(to_stock(action))
+            assert np.array_equal(obs["agent_0"], stock_obs)
+            assert rewards["agent_0"] == reward
+            assert terminations["agent_0"] == terminated
+            assert truncations["agent_0"] == (truncated and not terminated)
+            done = terminated or truncated
+            assert (env.agents == []) == done
+        last_infos.append(infos["agent_0"])
+    return last_infos

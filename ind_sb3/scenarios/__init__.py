@@ -14,11 +14,15 @@ from typing import Any
 from ind_sb3.config import ConfigError, check_keys, closest, deep_merge
 from ind_sb3.scenarios.base import Scenario
 from ind_sb3.scenarios.highway import HighwayScenario
+from ind_sb3.scenarios.intersection import IntersectionScenario
+from ind_sb3.scenarios.racetrack import RacetrackScenario
 
 __all__ = ["SCENARIOS", "Scenario", "env_ids", "scenario_class", "validate_env_config"]
 
 #: name -> scenario class; adding a scenario is one module and one entry here.
-SCENARIOS: dict[str, type[Scenario]] = {cls.name: cls for cls in (HighwayScenario,)}
+SCENARIOS: dict[str, type[Scenario]] = {
+    cls.name: cls for cls in (HighwayScenario, IntersectionScenario, RacetrackScenario)
+}
 
 
 def env_ids() -> tuple[str, ...]:
@@ -55,6 +59,20 @@ def _init_params(cls: type) -> set[str]:
     return params
 
 
+def _merge_typed(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
+    """:func:`deep_merge`, except that an ``observation`` / ``action`` of another type replaces the base's."""
+    base = dict(base)
+    for key in ("observation", "action"):
+        given, default = update.get(key), base.get(key)
+        if (
+            isinstance(given, Mapping)
+            and isinstance(default, Mapping)
+            and given.get("type", default.get("type")) != default.get("type")
+        ):
+            base[key] = {}
+    return deep_merge(base, update)
+
+
 def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
     """Merge ``config`` over the scenario's defaults and reject unknown keys with the closest valid ones.
 
@@ -73,8 +91,9 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     scenario = scenario_class(env_id)
     env_cls = _env_class(env_id)
     check_keys(config, env_cls.default_config(), f"{env_id} config")
-    # The id's own per-agent observation/action defaults apply only if the scenario keeps their type.
-    merged = deep_merge(deep_merge(env_cls.default_config(), scenario.default_config), config)
+    # The id's own per-agent observation/action defaults apply only while their type is kept (racetrack's
+    # OccupancyGrid options are no Kinematics options).
+    merged = _merge_typed(_merge_typed(env_cls.default_config(), scenario.default_config), config)
     obs_cfg, act_cfg = merged["observation"], merged["action"]
     if not isinstance(obs_cfg, Mapping) or obs_cfg.get("type") != "Kinematics":
         raise ConfigError(
@@ -86,10 +105,19 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
         raise ConfigError(
             f"action.type must be {' or '.join(repr(t) for t in scenario.action_types)} on {env_id} (the "
             f"per-agent action; ind_sb3 wraps it for every agent), got {act_type!r}"
+            + (f"; {scenario.action_note}" if scenario.action_note else "")
         )
     action_class = getattr(action_module, str(act_type))
-    check_keys(obs_cfg, _init_params(KinematicObservation) | {"type"}, "observation")
-    check_keys(act_cfg, _init_params(action_class) | {"type"}, "action")
+    given = _merge_typed(scenario.default_config, config)
+    for key, accepted in (
+        ("observation", _init_params(KinematicObservation) | {"type"}),
+        ("action", _init_params(action_class) | {"type"}),
+    ):
+        # Keys of the id's own defaults that highway-env ignores (intersection's "flatten") are dropped, so
+        # that the full config is valid input again; those given by the scenario or the user are checked.
+        merged[key] = {k: v for k, v in merged[key].items() if k in accepted or k in given.get(key, {})}
+        check_keys(merged[key], accepted, key)
+    obs_cfg = merged["observation"]
     unknown = set(obs_cfg.get("features", [])) - set(KINEMATICS_FEATURES)
     if unknown:
         name = sorted(unknown)[0]

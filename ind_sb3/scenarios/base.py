@@ -40,6 +40,8 @@ class Scenario:
     default_config: ClassVar[Mapping[str, Any]] = {}
     #: Per-agent action types the scenario supports (the first is the default).
     action_types: ClassVar[tuple[str, ...]] = ("DiscreteMetaAction",)
+    #: Why other action types are not supported, for the error message (empty: nothing to add).
+    action_note: ClassVar[str] = ""
     #: The baselines (names of :data:`ind_sb3.evaluate.BASELINES`) that make sense here.
     baselines: ClassVar[tuple[str, ...]] = ("random", "idle", "slower", "idm")
     #: What "success" means in the scenario's episode records and boards (``success_rate``), for the README.
@@ -105,11 +107,14 @@ class Scenario:
 
     # ---- baselines -------------------------------------------------------------------------------------------
 
+    def top_speed(self) -> float:
+        """The discrete meta-actions' top speed (on highway, the reward's full speed)."""
+        return float(np.max(self.core.action_type.agents_action_types[0].target_speeds))
+
     def rule_based_vehicle(self, vehicle: Any) -> Any:
         """highway-env's IDM/MOBIL driver in ``vehicle``'s state, at the meta-actions' top speed."""
         from highway_env.vehicle.behavior import IDMVehicle
 
-        top_speed = float(np.max(self.core.action_type.agents_action_types[0].target_speeds))
         idm = IDMVehicle.create_from(vehicle)
-        idm.target_speed = top_speed
+        idm.target_speed = self.top_speed()
         return idm
