@@ -91,6 +91,14 @@ def check_scenario_env(env_id: str, config: dict[str, Any], num_cycles: int, see
     fast = make_env(env_id, config=config, fast_observation=True, fast_simulation=True)
     stock = make_env(env_id, config=config, fast_observation=False, fast_simulation=False)
     assert assert_same_episodes(fast, stock, seeds, n_actions=int(fast.action_space("agent_0").n)) > 10
+    # A deep copy of the highway-env env (which highway-env supports) spawns on its own road, not the original's.
+    import copy
+
+    vehicles = list(fast.core.road.vehicles)
+    copied = copy.deepcopy(fast.core)
+    copied.reset(seed=seeds[0])
+    assert fast.core.road.vehicles == vehicles
+    assert all(v.road is copied.road and v in copied.road.vehicles for v in copied.controlled_vehicles)
 
 
 def compare_with_stock(

@@ -94,22 +94,17 @@ class IntersectionScenario(Scenario):
     # ---- construction and stepping ---------------------------------------------------------------------------
 
     def prepare(self) -> None:
-        core = self.core
-        stock_make_vehicles = core._make_vehicles
+        # A bound method (not a closure), so that a deep copy of the env rebinds it to the copied env.
+        self.core._make_vehicles = self._make_vehicles
 
-        def make_vehicles(n_vehicles: int = 10) -> None:
-            stock_make_vehicles(n_vehicles)
-            self._fix_destinations()
-
-        core._make_vehicles = make_vehicles
-
-    def _fix_destinations(self) -> None:
-        """Give every agent after the first an exit other than its entry, uniformly (no draw for agent 0).
+    def _make_vehicles(self, n_vehicles: int = 10) -> None:
+        """highway-env's ``_make_vehicles``, then every agent after the first gets an exit other than its entry.
 
         Agent 0 enters from ``o0``, for which highway-env's draw among ``o1``-``o3`` is already uniform over the
         other sides: one agent is the stock env, random draws included.
         """
         core = self.core
+        type(core)._make_vehicles(core, n_vehicles)
         fixed = core.config["destination"]
         for index, vehicle in enumerate(core.controlled_vehicles):
             entry = index % ENTRIES

@@ -87,18 +87,13 @@ class RacetrackScenario(Scenario):
     # ---- construction and stepping ---------------------------------------------------------------------------
 
     def prepare(self) -> None:
+        # A bound method (not a closure), so that a deep copy of the env rebinds it to the copied env.
+        self.core._make_vehicles = self._make_vehicles
+
+    def _make_vehicles(self) -> None:
+        """highway-env's ``_make_vehicles``, then agents 1.. drawn again where placed off the road or too close."""
         core = self.core
-        stock_make_vehicles = core._make_vehicles
-
-        def make_vehicles() -> None:
-            stock_make_vehicles()
-            self._respawn_agents()
-
-        core._make_vehicles = make_vehicles
-
-    def _respawn_agents(self) -> None:
-        """Draw agents 1.. again where highway-env placed them off the road or near another vehicle."""
-        core = self.core
+        type(core)._make_vehicles(core)
         road = core.road
         vehicle_class = core.action_type.vehicle_class
         for index in range(1, len(core.controlled_vehicles)):
