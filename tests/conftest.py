@@ -13,6 +13,8 @@ import pytest
 import torch
 
 SMALL_ENV: dict[str, Any] = {"vehicles_count": 6, "duration": 12}
+#: The repository's root (experiments/, leaderboards/).
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
 
 def stock_single_agent_config(env_config: dict[str, Any]) -> dict[str, Any]:

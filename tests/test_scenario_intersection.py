@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from highway_env.vehicle.behavior import IDMVehicle
 
-from ind_sb3.config import ConfigError, load_experiment
+from ind_sb3.config import ConfigError, load_experiment, validate_env_config
 from ind_sb3.env import make_env
 from ind_sb3.evaluate import IDMPolicy
 from ind_sb3.scenarios.intersection import IntersectionIDMVehicle
 
-from .conftest import check_scenario_env, compare_with_stock, stock_single_agent_config
+from .conftest import PROJECT_ROOT, check_scenario_env, compare_with_stock, stock_single_agent_config
 
 #: Fewer vehicles than the defaults, so that the tests run in seconds; spawning still happens every step.
 LIGHT = {"initial_vehicle_count": 4, "spawn_probability": 0.5}
@@ -206,3 +206,8 @@ def test_bad_config_is_one_line(config, message):
     with pytest.raises(ConfigError) as info:
         load_experiment(base={"env_id": "intersection-v0", "env": config, "episodes": 1})
     assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_experiment_yaml_is_the_scenario_default():
+    exp = load_experiment(PROJECT_ROOT / "experiments/intersection.yaml")
+    assert exp.env_id == "intersection-v0" and exp.env == validate_env_config("intersection-v0", {})

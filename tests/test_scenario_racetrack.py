@@ -10,13 +10,13 @@ from stable_baselines3 import DQN
 
 from ind_sb3.agents import model_kwargs
 from ind_sb3.benchmark import build_parser, plan
-from ind_sb3.config import ConfigError, load_experiment
+from ind_sb3.config import ConfigError, load_experiment, validate_env_config
 from ind_sb3.env import make_env
 from ind_sb3.evaluate import IDMPolicy, evaluate_baseline
 from ind_sb3.evaluate import main as evaluate_main
 from ind_sb3.training import train
 
-from .conftest import check_scenario_env, compare_with_stock, stock_single_agent_config
+from .conftest import PROJECT_ROOT, check_scenario_env, compare_with_stock, stock_single_agent_config
 
 #: DiscreteAction's five steering values (the default actions_per_axis), on ContinuousAction's [-1, 1] scale.
 STEERING = (-1.0, -0.5, 0.0, 0.5, 1.0)
@@ -221,3 +221,8 @@ def test_one_agent_dqn_run_is_sb3_learn_on_the_stock_racetrack(one_torch_thread)
     ours_state, stock_state = ours.policy.state_dict(), stock.policy.state_dict()
     assert ours_state.keys() == stock_state.keys()
     assert all(np.array_equal(ours_state[k].numpy(), stock_state[k].numpy()) for k in ours_state)
+
+
+def test_experiment_yaml_is_the_scenario_default():
+    exp = load_experiment(PROJECT_ROOT / "experiments/racetrack.yaml")
+    assert exp.env_id == "racetrack-v0" and exp.env == validate_env_config("racetrack-v0", {})

@@ -1,0 +1,26 @@
+# highway-env's four-way crossing (intersection-v0) with three learning vehicles entering from three sides,
+# each with its own reward (speed, collision, arrival) and its own end: a crash or its arrival at its exit.
+name: intersection
+env_id: intersection-v0
+env:
+  # Three agents (south, west and north entries): every pair can meet in the crossing; at most four fit.
+  controlled_vehicles: 3
+  # A random exit per agent (left, straight or right), so the policy must handle every turn.
+  destination: null
+  # highway-env's own traffic (10 vehicles at the start, a new one with probability 0.6 after each step) and
+  # 13 s episodes at one decision per second, kept so that results compare with highway-env's single agent.
+  initial_vehicle_count: 10
+  spawn_probability: 0.6
+  duration: 13
+  # The intersection's own Kinematics defaults (15 vehicles, absolute coordinates, heading cosine and sine).
+  observation:
+    type: Kinematics
+  # highway-env's default for the crossing: speed only (SLOWER, IDLE, FASTER), the route steers.
+  action:
+    type: DiscreteMetaAction
+# Independent DQN, one model per agent, with ind_sb3's defaults (the boards' learners).
+algo: dqn
+# 600 shared episodes (5,300 env steps, 4,400 decisions per agent) train in 5.7 min of one core (measured: 345 s
+# CPU; 18 min wall on a loaded 2-core machine); the training score rises over them (2.3 -> 3.7, first vs last).
+episodes: 600
+seed: 0
