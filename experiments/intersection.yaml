@@ -20,7 +20,9 @@ env:
     type: DiscreteMetaAction
 # Independent DQN, one model per agent, with ind_sb3's defaults (the boards' learners).
 algo: dqn
-# 600 shared episodes (5,300 env steps, 4,400 decisions per agent) train in 5.7 min of one core (measured: 345 s
-# CPU; 18 min wall on a loaded 2-core machine); the training score rises over them (2.3 -> 3.7, first vs last).
-episodes: 600
+# 250 shared episodes (about 2,200 env steps) train in about 2.4 min of one core (600 took 345 s of CPU), so that
+# the board's 4 learners x 3 seeds fit in well under an hour on 2 cores; at 600 the training score still rose
+# (2.3 -> 3.7, first vs last). At this budget the learners are early in training (see the README's reading of the
+# board); `--episodes 600` puts longer runs on a board of their own.
+episodes: 250
 seed: 0

@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 from highway_env.vehicle.behavior import IDMVehicle
 
-from ind_sb3.config import ConfigError, load_experiment, validate_env_config
+from ind_sb3.config import ConfigError
 from ind_sb3.env import make_env
 from ind_sb3.evaluate import IDMPolicy
+from ind_sb3.experiment import load_experiment
+from ind_sb3.scenarios import validate_env_config
 from ind_sb3.scenarios.intersection import IntersectionIDMVehicle
 
 from .conftest import PROJECT_ROOT, check_scenario_env, compare_with_stock, stock_single_agent_config
