@@ -9,6 +9,7 @@ highway-env spawns one, and does what the scenario's own ``step`` does besides t
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping
 from typing import Any, ClassVar, cast
 
@@ -73,7 +74,11 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self.env_id = env_id
         self.env_config = dict(config)
         self.render_mode = render_mode
-        stock = gymnasium.make(env_id, config=highway_config(config), render_mode=render_mode)
+        with warnings.catch_warnings():
+            # gymnasium calls every v0 id with a v1 "out of date"; the scenarios drive the v0 ids on purpose (the
+            # v1 ids are highway-env's connected-lane variants, another task).
+            warnings.filterwarnings("ignore", message=r".*is out of date\. You should consider upgrading")
+            stock = gymnasium.make(env_id, config=highway_config(config), render_mode=render_mode)
         self.core: Any = cast(Any, stock).unwrapped
         #: The per-agent signals of this env id's scenario.
         self.scenario: Scenario = scenario_class(env_id)(self.core)
