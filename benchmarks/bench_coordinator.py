@@ -1,4 +1,4 @@
-"""Coordinator overhead: one-agent training through ``ind_sb3.training.train`` vs SB3's ``model.learn(T)``.
+"""Coordinator overhead: one-agent training through ``ind_sb3.learners.training.train`` vs SB3's ``model.learn(T)``.
 
 Both sides use the same env implementation (ind_sb3's env with one controlled vehicle, fast observation
 and simulation) and the same hyperparameters, seeds and budget ``T``. ``train(exp)`` drives the model's
@@ -31,11 +31,11 @@ from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from ind_sb3.agents import build_model
 from ind_sb3.config import ExperimentConfig
-from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.experiment import load_experiment
-from ind_sb3.training import train
+from ind_sb3.learners.agents import build_model
+from ind_sb3.learners.training import train
 
 #: One learning vehicle among the paper's traffic, short episodes so that resets are part of the measurement.
 ENV: dict[str, Any] = {"controlled_vehicles": 1, "duration": 20}

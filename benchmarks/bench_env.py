@@ -38,9 +38,9 @@ import gymnasium as gym
 import highway_env  # noqa: F401  (registers the environments)
 import numpy as np
 
-from ind_sb3 import fast_sim
-from ind_sb3.env import HighwayMultiAgentEnv, highway_config, make_env
-from ind_sb3.scenarios import validate_env_config
+from ind_sb3.envs import fast_sim
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, highway_config, make_env
+from ind_sb3.envs.scenarios import validate_env_config
 
 Plan = list[list[tuple[int, ...]]]
 

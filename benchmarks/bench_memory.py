@@ -1,7 +1,7 @@
 """Peak memory of a 3-agent DQN training run: ind_sb3's replay buffer size vs SB3's default of 1,000,000.
 
 Paper setup (highway-v0, 3 agents, 10 other vehicles, density 5), a fixed number of shared episodes, trained
-with ``ind_sb3.training.train``. Each configuration runs in a fresh child process, which reports its own peak
+with ``ind_sb3.learners.training.train``. Each configuration runs in a fresh child process, which reports its own peak
 resident set size (``resource.getrusage(RUSAGE_SELF).ru_maxrss``) before and after training and the bytes of
 every NumPy array of each agent's ``model.replay_buffer``.
 
@@ -31,7 +31,7 @@ def child(buffer_size: int | None, episodes: int, seed: int) -> None:
     import numpy as np
 
     from ind_sb3.experiment import load_experiment
-    from ind_sb3.training import train
+    from ind_sb3.learners.training import train
 
     hyperparams = {} if buffer_size is None else {"dqn": {"buffer_size": buffer_size}}
     base = {
@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.quick:
         args.episodes = 8
 
-    from ind_sb3.agents import DEFAULT_HYPERPARAMS
+    from ind_sb3.learners.agents import DEFAULT_HYPERPARAMS
 
     ours_size = int(DEFAULT_HYPERPARAMS["dqn"]["buffer_size"])
     seed = args.seed

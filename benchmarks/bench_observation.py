@@ -1,4 +1,4 @@
-"""Time highway-env's ``KinematicObservation`` against ``ind_sb3.observation.KinematicsObserver``.
+"""Time highway-env's ``KinematicObservation`` against ``ind_sb3.envs.observation.KinematicsObserver``.
 
 Paper setup: highway-v0, 3 controlled vehicles, 10 other vehicles, density 5, features
 [presence, x, y, vx, vy, cos_h], 5 observed vehicles. Both observers are timed side by side on the same
@@ -17,7 +17,7 @@ import gymnasium as gym
 import highway_env  # noqa: F401  (registers the environments)
 import numpy as np
 
-from ind_sb3.observation import KinematicsObserver
+from ind_sb3.envs.observation import KinematicsObserver
 
 OBSERVATION_CONFIG: dict[str, Any] = {
     "type": "Kinematics",

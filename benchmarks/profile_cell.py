@@ -36,26 +36,26 @@ from pathlib import Path
 
 #: (function name, path suffix of its file, part). A sample goes to the deepest frame of its stack listed here.
 PARTS: tuple[tuple[str, str, str], ...] = (
-    # our env (ind_sb3/env.py, its scenario) and highway-env's
-    ("step", "ind_sb3/env.py", "env: our step overhead (actions, distances, bookkeeping)"),
-    ("reset", "ind_sb3/env.py", "env: reset (highway-env spawns traffic)"),
-    ("_observe", "ind_sb3/env.py", "env: observation"),
+    # our env (ind_sb3/envs/multi_agent.py, its scenario) and highway-env's
+    ("step", "ind_sb3/envs/multi_agent.py", "env: our step overhead (actions, distances, bookkeeping)"),
+    ("reset", "ind_sb3/envs/multi_agent.py", "env: reset (highway-env spawns traffic)"),
+    ("_observe", "ind_sb3/envs/multi_agent.py", "env: observation"),
     ("_reward", "highway_env/envs/highway_env.py", "env: rewards, terminations, infos"),
     ("_is_terminated", "highway_env/envs/highway_env.py", "env: rewards, terminations, infos"),
     ("_is_truncated", "highway_env/envs/highway_env.py", "env: rewards, terminations, infos"),
-    ("_agent_info", "ind_sb3/env.py", "env: rewards, terminations, infos"),
-    ("as_ego", "ind_sb3/scenarios/base.py", "env: rewards, terminations, infos"),
-    ("agent_reward", "ind_sb3/scenarios/base.py", "env: rewards, terminations, infos"),
-    ("agent_terminated", "ind_sb3/scenarios/base.py", "env: rewards, terminations, infos"),
+    ("_agent_info", "ind_sb3/envs/multi_agent.py", "env: rewards, terminations, infos"),
+    ("as_ego", "ind_sb3/envs/scenarios/base.py", "env: rewards, terminations, infos"),
+    ("agent_reward", "ind_sb3/envs/scenarios/base.py", "env: rewards, terminations, infos"),
+    ("agent_terminated", "ind_sb3/envs/scenarios/base.py", "env: rewards, terminations, infos"),
     ("_simulate", "highway_env/envs/common/abstract.py", "sim: other (frame loop, action types)"),
     ("act", "highway_env/envs/common/action.py", "sim: vehicle act (IDM/MOBIL, lane control)"),
-    ("act", "ind_sb3/fast_sim.py", "sim: vehicle act (IDM/MOBIL, lane control)"),
+    ("act", "ind_sb3/envs/fast_sim.py", "sim: vehicle act (IDM/MOBIL, lane control)"),
     ("act", "highway_env/road/road.py", "sim: vehicle act (IDM/MOBIL, lane control)"),
-    ("step", "ind_sb3/fast_sim.py", "sim: vehicle step (kinematics, closest lane)"),
+    ("step", "ind_sb3/envs/fast_sim.py", "sim: vehicle step (kinematics, closest lane)"),
     ("step", "highway_env/road/road.py", "sim: vehicle step (kinematics, closest lane)"),
-    ("_collisions", "ind_sb3/fast_sim.py", "sim: collision checks (pre-filters, bookkeeping)"),
+    ("_collisions", "ind_sb3/envs/fast_sim.py", "sim: collision checks (pre-filters, bookkeeping)"),
     ("handle_collisions", "highway_env/vehicle/objects.py", "sim: polygon tests"),
-    ("_polygon_batch", "ind_sb3/fast_sim.py", "sim: polygon tests"),
+    ("_polygon_batch", "ind_sb3/envs/fast_sim.py", "sim: polygon tests"),
     # Stable-Baselines3
     ("learn", "stable_baselines3/common/off_policy_algorithm.py", "SB3: loop bookkeeping (callbacks, schedules)"),
     ("learn", "stable_baselines3/common/on_policy_algorithm.py", "SB3: loop bookkeeping (callbacks, schedules)"),
@@ -73,19 +73,19 @@ PARTS: tuple[tuple[str, str, str], ...] = (
     ("_dump_logs", "stable_baselines3/common/off_policy_algorithm.py", "logging (SB3 logger, run-folder rows)"),
     ("dump_logs", "stable_baselines3/common/on_policy_algorithm.py", "logging (SB3 logger, run-folder rows)"),
     ("record", "stable_baselines3/common/logger.py", "logging (SB3 logger, run-folder rows)"),
-    ("append_episodes", "ind_sb3/run_folder.py", "logging (SB3 logger, run-folder rows)"),
+    ("append_episodes", "ind_sb3/results/run_folder.py", "logging (SB3 logger, run-folder rows)"),
     # the coordinator (its own loop in the main greenlet, and each model's VecEnv)
-    ("learn", "ind_sb3/coordinator.py", "coordinator: loop, VecEnv replies"),
-    ("step_wait", "ind_sb3/coordinator.py", "coordinator: loop, VecEnv replies"),
-    ("_switch", "ind_sb3/coordinator.py", "coordinator: greenlet switches"),
+    ("learn", "ind_sb3/learners/coordinator.py", "coordinator: loop, VecEnv replies"),
+    ("step_wait", "ind_sb3/learners/coordinator.py", "coordinator: loop, VecEnv replies"),
+    ("_switch", "ind_sb3/learners/coordinator.py", "coordinator: greenlet switches"),
     ("step", "ind_sb3/results/metrics.py", "coordinator: episode records"),
-    ("_follow_episode_budget", "ind_sb3/coordinator.py", "coordinator: loop, VecEnv replies"),
+    ("_follow_episode_budget", "ind_sb3/learners/coordinator.py", "coordinator: loop, VecEnv replies"),
     # whole phases: everything below them belongs to them
-    ("_snapshot", "ind_sb3/coordinator.py", "checkpoint writing"),
-    ("write_checkpoint", "ind_sb3/checkpoint.py", "checkpoint writing"),
-    ("write_results", "ind_sb3/run_folder.py", "final results (models, plots, summary)"),
-    ("build_models", "ind_sb3/training.py", "start-up (imports, config, models)"),
-    ("check_buildable", "ind_sb3/training.py", "start-up (imports, config, models)"),
+    ("_snapshot", "ind_sb3/learners/coordinator.py", "checkpoint writing"),
+    ("write_checkpoint", "ind_sb3/learners/checkpoint.py", "checkpoint writing"),
+    ("write_results", "ind_sb3/results/run_folder.py", "final results (models, plots, summary)"),
+    ("build_models", "ind_sb3/learners/training.py", "start-up (imports, config, models)"),
+    ("check_buildable", "ind_sb3/learners/training.py", "start-up (imports, config, models)"),
     ("_find_and_load", "importlib._bootstrap>", "start-up (imports, config, models)"),
 )
 #: Parts that own everything below them (their deeper frames are not looked at).
@@ -134,7 +134,7 @@ def in_cell(frames: tuple[str, ...]) -> bool:
     not in the interpreter's start-up or module imports."""
     parsed = [parse_frame(frame) for frame in frames]
     if parsed and parsed[0][0] != "_run_module_as_main":
-        return parsed[0] == ("_learn", "ind_sb3/coordinator.py")
+        return parsed[0] == ("_learn", "ind_sb3/learners/coordinator.py")
     return any(n == CELL[0] and p.endswith(CELL[1]) for n, p in parsed)
 
 
@@ -209,8 +209,8 @@ def report(stacks: collections.Counter[tuple[str, ...]], counts: dict, extrapola
 def work(args: argparse.Namespace) -> None:
     """The profiled child: one benchmark cell into a temporary folder; its counts to ``args.counts``."""
     from ind_sb3.benchmark import Cell, run_cell
-    from ind_sb3.checkpoint import default_checkpoint_every
     from ind_sb3.config import load_yaml
+    from ind_sb3.learners.checkpoint import default_checkpoint_every
 
     name = load_yaml(args.config)["name"]
     cell = Cell(args.config, name, args.method, args.seed, args.episodes, None, args.eval_episodes)

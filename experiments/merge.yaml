@@ -1,4 +1,4 @@
-# merge-v0 for 3 learning vehicles: one in each highway lane and one on the access ramp (ind_sb3.scenarios.merge),
+# merge-v0 for 3 learning vehicles: one in each highway lane and one on the access ramp (ind_sb3.envs.scenarios.merge),
 # among highway-env's own traffic (three cars on the highway, one merging from the ramp). Each agent is rewarded
 # with highway-env's merge reward for its own vehicle and action (speed, lane, collision, lane change and the
 # altruistic penalty for slow cars on the merging lane) and is done when it crashes or passes the merge (x > 370 m);

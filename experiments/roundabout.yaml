@@ -1,5 +1,5 @@
 # roundabout-v0 for 3 learning vehicles entering from the south, west and east, each routed across the ring to
-# the opposite exit (ind_sb3.scenarios.roundabout), among highway-env's own traffic (three cars on the ring, one
+# the opposite exit (ind_sb3.envs.scenarios.roundabout), among highway-env's own traffic (three cars on the ring, one
 # on the east access road). Each agent is rewarded with highway-env's roundabout reward for its own vehicle and
 # action (meta-action speed, collision, lane change), is done when it crashes and is truncated at 11 s; success
 # is leaving the ring by its exit uncrashed by then.

@@ -2,14 +2,15 @@
 
 The public API, importable from the package (``from ind_sb3 import make_env``)::
 
-    make_env, HighwayMultiAgentEnv        the per-agent highway ParallelEnv (ind_sb3.env)
-    SCENARIOS                             the scenario registry: highway-env situations (ind_sb3.scenarios)
+    make_env, HighwayMultiAgentEnv        the per-agent highway ParallelEnv (ind_sb3.envs.multi_agent)
+    SCENARIOS                             the scenario registry: highway-env situations (ind_sb3.envs.scenarios)
     ExperimentConfig, load_experiment,    experiments: data (ind_sb3.config), validated (ind_sb3.experiment)
     DEFAULT_EXPERIMENT, ConfigError
-    train, TrainResult, check_buildable   training one model per agent (ind_sb3.training)
-    Coordinator, AgentVecEnv              the round-robin coordinator and each model's VecEnv (ind_sb3.coordinator)
-    ALGORITHMS                            the algorithm registry (ind_sb3.algorithms)
-    DEFAULT_HYPERPARAMS, build_model      per-agent SB3 models: defaults and building (ind_sb3.agents)
+    train, TrainResult, check_buildable   training one model per agent (ind_sb3.learners.training)
+    Coordinator, AgentVecEnv              the round-robin coordinator and each model's VecEnv
+                                          (ind_sb3.learners.coordinator)
+    ALGORITHMS                            the algorithm registry (ind_sb3.learners.algorithms)
+    DEFAULT_HYPERPARAMS, build_model      per-agent SB3 models: defaults and building (ind_sb3.learners.agents)
     KinematicsCNN                         the paper's CNN features extractor (ind_sb3.features)
     evaluate_run_dir, evaluate_baseline,  held-out evaluation (ind_sb3.evaluate)
     BASELINES
@@ -25,21 +26,21 @@ from typing import TYPE_CHECKING, Any
 
 #: Public name -> the module that defines it.
 _EXPORTS: dict[str, str] = {
-    "make_env": "ind_sb3.env",
-    "HighwayMultiAgentEnv": "ind_sb3.env",
+    "make_env": "ind_sb3.envs.multi_agent",
+    "HighwayMultiAgentEnv": "ind_sb3.envs.multi_agent",
     "ExperimentConfig": "ind_sb3.config",
     "load_experiment": "ind_sb3.experiment",
     "DEFAULT_EXPERIMENT": "ind_sb3.config",
     "ConfigError": "ind_sb3.config",
-    "train": "ind_sb3.training",
-    "TrainResult": "ind_sb3.coordinator",
-    "check_buildable": "ind_sb3.training",
-    "Coordinator": "ind_sb3.coordinator",
-    "AgentVecEnv": "ind_sb3.coordinator",
-    "SCENARIOS": "ind_sb3.scenarios",
-    "ALGORITHMS": "ind_sb3.algorithms",
-    "DEFAULT_HYPERPARAMS": "ind_sb3.agents",
-    "build_model": "ind_sb3.agents",
+    "train": "ind_sb3.learners.training",
+    "TrainResult": "ind_sb3.learners.coordinator",
+    "check_buildable": "ind_sb3.learners.training",
+    "Coordinator": "ind_sb3.learners.coordinator",
+    "AgentVecEnv": "ind_sb3.learners.coordinator",
+    "SCENARIOS": "ind_sb3.envs.scenarios",
+    "ALGORITHMS": "ind_sb3.learners.algorithms",
+    "DEFAULT_HYPERPARAMS": "ind_sb3.learners.agents",
+    "build_model": "ind_sb3.learners.agents",
     "KinematicsCNN": "ind_sb3.features",
     "evaluate_run_dir": "ind_sb3.evaluate",
     "evaluate_baseline": "ind_sb3.evaluate",
@@ -69,16 +70,16 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from ind_sb3.agents import DEFAULT_HYPERPARAMS, build_model
-    from ind_sb3.algorithms import ALGORITHMS
     from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig
-    from ind_sb3.coordinator import AgentVecEnv, Coordinator, TrainResult
-    from ind_sb3.env import HighwayMultiAgentEnv, make_env
+    from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, make_env
+    from ind_sb3.envs.scenarios import SCENARIOS
     from ind_sb3.evaluate import BASELINES, evaluate_baseline, evaluate_run_dir
     from ind_sb3.experiment import load_experiment
     from ind_sb3.features import KinematicsCNN
-    from ind_sb3.scenarios import SCENARIOS
-    from ind_sb3.training import check_buildable, train
+    from ind_sb3.learners.agents import DEFAULT_HYPERPARAMS, build_model
+    from ind_sb3.learners.algorithms import ALGORITHMS
+    from ind_sb3.learners.coordinator import AgentVecEnv, Coordinator, TrainResult
+    from ind_sb3.learners.training import check_buildable, train
 
 
 def __getattr__(name: str) -> Any:

@@ -20,9 +20,9 @@ instead. A rerun skips the cells whose row is already on their board (same exper
 budget, evaluation episodes and config hash: :func:`ind_sb3.results.schema.row_identity`), so an interrupted
 benchmark resumes where it stopped.
 
-Learner cells also write a held-out learning curve, ``evaluations.csv`` in their run folder (:mod:`ind_sb3.heldout`):
-about ten evaluations per run by default (``--eval-every K`` shared episodes, ``0`` for none), each on
-``--curve-episodes`` fixed scenes that neither the final evaluations nor tuning use.
+Learner cells also write a held-out learning curve, ``evaluations.csv`` in their run folder
+(:mod:`ind_sb3.learners.heldout`): about ten evaluations per run by default (``--eval-every K`` shared episodes,
+``0`` for none), each on ``--curve-episodes`` fixed scenes that neither the final evaluations nor tuning use.
 """
 
 from __future__ import annotations
@@ -40,12 +40,12 @@ from typing import Any
 
 import yaml
 
-from ind_sb3.algorithms import ALGORITHMS, independent_methods, shared_methods
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, ExperimentConfig, closest, load_yaml, with_run_settings
 from ind_sb3.evaluate import BASELINES, DEFAULT_EVAL_EPISODES, METRICS
 from ind_sb3.experiment import experiment_record, load_experiment
-from ind_sb3.heldout import DEFAULT_CURVE_EPISODES
+from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_methods
+from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES
 
 
 def method_names() -> list[str]:
@@ -96,7 +96,7 @@ def parse_method(method: str) -> tuple[str, list[str] | str]:
 
 def cell_experiment(cell: Cell) -> ExperimentConfig:
     """The validated experiment of a cell: the YAML, with the cell's method, seed and budget."""
-    from ind_sb3.agents import resolve_hyperparams
+    from ind_sb3.learners.agents import resolve_hyperparams
 
     data: dict[str, Any] = yaml.safe_load(cell.config_text) if cell.config_text else load_yaml(cell.config_path)
     kind, algos = parse_method(cell.method)
@@ -122,7 +122,7 @@ def cell_algo_name(cell: Cell, exp: ExperimentConfig) -> str:
 
 def cell_hash(cell: Cell, exp: ExperimentConfig) -> str:
     """What makes two cells the same job: env, and for learners the budget and hyperparameters too."""
-    from ind_sb3.run_folder import config_hash
+    from ind_sb3.results.run_folder import config_hash
 
     kind, _ = parse_method(cell.method)
     if kind == "baseline":
@@ -242,7 +242,7 @@ def _board_reason(cell: Cell, explicit: bool) -> str:
 
 
 def _versions() -> str:
-    from ind_sb3.run_folder import package_versions
+    from ind_sb3.results.run_folder import package_versions
 
     return ";".join(f"{k}={v}" for k, v in package_versions().items())
 
@@ -264,7 +264,7 @@ def train_and_evaluate(cell: Cell, out: str) -> dict[str, Any]:
     import torch
 
     from ind_sb3.evaluate import evaluate_baseline, evaluate_run_dir, evaluation_dir, write_evaluation
-    from ind_sb3.run_folder import RunFolder, git_commit
+    from ind_sb3.results.run_folder import RunFolder, git_commit
 
     torch.set_num_threads(1)  # one core per worker: the networks are small, the workers many
     start = time.perf_counter()
@@ -337,7 +337,7 @@ def _cell_task(job: tuple[Cell, str, bool]) -> tuple[dict[str, Any], str | None,
 
 def _write_returned_folder(out: Path, relative: str, files: dict[str, bytes]) -> Path:
     """Write a run folder returned by a Ray task under the driver's ``out``."""
-    from ind_sb3.run_folder import atomic_write_bytes
+    from ind_sb3.results.run_folder import atomic_write_bytes
 
     folder = out / relative
     for name, data in files.items():
@@ -359,8 +359,8 @@ def _train_cell(
     finished (a kill during the evaluation), else start it. Returns the folder, (episodes, env steps) trained
     and the training wall time.
     """
-    from ind_sb3.run_folder import RunFolder, finished_summary
-    from ind_sb3.training import check_resumable
+    from ind_sb3.learners.training import check_resumable
+    from ind_sb3.results.run_folder import RunFolder, finished_summary
 
     path = cell_run_dir(cell, exp, out, algo_name)
     resume = False
@@ -382,9 +382,9 @@ def _train_cell(
 
 def _train_into(folder: Any, exp: ExperimentConfig, kind: str, cell: Cell, resume: bool = False) -> Any:
     """Train a learner into its run folder exactly as the ``python -m ind_sb3.run`` command it records."""
-    from ind_sb3.env import max_episode_steps
-    from ind_sb3.heldout import default_eval_every
-    from ind_sb3.training import train_into
+    from ind_sb3.envs.multi_agent import max_episode_steps
+    from ind_sb3.learners.heldout import default_eval_every
+    from ind_sb3.learners.training import train_into
 
     shared = kind == "shared"
     eval_every = cell.eval_every
@@ -521,9 +521,9 @@ def plan(args: argparse.Namespace) -> list[Cell]:
         for method in args.algos:
             parse_method(method)
     args.seeds = list(dict.fromkeys(args.seeds))
+    from ind_sb3.envs.scenarios import scenario_class
     from ind_sb3.evaluate import check_baseline
-    from ind_sb3.scenarios import scenario_class
-    from ind_sb3.training import check_buildable
+    from ind_sb3.learners.training import check_buildable
 
     cells = []
     for config_path in args.config:

@@ -71,7 +71,7 @@ class ExperimentConfig:
     name: str = "default"
     """Experiment name: names run folders and the leaderboard file."""
     env_id: str = "highway-v0"
-    """A highway-env id of a registered scenario (:data:`ind_sb3.scenarios.SCENARIOS`)."""
+    """A highway-env id of a registered scenario (:data:`ind_sb3.envs.scenarios.SCENARIOS`)."""
     env: dict[str, Any] = dataclasses.field(default_factory=dict)
     """highway-env config deltas over the scenario's defaults (``observation`` / ``action`` merged per key)."""
     algo: list[str] = dataclasses.field(default_factory=lambda: ["dqn"])

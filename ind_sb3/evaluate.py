@@ -29,13 +29,13 @@ import pandas as pd
 import yaml
 from gymnasium import spaces
 
-from ind_sb3.algorithms import ALGORITHMS, learner_method
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import DEFAULT_EXPERIMENT, TRAINING_SEED_LIMIT, ConfigError, ExperimentConfig, closest
-from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.experiment import build_experiment, load_experiment
+from ind_sb3.learners.algorithms import ALGORITHMS, learner_method
 from ind_sb3.results.metrics import METRIC_INFO, METRICS, EpisodeRecord, EpisodeTracker
-from ind_sb3.run_folder import atomic_write_text, record_row
+from ind_sb3.results.run_folder import atomic_write_text, record_row
 
 EVAL_SEED_BASE = TRAINING_SEED_LIMIT
 EVAL_SEED_STRIDE = 10_000
@@ -124,7 +124,7 @@ class IDMPolicy:
     """highway-env's rule-based driver: IDM (longitudinal) + MOBIL (lane changes) drives every controlled vehicle.
 
     At each reset every controlled vehicle is replaced by the scenario's rule-based vehicle in the same state
-    (:meth:`ind_sb3.scenarios.base.Scenario.rule_based_vehicle`; on highway, ``IDMVehicle`` with the top speed of
+    (:meth:`ind_sb3.envs.scenarios.base.Scenario.rule_based_vehicle`; on highway, ``IDMVehicle`` with the top speed of
     the discrete meta-actions, the reward's full speed, as its desired speed); it then drives itself inside the
     simulation and the actions passed to it are ignored.
     """
@@ -427,7 +427,7 @@ def check_baseline(name: str, env_id: str) -> None:
 
     :raises ConfigError: naming the baselines accepted there
     """
-    from ind_sb3.scenarios import scenario_class
+    from ind_sb3.envs.scenarios import scenario_class
 
     if name not in BASELINES:
         raise ConfigError(f"unknown baseline {name!r}{closest(name, BASELINES)}; accepted: " + ", ".join(BASELINES))

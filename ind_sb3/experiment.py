@@ -1,7 +1,7 @@
 """Validated experiments: raw YAML data and ``--set`` overrides in, an :class:`ExperimentConfig` out, and back.
 
 :mod:`ind_sb3.config` holds the experiment as data; this module checks it against the registries (the
-scenario of ``env_id`` for the env config, :data:`ind_sb3.algorithms.ALGORITHMS` for the algorithms and their
+scenario of ``env_id`` for the env config, :data:`ind_sb3.learners.algorithms.ALGORITHMS` for the algorithms and their
 hyperparameters, the extractor's keys) and derives what a run folder records (each agent's exact SB3 kwargs).
 """
 
@@ -13,8 +13,6 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from ind_sb3.agents import model_kwargs, validate_hyperparams
-from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.config import (
     EXPERIMENT_KEYS,
     TRAINING_SEED_LIMIT,
@@ -26,8 +24,10 @@ from ind_sb3.config import (
     load_yaml,
     parse_override,
 )
+from ind_sb3.envs.scenarios import scenario_name, validate_env_config
 from ind_sb3.features import validate_extractor_kwargs
-from ind_sb3.scenarios import scenario_name, validate_env_config
+from ind_sb3.learners.agents import model_kwargs, validate_hyperparams
+from ind_sb3.learners.algorithms import ALGORITHMS
 
 __all__ = ["agent_specs", "apply_override", "build_experiment", "experiment_record", "load_experiment"]
 

@@ -179,7 +179,7 @@ def _readme(readme: Path, check: bool, reps: int, seed: int) -> int:
         print(f"{readme} is up to date")
         return 0
     if changed:
-        from ind_sb3.run_folder import atomic_write_text
+        from ind_sb3.results.run_folder import atomic_write_text
 
         atomic_write_text(readme, text)
     print(f"{readme}: {len(changed)} block(s) rewritten" + (f" ({', '.join(changed)})" if changed else ""))

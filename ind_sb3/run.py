@@ -24,12 +24,12 @@ from typing import Any
 
 import pandas as pd
 
-from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, load_yaml, with_run_settings
-from ind_sb3.coordinator import Progress
 from ind_sb3.experiment import load_experiment
-from ind_sb3.heldout import DEFAULT_CURVE_EPISODES
+from ind_sb3.learners.algorithms import ALGORITHMS
+from ind_sb3.learners.coordinator import Progress
+from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES
 from ind_sb3.results.metrics import EpisodeRecord
 
 
@@ -98,7 +98,7 @@ _EXPERIMENT_FLAGS = ("config", "algo", "agents", "episodes", "timesteps", "seed"
 
 def _resume_target(args: argparse.Namespace) -> tuple[ExperimentConfig, bool]:
     """The experiment of the run folder to resume, and whether it is a parameter-sharing run."""
-    from ind_sb3.training import check_resumable
+    from ind_sb3.learners.training import check_resumable
 
     given = [name for name in _EXPERIMENT_FLAGS if getattr(args, name) not in (None, [], False)]
     if given:
@@ -114,8 +114,8 @@ def _resume_target(args: argparse.Namespace) -> tuple[ExperimentConfig, bool]:
 
 def _curve_settings(args: argparse.Namespace) -> tuple[int, int]:
     """``--eval-every`` and ``--curve-episodes``, validated; a resumed run continues with its recorded ones."""
-    from ind_sb3.checkpoint import read_run_record
     from ind_sb3.evaluate import evaluation_seeds
+    from ind_sb3.learners.checkpoint import read_run_record
 
     recorded = (read_run_record(args.resume) or {}) if args.resume is not None else {}
     eval_every = args.eval_every if args.eval_every is not None else int(recorded.get("eval_every") or 0)
@@ -210,7 +210,7 @@ class _ProgressBar:
 
 
 def _resume_message(run_dir: Any, shared: bool) -> str:
-    from ind_sb3.checkpoint import latest_checkpoint
+    from ind_sb3.learners.checkpoint import latest_checkpoint
 
     checkpoint = latest_checkpoint(run_dir)
     if shared:
@@ -225,7 +225,7 @@ class _StopOnce:
 
     The first press raises KeyboardInterrupt, as Python's default handler does (training catches it and keeps the
     models trained so far); later presses are ignored with one line until the models and summary are written
-    (:meth:`ind_sb3.run_folder.RunFolder.write_results` skips the learning curve when a press arrives while it
+    (:meth:`ind_sb3.results.run_folder.RunFolder.write_results` skips the learning curve when a press arrives while it
     writes them). Installed for the duration of :func:`main` (in the main thread), then the previous handler is
     back.
     """
@@ -268,8 +268,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, or a bad command line already reported in one line
         return int(exc.code or 0)
     try:
-        from ind_sb3.run_folder import RunFolder
-        from ind_sb3.training import check_buildable
+        from ind_sb3.learners.training import check_buildable
+        from ind_sb3.results.run_folder import RunFolder
 
         if args.checkpoint_every is not None and args.checkpoint_every < 0:
             raise ConfigError(
@@ -295,12 +295,12 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
     import torch
 
-    from ind_sb3.training import train_into
+    from ind_sb3.learners.training import train_into
 
     # The networks are tiny: one intra-op thread is fastest (a second one made a gradient step in the main
     # thread, as in parameter-sharing training, several times slower here) and leaves the other core free.
     torch.set_num_threads(1)
-    from ind_sb3.agents import resolve_hyperparams
+    from ind_sb3.learners.agents import resolve_hyperparams
 
     resolve_hyperparams(exp)
     budget = f"{exp.episodes} episodes" if exp.episodes is not None else f"{exp.timesteps} timesteps per model"

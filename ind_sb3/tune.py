@@ -36,11 +36,11 @@ from pathlib import Path
 
 import optuna
 
-from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, closest, load_yaml, with_run_settings
 from ind_sb3.evaluate import evaluation_seeds
 from ind_sb3.experiment import build_experiment
+from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.tuning.report import check_export_target, export_best, print_summary, write_report
 from ind_sb3.tuning.settings import PRUNERS, TUNING_EVAL_SEED, TuneSettings, per_trial_budget
 from ind_sb3.tuning.storage import open_storage, shown_url, storage_kind
@@ -185,7 +185,7 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
     )
     exp = build_experiment(data)
     if not args.report:
-        from ind_sb3.training import check_buildable
+        from ind_sb3.learners.training import check_buildable
 
         # A trial builds ind_sb3's defaults with the sampled values (validated as sampled), never the YAML's own
         # hyperparams or extractor: check that the env builds and that those models fit its observation.

@@ -86,7 +86,7 @@ def check_scenario_env(env_id: str, config: dict[str, Any], num_cycles: int, see
     """PettingZoo's API and seed tests, and the same episodes with ind_sb3's fast paths on and off."""
     from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-    from ind_sb3.env import make_env
+    from ind_sb3.envs.multi_agent import make_env
 
     parallel_api_test(make_env(env_id, config=config), num_cycles=num_cycles)
     parallel_seed_test(lambda: make_env(env_id, config=config), num_cycles=num_cycles // 2)

@@ -13,12 +13,12 @@ from highway_env import utils
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 from stable_baselines3 import DQN, PPO
 
-from ind_sb3.agents import model_kwargs
 from ind_sb3.config import ConfigError
-from ind_sb3.env import HighwayMultiAgentEnv, make_env
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, make_env
+from ind_sb3.envs.scenarios import scenario_class, validate_env_config
 from ind_sb3.experiment import load_experiment
-from ind_sb3.scenarios import scenario_class, validate_env_config
-from ind_sb3.training import train
+from ind_sb3.learners.agents import model_kwargs
+from ind_sb3.learners.training import train
 
 from .conftest import stock_single_agent_config
 from .test_coordinator import FAST_HYPERPARAMS, state_dicts_equal

@@ -14,9 +14,9 @@ import pytest
 import torch
 import yaml
 
-from ind_sb3.checkpoint import latest_checkpoint
 from ind_sb3.experiment import load_experiment
-from ind_sb3.training import train
+from ind_sb3.learners.checkpoint import latest_checkpoint
+from ind_sb3.learners.training import train
 
 # DQN with train_freq 3 (a checkpoint falls inside its collection phase) and an episode-unit train_freq, PPO with
 # 32-step rollouts (a checkpoint falls inside a partly filled rollout buffer).
@@ -208,7 +208,7 @@ def test_kill9_after_a_checkpoint_then_resume_gives_the_uninterrupted_run(tmp_pa
 
 KILL_DURING_WRITE = """
 import os, signal, sys
-import ind_sb3.checkpoint as checkpoint
+import ind_sb3.learners.checkpoint as checkpoint
 real_rename = os.rename
 def rename(src, dst):
     if str(dst).endswith("episode_000004"):

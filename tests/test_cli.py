@@ -17,7 +17,7 @@ from ind_sb3 import benchmark, evaluate, leaderboard, run, tune
 from ind_sb3.cli import ArgumentParser, plain_text
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError
 from ind_sb3.experiment import load_experiment
-from ind_sb3.training import check_buildable
+from ind_sb3.learners.training import check_buildable
 
 MAINS: dict[str, Callable[[list[str]], int]] = {
     "run": run.main,
@@ -215,8 +215,8 @@ def test_build_model_names_the_extractor_when_it_does_not_fit():
     """Callers that skip check_buildable (library use, tuning trials) still get the culprit, not "dqn"."""
     from gymnasium import spaces
 
-    from ind_sb3.agents import build_model
-    from ind_sb3.coordinator import AgentVecEnv
+    from ind_sb3.learners.agents import build_model
+    from ind_sb3.learners.coordinator import AgentVecEnv
 
     vec_env = AgentVecEnv(spaces.Box(-1, 1, (1, 6), dtype=np.float32), spaces.Discrete(5))
     with pytest.raises(ConfigError, match=r"^extractor.kernel_size=2 does not fit the 1 x 6 observation"):

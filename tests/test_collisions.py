@@ -12,8 +12,8 @@ import pytest
 from highway_env import utils
 from highway_env.vehicle.objects import RoadObject
 
-from ind_sb3 import fast_sim
-from ind_sb3.env import make_env
+from ind_sb3.envs import fast_sim
+from ind_sb3.envs.multi_agent import make_env
 
 from .test_fast_sim import run_pair
 

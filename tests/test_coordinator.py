@@ -11,10 +11,10 @@ import pytest
 import torch
 from stable_baselines3 import DQN, PPO
 
-from ind_sb3.agents import model_kwargs
-from ind_sb3.coordinator import live_learners
 from ind_sb3.experiment import load_experiment
-from ind_sb3.training import build_models, train
+from ind_sb3.learners.agents import model_kwargs
+from ind_sb3.learners.coordinator import live_learners
+from ind_sb3.learners.training import build_models, train
 
 from .conftest import stock_single_agent_config
 
@@ -100,8 +100,8 @@ def test_each_model_gets_only_its_own_transitions():
 
 
 def test_episode_budget_drives_dqn_exploration_by_episodes():
-    from ind_sb3.coordinator import Coordinator
-    from ind_sb3.env import HighwayMultiAgentEnv
+    from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+    from ind_sb3.learners.coordinator import Coordinator
 
     env_config = {"vehicles_count": 6, "vehicles_density": 3, "duration": 10}
     hyperparams = {"dqn": {**FAST_HYPERPARAMS["dqn"], "exploration_fraction": 0.5, "exploration_final_eps": 0.1}}
@@ -145,7 +145,7 @@ def test_models_log_through_sb3_logger(tmp_path):
 
 def test_models_are_seeded_by_agent_index():
     exp = experiment("dqn", {"vehicles_count": 4}, episodes=1)
-    from ind_sb3.env import HighwayMultiAgentEnv
+    from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 
     models = build_models(exp, HighwayMultiAgentEnv(exp.env_id, exp.env))
     assert [m.seed for m in models.values()] == [3, 4, 5]
@@ -165,8 +165,8 @@ def test_model_error_reaches_the_caller():
                 raise Boom("diverged")
             return True
 
-    from ind_sb3.coordinator import Coordinator
-    from ind_sb3.env import HighwayMultiAgentEnv
+    from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+    from ind_sb3.learners.coordinator import Coordinator
 
     exp = experiment("dqn", {"vehicles_count": 4, "controlled_vehicles": 2}, episodes=3)
     env = HighwayMultiAgentEnv(exp.env_id, exp.env)
@@ -188,8 +188,8 @@ def test_interrupt_inside_a_model_stops_every_learn(interrupt):
                 raise interrupt()
             return True
 
-    from ind_sb3.coordinator import Coordinator
-    from ind_sb3.env import HighwayMultiAgentEnv
+    from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+    from ind_sb3.learners.coordinator import Coordinator
 
     exp = experiment("dqn", {"vehicles_count": 4, "controlled_vehicles": 2}, episodes=2)
     env = HighwayMultiAgentEnv(exp.env_id, exp.env)
@@ -203,7 +203,7 @@ def test_grad_mode_is_per_model_across_switches():
     """A model that hands over inside ``torch.no_grad()`` does not switch gradients off for the coordinator."""
     from greenlet import getcurrent, greenlet
 
-    from ind_sb3.coordinator import _switch
+    from ind_sb3.learners.coordinator import _switch
 
     seen = []
     main = getcurrent()

@@ -10,8 +10,8 @@ import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from ind_sb3.config import ConfigError
-from ind_sb3.env import make_env
-from ind_sb3.scenarios import validate_env_config
+from ind_sb3.envs.multi_agent import make_env
+from ind_sb3.envs.scenarios import validate_env_config
 
 from .conftest import stock_single_agent_config
 

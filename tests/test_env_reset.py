@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from highway_env.envs.common.observation import KinematicObservation
 
-from ind_sb3.env import make_env
+from ind_sb3.envs.multi_agent import make_env
 
 from .test_fast_sim import assert_same, assert_same_rng, assert_same_traffic
 

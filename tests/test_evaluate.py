@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ind_sb3.env import make_env
+from ind_sb3.envs.multi_agent import make_env
 from ind_sb3.evaluate import (
     EVAL_SEED_BASE,
     IDMPolicy,

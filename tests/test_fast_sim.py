@@ -1,4 +1,4 @@
-"""ind_sb3.fast_sim: trajectories bit-identical to highway-env's simulation; only the patched env changes."""
+"""ind_sb3.envs.fast_sim: trajectories bit-identical to highway-env's simulation; only the patched env changes."""
 
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ import pytest
 from highway_env.road.road import Road
 from highway_env.vehicle.behavior import IDMVehicle
 
-from ind_sb3 import fast_sim
-from ind_sb3.env import HighwayMultiAgentEnv, highway_config, make_env
-from ind_sb3.scenarios import validate_env_config
+from ind_sb3.envs import fast_sim
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, highway_config, make_env
+from ind_sb3.envs.scenarios import validate_env_config
 
 from .conftest import stock_single_agent_config
 

@@ -8,9 +8,9 @@ import torch
 from gymnasium import spaces
 from stable_baselines3 import DQN, PPO
 
-from ind_sb3.agents import build_model
-from ind_sb3.coordinator import AgentVecEnv
 from ind_sb3.features import KinematicsCNN
+from ind_sb3.learners.agents import build_model
+from ind_sb3.learners.coordinator import AgentVecEnv
 
 OBS = spaces.Box(-np.inf, np.inf, shape=(5, 6), dtype=np.float32)
 ACT = spaces.Discrete(5)

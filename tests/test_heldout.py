@@ -9,16 +9,16 @@ import pandas as pd
 import pytest
 import yaml
 
-from ind_sb3.checkpoint import latest_checkpoint, read_run_record
-from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.evaluate import evaluate_policy, evaluation_seeds, load_run
 from ind_sb3.experiment import experiment_record, load_experiment
-from ind_sb3.heldout import CURVE_EVAL_SEED, HeldOutCurve, default_eval_every
+from ind_sb3.learners.checkpoint import latest_checkpoint, read_run_record
+from ind_sb3.learners.heldout import CURVE_EVAL_SEED, HeldOutCurve, default_eval_every
+from ind_sb3.learners.shared import train_shared
+from ind_sb3.learners.training import train, train_into
 from ind_sb3.results.metrics import EVALUATION_COLUMNS, EpisodeRecord
+from ind_sb3.results.run_folder import RunFolder
 from ind_sb3.run import main
-from ind_sb3.run_folder import RunFolder
-from ind_sb3.shared import train_shared
-from ind_sb3.training import train, train_into
 from ind_sb3.tuning.settings import TUNING_EVAL_SEED
 from tests.test_checkpoint import _Kill, experiment, same_weights
 

@@ -14,10 +14,10 @@ import pytest
 import yaml
 from stable_baselines3 import DQN
 
-from ind_sb3.coordinator import Progress
+from ind_sb3.learners.coordinator import Progress
+from ind_sb3.learners.training import TrainResult
 from ind_sb3.results.metrics import EpisodeRecord
-from ind_sb3.run_folder import RunFolder
-from ind_sb3.training import TrainResult
+from ind_sb3.results.run_folder import RunFolder
 
 from .conftest import start_run_until_episodes
 

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import pytest
 
-from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.evaluate import ModelPolicy, RandomPolicy, evaluate_policy, evaluation_seeds, summarize_episodes
 from ind_sb3.experiment import load_experiment
-from ind_sb3.training import build_models, train
+from ind_sb3.learners.training import build_models, train
 
 pytestmark = pytest.mark.slow
 
@@ -40,8 +40,8 @@ def test_the_built_in_default_run_shows_learning():
     import pandas as pd
     import torch
 
-    from ind_sb3.agents import resolve_hyperparams
     from ind_sb3.config import DEFAULT_EXPERIMENT
+    from ind_sb3.learners.agents import resolve_hyperparams
 
     torch.set_num_threads(1)  # as the command does
     exp = load_experiment(base=copy.deepcopy(DEFAULT_EXPERIMENT))

@@ -20,7 +20,7 @@ from highway_env.road.lane import StraightLane
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Landmark, Obstacle
 
-from ind_sb3.observation import KinematicsObserver
+from ind_sb3.envs.observation import KinematicsObserver
 
 PAPER_FEATURES = ["presence", "x", "y", "vx", "vy", "cos_h"]
 ALL_FEATURES = [

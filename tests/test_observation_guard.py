@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ind_sb3 import observation
-from ind_sb3.env import make_env
+from ind_sb3.envs import observation
+from ind_sb3.envs.multi_agent import make_env
 
 
 def test_the_installed_highway_env_is_the_reproduced_release():

@@ -9,7 +9,7 @@ import pytest
 
 from ind_sb3.evaluate import summarize_episodes
 from ind_sb3.results.metrics import EPISODE_COLUMNS, METRIC_INFO, METRICS, EpisodeRecord, EpisodeTracker
-from ind_sb3.run_folder import RunFolder
+from ind_sb3.results.run_folder import RunFolder
 
 
 def _info(success: bool | None = None) -> dict[str, object]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from highway_env.vehicle.controller import ControlledVehicle
 
-from ind_sb3.env import make_env
+from ind_sb3.envs.multi_agent import make_env
 from ind_sb3.evaluate import IDMPolicy
 
 from .scenario_checks import ScenarioContract

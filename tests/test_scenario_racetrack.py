@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 from stable_baselines3 import DQN
 
-from ind_sb3.agents import model_kwargs
 from ind_sb3.benchmark import build_parser, plan
 from ind_sb3.config import ConfigError
-from ind_sb3.env import make_env
+from ind_sb3.envs.multi_agent import make_env
+from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.evaluate import IDMPolicy, evaluate_baseline
 from ind_sb3.evaluate import main as evaluate_main
 from ind_sb3.experiment import load_experiment
-from ind_sb3.scenarios import validate_env_config
-from ind_sb3.training import train
+from ind_sb3.learners.agents import model_kwargs
+from ind_sb3.learners.training import train
 
 from .conftest import PROJECT_ROOT, check_scenario_env, compare_with_stock, stock_single_agent_config
 

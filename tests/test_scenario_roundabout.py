@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ind_sb3.env import make_env
+from ind_sb3.envs.multi_agent import make_env
 from ind_sb3.evaluate import IDMPolicy
 
 from .scenario_checks import ScenarioContract

@@ -11,12 +11,12 @@ import pytest
 import yaml
 
 from ind_sb3.config import ConfigError, ExperimentConfig
-from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.evaluate import evaluate_run_dir, load_run
 from ind_sb3.experiment import load_experiment
+from ind_sb3.learners.shared import AGENT_END, make_shared_vec_env, train_shared
 from ind_sb3.results.metrics import EpisodeRecord
-from ind_sb3.run_folder import RunFolder
-from ind_sb3.shared import AGENT_END, make_shared_vec_env, train_shared
+from ind_sb3.results.run_folder import RunFolder
 
 TINY_ENV: dict[str, Any] = {"vehicles_count": 5, "duration": 6}
 TINY_HYPERPARAMS: dict[str, dict[str, Any]] = {

@@ -18,11 +18,11 @@ import yaml
 from optuna.trial import TrialState
 
 from ind_sb3 import tune
-from ind_sb3.agents import DEFAULT_HYPERPARAMS, validate_hyperparams
-from ind_sb3.algorithms import ALGORITHMS, spaces
-from ind_sb3.coordinator import live_learners
 from ind_sb3.experiment import load_experiment
 from ind_sb3.features import EXTRACTOR_DEFAULTS
+from ind_sb3.learners.agents import DEFAULT_HYPERPARAMS, validate_hyperparams
+from ind_sb3.learners.algorithms import ALGORITHMS, spaces
+from ind_sb3.learners.coordinator import live_learners
 from ind_sb3.tuning import objective
 from ind_sb3.tuning.report import export_origin, study_holds
 from ind_sb3.tuning.settings import TuneSettings

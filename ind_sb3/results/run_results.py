@@ -1,8 +1,8 @@
 """What the leaderboard reads from the run folders its rows point to: held-out learning curves and per-agent results.
 
 * **Held-out learning curves** (the protocol of marl-eval and BenchMARL): each learner run's ``evaluations.csv``
-  (:mod:`ind_sb3.heldout`) gives, per point, the run's held-out joint score (per scene the mean over agents, then
-  the mean over scenes) and crash rate; per training budget and method, the IQM over seeds with a 95%
+  (:mod:`ind_sb3.learners.heldout`) gives, per point, the run's held-out joint score (per scene the mean over
+  agents, then the mean over scenes) and crash rate; per training budget and method, the IQM over seeds with a 95%
   stratified-bootstrap band, against training episodes: ``<board>_heldout.png``.
 * **Per-agent results**: each row's final evaluation, ``eval.csv`` in ``RUN_DIR/eval/seed<s>__ep<n>/``
   (:func:`ind_sb3.evaluate.evaluation_dir`), gives each agent's mean score and crash rate; per ranking and method,

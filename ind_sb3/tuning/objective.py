@@ -14,15 +14,15 @@ import optuna
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import Logger
 
-from ind_sb3.agents import build_model, resolved_hyperparams, validate_hyperparams
-from ind_sb3.algorithms import ALGORITHMS, spaces
 from ind_sb3.config import ExperimentConfig
-from ind_sb3.coordinator import AgentVecEnv, Coordinator, Progress
-from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.evaluate import ModelPolicy, evaluate_policy, evaluation_seeds, summarize_episodes
 from ind_sb3.features import EXTRACTOR_DEFAULTS, validate_extractor_kwargs
+from ind_sb3.learners.agents import build_model, resolved_hyperparams, validate_hyperparams
+from ind_sb3.learners.algorithms import ALGORITHMS, spaces
+from ind_sb3.learners.coordinator import AgentVecEnv, Coordinator, Progress
 from ind_sb3.results.metrics import METRICS
-from ind_sb3.scenarios import scenario_name
 from ind_sb3.tuning.settings import BUDGET_STATES, TuneSettings, per_trial_budget
 from ind_sb3.tuning.study import evaluation_points, worker_id
 
@@ -36,7 +36,7 @@ def sample_agent_params(
     """Sample the trial's hyperparameters: one set for all agents, or one per agent (``agent_i.<param>``).
 
     :raises ConfigError: when the search space produced a set SB3 would reject (a bug in
-        :mod:`ind_sb3.algorithms.spaces`)
+        :mod:`ind_sb3.learners.algorithms.spaces`)
     """
     space = ALGORITHMS[algo].space
     if per_agent:
@@ -89,7 +89,7 @@ def build_agent_models(
 ) -> dict[str, BaseAlgorithm]:
     """One model per agent with its own hyperparameters (agent i seeded with ``exp.seed + i``), no logging.
 
-    :func:`ind_sb3.training.build_models` takes one set per algorithm from the experiment; ``--per-agent``
+    :func:`ind_sb3.learners.training.build_models` takes one set per algorithm from the experiment; ``--per-agent``
     needs one per agent.
     """
     models = {}

@@ -82,7 +82,7 @@ class TuneSettings:
 
     def identity(self) -> dict[str, Any]:
         """What must not change when a study is resumed: trials of different setups are not comparable."""
-        from ind_sb3.run_folder import config_hash
+        from ind_sb3.results.run_folder import config_hash
 
         exp = self.experiment_config()
         return {

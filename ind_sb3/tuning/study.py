@@ -14,8 +14,8 @@ import optuna
 from optuna.storages import BaseStorage, RetryHeartbeatStaleTrialCallback
 from optuna.trial import TrialState
 
-from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.config import ConfigError
+from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.tuning.settings import BUDGET_STATES, TuneSettings
 from ind_sb3.tuning.storage import creation_lock, storage_kind
 
@@ -70,7 +70,7 @@ def default_point(settings: TuneSettings) -> dict[str, Any]:
 def create_or_load_study(settings: TuneSettings, storage: BaseStorage) -> optuna.Study:
     """Create the study, or load it to resume; a resumed study must have been created with the same setup.
 
-    A new study's first trial is ind_sb3's defaults (:attr:`ind_sb3.algorithms.Algorithm.default_point`),
+    A new study's first trial is ind_sb3's defaults (:attr:`ind_sb3.learners.algorithms.Algorithm.default_point`),
     enqueued once by the worker that created the study. On PostgreSQL the creation, the record of the setup and
     that enqueue run under :func:`~ind_sb3.tuning.storage.creation_lock`: a worker started at the same moment
     loads the study only once it is complete.

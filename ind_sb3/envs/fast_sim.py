@@ -1258,7 +1258,7 @@ def install(env: Any) -> None:
     state = _verify_stock()
     if state["problems"]:
         warnings.warn(
-            "ind_sb3.fast_sim not installed, the simulation stays stock: " + "; ".join(state["problems"]),
+            "ind_sb3.envs.fast_sim not installed, the simulation stays stock: " + "; ".join(state["problems"]),
             RuntimeWarning,
             stacklevel=2,
         )

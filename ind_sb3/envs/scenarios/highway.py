@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 from ind_sb3.config import ConfigError
-from ind_sb3.scenarios.base import Scenario
+from ind_sb3.envs.scenarios.base import Scenario
 
 #: The paper's setup (Abi Hana, "Multi-Agent RL Benchmark on Highway Environment"): 3 autonomous vehicles among
 #: 10 human-driven ones at density 5, Kinematics observation with the heading feature, discrete meta-actions.

@@ -11,14 +11,14 @@ A :class:`Scenario` subclass says, for its highway-env ids:
 * each agent's **reward**, **termination** and **success** (:meth:`agent_reward`, :meth:`agent_terminated`,
   :meth:`agent_succeeded`), evaluated for that agent's own vehicle;
 * what the scenario's own ``step`` does besides the simulation (:meth:`after_step`: e.g. the intersection's
-  traffic spawning), because :class:`ind_sb3.env.HighwayMultiAgentEnv` steps the simulation itself rather than
-  calling highway-env's ``step`` (whose reward, termination and observation follow vehicle 0 only);
+  traffic spawning), because :class:`ind_sb3.envs.multi_agent.HighwayMultiAgentEnv` steps the simulation itself
+  rather than calling highway-env's ``step`` (whose reward, termination and observation follow vehicle 0 only);
 * which **baselines** drive in it (:attr:`baselines`) and how highway-env's IDM/MOBIL driver takes over a
   controlled vehicle (:meth:`rule_based_vehicle`).
 
 A scenario instance lives inside one env (``scenario.core`` is the unwrapped highway-env env). Adding a
-scenario is one module in :mod:`ind_sb3.scenarios` that subclasses :class:`Scenario`, plus its entry in
-:data:`ind_sb3.scenarios.SCENARIOS` and an experiment YAML.
+scenario is one module in :mod:`ind_sb3.envs.scenarios` that subclasses :class:`Scenario`, plus its entry in
+:data:`ind_sb3.envs.scenarios.SCENARIOS` and an experiment YAML.
 """
 
 from __future__ import annotations

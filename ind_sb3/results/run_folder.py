@@ -356,8 +356,8 @@ class RunFolder:
         skipped, and a Ctrl-C while it is drawn skips it too (:attr:`save_interrupted` says so), so a second Ctrl-C
         after the one that stopped training never leaves a half-written run folder.
 
-        :param result: an :class:`ind_sb3.coordinator.TrainResult`; agents that share one model object (parameter
-            sharing) get one file, ``models/shared.zip``
+        :param result: an :class:`ind_sb3.learners.coordinator.TrainResult`; agents that share one model object
+            (parameter sharing) get one file, ``models/shared.zip``
         :param wall_time_s: training wall time
         :param title: learning-curve title
         :param summary: extra ``summary.yaml`` entries

@@ -2,7 +2,7 @@
 
 highway-env's scenarios compute reward, termination and info for controlled vehicle 0 only (or, on the
 intersection, their mean over the controlled vehicles). This env steps the same simulation but asks the id's
-:class:`~ind_sb3.scenarios.base.Scenario` for each agent's own reward, termination and success, computed with
+:class:`~ind_sb3.envs.scenarios.base.Scenario` for each agent's own reward, termination and success, computed with
 highway-env's formulas for that agent's vehicle; the scenario also spawns N controlled vehicles where
 highway-env spawns one, and does what the scenario's own ``step`` does besides the simulation.
 """
@@ -18,8 +18,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ind_sb3.scenarios import scenario_class, validate_env_config
-from ind_sb3.scenarios.base import Scenario
+from ind_sb3.envs.scenarios import scenario_class, validate_env_config
+from ind_sb3.envs.scenarios.base import Scenario
 
 AgentID = str
 
@@ -44,14 +44,15 @@ class HighwayMultiAgentEnv(ParallelEnv):
     ``offroad_terminal``); every agent still driving is truncated at the time limit; the shared episode ends when
     every agent is done. A finished agent leaves :attr:`agents`, while its vehicle stays in the simulation
     (highway-env brakes a crashed vehicle to a stop, an obstacle for the others). The info of an agent's last
-    step says whether its episode was a ``success`` (the scenario's :attr:`~ind_sb3.scenarios.base.Scenario.success`).
+    step says whether its episode was a ``success`` (the scenario's
+    :attr:`~ind_sb3.envs.scenarios.base.Scenario.success`).
 
-    :param env_id: a highway-env id of a registered scenario (:data:`ind_sb3.scenarios.SCENARIOS`)
-    :param config: full env config, as returned by :func:`ind_sb3.scenarios.validate_env_config`
+    :param env_id: a highway-env id of a registered scenario (:data:`ind_sb3.envs.scenarios.SCENARIOS`)
+    :param config: full env config, as returned by :func:`ind_sb3.envs.scenarios.validate_env_config`
     :param render_mode: None or ``"rgb_array"``
     :param fast_observation: compute the Kinematics observation with ind_sb3's vectorised observer (identical
         values, several times faster); False uses highway-env's own pandas implementation
-    :param fast_simulation: install :mod:`ind_sb3.fast_sim` on the highway-env instance (bit-identical
+    :param fast_simulation: install :mod:`ind_sb3.envs.fast_sim` on the highway-env instance (bit-identical
         trajectories, several times faster simulation step); False runs highway-env's own ``Road.act``/``step``
     """
 
@@ -84,7 +85,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self.scenario: Scenario = scenario_class(env_id)(self.core)
         self.scenario.prepare()
         if fast_simulation:
-            from ind_sb3 import fast_sim
+            from ind_sb3.envs import fast_sim
 
             fast_sim.install(self.core)
         n_agents = int(config["controlled_vehicles"])
@@ -98,7 +99,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._idle_action = self.scenario.idle_action()
         self._observer = None
         if fast_observation:
-            from ind_sb3.observation import KinematicsObserver
+            from ind_sb3.envs.observation import KinematicsObserver
 
             self._observer = KinematicsObserver(self.core, dict(config["observation"]))
         self._distance = np.zeros(n_agents)
@@ -262,7 +263,7 @@ def make_env(
 ) -> HighwayMultiAgentEnv:
     """Build the multi-agent env of a highway-env id, the paper's setup by default.
 
-    :param env_id: an id of a registered scenario (:func:`ind_sb3.scenarios.env_ids`): ``highway-v0`` (default),
+    :param env_id: an id of a registered scenario (:func:`ind_sb3.envs.scenarios.env_ids`): ``highway-v0`` (default),
         ``highway-fast-v0``, ...
     :param config: highway-env config merged over the scenario's defaults (highway: 3 agents, 10 vehicles,
         density 5, Kinematics with ``cos_h``, DiscreteMetaAction); nested ``observation`` / ``action`` dicts are

@@ -2,7 +2,7 @@
 
 An entry holds the SB3 class, the default hyperparameters (``<name>.yml`` beside this module: a ``default``
 section and optional per-scenario sections, as rl-baselines3-zoo's ``hyperparams/<algo>.yml``), the Optuna search
-space and the raw point of the defaults in it (:mod:`ind_sb3.algorithms.spaces`), and the method names its
+space and the raw point of the defaults in it (:mod:`ind_sb3.learners.algorithms.spaces`), and the method names its
 learners get on the boards: ``i<name>`` for independent learners (one model per agent), ``ps-<name>`` for
 parameter sharing (one model for all agents).
 
@@ -23,7 +23,7 @@ import yaml
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from ind_sb3.algorithms import spaces
+from ind_sb3.learners.algorithms import spaces
 
 __all__ = ["ALGORITHMS", "Algorithm", "independent_methods", "learner_method", "shared_methods"]
 

@@ -34,7 +34,7 @@ from highway_env import utils
 from highway_env.vehicle.behavior import IDMVehicle
 
 from ind_sb3.config import ConfigError
-from ind_sb3.scenarios.base import Scenario
+from ind_sb3.envs.scenarios.base import Scenario
 
 #: Distance from every placed vehicle an agent spawns at [m], highway-env's own for the racetrack's traffic.
 SPAWN_CLEARANCE = 20.0

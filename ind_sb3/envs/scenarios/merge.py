@@ -35,7 +35,7 @@ from typing import Any, ClassVar
 
 from highway_env import utils
 
-from ind_sb3.scenarios.base import Scenario, SpawnSlot
+from ind_sb3.envs.scenarios.base import Scenario, SpawnSlot
 
 #: The stock episode ends once the ego's x passes this (``MergeEnv._is_terminated``) [m].
 END_OF_MERGE_X = 370.0

@@ -3,7 +3,7 @@
 At 0 shared episodes (the untrained models), after every ``every``-th shared episode and at the end of the budget,
 the current models act deterministically (:class:`ind_sb3.evaluate.ModelPolicy`) for one episode on each of a fixed
 set of scenes, in an env of their own: ``evaluation_seeds(CURVE_EVAL_SEED, episodes)``. The rows go to the run
-folder's ``evaluations.csv`` (:meth:`ind_sb3.run_folder.RunFolder.append_evaluations`); the leaderboard draws
+folder's ``evaluations.csv`` (:meth:`ind_sb3.results.run_folder.RunFolder.append_evaluations`); the leaderboard draws
 sample-efficiency curves from them (the protocol of marl-eval and BenchMARL).
 
 Training is unchanged by these evaluations: they run at a shared-episode boundary (in the coordinator's
@@ -16,11 +16,11 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
-from ind_sb3.checkpoint import default_checkpoint_every
 from ind_sb3.config import ExperimentConfig
-from ind_sb3.coordinator import Progress
-from ind_sb3.env import HighwayMultiAgentEnv
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.evaluate import ModelPolicy, evaluate_policy, evaluation_seeds
+from ind_sb3.learners.checkpoint import default_checkpoint_every
+from ind_sb3.learners.coordinator import Progress
 from ind_sb3.results.metrics import EpisodeRecord
 
 #: The evaluation seed of the curves' scenes (see :func:`ind_sb3.evaluate.evaluation_seeds`): the benchmark's
@@ -38,7 +38,7 @@ def default_eval_every(episodes: int | None, timesteps: int | None, max_steps: i
 
 
 class EvaluationSink(Protocol):
-    """Where the curve's rows go: :class:`ind_sb3.run_folder.RunFolder`."""
+    """Where the curve's rows go: :class:`ind_sb3.results.run_folder.RunFolder`."""
 
     def append_evaluations(self, train_episodes: int, records: Iterable[EpisodeRecord]) -> None: ...
 

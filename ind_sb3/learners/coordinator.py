@@ -45,7 +45,7 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.type_aliases import RolloutReturn, TrainFreq, TrainFrequencyUnit
 from stable_baselines3.common.vec_env import VecEnv
 
-from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.results.metrics import EpisodeRecord, EpisodeTracker
 
 
@@ -451,7 +451,7 @@ CheckpointCallback = Callable[[Snapshot], None]
 
 
 class Coordinator:
-    """Trains one SB3 model per agent on one shared :class:`~ind_sb3.env.HighwayMultiAgentEnv`.
+    """Trains one SB3 model per agent on one shared :class:`~ind_sb3.envs.multi_agent.HighwayMultiAgentEnv`.
 
     :param env: the shared env
     :param models: one model per agent (``env.possible_agents`` order), each built on an :class:`AgentVecEnv`

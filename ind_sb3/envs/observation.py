@@ -165,7 +165,7 @@ def source_problems() -> list[str]:
         _source_problems = problems
         if problems:
             warnings.warn(
-                "ind_sb3.observation uses highway-env's own Kinematics observation (same values, stock speed): "
+                "ind_sb3.envs.observation uses highway-env's own Kinematics observation (same values, stock speed): "
                 + "; ".join(problems),
                 RuntimeWarning,
                 stacklevel=3,

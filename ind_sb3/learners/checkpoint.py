@@ -15,7 +15,7 @@ Layout (inside a run folder)::
 A checkpoint is written into a hidden temporary folder that is renamed into place once complete, then
 ``latest`` is replaced atomically and older checkpoints are removed: a kill at any moment leaves the previous
 checkpoint usable. Restoring one (:func:`load_checkpoint`) and continuing with
-:meth:`ind_sb3.coordinator.Coordinator.learn` computes what the uninterrupted run computes.
+:meth:`ind_sb3.learners.coordinator.Coordinator.learn` computes what the uninterrupted run computes.
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from ind_sb3.config import ConfigError
-from ind_sb3.coordinator import Snapshot
-from ind_sb3.run_folder import atomic_write_text
+from ind_sb3.learners.coordinator import Snapshot
+from ind_sb3.results.run_folder import atomic_write_text
 
 CHECKPOINTS = "checkpoints"
 FORMAT_VERSION = 1
@@ -154,11 +154,11 @@ def load_checkpoint(
     """Read a checkpoint: SB3 models on their (new) agent envs, buffers, and the coordinator's snapshot.
 
     The random generators are *not* restored here (building models reseeds them): call
-    :func:`ind_sb3.coordinator.restore_random_state` with ``snapshot.random_state`` last.
+    :func:`ind_sb3.learners.coordinator.restore_random_state` with ``snapshot.random_state`` last.
 
     :param path: a checkpoint folder
     :param algorithms: algorithm name -> SB3 class
-    :param envs: agent -> its new :class:`~ind_sb3.coordinator.AgentVecEnv`
+    :param envs: agent -> its new :class:`~ind_sb3.learners.coordinator.AgentVecEnv`
     :param algos: agent -> algorithm name
     """
     try:

@@ -35,7 +35,7 @@ from highway_env import utils
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import MDPVehicle
 
-from ind_sb3.scenarios.base import Scenario, SpawnSlot
+from ind_sb3.envs.scenarios.base import Scenario, SpawnSlot
 
 _ENTRY_SPEED = 8.0  # the stock ego's speed: the middle meta-action speed, approaching the ring
 _FRONT, _BACK = 125.0, 105.0  # along the 127.5 m access roads: the stock ego's place, and a row 20 m behind

@@ -33,7 +33,7 @@ from typing import Any, ClassVar
 from highway_env.vehicle.behavior import IDMVehicle
 
 from ind_sb3.config import ConfigError
-from ind_sb3.scenarios.base import Scenario
+from ind_sb3.envs.scenarios.base import Scenario
 
 #: Entries (and exits) of the crossing: ``o0`` south, ``o1`` west, ``o2`` north, ``o3`` east.
 ENTRIES = 4

@@ -2,11 +2,12 @@
 
 rl-baselines3-zoo style: each function samples *raw* values (``one_minus_gamma`` on a log scale, batch sizes
 as powers of two), then converts them into Stable-Baselines3 constructor kwargs. It returns
-``(hyperparams, extractor)``: kwargs over the algorithm's defaults (:meth:`ind_sb3.algorithms.Algorithm.defaults`) and
+``(hyperparams, extractor)``: kwargs over the algorithm's defaults
+(:meth:`ind_sb3.learners.algorithms.Algorithm.defaults`) and
 :class:`ind_sb3.features.KinematicsCNN` kwargs over its defaults (the paper's 2x2 kernel is kept: only the
-widths are tuned). Every set a space can produce passes :func:`ind_sb3.agents.validate_hyperparams` by
-construction (``tests/test_tune.py`` samples each space to check it). :data:`ind_sb3.algorithms.ALGORITHMS` names
-each algorithm's space and default point.
+widths are tuned). Every set a space can produce passes :func:`ind_sb3.learners.agents.validate_hyperparams` by
+construction (``tests/test_tune.py`` samples each space to check it).
+:data:`ind_sb3.learners.algorithms.ALGORITHMS` names each algorithm's space and default point.
 
 The ranges suit highway-v0's short horizon (episodes of a few dozen decisions, ``gamma`` 0.8 in highway-env's
 own examples) and budgets of a few hundred to a few thousand shared episodes.

@@ -16,9 +16,14 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.vec_env import VecEnv
 
-from ind_sb3.agents import build_model, model_kwargs
-from ind_sb3.algorithms import ALGORITHMS
-from ind_sb3.checkpoint import (
+from ind_sb3.config import ConfigError, ExperimentConfig, load_yaml
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.envs.scenarios import scenario_name
+from ind_sb3.experiment import experiment_record
+from ind_sb3.features import EXTRACTOR_DEFAULTS, KinematicsCNN
+from ind_sb3.learners.agents import build_model, model_kwargs
+from ind_sb3.learners.algorithms import ALGORITHMS
+from ind_sb3.learners.checkpoint import (
     default_checkpoint_every,
     latest_checkpoint,
     load_checkpoint,
@@ -26,8 +31,7 @@ from ind_sb3.checkpoint import (
     write_checkpoint,
     write_run_record,
 )
-from ind_sb3.config import ConfigError, ExperimentConfig, load_yaml
-from ind_sb3.coordinator import (
+from ind_sb3.learners.coordinator import (
     AgentVecEnv,
     Coordinator,
     EpisodeCallback,
@@ -36,14 +40,10 @@ from ind_sb3.coordinator import (
     TrainResult,
     restore_random_state,
 )
-from ind_sb3.env import HighwayMultiAgentEnv, max_episode_steps
-from ind_sb3.experiment import experiment_record
-from ind_sb3.features import EXTRACTOR_DEFAULTS, KinematicsCNN
-from ind_sb3.heldout import DEFAULT_CURVE_EPISODES, HeldOutCurve
+from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES, HeldOutCurve
+from ind_sb3.learners.shared import shared_config, train_shared
 from ind_sb3.results.metrics import EpisodeRecord
-from ind_sb3.run_folder import RunFolder, config_hash, finished_summary
-from ind_sb3.scenarios import scenario_name
-from ind_sb3.shared import shared_config, train_shared
+from ind_sb3.results.run_folder import RunFolder, config_hash, finished_summary
 
 
 def _first_line(exc: BaseException) -> str:
@@ -246,7 +246,7 @@ def train(
     :param log_dir: agent name -> SB3 log folder, or None
     :param on_episode: called with each finished shared episode's records (after the curve's evaluation)
     :param fast_observation: use the vectorised Kinematics observation (identical values)
-    :param checkpoint_dir: the run folder to write checkpoints into (see :mod:`ind_sb3.checkpoint`), or None
+    :param checkpoint_dir: the run folder to write checkpoints into (see :mod:`ind_sb3.learners.checkpoint`), or None
     :param checkpoint_every: shared episodes between checkpoints
     :param resume_from: a checkpoint folder to continue from (the run computes what the uninterrupted one does)
     :param curve: held-out evaluations at its points (the training is the same with or without them)
@@ -335,7 +335,7 @@ def train_into(
     :param resume: continue the run from its latest checkpoint (from the start when it has none yet); the caller
         has checked with :func:`check_resumable` that the folder is an unfinished run of ``exp``
     :param eval_every: shared episodes between held-out evaluations into ``evaluations.csv``
-        (:mod:`ind_sb3.heldout`; also at 0 episodes and at the end of the budget); 0: none
+        (:mod:`ind_sb3.learners.heldout`; also at 0 episodes and at the end of the budget); 0: none
     :param curve_episodes: held-out scenes per evaluation
     :return: the training result and the files written at the end (models, learning curve)
     """

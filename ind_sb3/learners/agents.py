@@ -1,7 +1,7 @@
 """One Stable-Baselines3 model per agent: hyperparameter resolution, validation and model building.
 
 The algorithms themselves (SB3 class, defaults, search space, board names) are registered in
-:mod:`ind_sb3.algorithms`.
+:mod:`ind_sb3.learners.algorithms`.
 """
 
 from __future__ import annotations
@@ -13,12 +13,12 @@ from typing import Any
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
-from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.config import ConfigError, ExperimentConfig, closest
+from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.features import policy_kwargs
-from ind_sb3.scenarios import scenario_name
+from ind_sb3.learners.algorithms import ALGORITHMS
 
-#: Each algorithm's defaults outside any scenario section (``default`` in ``ind_sb3/algorithms/<algo>.yml``).
+#: Each algorithm's defaults outside any scenario section (``default`` in ``ind_sb3/learners/algorithms/<algo>.yml``).
 DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {name: algo.defaults() for name, algo in ALGORITHMS.items()}
 
 # Set by the harness, not by the user.

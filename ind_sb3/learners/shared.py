@@ -3,7 +3,7 @@
 This is the route SB3's documentation points to for multi-agent work: SuperSuit turns the PettingZoo env into one
 SB3 ``VecEnv`` with one slot per agent, and a single model learns from all of them. The stack, inside out::
 
-    HighwayMultiAgentEnv            per-agent rewards and terminations (ind_sb3.env)
+    HighwayMultiAgentEnv            per-agent rewards and terminations (ind_sb3.envs.multi_agent)
     EpisodeRecorder                 real per-agent episode records, first-reset seed, per-agent end flags in infos
     supersuit.black_death_v3        fixed agent set: a finished agent sees zeros, reward 0
     pettingzoo_env_to_vec_env_v1    one VecEnv slot per agent
@@ -57,16 +57,16 @@ from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
-from ind_sb3.agents import build_model, resolved_hyperparams
-from ind_sb3.algorithms import ALGORITHMS
 from ind_sb3.config import ConfigError, ExperimentConfig, closest
-from ind_sb3.coordinator import EpisodeCallback, Progress, TrainResult
-from ind_sb3.env import AgentID, HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.envs.multi_agent import AgentID, HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.experiment import experiment_record
-from ind_sb3.heldout import HeldOutCurve
+from ind_sb3.learners.agents import build_model, resolved_hyperparams
+from ind_sb3.learners.algorithms import ALGORITHMS
+from ind_sb3.learners.coordinator import EpisodeCallback, Progress, TrainResult
+from ind_sb3.learners.heldout import HeldOutCurve
 from ind_sb3.results.metrics import EpisodeRecord, EpisodeTracker
-from ind_sb3.run_folder import RunFolder, config_hash
-from ind_sb3.scenarios import scenario_name
+from ind_sb3.results.run_folder import RunFolder, config_hash
 
 #: Name of the shared model in a run folder (``models/shared.zip``, ``logs/shared/``).
 SHARED_MODEL = "shared"
@@ -217,7 +217,7 @@ def _live_recorder(sb3_vec: Any) -> EpisodeRecorder:
     if not isinstance(recorder, EpisodeRecorder):
         raise RuntimeError(
             "unexpected SuperSuit VecEnv layout: cannot find the episode recorder inside it "
-            "(ind_sb3.shared was written against supersuit 3.11)"
+            "(ind_sb3.learners.shared was written against supersuit 3.11)"
         )
     return recorder
 
@@ -277,7 +277,7 @@ def train_shared(
 ) -> TrainResult:
     """Train one SB3 model shared by every agent (ps-dqn / ps-ppo) on the experiment's env.
 
-    The model is built like an independent learner's (:func:`ind_sb3.agents.build_model`: same extractor and
+    The model is built like an independent learner's (:func:`ind_sb3.learners.agents.build_model`: same extractor and
     hyperparameters) with the run seed, and the shared env's first reset uses the run seed; later resets continue
     the env's own RNG, as for the independent learners.
 

@@ -1,8 +1,8 @@
 """The scenario registry: every highway-env traffic situation ind_sb3 drives, one module each.
 
-:data:`SCENARIOS` maps a scenario name to its :class:`~ind_sb3.scenarios.base.Scenario` class;
+:data:`SCENARIOS` maps a scenario name to its :class:`~ind_sb3.envs.scenarios.base.Scenario` class;
 :func:`scenario_class` finds the scenario of a highway-env id; :func:`validate_env_config` builds and checks the
-full env config of an id. See :mod:`ind_sb3.scenarios.base` for what a scenario defines.
+full env config of an id. See :mod:`ind_sb3.envs.scenarios.base` for what a scenario defines.
 """
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ from collections.abc import Mapping
 from typing import Any
 
 from ind_sb3.config import ConfigError, check_keys, closest, deep_merge
-from ind_sb3.scenarios.base import Scenario
-from ind_sb3.scenarios.highway import HighwayScenario
-from ind_sb3.scenarios.intersection import IntersectionScenario
-from ind_sb3.scenarios.merge import MergeScenario
-from ind_sb3.scenarios.racetrack import RacetrackScenario
-from ind_sb3.scenarios.roundabout import RoundaboutScenario
+from ind_sb3.envs.scenarios.base import Scenario
+from ind_sb3.envs.scenarios.highway import HighwayScenario
+from ind_sb3.envs.scenarios.intersection import IntersectionScenario
+from ind_sb3.envs.scenarios.merge import MergeScenario
+from ind_sb3.envs.scenarios.racetrack import RacetrackScenario
+from ind_sb3.envs.scenarios.roundabout import RoundaboutScenario
 
 __all__ = ["SCENARIOS", "Scenario", "env_ids", "scenario_class", "scenario_name", "validate_env_config"]
 
@@ -94,7 +94,7 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     from highway_env.envs.common import action as action_module
     from highway_env.envs.common.observation import KinematicObservation
 
-    from ind_sb3.observation import KINEMATICS_FEATURES
+    from ind_sb3.envs.observation import KINEMATICS_FEATURES
 
     scenario = scenario_class(env_id)
     env_cls = _env_class(env_id)
