@@ -12,7 +12,7 @@ The public API, importable from the package (``from ind_sb3 import make_env``)::
     ALGORITHMS                            the algorithm registry (ind_sb3.learners.algorithms)
     DEFAULT_HYPERPARAMS, build_model      per-agent SB3 models: defaults and building (ind_sb3.learners.agents)
     KinematicsCNN                         the paper's CNN features extractor (ind_sb3.features)
-    evaluate_run_dir, evaluate_baseline,  held-out evaluation (ind_sb3.evaluate)
+    evaluate_run_dir, evaluate_baseline,  held-out evaluation (ind_sb3.evaluation)
     BASELINES
 
 The names are imported on first use: ``import ind_sb3`` (and every ``python -m ind_sb3.<job> --help``) stays
@@ -42,9 +42,9 @@ _EXPORTS: dict[str, str] = {
     "DEFAULT_HYPERPARAMS": "ind_sb3.learners.agents",
     "build_model": "ind_sb3.learners.agents",
     "KinematicsCNN": "ind_sb3.features",
-    "evaluate_run_dir": "ind_sb3.evaluate",
-    "evaluate_baseline": "ind_sb3.evaluate",
-    "BASELINES": "ind_sb3.evaluate",
+    "evaluate_run_dir": "ind_sb3.evaluation.runs",
+    "evaluate_baseline": "ind_sb3.evaluation.runs",
+    "BASELINES": "ind_sb3.evaluation.policies",
 }
 
 __all__ = [
@@ -73,7 +73,8 @@ if TYPE_CHECKING:
     from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig
     from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, make_env
     from ind_sb3.envs.scenarios import SCENARIOS
-    from ind_sb3.evaluate import BASELINES, evaluate_baseline, evaluate_run_dir
+    from ind_sb3.evaluation.policies import BASELINES
+    from ind_sb3.evaluation.runs import evaluate_baseline, evaluate_run_dir
     from ind_sb3.experiment import load_experiment
     from ind_sb3.features import KinematicsCNN
     from ind_sb3.learners.agents import DEFAULT_HYPERPARAMS, build_model

@@ -42,10 +42,12 @@ import yaml
 
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, ExperimentConfig, closest, load_yaml, with_run_settings
-from ind_sb3.evaluate import BASELINES, DEFAULT_EVAL_EPISODES, METRICS
+from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES
+from ind_sb3.evaluation.policies import BASELINES
 from ind_sb3.experiment import experiment_record, load_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_methods
 from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES
+from ind_sb3.results.metrics import METRICS
 
 
 def method_names() -> list[str]:
@@ -263,7 +265,7 @@ def train_and_evaluate(cell: Cell, out: str) -> dict[str, Any]:
     """
     import torch
 
-    from ind_sb3.evaluate import evaluate_baseline, evaluate_run_dir, evaluation_dir, write_evaluation
+    from ind_sb3.evaluation.runs import evaluate_baseline, evaluate_run_dir, evaluation_dir, write_evaluation
     from ind_sb3.results.run_folder import RunFolder, git_commit
 
     torch.set_num_threads(1)  # one core per worker: the networks are small, the workers many
@@ -511,7 +513,7 @@ def plan(args: argparse.Namespace) -> list[Cell]:
         raise ConfigError(f"--cpus-per-cell must be a number > 0, got {args.cpus_per_cell}")
     if args.ray is None and args.shared_fs:
         raise ConfigError("--shared-fs goes with --ray (local workers always share this machine's filesystem)")
-    from ind_sb3.evaluate import evaluation_seeds
+    from ind_sb3.evaluation.loop import evaluation_seeds
 
     evaluation_seeds(0, args.curve_episodes)  # rejects more scenes than an evaluation seed's block holds
     if any(seed < 0 for seed in args.seeds):
@@ -522,7 +524,7 @@ def plan(args: argparse.Namespace) -> list[Cell]:
             parse_method(method)
     args.seeds = list(dict.fromkeys(args.seeds))
     from ind_sb3.envs.scenarios import scenario_class
-    from ind_sb3.evaluate import check_baseline
+    from ind_sb3.evaluation.policies import check_baseline
     from ind_sb3.learners.training import check_buildable
 
     cells = []

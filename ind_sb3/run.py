@@ -114,7 +114,7 @@ def _resume_target(args: argparse.Namespace) -> tuple[ExperimentConfig, bool]:
 
 def _curve_settings(args: argparse.Namespace) -> tuple[int, int]:
     """``--eval-every`` and ``--curve-episodes``, validated; a resumed run continues with its recorded ones."""
-    from ind_sb3.evaluate import evaluation_seeds
+    from ind_sb3.evaluation.loop import evaluation_seeds
     from ind_sb3.learners.checkpoint import read_run_record
 
     recorded = (read_run_record(args.resume) or {}) if args.resume is not None else {}

@@ -38,7 +38,7 @@ import optuna
 
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, closest, load_yaml, with_run_settings
-from ind_sb3.evaluate import evaluation_seeds
+from ind_sb3.evaluation.loop import evaluation_seeds
 from ind_sb3.experiment import build_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.tuning.report import check_export_target, export_best, print_summary, write_report

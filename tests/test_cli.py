@@ -16,6 +16,7 @@ import yaml
 from ind_sb3 import benchmark, evaluate, leaderboard, run, tune
 from ind_sb3.cli import ArgumentParser, plain_text
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError
+from ind_sb3.evaluation.runs import evaluation_dir
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.training import check_buildable
 
@@ -72,7 +73,9 @@ def test_formatter_adds_only_meaningful_defaults():
 
 
 def test_plain_text_strips_rest_markup():
-    doc = "Uses :data:`EVAL_SEED_BASE`, :func:`~ind_sb3.evaluate.evaluation_seeds` and ``--seed``.\n\nExamples::\n"
+    doc = (
+        "Uses :data:`EVAL_SEED_BASE`, :func:`~ind_sb3.evaluation.loop.evaluation_seeds` and ``--seed``.\n\nExamples::\n"
+    )
     assert plain_text(doc) == "Uses EVAL_SEED_BASE, evaluation_seeds and --seed.\n\nExamples:\n"
 
 
@@ -258,5 +261,5 @@ def test_baseline_without_config_uses_the_default_experiment_of_run(tmp_path, mo
     assert evaluate.main(["--baseline", "slower", "--episodes", "1"]) == 0
     default = run.experiment_from_args(run.build_parser().parse_args([]))
     assert seen[0].env == default.env and seen[0].env_id == default.env_id
-    out = evaluate.evaluation_dir(tmp_path / "runs" / f"{default.name}__slower__eval", default.seed, 1)
+    out = evaluation_dir(tmp_path / "runs" / f"{default.name}__slower__eval", default.seed, 1)
     assert (out / "eval.csv").is_file()

@@ -10,16 +10,10 @@ import pandas as pd
 import pytest
 
 from ind_sb3.envs.multi_agent import make_env
-from ind_sb3.evaluate import (
-    EVAL_SEED_BASE,
-    IDMPolicy,
-    RandomPolicy,
-    evaluate_baseline,
-    evaluate_policy,
-    evaluation_seeds,
-    main,
-    summarize_episodes,
-)
+from ind_sb3.evaluate import main
+from ind_sb3.evaluation.loop import EVAL_SEED_BASE, evaluate_policy, evaluation_seeds, summarize_episodes
+from ind_sb3.evaluation.policies import IDMPolicy, RandomPolicy
+from ind_sb3.evaluation.runs import evaluate_baseline
 from ind_sb3.experiment import load_experiment
 from ind_sb3.results.metrics import EpisodeTracker
 from ind_sb3.run import main as run_main
@@ -88,7 +82,7 @@ def test_constant_baselines_send_their_action(name, action, monkeypatch):
     original = env.step
     monkeypatch.setattr(env, "step", lambda actions: sent.append(dict(actions)) or original(actions))
     exp = load_experiment(base={"episodes": 1, "env": SMALL})
-    from ind_sb3.evaluate import BASELINES
+    from ind_sb3.evaluation.policies import BASELINES
 
     evaluate_policy(BASELINES[name](0), env, evaluation_seeds(0, 2))
     assert sent and all(set(step.values()) == {action} for step in sent)
@@ -173,7 +167,7 @@ def test_evaluations_keep_earlier_results(tmp_path, capsys, monkeypatch):
     def no_evaluation(*args, **kwargs):
         raise AssertionError("evaluated although the result would be refused")
 
-    monkeypatch.setattr("ind_sb3.evaluate.evaluate_policy", no_evaluation)
+    monkeypatch.setattr("ind_sb3.evaluation.loop.evaluate_policy", no_evaluation)
     assert main([str(run_dir), "--episodes", "2"]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"error: {run_dir / 'eval' / 'seed0__ep2'} already holds an evaluation")

@@ -10,7 +10,8 @@ import pytest
 import yaml
 
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
-from ind_sb3.evaluate import evaluate_policy, evaluation_seeds, load_run
+from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds
+from ind_sb3.evaluation.runs import load_run
 from ind_sb3.experiment import experiment_record, load_experiment
 from ind_sb3.learners.checkpoint import latest_checkpoint, read_run_record
 from ind_sb3.learners.heldout import CURVE_EVAL_SEED, HeldOutCurve, default_eval_every

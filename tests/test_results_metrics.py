@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from ind_sb3.evaluate import summarize_episodes
+from ind_sb3.evaluation.loop import summarize_episodes
 from ind_sb3.results.metrics import EPISODE_COLUMNS, METRIC_INFO, METRICS, EpisodeRecord, EpisodeTracker
 from ind_sb3.results.run_folder import RunFolder
 

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ind_sb3.evaluate import evaluate_baseline
+from ind_sb3.evaluation.runs import evaluate_baseline
 from ind_sb3.experiment import load_experiment
 from ind_sb3.leaderboard import main
 from ind_sb3.results.board_io import append_row, migrate_board, read_leaderboard

@@ -14,7 +14,7 @@ from ind_sb3.config import ConfigError
 from ind_sb3.envs.multi_agent import make_env
 from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.envs.scenarios.intersection import IntersectionIDMVehicle
-from ind_sb3.evaluate import IDMPolicy
+from ind_sb3.evaluation.policies import IDMPolicy
 from ind_sb3.experiment import load_experiment
 
 from .conftest import PROJECT_ROOT, check_scenario_env, compare_with_stock, stock_single_agent_config

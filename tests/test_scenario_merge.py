@@ -6,7 +6,7 @@ import numpy as np
 from highway_env.vehicle.controller import ControlledVehicle
 
 from ind_sb3.envs.multi_agent import make_env
-from ind_sb3.evaluate import IDMPolicy
+from ind_sb3.evaluation.policies import IDMPolicy
 
 from .scenario_checks import ScenarioContract
 

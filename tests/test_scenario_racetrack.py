@@ -12,8 +12,9 @@ from ind_sb3.benchmark import build_parser, plan
 from ind_sb3.config import ConfigError
 from ind_sb3.envs.multi_agent import make_env
 from ind_sb3.envs.scenarios import validate_env_config
-from ind_sb3.evaluate import IDMPolicy, evaluate_baseline
 from ind_sb3.evaluate import main as evaluate_main
+from ind_sb3.evaluation.policies import IDMPolicy
+from ind_sb3.evaluation.runs import evaluate_baseline
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.agents import model_kwargs
 from ind_sb3.learners.training import train

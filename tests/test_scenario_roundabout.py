@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ind_sb3.envs.multi_agent import make_env
-from ind_sb3.evaluate import IDMPolicy
+from ind_sb3.evaluation.policies import IDMPolicy
 
 from .scenario_checks import ScenarioContract
 

@@ -12,7 +12,7 @@ import yaml
 
 from ind_sb3.config import ConfigError, ExperimentConfig
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, max_episode_steps
-from ind_sb3.evaluate import evaluate_run_dir, load_run
+from ind_sb3.evaluation.runs import evaluate_run_dir, load_run
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.shared import AGENT_END, make_shared_vec_env, train_shared
 from ind_sb3.results.metrics import EpisodeRecord

@@ -1,14 +1,13 @@
 """Held-out learning curves: the policies being trained, evaluated on fixed held-out scenes during training.
 
 At 0 shared episodes (the untrained models), after every ``every``-th shared episode and at the end of the budget,
-the current models act deterministically (:class:`ind_sb3.evaluate.ModelPolicy`) for one episode on each of a fixed
-set of scenes, in an env of their own: ``evaluation_seeds(CURVE_EVAL_SEED, episodes)``. The rows go to the run
-folder's ``evaluations.csv`` (:meth:`ind_sb3.results.run_folder.RunFolder.append_evaluations`); the leaderboard draws
-sample-efficiency curves from them (the protocol of marl-eval and BenchMARL).
-
-Training is unchanged by these evaluations: they run at a shared-episode boundary (in the coordinator's
-``on_episode`` callback, or the parameter-sharing recorder's), while every model's ``learn()`` waits for its next
-step; a deterministic ``predict`` draws from no random generator, and the evaluation env has its own.
+the current models act deterministically (:class:`ind_sb3.evaluation.policies.ModelPolicy`) for one episode on each
+of a fixed set of scenes, in an env of their own: ``evaluation_seeds(CURVE_EVAL_SEED, episodes)``. The rows go to
+the run folder's ``evaluations.csv`` (:meth:`ind_sb3.results.run_folder.RunFolder.append_evaluations`); the
+leaderboard draws sample-efficiency curves from them (the protocol of marl-eval and BenchMARL). Training is
+unchanged by these evaluations: they run at a shared-episode boundary (in the coordinator's ``on_episode`` callback,
+or the parameter-sharing recorder's), while every model's ``learn()`` waits for its next step; a deterministic
+``predict`` draws from no random generator, and the evaluation env has its own.
 """
 
 from __future__ import annotations
@@ -18,12 +17,13 @@ from typing import Any, Protocol
 
 from ind_sb3.config import ExperimentConfig
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
-from ind_sb3.evaluate import ModelPolicy, evaluate_policy, evaluation_seeds
+from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds
+from ind_sb3.evaluation.policies import ModelPolicy
 from ind_sb3.learners.checkpoint import default_checkpoint_every
 from ind_sb3.learners.coordinator import Progress
 from ind_sb3.results.metrics import EpisodeRecord
 
-#: The evaluation seed of the curves' scenes (see :func:`ind_sb3.evaluate.evaluation_seeds`): the benchmark's
+#: The evaluation seed of the curves' scenes (see :func:`ind_sb3.evaluation.loop.evaluation_seeds`): the benchmark's
 #: final evaluations use the cell seed (0..997) and tuning uses 999
 #: (:data:`ind_sb3.tuning.settings.TUNING_EVAL_SEED`).
 CURVE_EVAL_SEED = 998

@@ -242,7 +242,8 @@ class SharedEpisodeBudget(BaseCallback):
 
 
 def shared_config(exp: ExperimentConfig, algo: str) -> dict[str, Any]:
-    """The run folder's ``config.yaml`` of a parameter-sharing run: loadable by :func:`ind_sb3.evaluate.load_run`.
+    """The run folder's ``config.yaml`` of a parameter-sharing run, loadable by
+    :func:`ind_sb3.evaluation.runs.load_run`.
 
     The experiment with ``algo`` for every agent and its full hyperparameters (so the run reruns the same if the
     defaults change), plus ``shared: "shared"`` naming the one model; every agent's recorded seed is the run seed,

@@ -25,7 +25,7 @@ class Metric:
     """Ranking direction."""
     record_field: str | None = None
     """The :class:`EpisodeRecord` field it is the mean of (a bool field makes a rate); ``None``: the field of its
-    own name, or a value :func:`ind_sb3.evaluate.summarize_episodes` computes (``avg_reward``)."""
+    own name, or a value :func:`ind_sb3.evaluation.loop.summarize_episodes` computes (``avg_reward``)."""
     decimals: int = 2
     """Decimals in evaluation tables."""
 

@@ -5,8 +5,8 @@
   agents, then the mean over scenes) and crash rate; per training budget and method, the IQM over seeds with a 95%
   stratified-bootstrap band, against training episodes: ``<board>_heldout.png``.
 * **Per-agent results**: each row's final evaluation, ``eval.csv`` in ``RUN_DIR/eval/seed<s>__ep<n>/``
-  (:func:`ind_sb3.evaluate.evaluation_dir`), gives each agent's mean score and crash rate; per ranking and method,
-  the IQM over seeds per agent index (with an interval from 2 seeds on): a markdown table and
+  (:func:`ind_sb3.evaluation.runs.evaluation_dir`), gives each agent's mean score and crash rate; per ranking and
+  method, the IQM over seeds per agent index (with an interval from 2 seeds on): a markdown table and
   ``<board>_agents.png``. Independent learners differ by spawn position (agent_0 spawns rearmost).
 
 Run folders are not in git: runs without their files are skipped, and a figure is never replaced by one drawn
@@ -197,7 +197,8 @@ def draw_heldout_curves(df: pd.DataFrame, path: Path, reps: int = 2000, seed: in
 def _final_evaluation(row: pd.Series, root: Path | None) -> Path | None:
     """The ``eval.csv`` of a row's final evaluation: ``RUN_DIR/eval/seed<s>__ep<n>/eval.csv``, or an older run
     folder's own ``eval.csv`` when its scenes are the row's (runs before evaluation folders existed)."""
-    from ind_sb3.evaluate import evaluation_dir, evaluation_seeds
+    from ind_sb3.evaluation.loop import evaluation_seeds
+    from ind_sb3.evaluation.runs import evaluation_dir
 
     seed, episodes = int(row["seed"]), int(row["eval_episodes"])
     inside = evaluation_dir("", seed, episodes) / "eval.csv"

@@ -17,7 +17,8 @@ from stable_baselines3.common.logger import Logger
 from ind_sb3.config import ExperimentConfig
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.envs.scenarios import scenario_name
-from ind_sb3.evaluate import ModelPolicy, evaluate_policy, evaluation_seeds, summarize_episodes
+from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds, summarize_episodes
+from ind_sb3.evaluation.policies import ModelPolicy
 from ind_sb3.features import EXTRACTOR_DEFAULTS, validate_extractor_kwargs
 from ind_sb3.learners.agents import build_model, resolved_hyperparams, validate_hyperparams
 from ind_sb3.learners.algorithms import ALGORITHMS, spaces
@@ -77,7 +78,7 @@ def _check_finite(models: Mapping[str, BaseAlgorithm]) -> None:
 def evaluate_models(
     policy: ModelPolicy, env: HighwayMultiAgentEnv, seeds: Sequence[int], algos: Mapping[str, str]
 ) -> dict[str, dict[str, float]]:
-    """Deterministic evaluation on the given scenes; :func:`ind_sb3.evaluate.summarize_episodes` of it."""
+    """Deterministic evaluation on the given scenes; :func:`ind_sb3.evaluation.loop.summarize_episodes` of it."""
     return summarize_episodes(evaluate_policy(policy, env, seeds, algos=algos).frame())
 
 

@@ -14,7 +14,7 @@ from optuna.trial import TrialState
 from ind_sb3.config import ExperimentConfig
 from ind_sb3.experiment import build_experiment
 
-#: The evaluation seed of tuning (see :func:`ind_sb3.evaluate.evaluation_seeds`): its scenes are held out from
+#: The evaluation seed of tuning (see :func:`ind_sb3.evaluation.loop.evaluation_seeds`): its scenes are held out from
 #: training like every evaluation scene, and also differ from the scenes the benchmark evaluates runs on
 #: (evaluation seed = run seed, 0, 1, 2 ...), so the tuned method is not selected on its test scenes.
 TUNING_EVAL_SEED = 999

@@ -63,7 +63,7 @@ class Scenario:
     action_types: ClassVar[tuple[str, ...]] = ("DiscreteMetaAction",)
     #: Why other action types are not supported, for the error message (empty: nothing to add).
     action_note: ClassVar[str] = ""
-    #: The baselines (names of :data:`ind_sb3.evaluate.BASELINES`) that make sense here.
+    #: The baselines (names of :data:`ind_sb3.evaluation.policies.BASELINES`) that make sense here.
     baselines: ClassVar[tuple[str, ...]] = ("random", "idle", "slower", "idm")
     #: What "success" means in the scenario's episode records and boards (``success_rate``), for the README.
     success: ClassVar[str] = "still driving, uncrashed, at the time limit"

@@ -1,0 +1,135 @@
+"""The evaluation loop: a policy on held-out scenes, per-agent episode records and their summary.
+
+Evaluation seeds: episode ``e`` of an evaluation with seed ``s`` resets the env with
+``EVAL_SEED_BASE + s * EVAL_SEED_STRIDE + e``. Training uses the run seed (below :data:`EVAL_SEED_BASE`, checked by
+the config) for its first reset and the env's own RNG afterwards, so evaluation scenes are held out. Runs and
+baselines with the same seed are evaluated on the same scenes (paired comparisons); different seeds see different
+scenes, so a confidence interval over seeds covers both training and scene sampling.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from ind_sb3.config import TRAINING_SEED_LIMIT, ConfigError
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.evaluation.policies import Policy
+from ind_sb3.evaluation.video import _FrameRecorder, _write_video
+from ind_sb3.results.metrics import METRIC_INFO, METRICS, EpisodeRecord, EpisodeTracker
+
+EVAL_SEED_BASE = TRAINING_SEED_LIMIT
+
+
+EVAL_SEED_STRIDE = 10_000
+
+
+DEFAULT_EVAL_EPISODES = 100
+
+
+def evaluation_seeds(seed: int, episodes: int) -> list[int]:
+    """The env seeds of an evaluation: a fixed block per evaluation seed, disjoint from training seeds."""
+    if episodes > EVAL_SEED_STRIDE:
+        raise ConfigError(f"at most {EVAL_SEED_STRIDE} evaluation episodes per seed, got {episodes}")
+    start = EVAL_SEED_BASE + seed * EVAL_SEED_STRIDE
+    return list(range(start, start + episodes))
+
+
+@dataclasses.dataclass
+class EvalResult:
+    records: list[EpisodeRecord]
+    wall_time_s: float
+    env_steps: int
+    out_dir: Path | None = None
+    """Where the evaluation's files were written, if they were."""
+
+    def frame(self) -> pd.DataFrame:
+        return pd.DataFrame([dataclasses.asdict(r) for r in self.records])
+
+
+def evaluate_policy(
+    policy: Policy,
+    env: HighwayMultiAgentEnv,
+    seeds: Sequence[int],
+    algos: Mapping[str, str] | None = None,
+    video_path: str | Path | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> EvalResult:
+    """Run one episode per seed with ``policy`` and record every agent's episode.
+
+    :param policy: the policy of every agent
+    :param env: the env (built with ``render_mode="rgb_array"`` when a video is wanted)
+    :param seeds: one env seed per episode
+    :param algos: agent -> name for the records (default: the policy's name)
+    :param video_path: MP4 of the first episode, every controlled vehicle in its own panel
+    :param progress: called with the number of finished episodes
+    """
+    algos = dict(algos or dict.fromkeys(env.possible_agents, policy.name))
+    tracker = EpisodeTracker(env.possible_agents, algos)
+    tracker.episode = -1
+    records: list[EpisodeRecord] = []
+    recorder = None
+    steps = 0
+    start = time.perf_counter()
+    for n, seed in enumerate(seeds):
+        obs, _ = env.reset(seed=int(seed))
+        tracker.reset(seed=int(seed))
+        policy.reset(env)
+        if video_path is not None and n == 0:
+            recorder = _FrameRecorder(env)
+            env.render()
+            env.core.set_record_video_wrapper(recorder)
+            recorder._capture_frame()
+        while env.agents:
+            actions = policy.act(env, obs)
+            obs, rewards, terminations, truncations, infos = env.step(actions)
+            steps += 1
+            tracker.step(rewards, terminations, truncations, infos)
+            if recorder is not None:
+                recorder._capture_frame()
+        records.extend(tracker.records)
+        if recorder is not None:
+            env.core._record_video_wrapper = None
+            _write_video(recorder.frames, Path(video_path), fps=env.core.config["simulation_frequency"])  # type: ignore[arg-type]
+            recorder = None
+        if progress is not None:
+            progress(n + 1)
+    return EvalResult(records=records, wall_time_s=time.perf_counter() - start, env_steps=steps)
+
+
+def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, Any]]:
+    """Per agent and joint means of the evaluation metrics.
+
+    The joint score of an episode is the mean of the agents' scores (the paper's score summed the agents' mean
+    reward over the episode); ``joint`` averages it over episodes, with ``score_std`` its spread.
+    """
+    df = records.copy()
+    df["avg_reward"] = df["score"] / df["length"].clip(lower=1)
+    for metric in METRIC_INFO.values():
+        if metric.record_field is not None:
+            df[metric.name] = df[metric.record_field].astype(float)
+    metrics = list(METRICS)
+    summary: dict[str, dict[str, Any]] = {}
+    for agent, group in df.groupby("agent", sort=True):
+        summary[str(agent)] = {name: float(group[name].mean()) for name in metrics}
+        summary[str(agent)]["algo"] = group["algo"].iloc[0]
+    per_episode = df.groupby("episode")[metrics].mean()
+    joint: dict[str, Any] = {name: float(per_episode[name].mean()) for name in metrics}
+    joint["score_std"] = float(per_episode["score"].std(ddof=1)) if len(per_episode) > 1 else 0.0
+    joint["episodes"] = len(per_episode)
+    summary["joint"] = joint
+    return summary
+
+
+def summary_markdown(summary: Mapping[str, Mapping[str, Any]]) -> str:
+    header = "| agent | algo | " + " | ".join(METRICS) + " |"
+    lines = [header, "|" + "---|" * (len(METRICS) + 2)]
+    for agent, values in summary.items():
+        cells = [f"{values[m]:.{METRIC_INFO[m].decimals}f}" for m in METRICS]
+        lines.append(f"| {agent} | {values.get('algo', '')} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

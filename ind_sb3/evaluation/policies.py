@@ -1,0 +1,125 @@
+"""The policies an evaluation drives: each agent's own SB3 model, and the baselines (:data:`BASELINES`).
+
+A baseline is one entry in :data:`BASELINES` (name -> factory of a seeded policy); each scenario lists the ones
+that apply to it (:attr:`ind_sb3.envs.scenarios.base.Scenario.baselines`), and :func:`check_baseline` refuses
+the others in one line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol
+
+import numpy as np
+from gymnasium import spaces
+
+from ind_sb3.config import ConfigError, closest
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+
+
+class Policy(Protocol):
+    """Chooses every driving agent's action; ``reset`` is called after each env reset."""
+
+    name: str
+
+    def reset(self, env: HighwayMultiAgentEnv) -> None: ...
+
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]: ...
+
+
+class ModelPolicy:
+    """Each agent's own SB3 model, acting deterministically (greedy Q for DQN, the policy's mode for PPO).
+
+    :param models: agent -> SB3 model (several agents may share one model: parameter sharing)
+    :param name: leaderboard name
+    """
+
+    def __init__(self, models: Mapping[str, Any], name: str) -> None:
+        self.models = dict(models)
+        self.name = name
+
+    def reset(self, env: HighwayMultiAgentEnv) -> None:
+        pass
+
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+        actions = {}
+        for agent, obs in observations.items():
+            action, _ = self.models[agent].predict(obs[None], deterministic=True)
+            actions[agent] = int(np.asarray(action).reshape(-1)[0])
+        return actions
+
+
+class ConstantPolicy:
+    """Every agent always takes the same meta-action (IDLE keeps lane and speed, SLOWER brakes)."""
+
+    def __init__(self, action_name: str) -> None:
+        self.action_name = action_name
+        self.name = action_name.lower()
+
+    def reset(self, env: HighwayMultiAgentEnv) -> None:
+        pass
+
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+        index = env.core.action_type.agents_action_types[0].actions_indexes[self.action_name]
+        return dict.fromkeys(observations, int(index))
+
+
+class RandomPolicy:
+    """Uniformly random discrete actions from a seeded generator."""
+
+    name = "random"
+
+    def __init__(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, env: HighwayMultiAgentEnv) -> None:
+        pass
+
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+        space = env.action_space(env.possible_agents[0])
+        assert isinstance(space, spaces.Discrete)
+        n_actions = int(space.n)
+        return {agent: int(self.rng.integers(n_actions)) for agent in observations}
+
+
+class IDMPolicy:
+    """highway-env's rule-based driver: IDM (longitudinal) + MOBIL (lane changes) drives every controlled vehicle.
+
+    At each reset every controlled vehicle is replaced by the scenario's rule-based vehicle in the same state
+    (:meth:`ind_sb3.envs.scenarios.base.Scenario.rule_based_vehicle`; on highway, ``IDMVehicle`` with the top speed of
+    the discrete meta-actions, the reward's full speed, as its desired speed); it then drives itself inside the
+    simulation and the actions passed to it are ignored.
+    """
+
+    name = "idm"
+
+    def reset(self, env: HighwayMultiAgentEnv) -> None:
+        env.replace_controlled_vehicles()  # the scenario's rule-based driver
+
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+        return dict.fromkeys(observations, env.scenario.idle_action())
+
+
+BASELINES: dict[str, Callable[[int], Policy]] = {
+    "random": RandomPolicy,
+    "idle": lambda seed: ConstantPolicy("IDLE"),
+    "slower": lambda seed: ConstantPolicy("SLOWER"),
+    "idm": lambda seed: IDMPolicy(),
+}
+
+
+def check_baseline(name: str, env_id: str) -> None:
+    """Refuse an unknown baseline, or one the env id's scenario does not list (say, ``idle`` on racetrack-v0).
+
+    :raises ConfigError: naming the baselines accepted there
+    """
+    from ind_sb3.envs.scenarios import scenario_class
+
+    if name not in BASELINES:
+        raise ConfigError(f"unknown baseline {name!r}{closest(name, BASELINES)}; accepted: " + ", ".join(BASELINES))
+    scenario = scenario_class(env_id)
+    if name not in scenario.baselines:
+        raise ConfigError(
+            f"baseline {name!r} does not apply to {env_id} (the {scenario.name} scenario); accepted there: "
+            + ", ".join(scenario.baselines)
+        )

@@ -1,0 +1,175 @@
+"""Evaluating a run folder's saved models or a baseline, into a folder of the evaluation's own settings.
+
+Every evaluation writes ``eval.csv``, ``eval_summary.yaml`` (and with a video ``eval.mp4``) into
+``<folder>/eval/seed<s>__ep<n>/`` (:func:`evaluation_dir`; the folder is the run folder, or a baseline's ``--out``),
+so evaluations with other settings never replace each other; the same settings again are refused unless asked.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import yaml
+
+from ind_sb3.config import ConfigError, ExperimentConfig
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.evaluation.loop import (
+    DEFAULT_EVAL_EPISODES,
+    EvalResult,
+    evaluate_policy,
+    evaluation_seeds,
+    summarize_episodes,
+)
+from ind_sb3.evaluation.policies import BASELINES, ModelPolicy, Policy, check_baseline
+from ind_sb3.experiment import build_experiment
+from ind_sb3.learners.algorithms import ALGORITHMS, learner_method
+from ind_sb3.results.run_folder import atomic_write_text, record_row
+
+
+def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
+    """The experiment and the saved models of a training run folder.
+
+    :raises ConfigError: when the folder is missing or is not an ind_sb3 run folder
+    """
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise ConfigError(f"run folder {str(run_dir)!r} does not exist")
+    config_path = run_dir / "config.yaml"
+    if not config_path.is_file():
+        raise ConfigError(
+            f"{str(run_dir)!r} is not an ind_sb3 run folder: no config.yaml (expected the folder "
+            "written by python -m ind_sb3.run or the benchmark)"
+        )
+    try:
+        data = yaml.safe_load(config_path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        raise ConfigError(f"cannot read {str(config_path)!r} as YAML") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{str(config_path)!r} is not an ind_sb3 experiment config")
+    shared = data.pop("shared", None)
+    exp = build_experiment({k: v for k, v in data.items() if k != "agents"})
+    models: dict[str, Any] = {}
+    for i, algo in enumerate(exp.algo):
+        agent = f"agent_{i}"
+        path = run_dir / "models" / (f"{shared}.zip" if shared else f"{agent}.zip")
+        if not path.is_file():
+            raise ConfigError(
+                f"{str(run_dir)!r} has no saved model {str(path.relative_to(run_dir))!r} (did the training finish?)"
+            )
+        try:
+            models[agent] = ALGORITHMS[algo].sb3_class.load(path, device="cpu")
+        except Exception as exc:
+            raise ConfigError(f"cannot load {str(path)!r} with SB3 {algo.upper()}: {exc}") from None
+    name = ALGORITHMS[exp.algo[0]].shared_method if shared else learner_method(exp.algo)
+    return exp, ModelPolicy(models, name)
+
+
+class EvaluationExistsError(ConfigError):
+    """An evaluation with the same settings is already in the folder (and replacing it was not asked for)."""
+
+
+def evaluation_dir(folder: str | Path, seed: int, episodes: int) -> Path:
+    """The folder of one evaluation's files: ``<folder>/eval/seed<s>__ep<n>``, one per evaluation setting.
+
+    :param folder: the run folder (or a baseline's output folder)
+    :param seed: the evaluation seed
+    :param episodes: the number of evaluation episodes
+    """
+    return Path(folder) / "eval" / f"seed{seed}__ep{episodes}"
+
+
+def check_new_evaluation(out_dir: Path, overwrite: bool = False) -> None:
+    """Refuse to evaluate into a folder that already holds an evaluation, unless ``overwrite``.
+
+    :raises EvaluationExistsError: naming the folder and ``--force``
+    """
+    if overwrite:
+        return
+    existing = [name for name in ("eval.csv", "eval_summary.yaml", "eval.mp4") if (out_dir / name).exists()]
+    if existing:
+        raise EvaluationExistsError(
+            f"{out_dir} already holds an evaluation with these settings ({', '.join(existing)}); "
+            "give --force to replace it, or another --seed / --episodes"
+        )
+
+
+def write_evaluation(out_dir: Path, result: EvalResult, summary: Mapping[str, Any], meta: Mapping[str, Any]) -> None:
+    """Write ``eval.csv`` (one row per episode per agent) and ``eval_summary.yaml`` into ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    result.out_dir = out_dir
+    rows = pd.DataFrame([record_row(r) for r in result.records])
+    atomic_write_text(out_dir / "eval.csv", rows.to_csv(index=False))
+    atomic_write_text(
+        out_dir / "eval_summary.yaml", yaml.safe_dump({**meta, "summary": dict(summary)}, sort_keys=False)
+    )
+
+
+def evaluate_run_dir(
+    run_dir: str | Path,
+    episodes: int = DEFAULT_EVAL_EPISODES,
+    seed: int | None = None,
+    video: bool = False,
+    fast_observation: bool = True,
+    *,
+    overwrite: bool = False,
+) -> tuple[EvalResult, dict[str, Any]]:
+    """Evaluate a run folder's models on held-out seeds; write the results into :func:`evaluation_dir`.
+
+    :param overwrite: replace an earlier evaluation with the same seed and episodes instead of refusing
+    :raises EvaluationExistsError: when that evaluation exists and ``overwrite`` is false (before evaluating)
+    """
+    run_dir = Path(run_dir)
+    exp, policy = load_run(run_dir)
+    seed = exp.seed if seed is None else seed
+    out_dir = evaluation_dir(run_dir, seed, episodes)
+    check_new_evaluation(out_dir, overwrite)
+    env = HighwayMultiAgentEnv(
+        exp.env_id, exp.env, render_mode="rgb_array" if video else None, fast_observation=fast_observation
+    )
+    algos = dict(zip(env.possible_agents, exp.algo, strict=True))
+    result = evaluate_policy(
+        policy,
+        env,
+        evaluation_seeds(seed, episodes),
+        algos=algos,
+        video_path=out_dir / "eval.mp4" if video else None,
+    )
+    env.close()
+    summary = summarize_episodes(result.frame())
+    write_evaluation(
+        out_dir,
+        result,
+        summary,
+        {
+            "policy": policy.name,
+            "eval_seed": seed,
+            "episodes": episodes,
+            "seeds": f"{evaluation_seeds(seed, 1)[0]}..",
+        },
+    )
+    return result, summary
+
+
+def evaluate_baseline(
+    name: str,
+    exp: ExperimentConfig,
+    episodes: int = DEFAULT_EVAL_EPISODES,
+    seed: int | None = None,
+    video_path: str | Path | None = None,
+    fast_observation: bool = True,
+) -> tuple[EvalResult, dict[str, Any]]:
+    """Evaluate a baseline policy (no training) on the experiment's env."""
+    check_baseline(name, exp.env_id)
+    seed = exp.seed if seed is None else seed
+    env = HighwayMultiAgentEnv(
+        exp.env_id,
+        exp.env,
+        render_mode="rgb_array" if video_path else None,
+        fast_observation=fast_observation,
+    )
+    result = evaluate_policy(BASELINES[name](seed), env, evaluation_seeds(seed, episodes), video_path=video_path)
+    env.close()
+    return result, summarize_episodes(result.frame())

@@ -1,0 +1,57 @@
+"""Evaluation videos: a frame of every simulation step, one panel per controlled vehicle, written as an MP4."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+
+
+class _FrameRecorder:
+    """Collects a frame of every simulation step, one panel per controlled vehicle stacked vertically.
+
+    Plugged into highway-env's video hook (``set_record_video_wrapper``), so the frames between two decisions are
+    captured too and the video is smooth.
+    """
+
+    def __init__(self, env: HighwayMultiAgentEnv) -> None:
+        self.env = env
+        self.frames: list[np.ndarray] = []
+        self.frames_per_sec = 15
+
+    # Panel's own vehicle orange, the other controlled vehicles green, crashed ones darker; traffic keeps
+    # highway-env's colours (blue, crashed red).
+    OWN, OWN_CRASHED, OTHER, OTHER_CRASHED = (255, 140, 0), (160, 60, 0), (50, 200, 0), (20, 90, 0)
+
+    def _capture_frame(self) -> None:
+        core = self.env.core
+        panels = []
+        for vehicle in core.controlled_vehicles:
+            for other in core.controlled_vehicles:
+                own = other is vehicle
+                other.color = (
+                    (self.OWN_CRASHED if own else self.OTHER_CRASHED)
+                    if other.crashed
+                    else (self.OWN if own else self.OTHER)
+                )
+            core.viewer.observer_vehicle = vehicle
+            panels.append(core.render())
+        for other in core.controlled_vehicles:
+            other.color = None
+        core.viewer.observer_vehicle = None
+        self.frames.append(np.concatenate(panels, axis=0))
+
+
+def _write_video(frames: list[np.ndarray], path: Path, fps: int) -> None:
+    import imageio.v2 as imageio
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Even sizes for the H.264 encoder.
+    height, width = (frames[0].shape[0] // 2) * 2, (frames[0].shape[1] // 2) * 2
+    writer: Any
+    with imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=1) as writer:
+        for frame in frames:
+            writer.append_data(np.ascontiguousarray(frame[:height, :width]))
