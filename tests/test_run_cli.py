@@ -137,7 +137,9 @@ def test_timesteps_budget(tmp_path):
         (["--set", "nonsense"], "--set expects key=value"),
         (["--set", "foo.bar=1"], "unknown --set key 'foo.bar'"),
         (["--config", "missing.yaml"], "cannot read config file 'missing.yaml'"),
-        (["--set", "env_id=merge-v0"], "unknown env id 'merge-v0'"),
+        (["--set", "env_id=parking-v0"], "unknown env id 'parking-v0'"),
+        # The default experiment's highway keys do not exist on the merge.
+        (["--set", "env_id=merge-v0"], "unknown merge-v0 config key 'vehicles_density'"),
         (["--episodes", "2", "--timesteps", "3"], "not allowed with argument"),
         (["--bogus"], "unrecognized arguments: --bogus"),
     ],
