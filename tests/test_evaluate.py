@@ -33,6 +33,7 @@ def _info(speed, crashed=False, spawn=False, distance=0.0, right=False):
 
 def test_tracker_and_summary_match_a_hand_computed_episode():
     tracker = EpisodeTracker(["agent_0", "agent_1"], {"agent_0": "dqn", "agent_1": "ppo"})
+    tracker.reset()
     # agent_1 crashes in the first step (a spawn crash); agent_0 drives 3 steps to the time limit.
     done = tracker.step(
         {"agent_0": 0.5, "agent_1": 0.0},
@@ -49,8 +50,8 @@ def test_tracker_and_summary_match_a_hand_computed_episode():
     assert a0.distance == 70.0 and a0.avg_reward == pytest.approx(0.7)
     assert (a1.score, a1.length, a1.crashed, a1.spawn_crash, a1.truncated) == (0.0, 1, True, True, False)
 
-    second = EpisodeTracker(["agent_0", "agent_1"], {"agent_0": "dqn", "agent_1": "ppo"})
-    second.episode = 1
+    second = EpisodeTracker(["agent_0", "agent_1"], {"agent_0": "dqn", "agent_1": "ppo"}, first_episode=1)
+    second.reset()
     second.step(
         {"agent_0": 1.0, "agent_1": 0.4},
         {"agent_0": True, "agent_1": True},

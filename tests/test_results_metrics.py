@@ -22,6 +22,7 @@ def _info(success: bool | None = None) -> dict[str, object]:
 
 def test_the_tracker_records_success_from_the_last_step() -> None:
     tracker = EpisodeTracker(["a", "b"], {"a": "dqn", "b": "dqn"})
+    tracker.reset()
     assert (
         tracker.step(
             {"a": 1.0, "b": 1.0}, {"a": False, "b": False}, {"a": False, "b": False}, {"a": _info(), "b": _info()}

@@ -71,7 +71,6 @@ def evaluate_policy(
     """
     algos = dict(algos or dict.fromkeys(env.possible_agents, policy.name))
     tracker = EpisodeTracker(env.possible_agents, algos)
-    tracker.episode = -1
     records: list[EpisodeRecord] = []
     recorder = None
     steps = 0

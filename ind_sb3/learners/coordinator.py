@@ -524,6 +524,7 @@ class Coordinator:
         progress.wall_time_before = resume.wall_time_s if resume is not None else 0.0
         progress.start_time = time.perf_counter()
         tracker = EpisodeTracker(env.possible_agents, self.algos, first_episode=progress.episodes)
+        tracker.reset()  # the episode the env's first reset (inside the first learn()) starts
         try:
             for agent, worker in workers.items():
                 if resume is None or resume.learning[agent]:

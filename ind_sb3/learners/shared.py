@@ -90,7 +90,6 @@ class EpisodeRecorder(BaseParallelWrapper):
     def __init__(self, env: HighwayMultiAgentEnv, algo: str) -> None:
         super().__init__(env)
         self.tracker = EpisodeTracker(env.possible_agents, dict.fromkeys(env.possible_agents, algo))
-        self.tracker.episode = -1  # the first reset starts episode 0
         self.next_seed: int | None = None
         """Seed for the next reset that gets none (SB3's ``VecEnv.seed`` semantics); used once."""
         self.records: list[EpisodeRecord] = []

@@ -98,22 +98,25 @@ class EpisodeTracker:
     """Accumulates one shared episode's per-agent statistics from the env's step outputs."""
 
     def __init__(self, agents: list[str], algos: Mapping[str, str], first_episode: int = 0) -> None:
-        """:param first_episode: index of the first shared episode (a resumed run continues its count)"""
+        """:param first_episode: index of the shared episode the first :meth:`reset` starts (a resumed run
+        continues its count)"""
         self.agents = list(agents)
         self.algos = dict(algos)
         self.episode = first_episode - 1
         self.seed: int | None = None
-        self.reset()
+        self._started = False
+        self._done: dict[str, EpisodeRecord] = {}
 
     def reset(self, seed: int | None = None) -> None:
-        """Start the next shared episode."""
+        """Start the next shared episode (the first call starts ``first_episode``)."""
+        self._started = True
         self.episode += 1
         self.seed = seed
         self._score = dict.fromkeys(self.agents, 0.0)
         self._length = dict.fromkeys(self.agents, 0)
         self._speed = dict.fromkeys(self.agents, 0.0)
         self._right = dict.fromkeys(self.agents, 0)
-        self._done: dict[str, EpisodeRecord] = {}
+        self._done = {}
 
     def step(
         self,
@@ -123,6 +126,8 @@ class EpisodeTracker:
         infos: Mapping[str, Mapping[str, Any]],
     ) -> list[EpisodeRecord]:
         """Add one env step; return the records of the agents whose episode ended in it."""
+        if not self._started:
+            raise RuntimeError("EpisodeTracker.step before reset: reset() starts each shared episode")
         finished = []
         for agent, reward in rewards.items():
             info = infos[agent]
