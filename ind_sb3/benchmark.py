@@ -387,6 +387,7 @@ def _train_into(folder: Any, exp: ExperimentConfig, kind: str, cell: Cell, resum
     from ind_sb3.envs.multi_agent import max_episode_steps
     from ind_sb3.learners.heldout import default_eval_every
     from ind_sb3.learners.training import train_into
+    from ind_sb3.results.run_folder import run_command
 
     shared = kind == "shared"
     eval_every = cell.eval_every
@@ -396,8 +397,15 @@ def _train_into(folder: Any, exp: ExperimentConfig, kind: str, cell: Cell, resum
     argv = ["--config", cell.config_path, "--algo", exp.algo[0] if shared else ",".join(exp.algo)]
     argv += ["--seed", str(exp.seed), *budget, *(["--shared"] if shared else [])]
     argv += ["--eval-every", str(eval_every), "--curve-episodes", str(cell.curve_episodes)]
+    # The one `python -m ind_sb3.run` that trains this cell alone, recorded as the folder's command.txt.
     result, _ = train_into(
-        folder, exp, argv, shared=shared, resume=resume, eval_every=eval_every, curve_episodes=cell.curve_episodes
+        folder,
+        exp,
+        run_command(argv),
+        shared=shared,
+        resume=resume,
+        eval_every=eval_every,
+        curve_episodes=cell.curve_episodes,
     )
     return result
 

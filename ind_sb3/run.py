@@ -296,6 +296,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
     import torch
 
     from ind_sb3.learners.training import train_into
+    from ind_sb3.results.run_folder import run_command
 
     # The networks are tiny: one intra-op thread is fastest (a second one made a gradient step in the main
     # thread, as in parameter-sharing training, several times slower here) and leaves the other core free.
@@ -318,7 +319,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
         result, written = train_into(
             folder,
             exp,
-            argv,
+            run_command(argv),
             shared=shared,
             on_episode=bar,
             fast_observation=not args.stock_observation,

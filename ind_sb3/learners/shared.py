@@ -272,7 +272,7 @@ def train_shared(
     folder: RunFolder | None = None,
     on_episode: EpisodeCallback | None = None,
     fast_observation: bool = True,
-    argv: Sequence[str] = (),
+    command: Sequence[str] = (),
     curve: HeldOutCurve | None = None,
 ) -> TrainResult:
     """Train one SB3 model shared by every agent (ps-dqn / ps-ppo) on the experiment's env.
@@ -287,7 +287,7 @@ def train_shared(
         summary, learning curve), or None to write nothing
     :param on_episode: called with each finished shared episode's records and the progress counters
     :param fast_observation: use the vectorised Kinematics observation (identical values)
-    :param argv: the entry point's command line, recorded in ``command.txt``
+    :param command: the command line that reruns the run, recorded in ``command.txt``
     :param curve: held-out evaluations of the shared model at its points (the training is the same without them)
     :return: every agent mapped to the one shared model, the progress and the training records
     :raises ConfigError: on an unknown algorithm, a missing budget, or hyperparameters SB3 rejects
@@ -303,7 +303,7 @@ def train_shared(
         total_timesteps = exp.timesteps * n_agents
     config = shared_config(exp, algo)
     if folder is not None:
-        folder.write_start(config, list(argv))
+        folder.write_start(config, command)
 
     vec_env, recorder = make_shared_vec_env(exp.env_id, exp.env, algo, fast_observation=fast_observation)
     try:

@@ -314,7 +314,7 @@ def resume_hash(config: Mapping[str, Any]) -> str:
 def train_into(
     folder: RunFolder,
     exp: ExperimentConfig,
-    argv: Sequence[str],
+    command: Sequence[str],
     shared: bool = False,
     on_episode: EpisodeCallback | None = None,
     fast_observation: bool = True,
@@ -327,7 +327,8 @@ def train_into(
 
     :param folder: a new run folder, or with ``resume`` the unfinished run folder of ``exp``
     :param exp: the experiment, hyperparameters resolved
-    :param argv: the command line, recorded in ``command.txt``
+    :param command: the command line that reruns the run, recorded in ``command.txt``
+        (:func:`ind_sb3.results.run_folder.run_command`)
     :param shared: one model shared by all agents (parameter sharing, ``exp.algo[0]``) instead of one per agent
     :param on_episode: called after each shared episode's rows are written
     :param checkpoint_every: shared episodes between checkpoints (None: about every 10% of the budget; 0: none);
@@ -369,14 +370,14 @@ def train_into(
             exp.algo[0],
             folder=folder,
             on_episode=record,
-            argv=argv,
+            command=command,
             fast_observation=fast_observation,
             curve=curve,
         )
         plot = folder.path / "learning_curve.png"
         return result, [*sorted(folder.path.glob("models/*.zip")), *([plot] if plot.exists() else [])]
     if not resume:
-        folder.write_start(experiment_record(exp), list(argv))
+        folder.write_start(experiment_record(exp), command)
         write_run_record(folder.path, resume_hash(experiment_record(exp)), record_settings)
     if checkpoint_every is None:
         checkpoint_every = default_checkpoint_every(exp.episodes, exp.timesteps, max_episode_steps(exp.env))

@@ -24,6 +24,7 @@ import hashlib
 import io
 import os
 import platform
+import shlex
 import signal
 import subprocess
 import sys
@@ -199,6 +200,15 @@ def record_row(record: EpisodeRecord) -> dict[str, Any]:
     return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()}
 
 
+def run_command(argv: Sequence[str]) -> list[str]:
+    """The command line of ``python -m ind_sb3.run`` with these arguments (this interpreter).
+
+    What a run folder's ``command.txt`` holds: ``run`` records its own arguments, and a benchmark cell the
+    arguments of the one ``run`` that trains the same cell alone.
+    """
+    return [sys.executable, "-m", "ind_sb3.run", *argv]
+
+
 def finished_summary(run_dir: str | Path) -> dict[str, Any] | None:
     """The ``summary.yaml`` of a run that finished its budget, or None (no summary yet, or an interrupted run's).
 
@@ -312,9 +322,13 @@ class RunFolder:
     def evaluations_csv(self) -> Path:
         return self.path / "evaluations.csv"
 
-    def write_start(self, config: Mapping[str, Any], argv: list[str]) -> None:
+    def write_start(self, config: Mapping[str, Any], command: Sequence[str]) -> None:
+        """Record the run's config, the command that reruns it (``command.txt``) and the versions it ran with.
+
+        :param command: the full command line, e.g. :func:`run_command` of the run's arguments
+        """
         atomic_write_text(self.path / "config.yaml", yaml.safe_dump(dict(config), sort_keys=False))
-        atomic_write_text(self.path / "command.txt", " ".join([sys.executable, "-m", "ind_sb3.run", *argv]) + "\n")
+        atomic_write_text(self.path / "command.txt", shlex.join(command) + "\n")
         versions = {**package_versions(), "git_commit": git_commit()}
         atomic_write_text(self.path / "versions.yaml", yaml.safe_dump(versions, sort_keys=False))
 
