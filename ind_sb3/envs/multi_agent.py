@@ -210,7 +210,6 @@ class HighwayMultiAgentEnv(ParallelEnv):
         crashed = bool(vehicle.crashed)
         return {
             "speed": float(vehicle.speed),
-            "forward_speed": float(vehicle.speed * np.cos(vehicle.heading)),
             "crashed": crashed,
             # A crash in the first step of an episode is a spawn collision: at density 5 vehicles start about one
             # car length apart, and no policy can avoid some of these.
