@@ -57,7 +57,9 @@ DEFAULT_CONFIG: dict[str, Any] = {
     # Each agent draws its own exit (left turn, straight or right turn), so a policy must handle all three;
     # highway-env's default "o1" would send every agent west, and the west agent nowhere.
     "destination": None,
-    # The intersection's reconfigured IDM in a class of its own (see the module docstring).
+    # The intersection's reconfigured IDM in a class of its own (see the module docstring). Its import path is
+    # recorded in every intersection run's env config, hence in the config hashes of the intersection board's
+    # rows: moving this module re-identifies every row of that board.
     "other_vehicles_type": f"{__name__}.IntersectionIDMVehicle",
     # The intersection's own Kinematics defaults (15 vehicles, absolute coordinates over +-100 m, heading
     # cosine and sine) are kept: crossing traffic arrives from every direction, and the CNN sees all of it.
