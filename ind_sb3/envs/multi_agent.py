@@ -97,6 +97,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
         self.action_spaces = {a: act_space for a in self.possible_agents}
         self._idle_action = self.scenario.idle_action()
+        self._discrete_actions = isinstance(act_space, spaces.Discrete)
         self._observer = None
         if fast_observation:
             from ind_sb3.envs.observation import KinematicsObserver
@@ -200,7 +201,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
 
     def _action(self, action: Any) -> Any:
         """One agent's action as highway-env's action type takes it (an int for discrete action spaces)."""
-        if isinstance(self.action_spaces[self.possible_agents[0]], spaces.Discrete):
+        if self._discrete_actions:
             return int(action)
         return np.asarray(action, dtype=np.float32)
 
