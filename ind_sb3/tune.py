@@ -95,7 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=TUNING_EVAL_SEED,
         help=f"evaluation seed (default {TUNING_EVAL_SEED}: scenes the benchmark does not evaluate on)",
     )
-    parser.add_argument("--pruner", default="median", help="median (default), halving or none")
+    parser.add_argument("--pruner", default="median", help="median (default), halving, hyperband or none")
     parser.add_argument("--startup-trials", type=int, default=5, help="median pruner: trials never pruned (default 5)")
     parser.add_argument(
         "--sampler-seed",

@@ -214,6 +214,26 @@ def test_pruned_trials_stop_training_early(tiny, monkeypatch):
     assert live_learners() == 0  # the coordinator ended every model's learn()
 
 
+def test_hyperband_prunes_at_its_rungs_up_to_the_full_budget(tiny, monkeypatch):
+    scores = iter(range(1000, 0, -1))  # every evaluation scores below all earlier ones
+
+    monkeypatch.setattr(
+        objective, "evaluate_models", lambda *args: {"joint": {"score": float(next(scores)), "crash_rate": 0.0}}
+    )
+    assert tune.main(tune_args(tiny, "--trials", "4", "--pruner", "hyperband", "--episodes", "8", "--evals", "4")) == 0
+    trials = load(tiny).trials
+    points = [2, 4, 6, 8]  # --evals 4 of an 8-episode budget
+    assert all(list(t.intermediate_values) == points[: len(t.intermediate_values)] for t in trials)
+    assert trials[0].state == TrialState.COMPLETE  # the first trial of a bracket has no one to lose against
+    # Two brackets (rungs from episode 2 and from episode 6, up to the budget of 8): with 4 trials one bracket
+    # holds a later, worse trial, which is pruned at a rung before the full budget.
+    pruned = [t for t in trials if t.state == TrialState.PRUNED]
+    assert pruned
+    for trial in pruned:
+        assert trial.user_attrs["pruned_reason"] in {"hyperband pruner at step 2", "hyperband pruner at step 6"}
+        assert trial.user_attrs["train_episodes"] < 8
+
+
 def test_nan_score_prunes_instead_of_crashing(tiny, monkeypatch, capsys):
     monkeypatch.setattr(objective, "evaluate_models", lambda *args: {"joint": {"score": math.nan, "crash_rate": 0.0}})
     assert tune.main(tune_args(tiny, "--trials", "2")) == 0

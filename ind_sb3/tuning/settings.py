@@ -24,7 +24,7 @@ TUNING_EVAL_SEED = 999
 BUDGET_STATES = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
 
 #: The ``--pruner`` choices (see :func:`ind_sb3.tuning.study.make_pruner`).
-PRUNERS = ("median", "halving", "none")
+PRUNERS = ("median", "halving", "hyperband", "none")
 
 
 @dataclasses.dataclass
@@ -54,7 +54,7 @@ class TuneSettings:
     eval_seed: int = TUNING_EVAL_SEED
     """Evaluation seed: every evaluation of every trial runs on the same scenes."""
     pruner: str = "median"
-    """median, halving or none."""
+    """median, halving, hyperband or none."""
     startup_trials: int = 5
     """Trials the median pruner never prunes (it needs completed trials to compare with)."""
     sampler_seed: int | None = None

@@ -49,12 +49,20 @@ def evaluation_points(budget: int, evals: int) -> list[int]:
 
 
 def make_pruner(settings: TuneSettings, points: Sequence[int]) -> optuna.pruners.BasePruner:
-    """The pruner; it never prunes at the first evaluations (a third of them), which are mostly noise."""
+    """The pruner. The median pruner never prunes at the first evaluations (a third of them), which are mostly
+    noise; successive halving and Hyperband use the evaluations as rungs, from the first one to the full budget.
+    """
     warmup = points[min(len(points) // 3, len(points) - 1)]
     if settings.pruner == "median":
         return optuna.pruners.MedianPruner(n_startup_trials=settings.startup_trials, n_warmup_steps=warmup)
     if settings.pruner == "halving":
         return optuna.pruners.SuccessiveHalvingPruner(min_resource=max(points[0], 1), reduction_factor=3)
+    if settings.pruner == "hyperband":
+        # Brackets of successive halving from the first evaluation up to the full budget (the last evaluation),
+        # so the largest resource is the budget the tuned configuration is benchmarked at.
+        return optuna.pruners.HyperbandPruner(
+            min_resource=max(points[0], 1), max_resource=points[-1], reduction_factor=3
+        )
     return optuna.pruners.NopPruner()
 
 
