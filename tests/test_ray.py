@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -124,6 +125,118 @@ def test_a_killed_worker_is_retried_and_the_cell_lands_once(cluster, tiny, tmp_p
     board = pd.read_csv(tmp_path / "killed" / "board.csv")
     assert sorted(board["seed"]) == [0, 1]  # each cell once: no duplicate, no torn row
     assert (board["train_episodes"] == 40).all()
+
+
+def _ancestors(pid: int) -> set[int]:
+    """The process ids above ``pid`` (its parent, the parent's parent, ...)."""
+    found: set[int] = set()
+    while pid > 1:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            break
+        pid = int(stat.rpartition(")")[2].split()[1])
+        found.add(pid)
+    return found
+
+
+def _kill_tree(root: int) -> None:
+    """SIGKILL ``root`` and every process below it."""
+    pids = [pid for pid in map(int, filter(str.isdigit, os.listdir("/proc"))) if root in _ancestors(pid)]
+    for pid in [root, *pids]:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+
+
+def test_a_lost_node_is_retried_on_another_and_resumes_from_its_checkpoint(tiny, tmp_path, monkeypatch):
+    """A head without CPUs and two 1-CPU worker nodes; the node running the cell dies mid-cell (every process
+    of it killed), and with ``--shared-fs`` the retry on the other node continues from the last checkpoint to
+    the score of an uninterrupted run."""
+    config, name = tiny
+    data = yaml.safe_load(config.read_text())
+    config.write_text(yaml.safe_dump({**data, "episodes": 40}))
+    single = ("--algos", "idqn", "--seeds", "0")
+    reference = _args(config, tmp_path, "reference", "--workers", "1")
+    assert main([*reference, *single]) == 0
+    # Ray notices a silent node after a few missed health checks (Ray's own setting names): seconds, not a minute.
+    monkeypatch.setenv("RAY_health_check_period_ms", "500")
+    monkeypatch.setenv("RAY_health_check_failure_threshold", "4")
+    with LocalHead(num_cpus=0) as head:
+        env = dict(os.environ)
+        nodes: list[subprocess.Popen[bytes]] = []
+        try:
+            for _ in range(2):  # one after the other: nodes starting at once on one host can pick the same port
+                nodes.append(_join_worker_node(head.address, env, cpus=len(nodes) + 1))
+            _kill_the_cells_node_and_finish(config, name, tmp_path, head.address, env, nodes, single)
+        finally:
+            for node in nodes:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(node.pid, signal.SIGTERM)  # --block: stops what it started
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    node.wait(timeout=30)
+                _kill_tree(node.pid)
+    board = pd.read_csv(tmp_path / "node" / "board.csv")
+    assert len(board) == 1 and board.loc[0, "train_episodes"] == 40  # once, whole
+    run_dir = Path(board.loc[0, "run_dir"])
+    summary = yaml.safe_load((run_dir / "summary.yaml").read_text())
+    assert summary["resumed_from_episode"] >= 4  # continued from a checkpoint, not from the start
+    expected = pd.read_csv(tmp_path / "reference" / "board.csv")
+    for column in ("score", "crash_rate", "length", "train_env_steps"):
+        assert board.loc[0, column] == expected.loc[0, column], column
+    episodes = pd.read_csv(run_dir / "episodes.csv")
+    reference_run = Path(expected.loc[0, "run_dir"])
+    pd.testing.assert_frame_equal(episodes, pd.read_csv(reference_run / "episodes.csv"))
+
+
+def _join_worker_node(address: str, env: dict[str, str], cpus: int) -> subprocess.Popen[bytes]:
+    """Start a 1-CPU worker node of the cluster at ``address``; return once the cluster has ``cpus`` CPUs."""
+    start = [RAY, "start", "--block", "--address", address, "--node-ip-address", "127.0.0.1"]
+    node = subprocess.Popen(
+        [*start, "--num-cpus", "1", "--disable-usage-stats"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    # Polled in a subprocess: a process keeps the token of the first cluster it connected to, and this one may
+    # have connected to the module's cluster.
+    wait = (
+        "import ray, sys, time; ray.init(address=sys.argv[1], logging_level='ERROR'); deadline = time.time() + 60\n"
+        "while ray.cluster_resources().get('CPU', 0) < int(sys.argv[2]) and time.time() < deadline: time.sleep(0.2)\n"
+        "sys.exit(0 if ray.cluster_resources().get('CPU', 0) >= int(sys.argv[2]) else 1)"
+    )
+    joined = subprocess.run([sys.executable, "-c", wait, address, str(cpus)], env=env, capture_output=True, text=True)
+    assert joined.returncode == 0, "a worker node did not join: " + joined.stderr[-500:]
+    return node
+
+
+def _kill_the_cells_node_and_finish(
+    config: Path,
+    name: str,
+    tmp_path: Path,
+    address: str,
+    env: dict[str, str],
+    nodes: list[subprocess.Popen[bytes]],
+    single: tuple[str, ...],
+) -> None:
+    matrix = _args(config, tmp_path, "node", "--ray", address, "--shared-fs", "--max-retries", "2")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "ind_sb3.benchmark", *matrix, *single], env=env, stderr=subprocess.PIPE, text=True
+    )
+    checkpoints = tmp_path / "node" / "runs" / name
+    deadline = time.monotonic() + 180
+    victim = None
+    while victim is None and time.monotonic() < deadline:
+        assert process.poll() is None, process.stderr.read() if process.stderr else ""
+        if any(checkpoints.glob("*/checkpoints/latest")):
+            found = subprocess.run(["pgrep", "-f", "ray::_cell_task"], capture_output=True, text=True).stdout.split()
+            owners = [node for node in nodes for pid in found if node.pid in _ancestors(int(pid))]
+            victim = owners[0] if owners else None
+        time.sleep(0.05)
+    assert victim is not None, "no cell running on a worker node after its first checkpoint"
+    _kill_tree(victim.pid)  # the whole node dies: `ray start`, its raylet and object store, the cell's worker
+    _, err = process.communicate(timeout=600)
+    assert process.returncode == 0, err
 
 
 def test_bad_addresses_get_one_line(tiny, tmp_path, capsys, monkeypatch):
