@@ -68,3 +68,31 @@ def test_blocks_naming_a_missing_board_or_kind_are_one_line_errors(tmp_path: Pat
     assert main(["--readme", str(readme)]) == 2
     err = capsys.readouterr().err
     assert "unknown kind 'tables'" in err and err.count("\n") == 1
+
+
+def test_the_budget_block_puts_each_budget_of_a_board_and_its_siblings_in_a_column(tmp_path: Path) -> None:
+    readme = _project(tmp_path, "<!-- board:toy:budgets -->\n<!-- /board -->\n")
+    boards = tmp_path / "leaderboards"
+    for seed, (short, idle) in enumerate([(20.0, 10.0), (22.0, 11.0), (25.0, 9.0)]):
+        append_row(boards / "toy.csv", make_row(experiment="toy", algo="dqn", seed=seed, score=short))
+        append_row(
+            boards / "toy.csv", make_row(experiment="toy", algo="idle", seed=seed, score=idle, train_budget="none")
+        )
+    for seed, long in enumerate([30.0, 31.0]):  # the longer budget's own board, its own config hash
+        row = make_row(experiment="toy", algo="dqn", seed=seed, score=long, config_hash="beef")
+        append_row(boards / "toy__ep3000.csv", {**row, "train_budget": "3000 episodes", "train_episodes": 3000})
+    # Another evaluation count is another comparison: not a budget sibling.
+    append_row(boards / "toy__eval5.csv", make_row(experiment="toy", algo="dqn", score=99.0, eval_episodes=5))
+    assert main(["--readme", str(readme)]) == 0
+    lines = readme.read_text().splitlines()
+    assert lines[1] == "| method | no training | 500 episodes | 3000 episodes |"
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in lines[3:5]}
+    assert rows.keys() == {"dqn", "idle"}
+    dqn = [cell.strip() for cell in rows["dqn"].strip("|").split("|")]
+    short = summarize(read_leaderboard(boards / "toy.csv")).set_index("algo").loc["dqn"]
+    assert dqn[1] == "" and dqn[2] == f"{short.iqm:.1f} [{short.iqm_ci_low:.1f}, {short.iqm_ci_high:.1f}] (3)"
+    assert dqn[3] == "30.5 [30.0, 31.0] (2)"
+    idle = [cell.strip() for cell in rows["idle"].strip("|").split("|")]
+    assert idle[1] == "10.0 [9.0, 11.0] (3)" and idle[2] == idle[3] == ""
+    assert "99.0" not in readme.read_text()
+    assert main(["--readme", str(readme), "--check"]) == 0

@@ -9,9 +9,10 @@ import pandas as pd
 
 from ind_sb3.results.metrics import METRIC_INFO, METRICS
 from ind_sb3.results.ranking import latest_runs, method_labels, set_keys, summarize
-from ind_sb3.results.schema import NO_TRAINING
+from ind_sb3.results.schema import NO_TRAINING, budget_order
 
 __all__ = [
+    "budgets_markdown",
     "describe_sets",
     "improvement_markdown",
     "md_escape",
@@ -179,6 +180,45 @@ def runs_markdown(df: pd.DataFrame) -> str:
         cells += [number(r.score, ".2f"), number(r.crash_rate, ".3f"), number(r.spawn_crash_rate, ".3f")]
         cells.append(number(r.wall_time_s / 60 if not pd.isna(r.wall_time_s) else r.wall_time_s, ".0f"))
         lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def budgets_markdown(df: pd.DataFrame, metric: str = "score", reps: int = 2000, seed: int = 0) -> str:
+    """One line per method, one column per training budget: the budget axis of a board and its longer-budget
+    siblings, each cell ``IQM [95% CI] (seeds)`` as in the rankings.
+
+    Baselines do not train: they fill the ``no training`` column only. A method is named as in the rankings
+    (``algo``, or ``algo [config hash]`` where one budget has the algo twice); methods keep the order of their
+    first ranking, budgets go ascending.
+
+    :param df: Leaderboard rows of one experiment and one evaluation-episode count, any number of budgets.
+    :param metric: The metric.
+    :param reps: Bootstrap replicates, as the leaderboard command's default.
+    :param seed: Bootstrap seed, as the leaderboard command's default.
+    :returns: The table and a line saying what it shows, joined with ``\\n``; empty without rows.
+    """
+    summary = summarize(df, metric, reps, seed)
+    if summary.empty:
+        return ""
+    runs = latest_runs(df)
+    baselines = set(runs.loc[runs["train_budget"] == NO_TRAINING, "algo"])
+    d = _auto_decimals(summary[["iqm", "iqm_ci_low", "iqm_ci_high"]].to_numpy(dtype=np.float64).ravel())
+    budgets = sorted({str(b) for b in summary["train_budget"]} - {NO_TRAINING}, key=budget_order)
+    columns = ([NO_TRAINING] if baselines else []) + budgets
+    cells: dict[str, dict[str, str]] = {}
+    for label, r in zip(method_labels(summary), summary.itertuples(index=False), strict=True):
+        column = NO_TRAINING if r.algo in baselines else str(r.train_budget)
+        cell = f"{r.iqm:.{d}f} [{r.iqm_ci_low:.{d}f}, {r.iqm_ci_high:.{d}f}] ({r.n_seeds})"
+        cells.setdefault(label, {}).setdefault(column, cell)  # a baseline is in every budget's ranking: once
+    heads = ["no training" if c == NO_TRAINING else c for c in columns]
+    lines = [
+        "| " + " | ".join(["method", *(md_escape(h) for h in heads)]) + " |",
+        "| " + " | ".join([":---", *("---:" for _ in columns)]) + " |",
+    ]
+    for label, row in cells.items():
+        lines.append("| " + " | ".join([md_escape(label), *(row.get(c, "") for c in columns)]) + " |")
+    pct = f"{100 * summary.attrs['confidence']:g}%"
+    lines += ["", f"IQM {md_escape(metric)} over seeds [{pct} stratified-bootstrap CI] (seeds), per training budget."]
     return "\n".join(lines)
 
 

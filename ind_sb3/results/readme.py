@@ -12,6 +12,8 @@ A generated block sits between two markers::
 * ``improvement[:metric]``: the probability of improvement of each learner over each baseline;
 * ``metrics``: the IQM over seeds of every evaluation metric, per method;
 * ``runs``: one line per learner run (the ``--runs`` table);
+* ``budgets[:metric]``: the budget axis, IQM per method and training budget, over the board and its
+  longer-budget siblings (``<board>__ep<N>.csv``, ``<board>__ts<N>.csv``: the boards of ``benchmark --episodes N``);
 * ``agents``: the per-agent table, from ``leaderboards/<board>_agents.csv``, which the leaderboard command writes
   with ``<board>_agents.png`` from the run folders (they are not in git); without that file the block is left
   as it is;
@@ -34,12 +36,27 @@ from typing import Final
 import pandas as pd
 
 from ind_sb3.results.board_io import read_leaderboard
-from ind_sb3.results.markdown import improvement_markdown, metrics_markdown, runs_markdown, to_markdown
+from ind_sb3.results.markdown import (
+    budgets_markdown,
+    improvement_markdown,
+    metrics_markdown,
+    runs_markdown,
+    to_markdown,
+)
 from ind_sb3.results.metrics import METRICS
 from ind_sb3.results.ranking import improvement, summarize
 from ind_sb3.results.schema import LeaderboardError
 
-__all__ = ["BLOCK_KINDS", "SECTION_TEMPLATE", "Block", "agents_table_path", "find_blocks", "render_block", "update"]
+__all__ = [
+    "BLOCK_KINDS",
+    "SECTION_TEMPLATE",
+    "Block",
+    "agents_table_path",
+    "budget_boards",
+    "find_blocks",
+    "render_block",
+    "update",
+]
 
 _BLOCK: Final[re.Pattern[str]] = re.compile(
     r"<!-- board:(?P<board>[\w.-]+):(?P<kind>[a-z]+)(?::(?P<metric>\w+))? -->\n(?P<body>.*?)<!-- /board -->",
@@ -151,6 +168,7 @@ def _agents(board: Path) -> str | None:
 BLOCK_KINDS: Final[dict[str, bool]] = {
     "ranking": True,
     "improvement": True,
+    "budgets": True,
     "metrics": False,
     "runs": False,
     "agents": False,
@@ -179,6 +197,7 @@ def render_block(block: Block, board: Path, readme_dir: Path, reps: int = 2000, 
     renderers: dict[str, Callable[[], str | None]] = {
         "ranking": lambda: to_markdown(summarize(_board(board), metric, reps, seed)),
         "improvement": lambda: improvement_markdown(improvement(_board(board), metric, reps, seed)),
+        "budgets": lambda: budgets_markdown(_budget_boards(board), metric, reps, seed),
         "metrics": lambda: metrics_markdown(_board(board)),
         "runs": lambda: runs_markdown(_board(board)),
         "agents": lambda: _agents(board),
@@ -186,6 +205,30 @@ def render_block(block: Block, board: Path, readme_dir: Path, reps: int = 2000, 
     }
     body = renderers[block.kind]()
     return None if body is None else (body + "\n" if body else "")
+
+
+_BUDGET_SIBLING: Final[re.Pattern[str]] = re.compile(r"(?:__(?:ep|ts)\d+)+")
+
+
+def budget_boards(board: Path) -> list[Path]:
+    """A board and its siblings that differ only in the training budget (``<board>__ep3000.csv``), in name order.
+
+    :param board: The experiment's board CSV.
+    :returns: The board (if it exists) and its budget siblings.
+    """
+    siblings = [
+        path
+        for path in sorted(board.parent.glob(f"{board.stem}__*.csv"))
+        if _BUDGET_SIBLING.fullmatch(path.stem[len(board.stem) :])
+    ]
+    return [*([board] if board.exists() else []), *siblings]
+
+
+def _budget_boards(board: Path) -> pd.DataFrame:
+    frames = [_board(path) for path in budget_boards(board)]
+    if not frames:
+        return _board(board)  # says, in one line, that the board cannot be read
+    return pd.concat(frames, ignore_index=True)
 
 
 _BOARDS: dict[tuple[Path, float], pd.DataFrame] = {}
