@@ -43,7 +43,7 @@ from ind_sb3.experiment import build_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.tuning.report import check_export_target, export_best, print_summary, write_report
 from ind_sb3.tuning.settings import PRUNERS, TUNING_EVAL_SEED, TuneSettings, per_trial_budget
-from ind_sb3.tuning.storage import open_storage, shown_url, storage_kind
+from ind_sb3.tuning.storage import check_copy_target, copy_to_journal, open_storage, shown_url, storage_kind
 from ind_sb3.tuning.study import budget_used, create_or_load_study, release_dead_trials
 from ind_sb3.tuning.workers import run_ray_workers, run_workers
 
@@ -133,6 +133,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--max-retry", type=int, default=3, help="retries of a failed (killed) trial (default 3)")
     parser.add_argument("--report", action="store_true", help="only write the outputs of the stored study")
+    parser.add_argument(
+        "--copy-to",
+        metavar="FILE.log",
+        help="also copy the study to this journal file at the end (e.g. a PostgreSQL study into "
+        "tuning/results/<study>/study.log, which a clone reads with --storage FILE.log --report); an earlier "
+        "copy of the same study is replaced, a file holding another study is refused",
+    )
     return parser
 
 
@@ -238,6 +245,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
         settings = settings_from_args(args, argv)
+        if args.copy_to:  # before the study is opened: a refused copy leaves no trace in the storage
+            check_copy_target(settings.study, settings.storage, Path(args.copy_to))
         if args.report and storage_kind(settings.storage) == "journal" and not Path(settings.storage).exists():
             raise ConfigError(f"no study {settings.study!r}: journal file {settings.storage!r} does not exist")
         storage = open_storage(settings)
@@ -278,6 +287,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         study = optuna.load_study(study_name=settings.study, storage=storage)
 
     written = write_report(study, Path(settings.out))
+    if args.copy_to:
+        try:
+            written.append(copy_to_journal(settings.study, storage, settings.storage, Path(args.copy_to)))
+        except ConfigError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     try:
         exported = export_best(study, settings)
     except ConfigError as exc:  # another study's export appeared while the trials ran

@@ -194,6 +194,18 @@ def test_resume_with_other_settings_is_refused(tiny, capsys):
     assert len(load(tiny).trials) == 1
 
 
+def test_copy_to_the_studys_own_journal_or_a_file_that_is_no_journal_is_refused(tiny, capsys):
+    assert tune.main(tune_args(tiny, "--trials", "1", "--copy-to", str(tiny["storage"]))) == 2
+    assert "is the study's own storage: give another file" in capsys.readouterr().err
+    garbage = tiny["out"].parent / "notes.log"
+    garbage.write_text("# not a journal\n")
+    assert tune.main(tune_args(tiny, "--trials", "1", "--copy-to", str(garbage))) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: --copy-to {str(garbage)!r} holds no study, not only study") and err.count("\n") == 1
+    assert garbage.read_text() == "# not a journal\n"
+    assert not tiny["storage"].exists()  # refused before the study was opened
+
+
 def test_pruned_trials_stop_training_early(tiny, monkeypatch):
     calls: list[int] = []
 
@@ -332,6 +344,7 @@ def test_trial_of_a_dead_local_worker_is_failed_and_retried(tiny):
         (["--config", "missing.yaml"], "error: cannot read config file 'missing.yaml'"),
         (["--study", "a/b"], "error: study name 'a/b' must be letters"),
         (["--episodes", "x"], "error: argument --episodes: invalid int value: 'x'"),
+        (["--copy-to", "copy.db"], "error: --copy-to 'copy.db': give a journal file path ending in .log"),
     ],
 )
 def test_bad_input_is_one_error_line(tiny, capsys, argv, message):

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import optuna
+import pandas as pd
 import pytest
 import yaml
 from optuna.storages import RetryHeartbeatStaleTrialCallback
@@ -175,6 +176,42 @@ def test_two_workers_share_one_study_and_budget(config, study_name, tmp_path):
     assert len({t.user_attrs["worker"] for t in trials}) == 2, outputs  # both commands ran trials
     done = [line for output in outputs for line in output.splitlines() if line.startswith("trial ")]
     assert sorted(int(line.split()[1]) for line in done) == [0, 1, 2, 3]  # each trial reported once
+
+
+def test_a_postgresql_study_is_copied_to_a_journal_a_clone_reads(config, study_name, tmp_path, capsys):
+    copy = tmp_path / "results" / "study.log"
+    args = tune_args(config, study_name, tmp_path / "out", "--trials", "3", "--episodes", "4")
+    assert tune.main([*args, "--copy-to", str(copy)]) == 0
+    source = load(study_name)
+    journal = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(copy)))
+    copied = optuna.load_study(study_name=study_name, storage=journal)
+    assert copied.user_attrs == source.user_attrs and copied.user_attrs["ind_sb3"]["episodes"] == 4
+    assert [(t.number, t.state, t.params, t.value, t.intermediate_values, t.user_attrs) for t in copied.trials] == [
+        (t.number, t.state, t.params, t.value, t.intermediate_values, t.user_attrs) for t in source.trials
+    ]
+    # Resumed with more trials, the copy is replaced by the newer one; a clone reports from the copy alone.
+    assert (
+        tune.main(
+            [
+                *tune_args(config, study_name, tmp_path / "out", "--trials", "4", "--episodes", "4"),
+                "--copy-to",
+                str(copy),
+            ]
+        )
+        == 0
+    )
+    report = [
+        a if a != URL else str(copy) for a in tune_args(config, study_name, tmp_path / "clone", "--episodes", "4")
+    ]
+    assert tune.main([*report, "--report", "--export", str(tmp_path / "clone.yaml")]) == 0
+    assert len(pd.read_csv(tmp_path / "clone" / "trials.csv")) == 4
+    # A file holding another study is refused before any trial runs.
+    capsys.readouterr()
+    other = tune_args(config, study_name + "-b", tmp_path / "b", "--trials", "1", "--episodes", "4")
+    assert tune.main([*other, "--copy-to", str(copy)]) == 2
+    err = capsys.readouterr().err
+    assert f"holds {study_name!r}, not only study" in err and err.count("\n") == 1
+    assert study_name + "-b" not in optuna.get_all_study_names(rdb_url(URL))  # refused before it was created
 
 
 # Long enough that the trial is still running when the test kills its worker, even on a fast idle machine (24

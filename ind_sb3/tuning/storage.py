@@ -195,3 +195,73 @@ def open_storage(settings: TuneSettings) -> BaseStorage:
         # an Optuna version this one cannot read (RuntimeError, with Optuna's upgrade command).
         raise ConfigError(f"storage {shown}: creating or reading Optuna's tables failed: {first_line(exc)}") from None
     raise AssertionError("unreachable: the last attempt returns or raises")
+
+
+def check_copy_target(study_name: str, source: str, path: Path) -> None:
+    """Refuse a ``--copy-to`` file before any trial runs: not a journal path, the study's own storage, or a file
+    holding another study (see :func:`copy_to_journal`).
+
+    :raises ConfigError: in one line, saying why
+    """
+    from optuna.storages.journal import JournalFileBackend, JournalStorage
+
+    path = Path(path)
+    if "://" in str(path) or not str(path).endswith(".log"):
+        raise ConfigError(f"--copy-to {str(path)!r}: give a journal file path ending in .log")
+    if storage_kind(source) == "journal" and Path(source).resolve() == path.resolve():
+        raise ConfigError(f"--copy-to {str(path)!r} is the study's own storage: give another file")
+    if path.exists():
+        try:
+            summaries = optuna.get_all_study_summaries(JournalStorage(JournalFileBackend(str(path))))
+        except Exception as exc:  # not a journal (any parse error of the backend)
+            raise ConfigError(f"--copy-to {str(path)!r} is not a readable journal file: {exc}") from None
+        held = [s.study_name for s in summaries]
+        if held != [study_name]:
+            raise ConfigError(
+                f"--copy-to {str(path)!r} holds {', '.join(map(repr, held)) or 'no study'}, not only study "
+                f"{study_name!r}: give another file"
+            )
+
+
+def copy_to_journal(study_name: str, storage: BaseStorage, source: str, path: Path) -> Path:
+    """Copy a study (from any storage, e.g. a PostgreSQL one) to a journal file a clone can read.
+
+    The copy is written to a temporary file and moved into place, so a reader never sees half a study. A file
+    that holds only this study (an earlier copy) is replaced by the newer copy: trials are never deleted from a
+    study, so nothing is lost. A file that holds anything else is refused.
+
+    :param study_name: the study
+    :param storage: its open storage
+    :param source: the storage's URL or journal path, as given (a study is not copied onto its own file)
+    :param path: the journal file (``*.log``)
+    :return: ``path``
+    :raises ConfigError: when the path is not a journal file, is the study's own storage, holds another study,
+        or cannot be written
+    """
+    import os
+    import tempfile
+
+    from optuna.storages.journal import JournalFileBackend, JournalStorage
+
+    path = Path(path)
+    check_copy_target(study_name, source, path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".log", dir=path.parent)
+        os.close(handle)
+        os.unlink(temporary)  # the journal backend creates its own file
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                optuna.copy_study(
+                    from_study_name=study_name,
+                    from_storage=storage,
+                    to_storage=JournalStorage(JournalFileBackend(temporary)),
+                )
+            os.replace(temporary, path)
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(temporary)
+    except OSError as exc:
+        raise ConfigError(f"cannot write --copy-to {str(path)!r}: {exc.strerror or exc}") from None
+    return path
