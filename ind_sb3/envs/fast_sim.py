@@ -67,8 +67,6 @@ process stay stock. The per-road methods are bound methods of small helper objec
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 import math
 import operator
 import warnings
@@ -84,6 +82,8 @@ from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Landmark, Obstacle, RoadObject
+
+from ind_sb3.envs.stock_source import source_problems as stock_source_problems
 
 __all__ = ["install", "is_installed"]
 
@@ -254,6 +254,7 @@ def _verify_stock() -> dict[str, Any]:
         return _stock_state
     problems: list[str] = []
     expected: list[tuple[type, str, Any]] = []
+    functions: dict[str, Any] = {}
     for owner, names in _MIRRORED:
         for name in names:
             obj = getattr(owner, name, None)
@@ -261,25 +262,11 @@ def _verify_stock() -> dict[str, Any]:
             expected.append((owner, name, obj))
             if key not in _STOCK_DIGESTS:
                 problems.append(f"{owner.__name__}.{name} resolves to {key}")
-                continue
-            try:
-                source = inspect.getsource(func)
-            except (OSError, TypeError):
-                problems.append(f"no source for {key}")
-                continue
-            if hashlib.sha256(source.encode()).hexdigest()[:16] != _STOCK_DIGESTS[key]:
-                problems.append(f"{key} differs from highway-env 1.12.1")
-    utils_expected: list[tuple[str, Any]] = []
-    for name in _MIRRORED_UTILS:
-        func = getattr(utils, name, None)
-        utils_expected.append((name, func))
-        try:
-            source = inspect.getsource(func)  # type: ignore[arg-type]
-        except (OSError, TypeError):
-            problems.append(f"no source for utils.{name}")
-            continue
-        if hashlib.sha256(source.encode()).hexdigest()[:16] != _STOCK_DIGESTS[f"utils.{name}"]:
-            problems.append(f"utils.{name} differs from highway-env 1.12.1")
+            else:
+                functions[key] = func
+    utils_expected = [(name, getattr(utils, name, None)) for name in _MIRRORED_UTILS]
+    functions.update({f"utils.{name}": func for name, func in utils_expected})
+    problems += stock_source_problems(functions, _STOCK_DIGESTS)
     if getattr(_lane_module, "wrap_to_pi", None) is not utils.wrap_to_pi:
         problems.append("highway_env.road.lane.wrap_to_pi is not utils.wrap_to_pi")
     _stock_state.update(

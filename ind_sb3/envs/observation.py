@@ -45,8 +45,6 @@ scalar, which holds for NumPy's float64 loops and is checked by the tests.
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 import warnings
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
@@ -59,6 +57,8 @@ from highway_env.road.lane import AbstractLane, StraightLane
 from highway_env.road.road import Road
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import RoadObject
+
+from ind_sb3.envs.stock_source import source_problems as stock_source_problems
 
 if TYPE_CHECKING:
     from highway_env.envs.common.abstract import AbstractEnv
@@ -153,15 +153,7 @@ def source_problems() -> list[str]:
     """
     global _source_problems
     if _source_problems is None:
-        problems = []
-        for name, func in _reproduced().items():
-            try:
-                source = inspect.getsource(func)
-            except (OSError, TypeError):
-                problems.append(f"no source for {name}")
-                continue
-            if hashlib.sha256(source.encode()).hexdigest()[:16] != _STOCK_DIGESTS[name]:
-                problems.append(f"{name} differs from highway-env 1.12.1")
+        problems = stock_source_problems(_reproduced(), _STOCK_DIGESTS)
         _source_problems = problems
         if problems:
             warnings.warn(
