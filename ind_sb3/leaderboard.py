@@ -30,9 +30,17 @@ import argparse
 import sys
 from pathlib import Path
 
+import pandas as pd
+
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.results.board_io import DEFAULT_LOCK_TIMEOUT_S, append_row, migrate_board, read_leaderboard
-from ind_sb3.results.markdown import describe_sets, improvement_markdown, runs_markdown, to_markdown
+from ind_sb3.results.markdown import (
+    budgets_markdown,
+    describe_sets,
+    improvement_markdown,
+    runs_markdown,
+    to_markdown,
+)
 from ind_sb3.results.plots import (
     draw_from_run_folders,
     draw_learning_curves,
@@ -226,6 +234,7 @@ def _rank(args: argparse.Namespace, source: Path) -> int:
     :returns: 0.
     :raises LeaderboardError: On a malformed or empty board.
     """
+    from ind_sb3.results.readme import budget_boards
     from ind_sb3.results.run_results import agent_results, agents_markdown, draw_agent_results, draw_heldout_curves
 
     df = read_leaderboard(source)
@@ -262,6 +271,14 @@ def _rank(args: argparse.Namespace, source: Path) -> int:
         print("Per agent (agent_0 spawns rearmost), final evaluations: IQM over seeds [95% CI from 2 seeds on]:")
         print()
         print(agents_markdown(agents.table))
+    boards = budget_boards(source)
+    if len(boards) > 1:  # the same experiment trained for other budgets (benchmark --episodes N)
+        print()
+        print(f"Per training budget, with {', '.join(str(path) for path in boards[1:])}:")
+        print()
+        print(
+            budgets_markdown(pd.concat([read_leaderboard(path) for path in boards]), args.metric, args.reps, args.seed)
+        )
     if args.runs:
         print()
         print(runs_markdown(df))

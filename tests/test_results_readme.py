@@ -96,3 +96,16 @@ def test_the_budget_block_puts_each_budget_of_a_board_and_its_siblings_in_a_colu
     assert idle[1] == "10.0 [9.0, 11.0] (3)" and idle[2] == idle[3] == ""
     assert "99.0" not in readme.read_text()
     assert main(["--readme", str(readme), "--check"]) == 0
+
+
+def test_the_leaderboard_command_prints_the_budget_table_when_a_board_has_siblings(tmp_path: Path, capsys) -> None:
+    board = tmp_path / "toy.csv"
+    _fill(board)
+    assert main([str(board), "--out", str(tmp_path)]) == 0
+    assert "Per training budget" not in capsys.readouterr().out  # no sibling: nothing to add
+    row = make_row(experiment="toy", algo="dqn", seed=0, score=40.0, config_hash="beef")
+    append_row(tmp_path / "toy__ep3000.csv", {**row, "train_budget": "3000 episodes", "train_episodes": 3000})
+    assert main([str(board), "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"Per training budget, with {tmp_path / 'toy__ep3000.csv'}:" in out
+    assert "| method | no training | 500 episodes | 3000 episodes |" in out and "40.0 [40.0, 40.0] (1)" in out
