@@ -605,6 +605,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"{len(cells)} cells, {len(done)} already on the leaderboard, {len(todo)} to run {where}", file=sys.stderr)
     try:
         failures = _run_all(todo, args)
+    except KeyboardInterrupt:
+        # Rows are appended whole, one per finished cell; the cells still running were cancelled.
+        print(
+            "interrupted: the finished cells are on the board; the same command resumes the others "
+            "(a learner cell from its last checkpoint)",
+            file=sys.stderr,
+        )
+        return 130
     finally:
         if args.ray is not None and todo:
             ray_cluster.disconnect()

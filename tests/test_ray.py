@@ -127,6 +127,34 @@ def test_a_killed_worker_is_retried_and_the_cell_lands_once(cluster, tiny, tmp_p
     assert (board["train_episodes"] == 40).all()
 
 
+def test_ctrl_c_on_the_driver_cancels_the_running_cells_and_leaves_whole_rows(cluster, tiny, tmp_path):
+    config, name = tiny
+    data = yaml.safe_load(config.read_text())
+    config.write_text(yaml.safe_dump({**data, "episodes": 400}))
+    matrix = _args(config, tmp_path, "interrupted", "--ray", cluster["address"])  # 2 idle + 2 idqn cells
+    process = subprocess.Popen(
+        [sys.executable, "-m", "ind_sb3.benchmark", *matrix], env=cluster["env"], stderr=subprocess.PIPE, text=True
+    )
+    scratch = Path(tempfile.gettempdir()) / "ind_sb3-ray"
+    deadline = time.monotonic() + 120
+    while not any(p for p in scratch.glob(f"{name}__idqn__s*") if any(p.rglob("episodes.csv"))):
+        assert process.poll() is None and time.monotonic() < deadline, "no learner cell started"
+        time.sleep(0.1)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err
+    assert "interrupted: the finished cells are on the board" in err and "Traceback" not in err
+    deadline = time.monotonic() + 30
+    while subprocess.run(["pgrep", "-f", "ray::_cell_task"], capture_output=True).returncode == 0:
+        assert time.monotonic() < deadline, "a cancelled cell is still running"
+        time.sleep(0.2)
+    board = tmp_path / "interrupted" / "board.csv"
+    if board.exists():  # only the cells that finished (the baselines), each once and whole
+        rows = pd.read_csv(board)
+        assert set(rows["algo"]) <= {"idle"} and not rows.duplicated(["algo", "seed"]).any()
+        assert rows["score"].notna().all()
+
+
 def _ancestors(pid: int) -> set[int]:
     """The process ids above ``pid`` (its parent, the parent's parent, ...)."""
     found: set[int] = set()
