@@ -290,6 +290,26 @@ def test_a_driver_without_the_token_is_refused(cluster, tiny, tmp_path):
     assert "Traceback" not in refused.stderr
 
 
+def test_a_driver_with_another_ray_version_gets_one_line(cluster, tiny, tmp_path):
+    """Ray's own version check against the real cluster; only the driver's reported version is changed."""
+    config, _ = tiny
+    script = (
+        "import sys, ray._private.utils as u\n"
+        "real = u.compute_version_info\n"
+        "u.compute_version_info = lambda: ('0.0.1', real()[1])\n"
+        "from ind_sb3.benchmark import main\n"
+        "sys.exit(main(sys.argv[1:]))"
+    )
+    args = [sys.executable, "-c", script, *_args(config, tmp_path, "mismatch", "--ray", cluster["address"])]
+    refused = subprocess.run(args, env=cluster["env"], capture_output=True, text=True, timeout=300)
+    assert refused.returncode == 2, refused.stderr
+    line = [x for x in refused.stderr.splitlines() if x.startswith("error:")]
+    assert len(line) == 1 and "Version mismatch" in line[0], refused.stderr
+    assert "Ray: 2." in line[0] and "Ray: 0.0.1" in line[0]  # both sides' versions, on the one line
+    assert "Traceback" not in refused.stderr
+    assert not (tmp_path / "mismatch" / "board.csv").exists()
+
+
 def test_tuning_workers_run_as_ray_tasks_on_one_postgresql_study(cluster, tiny, tmp_path, capsys):
     """``tune --ray --workers 2 --storage postgresql://...``: two tasks share the study and its trial budget."""
     import optuna

@@ -76,6 +76,8 @@ def connect(address: str | None) -> str:
         ray.init(address=address, logging_level=logging.ERROR, log_to_driver=True)
     except Exception as exc:
         message = _first_line(exc)
+        if message.startswith("Version mismatch"):  # Ray's message lists both sides' versions on its next lines
+            message = " ".join(str(exc).split()) + " (install the cluster's Ray and Python versions on this machine)"
         if "token" in message.lower():
             message += " (set RAY_AUTH_TOKEN_PATH to the cluster's token file)"
         raise ConfigError(f"cannot connect to the Ray cluster at {address}: {message}") from None
