@@ -196,7 +196,7 @@ def row_experiment(row: Mapping[str, Any], experiments: str | Path) -> Experimen
 
 def _differences(cell: Cell) -> list[tuple[str, str]]:
     """How a cell's settings differ from its experiment's own: (board-name part, explanation) pairs."""
-    from ind_sb3.results.schema import format_budget
+    from ind_sb3.results.schema import budget_board_part, format_budget
 
     exp = cell_experiment(cell)
     own = cell_experiment(dataclasses.replace(cell, episodes=None, timesteps=None))
@@ -204,7 +204,7 @@ def _differences(cell: Cell) -> list[tuple[str, str]]:
     if (exp.episodes, exp.timesteps) != (own.episodes, own.timesteps):
         differences.append(
             (
-                f"ep{exp.episodes}" if exp.episodes is not None else f"ts{exp.timesteps}",
+                budget_board_part(exp.episodes, exp.timesteps),
                 f"training budget {format_budget(exp.episodes, exp.timesteps)} instead of the experiment's "
                 f"{format_budget(own.episodes, own.timesteps)}",
             )

@@ -277,7 +277,9 @@ def _rank(args: argparse.Namespace, source: Path) -> int:
         print(f"Per training budget, with {', '.join(str(path) for path in boards[1:])}:")
         print()
         print(
-            budgets_markdown(pd.concat([read_leaderboard(path) for path in boards]), args.metric, args.reps, args.seed)
+            budgets_markdown(
+                pd.concat([df, *(read_leaderboard(path) for path in boards[1:])]), args.metric, args.reps, args.seed
+            )
         )
     if args.runs:
         print()

@@ -45,7 +45,7 @@ from ind_sb3.results.markdown import (
 )
 from ind_sb3.results.metrics import METRICS
 from ind_sb3.results.ranking import improvement, summarize
-from ind_sb3.results.schema import LeaderboardError
+from ind_sb3.results.schema import BUDGET_BOARD_PART, LeaderboardError
 
 __all__ = [
     "BLOCK_KINDS",
@@ -207,28 +207,23 @@ def render_block(block: Block, board: Path, readme_dir: Path, reps: int = 2000, 
     return None if body is None else (body + "\n" if body else "")
 
 
-_BUDGET_SIBLING: Final[re.Pattern[str]] = re.compile(r"(?:__(?:ep|ts)\d+)+")
-
-
 def budget_boards(board: Path) -> list[Path]:
-    """A board and its siblings that differ only in the training budget (``<board>__ep3000.csv``), in name order.
+    """A board and, in name order, its siblings that differ only in the training budget
+    (``<board>__ep3000.csv``: :data:`~ind_sb3.results.schema.BUDGET_BOARD_PART`).
 
     :param board: The experiment's board CSV.
-    :returns: The board (if it exists) and its budget siblings.
+    :returns: The board, then its budget siblings.
     """
     siblings = [
         path
         for path in sorted(board.parent.glob(f"{board.stem}__*.csv"))
-        if _BUDGET_SIBLING.fullmatch(path.stem[len(board.stem) :])
+        if BUDGET_BOARD_PART.fullmatch(path.stem.removeprefix(f"{board.stem}__"))
     ]
-    return [*([board] if board.exists() else []), *siblings]
+    return [board, *siblings]
 
 
 def _budget_boards(board: Path) -> pd.DataFrame:
-    frames = [_board(path) for path in budget_boards(board)]
-    if not frames:
-        return _board(board)  # says, in one line, that the board cannot be read
-    return pd.concat(frames, ignore_index=True)
+    return pd.concat([_board(path) for path in budget_boards(board)], ignore_index=True)
 
 
 _BOARDS: dict[tuple[Path, float], pd.DataFrame] = {}

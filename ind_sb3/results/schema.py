@@ -130,6 +130,21 @@ class LeaderboardError(ValueError):
 # ----------------------------------------------------------------------------------------------
 
 
+#: The part of a board's name that a training budget other than the experiment's adds: the rows of
+#: ``benchmark --episodes 3000`` go to ``<experiment>__ep3000.csv`` (``ts<N>`` for a timesteps budget).
+BUDGET_BOARD_PART: Final[re.Pattern[str]] = re.compile(r"(?:ep|ts)\d+")
+
+
+def budget_board_part(episodes: int | None, timesteps: int | None) -> str:
+    """The board-name part of a training budget (:data:`BUDGET_BOARD_PART`): ``ep<N>`` or ``ts<N>``.
+
+    :param episodes: Budget in shared training episodes, if given.
+    :param timesteps: Budget in timesteps per model, otherwise.
+    :returns: The part.
+    """
+    return f"ep{episodes}" if episodes is not None else f"ts{timesteps}"
+
+
 def format_budget(episodes: int | None = None, timesteps: int | None = None) -> str:
     """The ``train_budget`` cell of a run.
 
