@@ -162,18 +162,46 @@ def load(study: str) -> optuna.Study:
     return optuna.load_study(study_name=study, storage=rdb_url(URL))
 
 
+def running_trials(study: str, worker: subprocess.Popen[str], what: str) -> list[optuna.trial.FrozenTrial]:
+    """Wait (60 s at most, while ``worker`` lives) until ``study`` exists and has a running trial; its running
+    trials."""
+    deadline = time.monotonic() + 60
+    while True:
+        assert time.monotonic() < deadline and worker.poll() is None, what
+        with contextlib.suppress(KeyError):  # the study is not created yet
+            running = load(study).get_trials(states=(TrialState.RUNNING,))
+            if running:
+                return running
+        time.sleep(0.2)
+
+
 def test_two_workers_share_one_study_and_budget(config, study_name, tmp_path):
-    # Two commands started together, as on two machines: the first trial of each (with its warm-up) outlasts
-    # the difference in start-up times, so both commands take part.
-    args = tune_args(config, study_name, tmp_path / "out", "--trials", "4", "--episodes", "4")
-    workers = [spawn([*args, "--sampler-seed", str(seed)]) for seed in (0, 100)]
-    outputs = [worker.communicate(timeout=120)[0] for worker in workers]
+    # Two commands on one study, as on two machines. A trial here lasts about a second, less than a command's
+    # start-up: the first command is paused in its first trial until the second one runs a trial, so that
+    # both take part on any machine. The grace period outlasts the pause (its heartbeats stop meanwhile).
+    args = tune_args(config, study_name, tmp_path / "out", "--trials", "4", "--episodes", "4", "--grace-period", "600")
+    first = spawn([*args, "--sampler-seed", "0"])
+    workers = [first]
+    try:
+        running_trials(study_name, first, "the first command started no trial")
+        first.send_signal(signal.SIGSTOP)
+        workers.append(spawn([*args, "--sampler-seed", "100"]))
+        while len(running_trials(study_name, workers[1], "the second command started no trial")) < 2:
+            time.sleep(0.2)
+    finally:
+        first.send_signal(signal.SIGCONT)
+    outputs = [worker.communicate(timeout=180)[0] for worker in workers]
     assert [worker.returncode for worker in workers] == [0, 0], outputs
     trials = load(study_name).trials
-    assert [t.state for t in trials] == [TrialState.COMPLETE] * 4, outputs  # no trial beyond the budget
-    assert sorted(t.number for t in trials) == [0, 1, 2, 3]
+    counted = [t for t in trials if t.state == TrialState.COMPLETE]
+    assert sorted(t.number for t in counted) == [0, 1, 2, 3], outputs  # the budget, no trial beyond it
+    # A command that starts a trial as the other one uses up the budget fails it uncounted, without training
+    # (Objective._check_budget), and stops.
+    extra = [t for t in trials if t not in counted]
+    assert all(t.state == TrialState.FAIL and t.user_attrs.get("over_budget") for t in extra), outputs
+    assert len(extra) <= len(workers), outputs
     assert sum(t.user_attrs.get("defaults", False) for t in trials) == 1, outputs  # one creator enqueued them
-    assert len({t.user_attrs["worker"] for t in trials}) == 2, outputs  # both commands ran trials
+    assert len({t.user_attrs["worker"] for t in counted}) == 2, outputs  # both commands ran trials
     done = [line for output in outputs for line in output.splitlines() if line.startswith("trial ")]
     assert sorted(int(line.split()[1]) for line in done) == [0, 1, 2, 3]  # each trial reported once
 
@@ -235,13 +263,7 @@ def test_killed_worker_trial_is_failed_by_heartbeat_and_retried(config, study_na
     )
     worker = spawn(args)
     try:
-        deadline = time.monotonic() + 60
-        running: list[optuna.trial.FrozenTrial] = []
-        while not running:
-            assert time.monotonic() < deadline and worker.poll() is None, "no trial started"
-            time.sleep(0.2)
-            with contextlib.suppress(KeyError):  # the worker has not created the study yet
-                running = load(study_name).get_trials(states=(TrialState.RUNNING,))
+        running = running_trials(study_name, worker, "no trial started")
         time.sleep(0.5)  # past the trial's first heartbeat, well before its end (it takes many seconds)
     finally:
         worker.send_signal(signal.SIGKILL)
