@@ -88,6 +88,9 @@ class ExperimentConfig:
     """Keyword arguments of the CNN features extractor (``n_filters``, ``kernel_size``, ``features_dim``)."""
     tag: str = ""
     """Variant label appended to the method's leaderboard name (e.g. ``tuned`` gives ``idqn-tuned``)."""
+    crash_penalty: float = 0.0
+    """Training only: subtracted from a learning agent's reward on the step it crashes (>= 0). Scores, episode
+    records, evaluations and boards keep the env's own reward; only what the models learn from changes."""
 
     @property
     def n_agents(self) -> int:
@@ -95,6 +98,10 @@ class ExperimentConfig:
 
 
 EXPERIMENT_KEYS = (*(f.name for f in dataclasses.fields(ExperimentConfig)), "agents")
+
+#: Keys added to :class:`ExperimentConfig` after boards and run folders were written, with their defaults: a
+#: config hash leaves such a key out while it has its default, so the runs written before it keep their hash.
+HASHED_WHEN_SET: dict[str, Any] = {"crash_penalty": 0.0}
 
 #: The built-in default of ``python -m ind_sb3.run`` with no arguments: three DQN agents in light traffic, where
 #: driving skill (not spawn luck) decides the score, on a budget that finishes in about two minutes on 2 cores.
@@ -205,3 +212,10 @@ def as_int(value: Any, name: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value or value < minimum:
         raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
+
+
+def as_number(value: Any, name: str, minimum: float) -> float:
+    """``value`` as a finite float, or one :class:`ConfigError` line naming ``name`` and the accepted range."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not minimum <= value < float("inf"):
+        raise ConfigError(f"{name} must be a number >= {minimum:g}, got {value!r}")
+    return float(value)

@@ -19,6 +19,7 @@ from ind_sb3.config import (
     ConfigError,
     ExperimentConfig,
     as_int,
+    as_number,
     check_keys,
     closest,
     load_yaml,
@@ -155,6 +156,7 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
         raise ConfigError(f"extractor must be a mapping, got {extractor!r}")
     validate_extractor_kwargs(extractor)
     exp.extractor = dict(extractor)
+    exp.crash_penalty = as_number(data.get("crash_penalty", 0.0), "crash_penalty", 0.0)
     if "agents" in data and data["agents"] != agent_specs(exp):
         raise ConfigError(
             "'agents' is derived from algo, seed, hyperparams and extractor (it records each agent's "

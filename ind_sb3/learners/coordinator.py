@@ -450,6 +450,16 @@ EpisodeCallback = Callable[[list[EpisodeRecord], Progress], None]
 CheckpointCallback = Callable[[Snapshot], None]
 
 
+def training_reward(reward: float, info: Mapping[str, Any], crash_penalty: float) -> float:
+    """The reward a model learns from: the env's, minus ``crash_penalty`` on the step its agent crashed.
+
+    The env's normalised reward barely marks a crash (on highway-v0 the crash step still earns its speed term,
+    and the lost remainder of the episode is all that is lost): a penalty makes crashes late in an episode as
+    costly as early ones. Episode records, scores and boards always use the env's own reward.
+    """
+    return reward - crash_penalty if crash_penalty and info.get("crashed") else reward
+
+
 class Coordinator:
     """Trains one SB3 model per agent on one shared :class:`~ind_sb3.envs.multi_agent.HighwayMultiAgentEnv`.
 
@@ -459,6 +469,8 @@ class Coordinator:
     :param seed: the run seed, used for the shared env's first reset; later resets continue the env's own RNG
     :param algos: algorithm name per agent, for the episode records
     :param callbacks: optional SB3 callback per agent, passed to its ``learn()``
+    :param crash_penalty: subtracted from the reward a model learns from on its agent's crash step (see
+        :func:`training_reward`); episode records keep the env's reward
     """
 
     def __init__(
@@ -468,6 +480,7 @@ class Coordinator:
         seed: int,
         algos: Mapping[str, str] | None = None,
         callbacks: Mapping[str, Any] | None = None,
+        crash_penalty: float = 0.0,
     ) -> None:
         missing = set(env.possible_agents) - set(models)
         if missing:
@@ -477,6 +490,7 @@ class Coordinator:
         self.seed = seed
         self.algos = dict(algos or {a: type(m).__name__.lower() for a, m in self.models.items()})
         self.callbacks = dict(callbacks or {})
+        self.crash_penalty = crash_penalty
 
     def learn(
         self,
@@ -565,7 +579,7 @@ class Coordinator:
                         }
                     replies[agent] = (
                         obs[agent][None],
-                        np.array([reward], dtype=np.float32),
+                        np.array([training_reward(reward, infos[agent], self.crash_penalty)], dtype=np.float32),
                         np.array([done]),
                         [info],
                     )

@@ -282,7 +282,7 @@ def train(
             assert checkpoint_dir is not None
             write_checkpoint(checkpoint_dir, snapshot, run_hash)
 
-        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos)
+        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos, crash_penalty=exp.crash_penalty)
         last = Progress()
         try:
             last = coordinator.learn(

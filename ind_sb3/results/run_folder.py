@@ -35,7 +35,7 @@ from typing import Any
 
 import yaml
 
-from ind_sb3.config import ConfigError
+from ind_sb3.config import HASHED_WHEN_SET, ConfigError
 from ind_sb3.results.metrics import EPISODE_COLUMNS, EVALUATION_COLUMNS, EpisodeRecord
 
 PACKAGES = (
@@ -87,7 +87,11 @@ def git_commit() -> str:
 
 def config_hash(config: Mapping[str, Any]) -> str:
     """A short stable hash of an experiment config (seed excluded), to group runs of the same setup."""
-    data = {k: v for k, v in config.items() if k not in ("seed", "agents", "name")}
+    data = {
+        k: v
+        for k, v in config.items()
+        if k not in ("seed", "agents", "name") and not (k in HASHED_WHEN_SET and v == HASHED_WHEN_SET[k])
+    }
     text = yaml.safe_dump(data, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 

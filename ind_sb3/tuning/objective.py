@@ -154,7 +154,7 @@ def train_and_evaluate(
                 del pending[: len(passed)]
                 evaluate(passed[-1])
 
-        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos)
+        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos, crash_penalty=exp.crash_penalty)
         try:
             coordinator.learn(episodes=exp.episodes, timesteps=exp.timesteps, on_episode=on_episode, progress=progress)
         except (ValueError, RuntimeError, FloatingPointError) as exc:
