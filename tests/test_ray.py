@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -18,19 +17,13 @@ import pytest
 import yaml
 
 from ind_sb3.benchmark import main
-from ind_sb3.distributed.ray_cluster import LocalHead
+from ind_sb3.distributed.ray_cluster import LocalHead, free_port
 
 pytestmark = pytest.mark.ray
 
 RAY = str(Path(sys.executable).parent / "ray")
 METHODS = ("idle", "idqn")
 HEAD_OPTIONS = ("--num-cpus", "2", "--include-dashboard=false", "--disable-usage-stats")
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 @pytest.fixture(scope="module")
@@ -269,7 +262,7 @@ def _kill_the_cells_node_and_finish(
 
 def test_bad_addresses_get_one_line(tiny, tmp_path, capsys, monkeypatch):
     config, _ = tiny
-    closed = _free_port()
+    closed = free_port()
     assert main(_args(config, tmp_path, "bad", "--ray", f"127.0.0.1:{closed}")) == 2
     err = capsys.readouterr().err
     assert "cannot reach the Ray cluster at 127.0.0.1:" in err and err.count("error:") == 1

@@ -137,6 +137,13 @@ def run_on_cluster(
         raise
 
 
+def free_port() -> int:
+    """A TCP port of 127.0.0.1 that nothing listens on now."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
 class LocalHead:
     """A single-machine Ray cluster on loopback with its own token, for tests and benchmarks (a context manager).
 
@@ -162,9 +169,7 @@ class LocalHead:
         token = self._root / "token"
         token.write_text(secrets.token_hex(32))
         token.chmod(0o600)
-        with socket.socket() as sock:
-            sock.bind(("127.0.0.1", 0))
-            port = int(sock.getsockname()[1])
+        port = free_port()
         self._previous_token = os.environ.get("RAY_AUTH_TOKEN_PATH")
         os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
