@@ -163,7 +163,7 @@ def test_committed_boards_still_count_their_cells_as_finished():
     args += ["--algos", "random", "idle", "slower", "idm", "idqn", "ippo", "ps-dqn", "ps-ppo"]
     cells = plan(build_parser().parse_args(args))
     assert len(finished_cells(cells, PROJECT_ROOT / "leaderboards")) == len(cells) == 24
-    tuned = plan(build_parser().parse_args(["--config", str(PROJECT_ROOT / "experiments/tuned/paper_dqn.yaml")]))
+    tuned = plan(build_parser().parse_args(["--config", str(PROJECT_ROOT / "experiments/tuned/paper_dqn_ep300.yaml")]))
     tuned = [c for c in tuned if c.method == "idqn"]
     assert len(finished_cells(tuned, PROJECT_ROOT / "leaderboards")) == 3
 

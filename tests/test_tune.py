@@ -458,21 +458,33 @@ def test_the_issues_tiny_study_leaves_the_committed_export_alone(tmp_path, monke
     argv = shlex.split("--algo dqn --config experiments/paper.yaml --trials 2 --episodes 4 --evals 1 --eval-episodes 2")
     assert tune.main(argv) == 2
     err = capsys.readouterr().err
-    assert "experiments/tuned/paper_dqn.yaml holds trial 12 of study 'paper-dqn', not a trial of this study" in err
+    assert "experiments/tuned/paper_dqn.yaml holds trial 11 of study 'paper-dqn-ep1000', not a trial of this study" in err
     committed = (PROJECT_ROOT / "experiments/tuned/paper_dqn.yaml").read_bytes()
     assert (tmp_path / "experiments/tuned/paper_dqn.yaml").read_bytes() == committed
 
 
-def test_the_committed_export_is_recognised_by_its_own_study(tmp_path):
-    origin = export_origin((PROJECT_ROOT / "experiments/tuned/paper_dqn.yaml").read_text())
-    assert origin == {"study": "paper-dqn", "trial": 12, "value": "14.3562"}  # from the prose header
-    journal = tmp_path / "study.log"  # a copy: opening a journal may write its lock file next to it
-    journal.write_bytes((PROJECT_ROOT / "tuning/results/paper-dqn/study.log").read_bytes())
+def _committed_study(tmp_path: Path, name: str) -> optuna.Study:
+    journal = tmp_path / f"{name}.log"  # a copy: opening a journal may write its lock file next to it
+    journal.write_bytes((PROJECT_ROOT / f"tuning/results/{name}/study.log").read_bytes())
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
-    study = optuna.load_study(study_name="paper-dqn", storage=storage)
+    return optuna.load_study(study_name=name, storage=storage)
+
+
+def test_the_committed_exports_are_recognised_by_their_own_studies(tmp_path):
+    # An export written before the origin line: the prose header names study, trial and value.
+    origin = export_origin((PROJECT_ROOT / "experiments/tuned/paper_dqn_ep300.yaml").read_text())
+    assert origin == {"study": "paper-dqn", "trial": 12, "value": "14.3562"}
+    study = _committed_study(tmp_path, "paper-dqn")
     assert study_holds(study, origin)
     assert not study_holds(study, {**origin, "value": "14.3563"})
     assert not study_holds(study, {**origin, "trial": 11})
+    assert not study_holds(study, {**origin, "started": "2020-01-01T00:00:00"})
+    # The full-budget study on PostgreSQL, read from its committed journal copy.
+    origin = export_origin((PROJECT_ROOT / "experiments/tuned/paper_dqn.yaml").read_text())
+    assert {k: origin[k] for k in ("study", "trial")} == {"study": "paper-dqn-ep1000", "trial": 11}
+    study = _committed_study(tmp_path, "paper-dqn-ep1000")
+    assert study_holds(study, origin)
+    assert not study_holds(study, {**origin, "trial": 12})
     assert not study_holds(study, {**origin, "started": "2020-01-01T00:00:00"})
 
 
