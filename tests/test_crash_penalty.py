@@ -3,6 +3,8 @@ harness records (episode scores, boards) keeps the env's own reward; an unset pe
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -75,3 +77,11 @@ def test_penalty_is_validated_and_only_a_set_penalty_changes_the_config_hash() -
     for bad in (-1, "high", float("nan"), True):
         with pytest.raises(ConfigError, match=r"crash_penalty must be a number >= 0, got"):
             experiment(crash_penalty=bad)
+
+
+def test_the_committed_crash_penalty_experiment_is_the_tuned_one_plus_its_penalty() -> None:
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    shaped = load_experiment(root / "light_traffic_crash_penalty.yaml")
+    tuned = load_experiment(root / "tuned" / "light_traffic_dqn.yaml")
+    assert (shaped.crash_penalty, shaped.tag) == (20.0, "tuned-cp20")
+    assert dataclasses.replace(shaped, crash_penalty=0.0, tag=tuned.tag) == tuned
