@@ -25,7 +25,11 @@ EXTRA_STATE = ("target_lane_index", "target_speed", "speed_index", "timer", "hit
 
 
 def _class_snapshot() -> dict[type, dict[str, Any]]:
-    """The attributes of every class defined in highway-env's modules."""
+    """The attributes of every class defined in highway-env's modules.
+
+    Without ``__slotnames__``: the cache that ``copyreg`` adds to a class the first time one of its instances is
+    pickled or deep-copied (a parameter-sharing run pickles its env's vehicles), which is no change of behaviour.
+    """
     classes = {
         obj
         for name, module in list(sys.modules.items())
@@ -33,7 +37,7 @@ def _class_snapshot() -> dict[type, dict[str, Any]]:
         for obj in vars(module).values()
         if inspect.isclass(obj) and obj.__module__.startswith("highway_env")
     }
-    return {cls: dict(vars(cls)) for cls in classes}
+    return {cls: {k: v for k, v in vars(cls).items() if k != "__slotnames__"} for cls in classes}
 
 
 #: Taken when pytest imports this module, before any test of the session installs anything.
