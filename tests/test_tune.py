@@ -458,7 +458,8 @@ def test_the_issues_tiny_study_leaves_the_committed_export_alone(tmp_path, monke
     argv = shlex.split("--algo dqn --config experiments/paper.yaml --trials 2 --episodes 4 --evals 1 --eval-episodes 2")
     assert tune.main(argv) == 2
     err = capsys.readouterr().err
-    assert "experiments/tuned/paper_dqn.yaml holds trial 11 of study 'paper-dqn-ep1000', not a trial of this study" in err
+    holds = "experiments/tuned/paper_dqn.yaml holds trial 11 of study 'paper-dqn-ep1000', not a trial of this study"
+    assert holds in err
     committed = (PROJECT_ROOT / "experiments/tuned/paper_dqn.yaml").read_bytes()
     assert (tmp_path / "experiments/tuned/paper_dqn.yaml").read_bytes() == committed
 
