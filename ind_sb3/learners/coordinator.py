@@ -454,8 +454,8 @@ def training_reward(reward: float, info: Mapping[str, Any], crash_penalty: float
     """The reward a model learns from: the env's, minus ``crash_penalty`` on the step its agent crashed.
 
     The env's normalised reward barely marks a crash (on highway-v0 the crash step still earns its speed term,
-    and the lost remainder of the episode is all that is lost): a penalty makes crashes late in an episode as
-    costly as early ones. Episode records, scores and boards always use the env's own reward.
+    and the lost remainder of the episode is all that is lost): a penalty gives every crash a cost of its own,
+    late in an episode too. Episode records, scores and boards always use the env's own reward.
     """
     return reward - crash_penalty if crash_penalty and info.get("crashed") else reward
 
