@@ -22,7 +22,7 @@ from collections.abc import Sequence
 
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError
-from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, summary_markdown
+from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, crash_breakdown, crash_markdown, summary_markdown
 from ind_sb3.evaluation.policies import BASELINES, check_baseline
 from ind_sb3.evaluation.runs import (
     check_new_evaluation,
@@ -97,6 +97,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(summary_markdown(summary))
+    print("\ncrashes by partner and side (README: Semantics, precisely):")
+    print(crash_markdown(crash_breakdown(result.frame())))
     print(f"\n{len(result.records)} agent-episodes, {result.env_steps} env steps in {result.wall_time_s:.1f} s")
     print(f"wrote: {out / 'eval.csv'}, {out / 'eval_summary.yaml'}" + (f", {out / 'eval.mp4'}" if args.video else ""))
     return 0

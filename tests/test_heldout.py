@@ -103,6 +103,7 @@ def test_the_last_point_is_the_saved_models_and_every_row_is_unique(tmp_path: Pa
     assert not curve.duplicated(["train_episodes", "episode", "agent"]).any()
     assert sorted(curve["train_episodes"].unique()) == list(range(result.progress.episodes + 1))
     last = curve[curve["train_episodes"] == result.progress.episodes].drop(columns="train_episodes")
+    last = last.fillna({"crash_with": "", "crash_side": ""})  # an empty cell reads back as NaN
     final = pd.DataFrame(_final_models_on_the_curve_scenes(folder.path, 2))
     pd.testing.assert_frame_equal(last.reset_index(drop=True), final, check_dtype=False)
 
@@ -143,7 +144,7 @@ def test_a_resumed_run_writes_the_uninterrupted_runs_evaluations(tmp_path: Path,
 def test_a_run_resumed_without_a_checkpoint_keeps_its_untrained_point(tmp_path: Path) -> None:
     folder = RunFolder(tmp_path, "run")
     (folder.path / "evaluations.csv").write_text(  # a folder from before the success column: its own format
-        ",".join(c for c in EVALUATION_COLUMNS if c != "success")
+        ",".join(EVALUATION_COLUMNS[: EVALUATION_COLUMNS.index("success")])
         + "\n0,0,agent_0,dqn,1.5,3,False,False,True,20.0,60.0,0.5,1\n"
         "2,0,agent_0,dqn,2.5,3,False,False,True,20.0,60.0,0.5,1\n2,1,agent_0,dq"  # a torn last line
     )

@@ -51,7 +51,7 @@ def test_success_rate_is_a_metric_of_the_summaries() -> None:
 
 def test_a_run_folder_from_before_the_success_column_resumes_in_its_own_format(tmp_path: Path) -> None:
     folder = RunFolder.create(tmp_path / "run")
-    old_columns = [c for c in EPISODE_COLUMNS if c != "success"]
+    old_columns = list(EPISODE_COLUMNS[: EPISODE_COLUMNS.index("success")])
     rows = [
         "0,agent_0,dqn,1.5,3,True,False,False,20.0,60.0,0.5,",
         "1,agent_0,dqn,2.5,4,False,False,True,21.0,80.0,0.25,",

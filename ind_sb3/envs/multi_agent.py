@@ -105,6 +105,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
             self._observer = KinematicsObserver(self.core, dict(config["observation"]))
         self._distance = np.zeros(n_agents)
         self._steps = 0
+        self._crashes: list[tuple[str, str]] = [NO_CRASH] * n_agents
 
     # PettingZoo requires these to return the same object every call.
     def observation_space(self, agent: AgentID) -> spaces.Space:
@@ -128,6 +129,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._distance[:] = 0.0
         self._steps = 0
+        self._crashes = [NO_CRASH] * len(self.possible_agents)
         obs = {a: observations[i] for i, a in enumerate(self.agents)}
         infos = {a: self._agent_info(i) for i, a in enumerate(self.agents)}
         return obs, infos
@@ -172,6 +174,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
             for a in self.possible_agents
         )
         before = np.array([v.position for v in core.controlled_vehicles], dtype=float)
+        crashed_before = [bool(v.crashed) for v in core.controlled_vehicles]
         # AbstractEnv.step without its own observation/reward/info, which would be computed for vehicle 0 only
         # (and the stock observation alone is half the cost of a step).
         core.time += 1 / core.config["policy_frequency"]
@@ -179,6 +182,9 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._steps += 1
         after = np.array([v.position for v in core.controlled_vehicles], dtype=float)
         self._distance += np.linalg.norm(after - before, axis=1)
+        for i, vehicle in enumerate(core.controlled_vehicles):
+            if vehicle.crashed and not crashed_before[i]:
+                self._crashes[i] = crash_partner(core, vehicle)
 
         observations = self._observe()
         scenario = self.scenario
@@ -215,6 +221,8 @@ class HighwayMultiAgentEnv(ParallelEnv):
             # A crash in the first step of an episode is a spawn collision: at density 5 vehicles start about one
             # car length apart, and no policy can avoid some of these.
             "spawn_crash": crashed and self._steps == 1,
+            "crash_with": self._crashes[index][0],
+            "crash_side": self._crashes[index][1],
             "distance": float(self._distance[index]),
             "lane": int(vehicle.lane_index[2]),
             "right_lane": int(vehicle.lane_index[2]) == len(lanes) - 1,
@@ -247,6 +255,46 @@ class HighwayMultiAgentEnv(ParallelEnv):
 
     def state(self) -> np.ndarray:
         return np.stack(self._observe())
+
+
+NO_CRASH: tuple[str, str] = ("", "")
+"""``crash_with`` and ``crash_side`` of an agent that has not crashed."""
+
+
+def crash_partner(core: Any, vehicle: Any) -> tuple[str, str]:
+    """What ``vehicle`` crashed into in the step just simulated, and where it was: ``(crash_with, crash_side)``.
+
+    highway-env marks both parties of a collision ``crashed`` without saying who hit whom, so the partner is the
+    nearest other crashed vehicle or object at the end of the step (a wreck from an earlier crash counts).
+    ``crash_with`` is ``"agent"`` (another controlled vehicle), ``"traffic"`` (a vehicle of the traffic) or
+    ``"object"`` (an obstacle or other road object). ``crash_side`` is where the partner was in ``vehicle``'s frame:
+    ``"ahead"`` (it drove into the partner's back), ``"behind"`` (the partner drove into it) or ``"beside"`` (a
+    side collision, typically a lane change), whichever axis the offset is larger along, each measured in the
+    vehicles' mean length (along the heading) or width (across it).
+    """
+    from highway_env.vehicle.kinematics import Vehicle
+
+    road = core.road
+    others = [o for o in [*road.vehicles, *road.objects] if o is not vehicle and getattr(o, "crashed", False)]
+    if not others:
+        return ("unknown", "unknown")  # highway-env's collisions mark both parties: not seen
+    offsets = [np.asarray(o.position, dtype=float) - np.asarray(vehicle.position, dtype=float) for o in others]
+    nearest = int(np.argmin([np.hypot(*d) for d in offsets]))
+    partner, offset = others[nearest], offsets[nearest]
+    if any(partner is v for v in core.controlled_vehicles):
+        kind = "agent"
+    elif isinstance(partner, Vehicle):
+        kind = "traffic"
+    else:
+        kind = "object"
+    heading = np.array([np.cos(vehicle.heading), np.sin(vehicle.heading)])
+    along = float(offset @ heading)
+    across = float(offset[0] * -heading[1] + offset[1] * heading[0])
+    length = (vehicle.LENGTH + partner.LENGTH) / 2
+    width = (vehicle.WIDTH + partner.WIDTH) / 2
+    if abs(along) / length < abs(across) / width:
+        return (kind, "beside")
+    return (kind, "ahead" if along > 0 else "behind")
 
 
 def _no_observation() -> None:

@@ -125,6 +125,37 @@ def summarize_episodes(records: pd.DataFrame) -> dict[str, dict[str, Any]]:
     return summary
 
 
+def crash_breakdown(records: pd.DataFrame) -> dict[str, dict[str, int]]:
+    """Crashes by partner and side, per agent: ``{"agent ahead": {"agent_0": 3, ...}, ...}``, spawn crashes apart.
+
+    The keys are ``"<crash_with> <crash_side>"`` (:class:`~ind_sb3.results.metrics.EpisodeRecord`) in
+    descending count, every agent listed (0 where it had none); ``"spawn"`` counts the crashes in an episode's first
+    step, which no policy chose. Records of files written before the fields existed have no partner: ``"unknown"``.
+    """
+    if records.empty or not records["crashed"].astype(bool).any():
+        return {}
+    agents = sorted(records["agent"].unique())
+    crashed = records[records["crashed"].astype(bool)]
+    spawn = crashed["spawn_crash"].astype(bool)
+    with_ = crashed.get("crash_with", pd.Series("", index=crashed.index)).fillna("").astype(str)
+    side = crashed.get("crash_side", pd.Series("", index=crashed.index)).fillna("").astype(str)
+    kind = (with_ + " " + side).str.strip().replace("", "unknown").where(~spawn, "spawn")
+    counts = pd.crosstab(kind, crashed["agent"]).reindex(columns=agents, fill_value=0)
+    order = counts.sum(axis=1).sort_values(ascending=False, kind="stable").index
+    return {str(k): {a: int(counts.at[k, a]) for a in agents} for k in order}
+
+
+def crash_markdown(breakdown: Mapping[str, Mapping[str, int]]) -> str:
+    """:func:`crash_breakdown` as a table: one row per kind of crash, one column per agent, then the total."""
+    if not breakdown:
+        return "no crash"
+    agents = list(next(iter(breakdown.values())))
+    lines = ["| crash | " + " | ".join(agents) + " | all |", "|" + "---|" * (len(agents) + 2)]
+    for kind, counts in breakdown.items():
+        lines.append(f"| {kind} | " + " | ".join(str(counts[a]) for a in agents) + f" | {sum(counts.values())} |")
+    return "\n".join(lines)
+
+
 def summary_markdown(summary: Mapping[str, Mapping[str, Any]]) -> str:
     header = "| agent | algo | " + " | ".join(METRICS) + " |"
     lines = [header, "|" + "---|" * (len(METRICS) + 2)]

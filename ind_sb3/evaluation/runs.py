@@ -19,6 +19,7 @@ from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.evaluation.loop import (
     DEFAULT_EVAL_EPISODES,
     EvalResult,
+    crash_breakdown,
     evaluate_policy,
     evaluation_seeds,
     summarize_episodes,
@@ -102,9 +103,8 @@ def write_evaluation(out_dir: Path, result: EvalResult, summary: Mapping[str, An
     result.out_dir = out_dir
     rows = pd.DataFrame([record_row(r) for r in result.records])
     atomic_write_text(out_dir / "eval.csv", rows.to_csv(index=False))
-    atomic_write_text(
-        out_dir / "eval_summary.yaml", yaml.safe_dump({**meta, "summary": dict(summary)}, sort_keys=False)
-    )
+    document = {**meta, "summary": dict(summary), "crashes": crash_breakdown(rows)}
+    atomic_write_text(out_dir / "eval_summary.yaml", yaml.safe_dump(document, sort_keys=False))
 
 
 def evaluate_run_dir(

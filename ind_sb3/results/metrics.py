@@ -80,6 +80,12 @@ class EpisodeRecord:
     success: bool = False
     """The scenario's success (``info["success"]`` on the agent's last step), e.g. on highway uncrashed at the
     time limit. Last, with a default, so that the files of run folders written before it still read back."""
+    crash_with: str = ""
+    """What the agent crashed into: ``agent`` (another controlled vehicle), ``traffic`` or ``object``; empty
+    without a crash (:func:`ind_sb3.envs.multi_agent.crash_partner`). Defaults as ``success``'s."""
+    crash_side: str = ""
+    """Where the crash partner was: ``ahead`` (the agent drove into its back), ``behind`` (it drove into the
+    agent) or ``beside``; empty without a crash."""
 
     @property
     def avg_reward(self) -> float:
@@ -151,6 +157,8 @@ class EpisodeTracker:
                     right_lane_share=self._right[agent] / length,
                     seed=self.seed,
                     success=bool(info.get("success", False)),
+                    crash_with=str(info.get("crash_with", "")),
+                    crash_side=str(info.get("crash_side", "")),
                 )
                 self._done[agent] = record
                 finished.append(record)
