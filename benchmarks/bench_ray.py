@@ -1,5 +1,5 @@
 """Benchmark matrix on a local Ray cluster: 2 cells at a time over 1 beside the local pool's 2 workers over 1, and
-Ray's per-cell overhead, and this machine's own ceiling, measured side by side in one run.
+Ray's per-cell overhead, measured side by side in one run.
 
 Scaling: the same IDQN cells (short paper-setup budget, one seed per cell) through ``python -m ind_sb3.benchmark``
 with the local pool (1 and 2 workers) and with ``--ray`` on a local 2-CPU head, cells reserving 2 CPUs (one at a
@@ -7,9 +7,7 @@ time) and 1 CPU (two at a time); every run has its own empty leaderboard, and al
 (placement changes nothing). Overhead: cells that
 cost almost nothing (the ``idle`` baseline, one evaluation episode each) on one local worker vs one Ray CPU; the
 difference per cell is what Ray adds (task submission, pickling the cell and its returned run folder, the
-driver writing it). Ceiling: a fixed CPU-bound loop run twice by 1 process and by 2 processes at once, before
-and after the matrix. No backend can scale past it: on a virtual machine whose 2 CPUs share a physical core,
-or whose host is busy, it is well below 2. Needs ``pip install -e ".[ray]"``.
+driver writing it). Needs ``pip install -e ".[ray]"``.
 
 Usage: ``python -m benchmarks.bench_ray [--cells 4] [--episodes 15] [--quick]``
 """
@@ -17,11 +15,8 @@ Usage: ``python -m benchmarks.bench_ray [--cells 4] [--episodes 15] [--quick]``
 from __future__ import annotations
 
 import argparse
-import multiprocessing
-import os
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import pandas as pd
@@ -46,32 +41,6 @@ def run(
     return wall, pd.read_csv(out / "board.csv").sort_values("seed").reset_index(drop=True)
 
 
-def _spin(n: int) -> int:
-    """A fixed CPU-bound loop (pure Python, as most of a cell's time is)."""
-    total = 0
-    for i in range(n):
-        total += i * i % 7
-    return total
-
-
-def _started() -> int:
-    time.sleep(1.0)  # long enough that the next submission needs another process
-    return os.getpid()
-
-
-def machine_ceiling(n: int = 20_000_000) -> float:
-    """Wall time of two loops in 1 process over that of the same two in 2 processes at once."""
-    walls = []
-    for workers in (1, 2):
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            # Every process is up (spawned, its imports done) before the clock starts.
-            assert len({f.result() for f in [pool.submit(_started) for _ in range(workers)]}) == workers
-            start = time.perf_counter()
-            list(pool.map(_spin, [n, n]))
-            walls.append(time.perf_counter() - start)
-    return walls[0] / walls[1]
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cells", type=int, default=4, help="IDQN cells (seeds) in the scaling matrix")
@@ -81,7 +50,6 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.quick:
         args.cells, args.episodes, args.trivial_cells = 2, 5, 4
-    ceiling_before = machine_ceiling()
     matrix = {"episodes": args.episodes, "eval_episodes": 5}
     trivial = {"eval_episodes": 1}
     with tempfile.TemporaryDirectory() as tmp:
@@ -104,7 +72,6 @@ def main(argv: list[str] | None = None) -> None:
                 walls[label], boards[label] = run(root, label, config, "idqn", args.cells, *backend, **matrix)
             backend = ("--ray", head.address, "--cpus-per-cell", "2")
             overhead_ray, _ = run(root, "free-ray", config, "idle", args.trivial_cells, *backend, **trivial)
-    ceiling_after = machine_ceiling()
     scores = [board["score"].tolist() for board in boards.values()]
     same = all(s == scores[0] for s in scores)
     print(f"benchmark matrix: {args.cells} IDQN cells of {args.episodes} paper-setup episodes (+5 eval episodes)")
@@ -113,13 +80,6 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  local pool, 2 workers / 1 worker: {walls['pool1'] / walls['pool2']:.2f}x (ideal 2.00x on 2 cores)")
     print(f"  Ray, 2 cells at a time / 1     : {walls['ray1'] / walls['ray2']:.2f}x (ideal 2.00x on 2 cores)")
     print(f"  Ray 2 CPUs over local pool 2 workers (wall): {walls['pool2'] / walls['ray2']:.2f}x")
-    print(
-        f"  this machine's ceiling (a CPU-bound loop, 2 processes / 1): {ceiling_before:.2f}x before, "
-        f"{ceiling_after:.2f}x after"
-    )
-    ceiling = min(ceiling_before, ceiling_after)
-    for name, one, two in (("local pool", "pool1", "pool2"), ("Ray", "ray1", "ray2")):
-        print(f"  {name} scaling over the lower ceiling: {walls[one] / walls[two] / ceiling:.2f}")
     print(f"  same leaderboard scores on all four: {'yes' if same else 'NO'}")
     per_cell = (overhead_ray - overhead_local) / args.trivial_cells
     print(
