@@ -438,3 +438,25 @@ def test_option_grid_is_covered() -> None:
         for value in values:
             assert any(combo[name] == value for combo in COMBOS), (name, value)
     assert len({_combo_id(c) for c in COMBOS}) > 20
+
+
+def test_the_committed_fine_observation_experiment_is_the_tuned_one_with_a_finer_range() -> None:
+    import dataclasses
+    from pathlib import Path
+
+    from ind_sb3.experiment import load_experiment
+
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    fine = load_experiment(root / "light_traffic_fine_obs.yaml")
+    tuned = load_experiment(root / "tuned" / "light_traffic_dqn.yaml")
+    assert fine.env["observation"]["features_range"] == {
+        "x": [-100, 100],
+        "y": [-16, 16],
+        "vx": [-40, 40],
+        "vy": [-40, 40],
+    }
+    assert fine.tag == "tuned-fine-obs"
+    observation = {k: v for k, v in fine.env["observation"].items() if k != "features_range"}
+    env = {**fine.env, "observation": observation}
+    assert dataclasses.replace(fine, env=env, tag=tuned.tag) == tuned
+    assert fine.env["lanes_count"] == 4  # y keeps the default range's half-width on this road: 4 lanes of 4 m
