@@ -1,6 +1,6 @@
 # Light traffic, idqn with the tuned hyperparameters of experiments/tuned/light_traffic_dqn.yaml (study
-# 'light_traffic-dqn', trial 13) and a finer Kinematics normalisation: x over +-100 m and vx over +-40 m/s instead
-# of highway-env's default +-200 m and +-80 m/s (y and vy as the default's on 4 lanes; the agent's own speed, in
+# 'light_traffic-dqn', trial 13) and a finer Kinematics normalisation: x over +-100 m, vx and vy over +-40 m/s
+# instead of highway-env's default +-200 m and +-80 m/s (y as the default's on 4 lanes; the agent's own speed, in
 # its first row, is still below the clip). A car 10 m ahead closing at 8 m/s is 0.1 and -0.2 instead of 0.05 and
 # -0.1. On one training run (seed 100, not a board seed) evaluated on the tuning scenes (evaluation seed 999, 100
 # episodes) it gave 33.2 with a crash rate of 0.207, the tuned set alone 32.1 and 0.263 (README: Light traffic,
