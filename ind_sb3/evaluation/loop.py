@@ -132,10 +132,10 @@ def crash_breakdown(records: pd.DataFrame) -> dict[str, dict[str, int]]:
     descending count, every agent listed (0 where it had none); ``"spawn"`` counts the crashes in an episode's first
     step, which no policy chose. Records of files written before the fields existed have no partner: ``"unknown"``.
     """
-    if records.empty or not records["crashed"].astype(bool).any():
+    crashed = records[records["crashed"].astype(bool)] if not records.empty else records
+    if crashed.empty:
         return {}
     agents = sorted(records["agent"].unique())
-    crashed = records[records["crashed"].astype(bool)]
     spawn = crashed["spawn_crash"].astype(bool)
     with_ = crashed.get("crash_with", pd.Series("", index=crashed.index)).fillna("").astype(str)
     side = crashed.get("crash_side", pd.Series("", index=crashed.index)).fillna("").astype(str)

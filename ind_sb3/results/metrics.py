@@ -82,7 +82,8 @@ class EpisodeRecord:
     time limit. Last, with a default, so that the files of run folders written before it still read back."""
     crash_with: str = ""
     """What the agent crashed into: ``agent`` (another controlled vehicle), ``traffic`` or ``object``; empty
-    without a crash (:func:`ind_sb3.envs.multi_agent.crash_partner`). Defaults as ``success``'s."""
+    without a crash (:func:`ind_sb3.envs.multi_agent.crash_partner`). After ``success``, with a default, for the
+    same reason."""
     crash_side: str = ""
     """Where the crash partner was: ``ahead`` (the agent drove into its back), ``behind`` (it drove into the
     agent) or ``beside``; empty without a crash."""
