@@ -21,17 +21,18 @@ import sys
 from collections.abc import Sequence
 
 from ind_sb3.cli import ArgumentParser
-from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError
+from ind_sb3.config import ConfigError
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, crash_breakdown, crash_markdown, summary_markdown
-from ind_sb3.evaluation.policies import BASELINES, check_baseline
+from ind_sb3.evaluation.policies import BASELINES
 from ind_sb3.evaluation.runs import (
+    baseline_experiment,
+    baseline_folder,
     check_new_evaluation,
     evaluate_baseline,
     evaluate_run_dir,
     evaluation_dir,
     write_evaluation,
 )
-from ind_sb3.experiment import load_experiment
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -71,11 +72,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if (args.run_dir is None) == (args.baseline is None):
             raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
         if args.baseline is not None:
-            # Without --config: the same experiment as python -m ind_sb3.run without --config.
-            exp = load_experiment(args.config) if args.config else load_experiment(base=DEFAULT_EXPERIMENT)
-            check_baseline(args.baseline, exp.env_id)
+            exp = baseline_experiment(args.config, args.baseline)
             seed = exp.seed if args.seed is None else args.seed
-            out = evaluation_dir(args.out or f"runs/{exp.name}__{args.baseline}__eval", seed, args.episodes)
+            out = evaluation_dir(baseline_folder(exp, args.baseline, args.out), seed, args.episodes)
             check_new_evaluation(out, args.force)
             result, summary = evaluate_baseline(
                 args.baseline,

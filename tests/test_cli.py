@@ -13,7 +13,7 @@ import pytest
 import torch
 import yaml
 
-from ind_sb3 import benchmark, evaluate, leaderboard, run, tune
+from ind_sb3 import benchmark, evaluate, leaderboard, replay, run, tune
 from ind_sb3.cli import ArgumentParser, plain_text
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError
 from ind_sb3.evaluation.runs import evaluation_dir
@@ -25,6 +25,7 @@ MAINS: dict[str, Callable[[list[str]], int]] = {
     "evaluate": evaluate.main,
     "benchmark": benchmark.main,
     "leaderboard": leaderboard.main,
+    "replay": replay.main,
     "tune": tune.main,
 }
 
@@ -112,13 +113,14 @@ def _argv(command: str, config: Path, tmp_path: Path) -> list[str]:
     return {
         "run": ["--config", str(config), "--out", out, "--no-progress"],
         "evaluate": ["--baseline", "idle", "--config", str(config), "--out", out],
+        "replay": ["--baseline", "idle", "--config", str(config), "--out", out],
         "benchmark": ["--config", str(config), "--algos", "idle", "--out", out, "--leaderboards", out],
         "tune": ["--algo", "dqn", "--config", str(config), "--storage", f"{out}/s.log", "--out", out],
     }[command]
 
 
 @pytest.mark.parametrize("kind", ["binary", "nul", "list", "directory", "missing"])
-@pytest.mark.parametrize("command", ["run", "evaluate", "benchmark", "tune"])
+@pytest.mark.parametrize("command", ["run", "evaluate", "replay", "benchmark", "tune"])
 def test_bad_config_file_is_one_line_for_every_command(command, kind, tmp_path, capsys):
     config, message = _config_file(tmp_path, kind)
     assert MAINS[command](_argv(command, config, tmp_path)) == 2

@@ -272,8 +272,6 @@ def crash_partner(core: Any, vehicle: Any) -> tuple[str, str]:
     side collision, typically a lane change), whichever axis the offset is larger along, each measured in the
     vehicles' mean length (along the heading) or width (across it).
     """
-    from highway_env.vehicle.kinematics import Vehicle
-
     road = core.road
     others = [o for o in [*road.vehicles, *road.objects] if o is not vehicle and getattr(o, "crashed", False)]
     if not others:
@@ -281,12 +279,7 @@ def crash_partner(core: Any, vehicle: Any) -> tuple[str, str]:
     offsets = [np.asarray(o.position, dtype=float) - np.asarray(vehicle.position, dtype=float) for o in others]
     nearest = int(np.argmin([np.hypot(*d) for d in offsets]))
     partner, offset = others[nearest], offsets[nearest]
-    if any(partner is v for v in core.controlled_vehicles):
-        kind = "agent"
-    elif isinstance(partner, Vehicle):
-        kind = "traffic"
-    else:
-        kind = "object"
+    kind = road_object_kind(core, partner)
     heading = np.array([np.cos(vehicle.heading), np.sin(vehicle.heading)])
     along = float(offset @ heading)
     across = float(offset[0] * -heading[1] + offset[1] * heading[0])
@@ -295,6 +288,15 @@ def crash_partner(core: Any, vehicle: Any) -> tuple[str, str]:
     if abs(along) / length < abs(across) / width:
         return (kind, "beside")
     return (kind, "ahead" if along > 0 else "behind")
+
+
+def road_object_kind(core: Any, obj: Any) -> str:
+    """``"agent"`` (a controlled vehicle), ``"traffic"`` (any other vehicle) or ``"object"`` (an obstacle...)."""
+    from highway_env.vehicle.kinematics import Vehicle
+
+    if any(obj is v for v in core.controlled_vehicles):
+        return "agent"
+    return "traffic" if isinstance(obj, Vehicle) else "object"
 
 
 def _no_observation() -> None:

@@ -13,7 +13,7 @@ import dataclasses
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import pandas as pd
 
@@ -52,6 +52,24 @@ class EvalResult:
         return pd.DataFrame([dataclasses.asdict(r) for r in self.records])
 
 
+class StepObserver(Protocol):
+    """Watches an evaluation step by step (:func:`evaluate_policy`'s ``observer``; a replay's trace is one)."""
+
+    def episode_start(self, env: HighwayMultiAgentEnv, episode: int, seed: int) -> None:
+        """After the env's reset and the policy's: shared episode ``episode`` starts with env seed ``seed``."""
+
+    def before_step(self, env: HighwayMultiAgentEnv, actions: Mapping[str, Any]) -> None:
+        """The policy chose ``actions`` (one per driving agent); the env has not stepped yet."""
+
+    def after_step(
+        self,
+        env: HighwayMultiAgentEnv,
+        rewards: Mapping[str, float],
+        infos: Mapping[str, Mapping[str, Any]],
+    ) -> None:
+        """The env stepped: each agent's reward and info of the step."""
+
+
 def evaluate_policy(
     policy: Policy,
     env: HighwayMultiAgentEnv,
@@ -59,8 +77,14 @@ def evaluate_policy(
     algos: Mapping[str, str] | None = None,
     video_path: str | Path | None = None,
     progress: Callable[[int], None] | None = None,
+    *,
+    first_episode: int = 0,
+    observer: StepObserver | None = None,
 ) -> EvalResult:
     """Run one episode per seed with ``policy`` and record every agent's episode.
+
+    Calls over consecutive slices of one seed list with the same policy object (``first_episode`` the slice's
+    start) give the records of one call over the whole list.
 
     :param policy: the policy of every agent
     :param env: the env (built with ``render_mode="rgb_array"`` when a video is wanted)
@@ -68,9 +92,11 @@ def evaluate_policy(
     :param algos: agent -> name for the records (default: the policy's name)
     :param video_path: MP4 of the first episode, every controlled vehicle in its own panel
     :param progress: called with the number of finished episodes
+    :param first_episode: the ``episode`` index of the first seed's records
+    :param observer: told of every reset and step
     """
     algos = dict(algos or dict.fromkeys(env.possible_agents, policy.name))
-    tracker = EpisodeTracker(env.possible_agents, algos)
+    tracker = EpisodeTracker(env.possible_agents, algos, first_episode=first_episode)
     records: list[EpisodeRecord] = []
     recorder = None
     steps = 0
@@ -79,6 +105,8 @@ def evaluate_policy(
         obs, _ = env.reset(seed=int(seed))
         tracker.reset(seed=int(seed))
         policy.reset(env)
+        if observer is not None:
+            observer.episode_start(env, tracker.episode, int(seed))
         if video_path is not None and n == 0:
             recorder = _FrameRecorder(env)
             env.render()
@@ -86,9 +114,13 @@ def evaluate_policy(
             recorder._capture_frame()
         while env.agents:
             actions = policy.act(env, obs)
+            if observer is not None:
+                observer.before_step(env, actions)
             obs, rewards, terminations, truncations, infos = env.step(actions)
             steps += 1
             tracker.step(rewards, terminations, truncations, infos)
+            if observer is not None:
+                observer.after_step(env, rewards, infos)
             if recorder is not None:
                 recorder._capture_frame()
         records.extend(tracker.records)

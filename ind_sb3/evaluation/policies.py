@@ -92,6 +92,8 @@ class IDMPolicy:
     """
 
     name = "idm"
+    drives_itself = True
+    """The actions it returns are ignored (a replay's trace records ``idm`` as every action)."""
 
     def reset(self, env: HighwayMultiAgentEnv) -> None:
         env.replace_controlled_vehicles()  # the scenario's rule-based driver

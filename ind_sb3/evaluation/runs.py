@@ -14,7 +14,7 @@ from typing import Any
 import pandas as pd
 import yaml
 
-from ind_sb3.config import ConfigError, ExperimentConfig
+from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.evaluation.loop import (
     DEFAULT_EVAL_EPISODES,
@@ -25,7 +25,7 @@ from ind_sb3.evaluation.loop import (
     summarize_episodes,
 )
 from ind_sb3.evaluation.policies import BASELINES, ModelPolicy, Policy, check_baseline
-from ind_sb3.experiment import build_experiment
+from ind_sb3.experiment import build_experiment, load_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS, learner_method
 from ind_sb3.results.run_folder import atomic_write_text, record_row
 
@@ -66,6 +66,21 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
             raise ConfigError(f"cannot load {str(path)!r} with SB3 {algo.upper()}: {exc}") from None
     name = ALGORITHMS[exp.algo[0]].shared_method if shared else learner_method(exp.algo)
     return exp, ModelPolicy(models, name)
+
+
+def baseline_experiment(config: str | None, name: str) -> ExperimentConfig:
+    """The experiment baseline ``name`` drives: ``config``'s, else the built-in default (``run`` without --config).
+
+    :raises ConfigError: for an unreadable config, or a baseline unknown or not applying to its scenario
+    """
+    exp = load_experiment(config) if config else load_experiment(base=DEFAULT_EXPERIMENT)
+    check_baseline(name, exp.env_id)
+    return exp
+
+
+def baseline_folder(exp: ExperimentConfig, name: str, out: str | Path | None = None) -> Path:
+    """The folder of a baseline's evaluations and replays: ``out``, else ``runs/<experiment>__<baseline>__eval``."""
+    return Path(out or f"runs/{exp.name}__{name}__eval")
 
 
 class EvaluationExistsError(ConfigError):

@@ -1,0 +1,191 @@
+"""Replay one evaluation episode step by step: each agent's surroundings, its actions, and how it ended.
+
+``python -m ind_sb3.replay RUN_DIR --seed S`` replays the first episode of evaluation seed ``S`` in which an agent
+crashed (``--crash K``: the K-th; ``--agent agent_0``: crashes of that agent; ``--episode E``: episode E whatever
+happened), exactly as ``python -m ind_sb3.evaluate RUN_DIR --seed S`` played it: the same scenes in the same order,
+so ``E`` is ``eval.csv``'s ``episode``. ``--baseline NAME --config YAML`` replays a baseline on the same scenes (what
+IDM/MOBIL did where a learner crashed). Spawn crashes (in an episode's first step) are not searched for: no policy
+chose them.
+
+It prints who crashed into what, and the last ``--last`` decisions of the agents that crashed (of every agent with
+``--episode``): lane, speed, target speed, the gap to what is ahead in the lane, how fast it shrinks, the time to
+collision, the action, the reward. Every decision of every agent goes to ``trace.csv`` (columns:
+:data:`ind_sb3.evaluation.replay.TRACE_COLUMNS`), and with ``--video`` the episode to ``replay.mp4``, both in
+``<folder>/replay/seed<s>__episode<e>/`` (the folder is the run folder, or a baseline's ``--out``); replaying the
+same episode again is refused unless ``--force`` is given.
+
+Examples::
+
+    python -m ind_sb3.replay runs/light_traffic__dqn__s0__20261220-101500 --seed 999 --video
+    python -m ind_sb3.replay RUN_DIR --seed 999 --crash 3 --agent agent_0 --last 0
+    python -m ind_sb3.replay --baseline idm --config experiments/light_traffic.yaml --seed 999 --episode 17
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from ind_sb3.cli import ArgumentParser
+from ind_sb3.config import ConfigError
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES
+from ind_sb3.evaluation.policies import BASELINES, ModelPolicy, Policy
+from ind_sb3.evaluation.replay import Replay, film_replay, replay_evaluation
+from ind_sb3.evaluation.runs import baseline_experiment, baseline_folder, load_run
+from ind_sb3.results.run_folder import atomic_write_text
+
+SHOWN = {
+    "step": "step",
+    "time_s": "t [s]",
+    "action": "action",
+    "lane": "lane",
+    "speed": "speed",
+    "target_speed": "target",
+    "front": "ahead",
+    "front_gap": "gap [m]",
+    "front_closing": "closing [m/s]",
+    "front_ttc": "TTC [s]",
+    "reward": "reward",
+    "crash": "crash",
+}
+
+
+def replay_markdown(trace: pd.DataFrame, last: int) -> str:
+    """One agent's trace rows (the last ``last``; 0: all) as a table of the :data:`SHOWN` columns."""
+    rows = trace if last == 0 else trace.tail(last)
+    lines = ["| " + " | ".join(SHOWN.values()) + " |", "|" + "---|" * len(SHOWN)]
+    for row in rows.itertuples(index=False):
+        crash = f"{row.crash_with} {row.crash_side}".strip() if row.crashed else ""
+        cells = {
+            "step": str(row.step),
+            "time_s": f"{row.time_s:g}",
+            "action": str(row.action),
+            "lane": str(row.lane),
+            "speed": f"{row.speed:.1f}",
+            "target_speed": "" if math.isnan(row.target_speed) else f"{row.target_speed:.1f}",
+            "front": str(row.front),
+            "front_gap": "" if math.isnan(row.front_gap) else f"{row.front_gap:.1f}",
+            "front_closing": "" if math.isnan(row.front_closing) else f"{row.front_closing:+.1f}",
+            "front_ttc": "" if math.isnan(row.front_ttc) else f"{row.front_ttc:.1f}",
+            "reward": f"{row.reward:.3f}",
+            "crash": crash,
+        }
+        lines.append("| " + " | ".join(cells[c] for c in SHOWN) + " |")
+    return "\n".join(lines)
+
+
+def outcome_line(replay: Replay) -> str:
+    """``episode 4 of evaluation seed 999 (env seed ...): agent_0 crashed into traffic ahead at step 11, ...``."""
+    parts = []
+    for r in replay.records:
+        if r.crashed:
+            what = "crashed at spawn" if r.spawn_crash else f"crashed into {r.crash_with} {r.crash_side}"
+            parts.append(f"{r.agent} {what} at step {r.length} (score {r.score:.2f})")
+        else:
+            parts.append(f"{r.agent} drove {r.length} steps uncrashed (score {r.score:.2f})")
+    return f"episode {replay.episode} of evaluation seed {replay.eval_seed} (env seed {replay.env_seed}): " + (
+        "; ".join(parts)
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = ArgumentParser(prog="python -m ind_sb3.replay", description=__doc__)
+    parser.add_argument("run_dir", nargs="?", help="a run folder written by python -m ind_sb3.run")
+    parser.add_argument("--baseline", help="replay a baseline instead: " + ", ".join(BASELINES))
+    parser.add_argument("--config", help="with --baseline: the experiment YAML (default: the built-in default)")
+    parser.add_argument("--seed", type=int, help="evaluation seed (default: the run's seed, as evaluate's)")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--episode", type=int, help="the episode index to replay (eval.csv's episode)")
+    which.add_argument("--crash", type=int, default=1, help="replay the K-th episode with a crash (1: the first)")
+    parser.add_argument("--agent", help="only that agent's crashes, and only its decisions printed (e.g. agent_0)")
+    parser.add_argument("--within", type=int, default=DEFAULT_EVAL_EPISODES, help="episodes searched for the crash")
+    parser.add_argument("--last", type=int, default=10, help="decisions printed per agent (0: all)")
+    parser.add_argument("--video", action="store_true", help="also write replay.mp4 of the episode")
+    parser.add_argument("--out", help="with --baseline: the folder whose replay/ gets the files")
+    parser.add_argument("--force", action="store_true", help="replace an earlier replay of the same episode")
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    try:
+        if args.seed is not None and args.seed < 0:
+            raise ConfigError(f"--seed must be an integer >= 0, got {args.seed}")
+        if args.last < 0:
+            raise ConfigError(f"--last must be an integer >= 0 (0: every decision), got {args.last}")
+        if (args.run_dir is None) == (args.baseline is None):
+            raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
+        if args.baseline is not None:
+            exp = baseline_experiment(args.config, args.baseline)
+            folder = baseline_folder(exp, args.baseline, args.out)
+            seed = exp.seed if args.seed is None else args.seed
+            make_policy: Callable[[], Policy] = functools.partial(BASELINES[args.baseline], seed)
+            algos = None
+        else:
+            exp, policy = load_run(args.run_dir)
+            folder, seed = Path(args.run_dir), exp.seed if args.seed is None else args.seed
+            assert isinstance(policy, ModelPolicy)
+            make_policy = functools.partial(ModelPolicy, policy.models, policy.name)
+            algos = {f"agent_{i}": algo for i, algo in enumerate(exp.algo)}
+        probe = make_policy()
+        driver = probe.name if getattr(probe, "drives_itself", False) else None
+        env = HighwayMultiAgentEnv(exp.env_id, exp.env, render_mode="rgb_array" if args.video else None)
+        if args.episode is not None:
+            _check_new(_replay_dir(folder, seed, args.episode), args.force)
+        replay = replay_evaluation(
+            make_policy,
+            env,
+            seed,
+            episode=args.episode,
+            crash=args.crash,
+            agent=args.agent,
+            within=args.within,
+            algos=algos,
+            driver=driver,
+        )
+        out = _replay_dir(folder, seed, replay.episode)
+        _check_new(out, args.force)
+        if args.video:
+            film_replay(make_policy, env, replay, out / "replay.mp4", algos, driver)
+        env.close()
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "trace.csv", replay.trace.to_csv(index=False))
+    print(outcome_line(replay))
+    if args.agent:
+        shown = [args.agent]
+    elif args.episode is None:
+        shown = replay.crashed_agents()
+    else:
+        shown = [r.agent for r in replay.records]
+    for agent in shown:
+        rows = replay.trace[replay.trace["agent"] == agent]
+        print(
+            f"\n{agent} ({len(rows)} decisions" + (f", the last {args.last}" if 0 < args.last < len(rows) else "") + ")"
+        )
+        print(replay_markdown(rows, args.last))
+    print(f"\nwrote: {out / 'trace.csv'}" + (f", {out / 'replay.mp4'}" if args.video else ""))
+    return 0
+
+
+def _replay_dir(folder: Path, seed: int, episode: int) -> Path:
+    return folder / "replay" / f"seed{seed}__episode{episode}"
+
+
+def _check_new(out: Path, force: bool) -> None:
+    existing = [name for name in ("trace.csv", "replay.mp4") if (out / name).exists()]
+    if existing and not force:
+        raise ConfigError(
+            f"{out} already holds a replay of this episode ({', '.join(existing)}); give --force to replace it"
+        )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

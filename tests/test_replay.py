@@ -1,0 +1,190 @@
+"""Replaying an evaluation episode (``python -m ind_sb3.replay``): the same episode ``evaluate`` recorded, traced."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import pandas as pd
+import pytest
+
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, make_env
+from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds
+from ind_sb3.evaluation.policies import BASELINES, RandomPolicy
+from ind_sb3.evaluation.replay import TRACE_COLUMNS, StepTrace, film_replay, replay_evaluation, vehicle_situation
+from ind_sb3.replay import main
+from ind_sb3.run import main as run_main
+from tests.test_crash_partner import IDLE, place
+
+# Light traffic, short: random actions crash in some episodes and not in others.
+ENV = {"controlled_vehicles": 3, "vehicles_count": 6, "vehicles_density": 1, "duration": 12}
+
+
+def small_env(**kwargs) -> HighwayMultiAgentEnv:
+    return make_env("highway-v0", ENV, **kwargs)
+
+
+def evaluated(seed: int, episodes: int) -> pd.DataFrame:
+    env = small_env()
+    frame = evaluate_policy(RandomPolicy(seed), env, evaluation_seeds(seed, episodes)).frame()
+    env.close()
+    return frame
+
+
+def test_a_replayed_episode_is_the_evaluated_one_even_for_a_stateful_policy():
+    rows = evaluated(3, 6)
+    env = small_env()
+    for episode in (0, 4):
+        replay = replay_evaluation(functools.partial(RandomPolicy, 3), env, 3, episode=episode)
+        expected = rows[rows["episode"] == episode].reset_index(drop=True)
+        got = pd.DataFrame([r.__dict__ for r in replay.records])
+        pd.testing.assert_frame_equal(got, expected, check_dtype=False)
+        assert replay.env_seed == evaluation_seeds(3, 6)[episode]
+        # The trace adds up to the records: one row per decision, the rewards summing to the score.
+        trace = replay.trace
+        assert list(trace.columns) == list(TRACE_COLUMNS)
+        for record in replay.records:
+            own = trace[trace["agent"] == record.agent]
+            assert list(own["step"]) == list(range(1, record.length + 1))
+            assert own["reward"].sum() == pytest.approx(record.score)
+            assert bool(own["crashed"].iloc[-1]) == record.crashed
+            assert not own["crashed"].iloc[:-1].any()
+            assert own["crash_with"].iloc[-1] == record.crash_with
+            assert set(own["action"]) <= {"LANE_LEFT", "IDLE", "LANE_RIGHT", "FASTER", "SLOWER"}
+    env.close()
+
+
+def test_the_crash_search_finds_the_evaluations_crashes_in_order():
+    rows = evaluated(5, 12)
+    chosen = rows[rows["crashed"] & ~rows["spawn_crash"]]
+    crashed_episodes = sorted(set(chosen["episode"]))
+    assert len(crashed_episodes) >= 2, "the fixture should crash in several episodes"
+    env = small_env()
+    make = functools.partial(RandomPolicy, 5)
+    for k in (1, 2):
+        replay = replay_evaluation(make, env, 5, crash=k, within=12)
+        assert replay.episode == crashed_episodes[k - 1]
+        assert set(replay.crashed_agents()) == set(chosen[chosen["episode"] == replay.episode]["agent"])
+    agent_0 = sorted(set(chosen[chosen["agent"] == "agent_0"]["episode"]))
+    if agent_0:
+        assert replay_evaluation(make, env, 5, agent="agent_0", within=12).episode == agent_0[0]
+    with pytest.raises(Exception, match=f"{len(crashed_episodes)} of the first 12 episodes"):
+        replay_evaluation(make, env, 5, crash=len(crashed_episodes) + 1, within=12)
+    env.close()
+
+
+def test_front_and_rear_neighbours_are_measured_along_the_lane():
+    env = make_env("highway-v0", {"controlled_vehicles": 3, "vehicles_count": 0, "lanes_count": 2})
+    env.reset(seed=0)
+    rear, middle, front = env.core.controlled_vehicles
+    place(rear, 0, 100.0, 26.0)
+    place(middle, 0, 130.0, 24.0)
+    place(front, 0, 150.0, 20.0)
+    row = vehicle_situation(env.core, middle)
+    assert row["lane"] == 0 and row["speed"] == 24.0 and row["target_speed"] == 24.0
+    assert row["front"] == "agent" and row["front_gap"] == pytest.approx(20.0 - middle.LENGTH)
+    assert row["front_closing"] == pytest.approx(4.0)
+    assert row["front_ttc"] == pytest.approx((20.0 - middle.LENGTH) / 4.0)
+    assert row["rear"] == "agent" and row["rear_gap"] == pytest.approx(30.0 - middle.LENGTH)
+    assert row["rear_closing"] == pytest.approx(2.0)  # the rear one is 2 m/s faster
+    row = vehicle_situation(env.core, front)
+    assert row["front"] == "" and math.isnan(row["front_gap"]) and math.isnan(row["front_ttc"])
+    row = vehicle_situation(env.core, rear)
+    assert row["front_closing"] == pytest.approx(2.0) and row["rear"] == ""
+    place(front, 1, 150.0, 20.0)  # the other lane: no longer ahead of the middle one
+    assert vehicle_situation(env.core, middle)["front"] == ""
+    # The trace records that state before each decision.
+    trace = StepTrace()
+    trace.episode_start(env, 0, 0)
+    trace.before_step(env, {"agent_1": IDLE})
+    assert trace._pending["agent_1"]["rear_gap"] == pytest.approx(30.0 - middle.LENGTH)
+    assert trace._pending["agent_1"]["action"] == "IDLE"
+    env.close()
+
+
+def test_the_filmed_episode_is_the_replayed_one(tmp_path):
+    import imageio.v2 as imageio
+
+    config = {**ENV, "duration": 2}
+    env = make_env("highway-v0", config, render_mode="rgb_array")
+    make = BASELINES["idm"]
+    replay = replay_evaluation(functools.partial(make, 0), env, 0, episode=1, driver="idm")
+    assert set(replay.trace["action"]) == {"idm"}
+    film_replay(functools.partial(make, 0), env, replay, tmp_path / "replay.mp4", driver="idm")
+    reader = imageio.get_reader(tmp_path / "replay.mp4")
+    assert reader.count_frames() >= 2 * 15 and reader.get_data(0).shape[0] == 3 * 150
+    reader.close()
+    # A replay that does not match what was filmed is an error, not a silent wrong video.
+    other = replay_evaluation(functools.partial(make, 0), env, 0, episode=0, driver="idm")
+    with pytest.raises(RuntimeError, match="differs from the first replay"):
+        film_replay(
+            functools.partial(make, 0), env, type(replay)(0, 1, replay.records, other.trace), tmp_path / "x.mp4"
+        )
+    env.close()
+
+
+def test_replay_cli_on_a_run_folder(tmp_path, capsys):
+    args = ["--episodes", "1", "--out", str(tmp_path), "--no-progress"]
+    args += ["--set", "env.vehicles_count=5", "--set", "env.duration=6"]
+    assert run_main(args) == 0
+    (run_dir,) = tmp_path.iterdir()
+    capsys.readouterr()
+    assert main([str(run_dir), "--episode", "1", "--last", "0"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"episode 1 of evaluation seed 0 (env seed {evaluation_seeds(0, 2)[1]}): agent_0 ")
+    assert out.count("| step | t [s] | action |") == 3  # every agent with --episode
+    written = run_dir / "replay" / "seed0__episode1" / "trace.csv"
+    assert f"wrote: {written}" in out
+    trace = pd.read_csv(written)
+    # The saved models' own evaluation of the same scenes agrees with the replay.
+    from ind_sb3.evaluate import main as evaluate_main
+
+    assert evaluate_main([str(run_dir), "--episodes", "2"]) == 0
+    rows = pd.read_csv(run_dir / "eval" / "seed0__ep2" / "eval.csv")
+    scores = trace.groupby("agent")["reward"].sum()
+    for row in rows[rows["episode"] == 1].itertuples():
+        assert scores[row.agent] == pytest.approx(row.score, abs=1e-5)
+    # The same episode again is refused (nothing replaced) unless --force.
+    before = written.read_bytes()
+    capsys.readouterr()
+    assert main([str(run_dir), "--episode", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "already holds a replay of this episode" in err and "--force" in err and err.count("\n") == 1
+    assert written.read_bytes() == before
+    assert main([str(run_dir), "--episode", "1", "--force"]) == 0
+    assert written.read_bytes() == before  # deterministic
+
+
+def test_replay_cli_on_a_baseline_prints_the_crash(tmp_path, capsys):
+    config = tmp_path / "small.yaml"
+    config.write_text("name: small\nepisodes: 1\nenv:\n  vehicles_count: 6\n  vehicles_density: 1\n  duration: 12\n")
+    args = ["--baseline", "random", "--config", str(config), "--seed", "5", "--out", str(tmp_path / "random")]
+    assert main([*args, "--last", "3"]) == 0
+    out = capsys.readouterr().out
+    rows = evaluated(5, 12)
+    first = int(rows[rows["crashed"] & ~rows["spawn_crash"]]["episode"].min())
+    assert out.startswith(f"episode {first} of evaluation seed 5")
+    assert "crashed into" in out and "| step | t [s] | action |" in out
+    assert (tmp_path / "random" / "replay" / f"seed5__episode{first}" / "trace.csv").is_file()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["does/not/exist"], "run folder 'does/not/exist' does not exist"),
+        ([], "give a run folder, or --baseline NAME"),
+        (["--baseline", "expert"], "unknown baseline 'expert'"),
+        (["--baseline", "idle", "--crash", "0"], "the crash number must be an integer >= 1"),
+        (["--baseline", "idle", "--episode", "-1"], "the episode must be between 0 and"),
+        (["--baseline", "idle", "--agent", "agent_7", "--episode", "0"], "unknown agent 'agent_7'"),
+        (["--baseline", "idle", "--last", "-2"], "--last must be an integer >= 0"),
+        (["--baseline", "idle", "--within", "0"], "the episodes to search must be an integer >= 1"),
+        (["--baseline", "idm", "--within", "1"], "0 of the first 1 episodes of evaluation seed 0"),
+        (["--baseline", "idle", "--episode", "1", "--crash", "2"], "not allowed with argument"),
+    ],
+)
+def test_cli_errors(args, message, capsys, tmp_path):
+    assert main([*args, "--out", str(tmp_path)] if args and args[0] == "--baseline" else args) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not (tmp_path / "replay").exists()
