@@ -188,3 +188,14 @@ def test_cli_errors(args, message, capsys, tmp_path):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert not (tmp_path / "replay").exists()
+
+
+def test_replay_cli_films_the_episode(tmp_path, capsys):
+    config = tmp_path / "short.yaml"
+    config.write_text("name: short\nepisodes: 1\nenv:\n  vehicles_count: 4\n  duration: 2\n")
+    out = tmp_path / "idle"
+    assert main(["--baseline", "idle", "--config", str(config), "--episode", "0", "--video", "--out", str(out)]) == 0
+    folder = out / "replay" / "seed0__episode0"
+    assert f"wrote: {folder / 'trace.csv'}, {folder / 'replay.mp4'}" in capsys.readouterr().out
+    assert (folder / "replay.mp4").stat().st_size > 1000
+    assert set(pd.read_csv(folder / "trace.csv")["action"]) == {"IDLE"}
