@@ -91,6 +91,12 @@ class ExperimentConfig:
     crash_penalty: float = 0.0
     """Training only: subtracted from a learning agent's reward on the step it crashes (>= 0). Scores, episode
     records, evaluations and boards keep the env's own reward; only what the models learn from changes."""
+    ttc_penalty: float = 0.0
+    """Training only, like ``crash_penalty``: on a step that ends with the agent's time to collision (with what
+    is ahead of or behind it in its lane) below ``ttc_threshold``, ``ttc_penalty * (1 - ttc / ttc_threshold)`` is
+    subtracted from its reward (>= 0): a close call costs before it becomes a crash."""
+    ttc_threshold: float = 2.0
+    """Seconds: the time to collision below which ``ttc_penalty`` applies (> 0)."""
 
     @property
     def n_agents(self) -> int:
@@ -101,7 +107,7 @@ EXPERIMENT_KEYS = (*(f.name for f in dataclasses.fields(ExperimentConfig)), "age
 
 #: Keys added to :class:`ExperimentConfig` after boards and run folders were written, with their defaults: a
 #: config hash leaves such a key out while it has its default, so the runs written before it keep their hash.
-HASHED_WHEN_SET: dict[str, Any] = {"crash_penalty": 0.0}
+HASHED_WHEN_SET: dict[str, Any] = {"crash_penalty": 0.0, "ttc_penalty": 0.0, "ttc_threshold": 2.0}
 
 #: The built-in default of ``python -m ind_sb3.run`` with no arguments: three DQN agents in light traffic, where
 #: driving skill (not spawn luck) decides the score, on a budget that finishes in about two minutes on 2 cores.

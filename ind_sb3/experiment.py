@@ -157,6 +157,10 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
     validate_extractor_kwargs(extractor)
     exp.extractor = dict(extractor)
     exp.crash_penalty = as_number(data.get("crash_penalty", 0.0), "crash_penalty", 0.0)
+    exp.ttc_penalty = as_number(data.get("ttc_penalty", 0.0), "ttc_penalty", 0.0)
+    exp.ttc_threshold = as_number(data.get("ttc_threshold", 2.0), "ttc_threshold", 0.0)
+    if exp.ttc_threshold <= 0:
+        raise ConfigError(f"ttc_threshold must be a number of seconds > 0, got {exp.ttc_threshold:g}")
     if "agents" in data and data["agents"] != agent_specs(exp):
         raise ConfigError(
             "'agents' is derived from algo, seed, hyperparams and extractor (it records each agent's "

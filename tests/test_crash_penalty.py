@@ -1,5 +1,6 @@
-"""``crash_penalty``: the reward a model learns from loses the penalty on its agent's crash step; everything the
-harness records (episode scores, boards) keeps the env's own reward; an unset penalty changes no config hash."""
+"""The training-only penalties: ``crash_penalty`` on an agent's crash step, ``ttc_penalty`` on its close calls
+(time to collision below ``ttc_threshold``). The reward a model learns from loses them; everything the harness
+records (episode scores, boards) keeps the env's own reward; an unset penalty changes no config hash."""
 
 from __future__ import annotations
 
@@ -11,10 +12,13 @@ import numpy as np
 import pytest
 
 from ind_sb3.config import ConfigError
+from ind_sb3.envs.multi_agent import make_env, time_to_collision
 from ind_sb3.experiment import experiment_record, load_experiment
+from ind_sb3.learners.coordinator import TrainingReward
 from ind_sb3.learners.shared import train_shared
 from ind_sb3.learners.training import train
 from ind_sb3.results.run_folder import config_hash
+from tests.test_crash_partner import place
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -67,16 +71,65 @@ def test_models_learn_from_the_penalised_reward_and_records_keep_the_envs(shared
     assert sum(r.crashed for r in plain.records) > 0
 
 
+@pytest.mark.parametrize("shared", [False, True], ids=["independent", "parameter-sharing"])
+def test_models_learn_from_the_close_call_penalty_and_records_keep_the_envs(shared: bool) -> None:
+    def run(**penalty: float) -> Any:
+        exp = experiment(**penalty)
+        return train_shared(exp, "dqn") if shared else train(exp)
+
+    plain, penalised = run(), run(ttc_penalty=0.5, ttc_threshold=3.0)
+    assert penalised.records == plain.records  # same driving, same scores: the env's reward
+    charged = 0
+    for agent in sorted(set(plain.models)):
+        rewards, crashes = stored(plain.models[agent])
+        shaped, _ = stored(penalised.models[agent])
+        cost = rewards - shaped
+        assert np.all(cost >= -1e-6) and np.all(cost <= 0.5 + 1e-6)  # at most the penalty, never a bonus
+        assert np.all(np.abs(cost[crashes]) < 1e-6)  # a crash step pays crash_penalty (0 here), not this one
+        charged += int((cost > 1e-6).sum())
+    assert charged > 0  # close calls happened and were charged
+
+
+def test_the_close_call_penalty_follows_the_time_to_collision() -> None:
+    env = make_env("highway-v0", {"controlled_vehicles": 3, "vehicles_count": 0, "lanes_count": 2})
+    env.reset(seed=0)
+    rear, middle, front = env.core.controlled_vehicles
+    place(rear, 0, 100.0, 26.0)
+    place(middle, 0, 130.0, 24.0)
+    place(front, 1, 150.0, 20.0)  # the other lane: not ahead of the middle one
+    length = middle.LENGTH
+    # Only the rear one closes in on the middle one (2 m/s over a gap of 30 m minus a car length).
+    assert time_to_collision(env.core, middle) == pytest.approx((30.0 - length) / 2.0)
+    assert time_to_collision(env.core, rear) == pytest.approx((30.0 - length) / 2.0)
+    assert time_to_collision(env.core, front) == float("inf")
+    place(front, 0, 130.0 + length + 3.0, 20.0)  # now 3 m ahead of the middle one, 4 m/s slower
+    assert time_to_collision(env.core, middle) == pytest.approx(0.75)
+    shaping = TrainingReward(ttc_penalty=0.4, ttc_threshold=2.0)
+    info = {"crashed": False}
+    assert shaping(env, "agent_1", 0.9, info) == pytest.approx(0.9 - 0.4 * (1 - 0.75 / 2.0))
+    assert shaping(env, "agent_2", 0.9, info) == pytest.approx(0.9 - 0.4 * (1 - 0.75 / 2.0))  # same pair
+    assert shaping(env, "agent_0", 0.9, info) == 0.9  # 12.5 s: above the threshold
+    assert shaping(env, "agent_1", 0.9, {"crashed": True}) == 0.9  # a crash step: crash_penalty's (0)
+    assert TrainingReward(crash_penalty=5.0)(env, "agent_1", 0.9, {"crashed": True}) == pytest.approx(-4.1)
+    assert TrainingReward()(env, "agent_1", 0.9, info) == 0.9
+    env.close()
+
+
 def test_penalty_is_validated_and_only_a_set_penalty_changes_the_config_hash() -> None:
     base = experiment()
-    assert base.crash_penalty == 0.0
+    assert (base.crash_penalty, base.ttc_penalty, base.ttc_threshold) == (0.0, 0.0, 2.0)
     unset = dict(experiment_record(base))
-    del unset["crash_penalty"]  # a run folder written before the key existed
+    for key in ("crash_penalty", "ttc_penalty", "ttc_threshold"):
+        del unset[key]  # a run folder written before the keys existed
     assert config_hash(experiment_record(base)) == config_hash(unset)
     assert config_hash(experiment_record(experiment(crash_penalty=2))) != config_hash(unset)
-    for bad in (-1, "high", float("nan"), True):
-        with pytest.raises(ConfigError, match=r"crash_penalty must be a number >= 0, got"):
-            experiment(crash_penalty=bad)
+    assert config_hash(experiment_record(experiment(ttc_penalty=0.5))) != config_hash(unset)
+    for key in ("crash_penalty", "ttc_penalty", "ttc_threshold"):
+        for bad in (-1, "high", float("nan"), True):
+            with pytest.raises(ConfigError, match=rf"{key} must be a number >= 0, got"):
+                experiment(**{key: bad})
+    with pytest.raises(ConfigError, match=r"ttc_threshold must be a number of seconds > 0, got 0"):
+        experiment(ttc_threshold=0)
 
 
 def test_the_committed_crash_penalty_experiment_is_the_tuned_one_plus_its_penalty() -> None:

@@ -290,6 +290,41 @@ def crash_partner(core: Any, vehicle: Any) -> tuple[str, str]:
     return (kind, "ahead" if along > 0 else "behind")
 
 
+def lane_neighbours(core: Any, vehicle: Any) -> tuple[tuple[Any, float, float] | None, tuple[Any, float, float] | None]:
+    """The nearest vehicle or object ahead of ``vehicle`` in its lane and the nearest behind, as ``(it, gap, closing)``.
+
+    The neighbours are highway-env's ``road.neighbour_vehicles`` in the vehicle's lane. ``gap`` is bumper to bumper
+    along that lane [m] (0 when they overlap); ``closing`` is how fast the gap shrinks [m/s] (the rear one's speed
+    minus the front one's, along the lane at ``vehicle``; negative when it grows). None where there is none.
+    """
+    lane_index = vehicle.lane_index
+    if not lane_index:
+        return None, None
+    lane = core.road.network.get_lane(lane_index)
+    s_vehicle = lane.local_coordinates(vehicle.position)[0]
+    heading = lane.heading_at(s_vehicle)
+    direction = np.array([np.cos(heading), np.sin(heading)])
+    own_speed = float(np.asarray(vehicle.velocity) @ direction)
+    found: list[tuple[Any, float, float] | None] = []
+    for other, sign in zip(core.road.neighbour_vehicles(vehicle, lane_index), (1.0, -1.0), strict=True):
+        if other is None:
+            found.append(None)
+            continue
+        gap = abs(lane.local_coordinates(other.position)[0] - s_vehicle) - (vehicle.LENGTH + other.LENGTH) / 2
+        closing = sign * (own_speed - float(np.asarray(other.velocity) @ direction))
+        found.append((other, max(float(gap), 0.0), closing))
+    return found[0], found[1]
+
+
+def time_to_collision(core: Any, vehicle: Any) -> float:
+    """Seconds until ``vehicle`` meets what is ahead of or behind it in its lane at their current speeds (inf: never).
+
+    The smaller of the front and rear :func:`lane_neighbours`' ``gap / closing`` over those whose gap shrinks.
+    """
+    times = [n[1] / n[2] for n in lane_neighbours(core, vehicle) if n is not None and n[2] > 0]
+    return min(times, default=float("inf"))
+
+
 def road_object_kind(core: Any, obj: Any) -> str:
     """``"agent"`` (a controlled vehicle), ``"traffic"`` (any other vehicle) or ``"object"`` (an obstacle...)."""
     from highway_env.vehicle.kinematics import Vehicle

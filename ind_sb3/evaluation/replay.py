@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from ind_sb3.config import ConfigError
-from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, road_object_kind
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, lane_neighbours, road_object_kind
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, EVAL_SEED_STRIDE, evaluate_policy, evaluation_seeds
 from ind_sb3.evaluation.policies import Policy
 from ind_sb3.results.metrics import EpisodeRecord
@@ -52,51 +52,23 @@ TRACE_COLUMNS = (
 )
 
 
-def _along(lane: Any, vehicle: Any, other: Any) -> tuple[float, float]:
-    """``other``'s bumper-to-bumper gap to ``vehicle`` along ``vehicle``'s lane, and their relative speed there.
-
-    The relative speed is ``vehicle``'s velocity minus ``other``'s, projected on the lane's direction at
-    ``vehicle`` (positive: ``vehicle`` is the faster one in the lane's direction).
-    """
-    s_vehicle = lane.local_coordinates(vehicle.position)[0]
-    s_other = lane.local_coordinates(other.position)[0]
-    heading = lane.heading_at(s_vehicle)
-    direction = np.array([math.cos(heading), math.sin(heading)])
-    gap = abs(s_other - s_vehicle) - (vehicle.LENGTH + other.LENGTH) / 2
-    relative = float((np.asarray(vehicle.velocity) - np.asarray(other.velocity)) @ direction)
-    return max(float(gap), 0.0), relative
-
-
 def vehicle_situation(core: Any, vehicle: Any) -> dict[str, Any]:
-    """What :data:`TRACE_COLUMNS` records of one vehicle's surroundings: lane, speeds, front and rear neighbours.
-
-    The neighbours are highway-env's ``road.neighbour_vehicles`` in the vehicle's lane (the vehicles and objects
-    ahead and behind on it); distances and speeds are measured along that lane.
-    """
+    """What :data:`TRACE_COLUMNS` records of one vehicle's surroundings: lane, speeds, front and rear neighbours
+    (:func:`ind_sb3.envs.multi_agent.lane_neighbours`: gaps and closing speeds along its lane)."""
     lane_index = vehicle.lane_index
+    front, rear = lane_neighbours(core, vehicle)
     row: dict[str, Any] = {
         "lane": int(lane_index[2]) if lane_index else -1,
         "speed": float(vehicle.speed),
         "target_speed": float(getattr(vehicle, "target_speed", math.nan)),
-        "front": "",
-        "front_gap": math.nan,
-        "front_closing": math.nan,
-        "front_ttc": math.nan,
-        "rear": "",
-        "rear_gap": math.nan,
-        "rear_closing": math.nan,
+        "front": "" if front is None else road_object_kind(core, front[0]),
+        "front_gap": math.nan if front is None else front[1],
+        "front_closing": math.nan if front is None else front[2],
+        "front_ttc": math.nan if front is None or front[2] <= 0 else front[1] / front[2],
+        "rear": "" if rear is None else road_object_kind(core, rear[0]),
+        "rear_gap": math.nan if rear is None else rear[1],
+        "rear_closing": math.nan if rear is None else rear[2],
     }
-    if not lane_index:
-        return row
-    lane = core.road.network.get_lane(lane_index)
-    front, rear = core.road.neighbour_vehicles(vehicle, lane_index)
-    if front is not None:
-        gap, closing = _along(lane, vehicle, front)
-        row.update(front=road_object_kind(core, front), front_gap=gap, front_closing=closing)
-        row["front_ttc"] = gap / closing if closing > 0 else math.nan
-    if rear is not None:
-        gap, relative = _along(lane, vehicle, rear)
-        row.update(rear=road_object_kind(core, rear), rear_gap=gap, rear_closing=-relative)
     return row
 
 

@@ -45,7 +45,8 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.type_aliases import RolloutReturn, TrainFreq, TrainFrequencyUnit
 from stable_baselines3.common.vec_env import VecEnv
 
-from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.config import ExperimentConfig
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, max_episode_steps, time_to_collision
 from ind_sb3.results.metrics import EpisodeRecord, EpisodeTracker
 
 
@@ -450,14 +451,36 @@ EpisodeCallback = Callable[[list[EpisodeRecord], Progress], None]
 CheckpointCallback = Callable[[Snapshot], None]
 
 
-def training_reward(reward: float, info: Mapping[str, Any], crash_penalty: float) -> float:
-    """The reward a model learns from: the env's, minus ``crash_penalty`` on the step its agent crashed.
+@dataclasses.dataclass(frozen=True)
+class TrainingReward:
+    """The reward a model learns from: the env's, minus the experiment's training-only penalties.
 
     The env's normalised reward barely marks a crash (on highway-v0 the crash step still earns its speed term,
-    and the lost remainder of the episode is all that is lost): a penalty gives every crash a cost of its own,
-    late in an episode too. Episode records, scores and boards always use the env's own reward.
+    and the lost remainder of the episode is all that is lost): ``crash_penalty`` gives every crash a cost of its
+    own, late in an episode too. ``ttc_penalty`` charges close calls: on any other step that ends with the
+    agent's time to collision with the vehicle or object ahead of or behind it in its lane
+    (:func:`~ind_sb3.envs.multi_agent.time_to_collision`) below ``ttc_threshold`` seconds, ``ttc_penalty * (1 -
+    ttc / ttc_threshold)``. Episode records, scores and boards always use the env's own reward.
     """
-    return reward - crash_penalty if crash_penalty and info.get("crashed") else reward
+
+    crash_penalty: float = 0.0
+    ttc_penalty: float = 0.0
+    ttc_threshold: float = 2.0
+
+    @classmethod
+    def of(cls, exp: ExperimentConfig) -> TrainingReward:
+        return cls(exp.crash_penalty, exp.ttc_penalty, exp.ttc_threshold)
+
+    def __call__(self, env: HighwayMultiAgentEnv, agent: str, reward: float, info: Mapping[str, Any]) -> float:
+        """``agent``'s training reward for the step ``env`` just took (``reward`` and ``info`` its env's)."""
+        if info.get("crashed"):
+            return reward - self.crash_penalty if self.crash_penalty else reward
+        if self.ttc_penalty:
+            vehicle = env.core.controlled_vehicles[env.possible_agents.index(agent)]
+            ttc = time_to_collision(env.core, vehicle)
+            if ttc < self.ttc_threshold:
+                return reward - self.ttc_penalty * (1.0 - ttc / self.ttc_threshold)
+        return reward
 
 
 class Coordinator:
@@ -469,8 +492,8 @@ class Coordinator:
     :param seed: the run seed, used for the shared env's first reset; later resets continue the env's own RNG
     :param algos: algorithm name per agent, for the episode records
     :param callbacks: optional SB3 callback per agent, passed to its ``learn()``
-    :param crash_penalty: subtracted from the reward a model learns from on its agent's crash step (see
-        :func:`training_reward`); episode records keep the env's reward
+    :param training_reward: the reward each model learns from (default: the env's); episode records keep the
+        env's reward
     """
 
     def __init__(
@@ -480,7 +503,7 @@ class Coordinator:
         seed: int,
         algos: Mapping[str, str] | None = None,
         callbacks: Mapping[str, Any] | None = None,
-        crash_penalty: float = 0.0,
+        training_reward: TrainingReward | None = None,
     ) -> None:
         missing = set(env.possible_agents) - set(models)
         if missing:
@@ -490,7 +513,7 @@ class Coordinator:
         self.seed = seed
         self.algos = dict(algos or {a: type(m).__name__.lower() for a, m in self.models.items()})
         self.callbacks = dict(callbacks or {})
-        self.crash_penalty = crash_penalty
+        self.training_reward = training_reward or TrainingReward()
 
     def learn(
         self,
@@ -579,7 +602,7 @@ class Coordinator:
                         }
                     replies[agent] = (
                         obs[agent][None],
-                        np.array([training_reward(reward, infos[agent], self.crash_penalty)], dtype=np.float32),
+                        np.array([self.training_reward(env, agent, reward, infos[agent])], dtype=np.float32),
                         np.array([done]),
                         [info],
                     )

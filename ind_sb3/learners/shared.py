@@ -63,7 +63,7 @@ from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.experiment import experiment_record
 from ind_sb3.learners.agents import build_model, resolved_hyperparams
 from ind_sb3.learners.algorithms import ALGORITHMS
-from ind_sb3.learners.coordinator import EpisodeCallback, Progress, TrainResult, training_reward
+from ind_sb3.learners.coordinator import EpisodeCallback, Progress, TrainingReward, TrainResult
 from ind_sb3.learners.heldout import HeldOutCurve
 from ind_sb3.results.metrics import EpisodeRecord, EpisodeTracker
 from ind_sb3.results.run_folder import RunFolder, config_hash
@@ -85,13 +85,12 @@ class EpisodeRecorder(BaseParallelWrapper):
 
     :param env: the multi-agent highway env
     :param algo: algorithm name written in the records
-    :param crash_penalty: subtracted from the reward the model learns from on an agent's crash step
-        (:func:`~ind_sb3.learners.coordinator.training_reward`); the records keep the env's reward
+    :param training_reward: the reward the model learns from (default: the env's); the records keep the env's
     """
 
-    def __init__(self, env: HighwayMultiAgentEnv, algo: str, crash_penalty: float = 0.0) -> None:
+    def __init__(self, env: HighwayMultiAgentEnv, algo: str, training_reward: TrainingReward | None = None) -> None:
         super().__init__(env)
-        self.crash_penalty = crash_penalty
+        self.training_reward = training_reward or TrainingReward()
         self.tracker = EpisodeTracker(env.possible_agents, dict.fromkeys(env.possible_agents, algo))
         self.next_seed: int | None = None
         """Seed for the next reset that gets none (SB3's ``VecEnv.seed`` semantics); used once."""
@@ -124,7 +123,7 @@ class EpisodeRecorder(BaseParallelWrapper):
         for agent in self.possible_agents:
             self.progress.agent_steps[agent] += 1
         self.tracker.step(rewards, terminations, truncations, infos)
-        rewards = {agent: training_reward(r, infos[agent], self.crash_penalty) for agent, r in rewards.items()}
+        rewards = {agent: self.training_reward(self.env, agent, r, infos[agent]) for agent, r in rewards.items()}
         infos = {agent: dict(info) for agent, info in infos.items()}
         for agent in rewards:
             if terminations[agent]:
@@ -188,7 +187,11 @@ class AgentEndVecEnv(VecEnvWrapper):
 
 
 def make_shared_vec_env(
-    env_id: str, env_config: Mapping[str, Any], algo: str, fast_observation: bool = True, crash_penalty: float = 0.0
+    env_id: str,
+    env_config: Mapping[str, Any],
+    algo: str,
+    fast_observation: bool = True,
+    training_reward: TrainingReward | None = None,
 ) -> tuple[AgentEndVecEnv, EpisodeRecorder]:
     """The shared env as one SB3 VecEnv with a slot per agent, through SuperSuit's standard conversion.
 
@@ -196,13 +199,13 @@ def make_shared_vec_env(
     :param env_config: full env config (:func:`ind_sb3.config.validate_env_config`)
     :param algo: algorithm name for the episode records
     :param fast_observation: use the vectorised Kinematics observation (identical values)
-    :param crash_penalty: see :class:`EpisodeRecorder`
+    :param training_reward: see :class:`EpisodeRecorder`
     :return: the VecEnv and the live recorder inside it (records, progress, next reset seed)
     """
     import supersuit
 
     env = HighwayMultiAgentEnv(env_id, env_config, fast_observation=fast_observation)
-    vec = supersuit.pettingzoo_env_to_vec_env_v1(supersuit.black_death_v3(EpisodeRecorder(env, algo, crash_penalty)))
+    vec = supersuit.pettingzoo_env_to_vec_env_v1(supersuit.black_death_v3(EpisodeRecorder(env, algo, training_reward)))
     with warnings.catch_warnings():
         # SB3's VecEnv asks SuperSuit's ConcatVecEnv for render_mode, which it lacks; None is right here.
         warnings.filterwarnings("ignore", message=".*render_mode.*")
@@ -311,7 +314,7 @@ def train_shared(
         folder.write_start(config, command)
 
     vec_env, recorder = make_shared_vec_env(
-        exp.env_id, exp.env, algo, fast_observation=fast_observation, crash_penalty=exp.crash_penalty
+        exp.env_id, exp.env, algo, fast_observation=fast_observation, training_reward=TrainingReward.of(exp)
     )
     try:
         # Seeds Python, NumPy, torch and the action space, and (through AgentEndVecEnv.seed) the first reset.

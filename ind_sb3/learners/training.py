@@ -37,6 +37,7 @@ from ind_sb3.learners.coordinator import (
     EpisodeCallback,
     Progress,
     Snapshot,
+    TrainingReward,
     TrainResult,
     restore_random_state,
 )
@@ -282,7 +283,7 @@ def train(
             assert checkpoint_dir is not None
             write_checkpoint(checkpoint_dir, snapshot, run_hash)
 
-        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos, crash_penalty=exp.crash_penalty)
+        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos, training_reward=TrainingReward.of(exp))
         last = Progress()
         try:
             last = coordinator.learn(

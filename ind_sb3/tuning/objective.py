@@ -22,7 +22,7 @@ from ind_sb3.evaluation.policies import ModelPolicy
 from ind_sb3.features import EXTRACTOR_DEFAULTS, validate_extractor_kwargs
 from ind_sb3.learners.agents import build_model, resolved_hyperparams, validate_hyperparams
 from ind_sb3.learners.algorithms import ALGORITHMS, spaces
-from ind_sb3.learners.coordinator import AgentVecEnv, Coordinator, Progress
+from ind_sb3.learners.coordinator import AgentVecEnv, Coordinator, Progress, TrainingReward
 from ind_sb3.results.metrics import METRICS
 from ind_sb3.tuning.settings import BUDGET_STATES, TuneSettings, per_trial_budget
 from ind_sb3.tuning.study import evaluation_points, worker_id
@@ -154,7 +154,7 @@ def train_and_evaluate(
                 del pending[: len(passed)]
                 evaluate(passed[-1])
 
-        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos, crash_penalty=exp.crash_penalty)
+        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos, training_reward=TrainingReward.of(exp))
         try:
             coordinator.learn(episodes=exp.episodes, timesteps=exp.timesteps, on_episode=on_episode, progress=progress)
         except (ValueError, RuntimeError, FloatingPointError) as exc:
