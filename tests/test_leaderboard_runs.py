@@ -233,3 +233,31 @@ def test_cli_does_not_replace_figures_with_fewer_runs(tmp_path: Path, capsys: An
         "synthetic_heldout.png",
     ]
     assert np.isfinite(agent_results(read_leaderboard(board)).table["score"]).all()
+
+
+def test_the_recorded_commit_is_dirty_for_code_changes_only(tmp_path: Path) -> None:
+    """A benchmark appends to the committed boards while it runs: that must not mark its later rows' code dirty."""
+    import subprocess
+
+    from ind_sb3.results.run_folder import git_commit
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True, text=True).stdout
+
+    (tmp_path / "ind_sb3").mkdir()
+    (tmp_path / "leaderboards").mkdir()
+    (tmp_path / "ind_sb3" / "core.py").write_text("x = 1\n")
+    (tmp_path / "leaderboards" / "board.csv").write_text("algo,score\n")
+    (tmp_path / "README.md").write_text("# readme\n")
+    git("init", "-q")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "start")
+    head = git("rev-parse", "HEAD").strip()
+    assert git_commit(tmp_path) == head
+    (tmp_path / "leaderboards" / "board.csv").write_text("algo,score\nidqn,3.0\n")
+    (tmp_path / "README.md").write_text("# readme, edited\n")
+    (tmp_path / "ind_sb3" / "new_untracked.py").write_text("y = 2\n")
+    assert git_commit(tmp_path) == head  # results, docs and untracked files: the code is the commit's
+    (tmp_path / "ind_sb3" / "core.py").write_text("x = 2\n")
+    assert git_commit(tmp_path) == head + "-dirty"
+    assert git_commit(tmp_path.parent / "no-such-folder") == "unknown"

@@ -65,15 +65,24 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def git_commit() -> str:
-    """The commit of the ind_sb3 checkout (with ``-dirty`` when it has uncommitted changes), or ``unknown``."""
-    root = Path(__file__).resolve().parent.parent
+#: What makes a checkout's code differ from its commit: uncommitted changes elsewhere (the boards a benchmark
+#: appends to, the README, study results) leave the commit a row records clean.
+CODE_PATHS = ("ind_sb3", "pyproject.toml", "constraints.txt")
+
+
+def git_commit(root: Path | None = None) -> str:
+    """The commit of the ind_sb3 checkout, with ``-dirty`` when its code (:data:`CODE_PATHS`) has uncommitted
+    changes, or ``unknown``.
+
+    :param root: the checkout (default: the one this package is imported from)
+    """
+    root = root or Path(__file__).resolve().parent.parent.parent
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10, check=True
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", *CODE_PATHS],
             cwd=root,
             capture_output=True,
             text=True,
