@@ -37,7 +37,7 @@ from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES
 from ind_sb3.evaluation.policies import BASELINES, ModelPolicy, Policy
 from ind_sb3.evaluation.replay import Replay, film_replay, replay_evaluation
-from ind_sb3.evaluation.runs import baseline_experiment, baseline_folder, load_run
+from ind_sb3.evaluation.runs import baseline_experiment, baseline_folder, check_new_files, load_run
 from ind_sb3.results.run_folder import atomic_write_text
 
 SHOWN = {
@@ -149,7 +149,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             driver=driver,
         )
         out = _replay_dir(folder, seed, replay.episode)
-        _check_new(out, args.force)
+        if args.episode is None:  # the episode the search found: known only now
+            _check_new(out, args.force)
         if args.video:
             film_replay(make_policy, env, replay, out / "replay.mp4", algos, driver)
         env.close()
@@ -180,11 +181,7 @@ def _replay_dir(folder: Path, seed: int, episode: int) -> Path:
 
 
 def _check_new(out: Path, force: bool) -> None:
-    existing = [name for name in ("trace.csv", "replay.mp4") if (out / name).exists()]
-    if existing and not force:
-        raise ConfigError(
-            f"{out} already holds a replay of this episode ({', '.join(existing)}); give --force to replace it"
-        )
+    check_new_files(out, ("trace.csv", "replay.mp4"), "a replay of this episode", force)
 
 
 if __name__ == "__main__":

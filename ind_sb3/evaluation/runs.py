@@ -97,19 +97,30 @@ def evaluation_dir(folder: str | Path, seed: int, episodes: int) -> Path:
     return Path(folder) / "eval" / f"seed{seed}__ep{episodes}"
 
 
+def check_new_files(out_dir: Path, names: tuple[str, ...], what: str, overwrite: bool = False, hint: str = "") -> None:
+    """Refuse to write into a folder that already holds any of ``names`` (``what`` they are), unless ``overwrite``.
+
+    :raises EvaluationExistsError: naming the folder, the files found and ``--force`` (then ``hint``)
+    """
+    existing = [name for name in names if (out_dir / name).exists()]
+    if existing and not overwrite:
+        raise EvaluationExistsError(
+            f"{out_dir} already holds {what} ({', '.join(existing)}); give --force to replace it{hint}"
+        )
+
+
 def check_new_evaluation(out_dir: Path, overwrite: bool = False) -> None:
     """Refuse to evaluate into a folder that already holds an evaluation, unless ``overwrite``.
 
     :raises EvaluationExistsError: naming the folder and ``--force``
     """
-    if overwrite:
-        return
-    existing = [name for name in ("eval.csv", "eval_summary.yaml", "eval.mp4") if (out_dir / name).exists()]
-    if existing:
-        raise EvaluationExistsError(
-            f"{out_dir} already holds an evaluation with these settings ({', '.join(existing)}); "
-            "give --force to replace it, or another --seed / --episodes"
-        )
+    check_new_files(
+        out_dir,
+        ("eval.csv", "eval_summary.yaml", "eval.mp4"),
+        "an evaluation with these settings",
+        overwrite,
+        ", or another --seed / --episodes",
+    )
 
 
 def write_evaluation(out_dir: Path, result: EvalResult, summary: Mapping[str, Any], meta: Mapping[str, Any]) -> None:
