@@ -9,7 +9,8 @@ chose them.
 
 It prints who crashed into what, and the last ``--last`` decisions of the agents that crashed (of every agent with
 ``--episode``): lane, speed, target speed, the gap to what is ahead in the lane, how fast it shrinks, the time to
-collision, the action, the reward. Every decision of every agent goes to ``trace.csv`` (columns:
+collision, the gaps ahead and behind in the lanes beside it (where a lane change would put it), the action, the
+reward. Every decision of every agent goes to ``trace.csv`` (columns:
 :data:`ind_sb3.evaluation.replay.TRACE_COLUMNS`), and with ``--video`` the episode to ``replay.mp4``, both in
 ``<folder>/replay/seed<s>__episode<e>/`` (the folder is the run folder, or a baseline's ``--out``); replaying the
 same episode again is refused unless ``--force`` is given.
@@ -51,9 +52,16 @@ SHOWN = {
     "front_gap": "gap [m]",
     "front_closing": "closing [m/s]",
     "front_ttc": "TTC [s]",
+    "left": "left lane gaps [m]",
+    "right": "right lane gaps [m]",
     "reward": "reward",
     "crash": "crash",
 }
+
+
+def side_gaps(front: float, rear: float) -> str:
+    """``ahead / behind`` gaps in a lane beside the agent (``-``: nobody there, or no lane)."""
+    return " / ".join("-" if math.isnan(gap) else f"{gap:.0f}" for gap in (front, rear))
 
 
 def replay_markdown(trace: pd.DataFrame, last: int) -> str:
@@ -73,6 +81,8 @@ def replay_markdown(trace: pd.DataFrame, last: int) -> str:
             "front_gap": "" if math.isnan(row.front_gap) else f"{row.front_gap:.1f}",
             "front_closing": "" if math.isnan(row.front_closing) else f"{row.front_closing:+.1f}",
             "front_ttc": "" if math.isnan(row.front_ttc) else f"{row.front_ttc:.1f}",
+            "left": side_gaps(row.left_front_gap, row.left_rear_gap),
+            "right": side_gaps(row.right_front_gap, row.right_rear_gap),
             "reward": f"{row.reward:.3f}",
             "crash": crash,
         }

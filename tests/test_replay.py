@@ -93,6 +93,21 @@ def test_front_and_rear_neighbours_are_measured_along_the_lane():
     assert row["front_closing"] == pytest.approx(2.0) and row["rear"] == ""
     place(front, 1, 150.0, 20.0)  # the other lane: no longer ahead of the middle one
     assert vehicle_situation(env.core, middle)["front"] == ""
+    # The lanes beside: with lanes 0 and 1, lane 0 has no left lane and lane 1 no right one.
+    place(front, 1, 134.0, 28.0)  # beside the middle one, 4 m ahead centre to centre: the cars overlap
+    row = vehicle_situation(env.core, middle)
+    assert math.isnan(row["left_front_gap"]) and math.isnan(row["left_rear_gap"])  # lane 0 is the leftmost
+    assert row["right_front_gap"] == 0.0  # bumper to bumper: none
+    assert row["right_front_closing"] == pytest.approx(24.0 - 28.0)
+    assert math.isnan(row["right_rear_gap"])
+    place(front, 1, 95.0, 28.0)  # behind the rear one in the other lane
+    row = vehicle_situation(env.core, middle)
+    assert math.isnan(row["right_front_gap"]) and row["right_rear_gap"] == pytest.approx(35.0 - middle.LENGTH)
+    assert row["right_rear_closing"] == pytest.approx(4.0)  # it comes nearer at 4 m/s
+    row = vehicle_situation(env.core, front)  # in lane 1, the rightmost: its left lane holds the other two
+    assert math.isnan(row["right_front_gap"]) and math.isnan(row["right_rear_gap"])
+    assert row["left_front_gap"] == pytest.approx(5.0 - middle.LENGTH) and math.isnan(row["left_rear_gap"])
+    place(front, 0, 150.0, 20.0)
     # The trace records that state before each decision.
     trace = StepTrace()
     trace.episode_start(env, 0, 0)

@@ -290,14 +290,18 @@ def crash_partner(core: Any, vehicle: Any) -> tuple[str, str]:
     return (kind, "ahead" if along > 0 else "behind")
 
 
-def lane_neighbours(core: Any, vehicle: Any) -> tuple[tuple[Any, float, float] | None, tuple[Any, float, float] | None]:
-    """The nearest vehicle or object ahead of ``vehicle`` in its lane and the nearest behind, as ``(it, gap, closing)``.
+def lane_neighbours(
+    core: Any, vehicle: Any, lane_index: tuple | None = None
+) -> tuple[tuple[Any, float, float] | None, tuple[Any, float, float] | None]:
+    """The nearest vehicle or object ahead of ``vehicle`` in a lane and the nearest behind, as ``(it, gap, closing)``.
 
-    The neighbours are highway-env's ``road.neighbour_vehicles`` in the vehicle's lane. ``gap`` is bumper to bumper
-    along that lane [m] (0 when they overlap); ``closing`` is how fast the gap shrinks [m/s] (the rear one's speed
-    minus the front one's, along the lane at ``vehicle``; negative when it grows). None where there is none.
+    The neighbours are highway-env's ``road.neighbour_vehicles`` in ``lane_index`` (default: the vehicle's own
+    lane; another lane, such as :func:`side_lane_index`'s, measures what is beside it there). ``gap`` is bumper
+    to bumper along that lane [m] (0 when they overlap); ``closing`` is how fast the gap shrinks [m/s] (the rear
+    one's speed minus the front one's, along the lane at ``vehicle``; negative when it grows). None where there
+    is none.
     """
-    lane_index = vehicle.lane_index
+    lane_index = lane_index or vehicle.lane_index
     if not lane_index:
         return None, None
     lane = core.road.network.get_lane(lane_index)
@@ -314,6 +318,17 @@ def lane_neighbours(core: Any, vehicle: Any) -> tuple[tuple[Any, float, float] |
         closing = sign * (own_speed - float(np.asarray(other.velocity) @ direction))
         found.append((other, max(float(gap), 0.0), closing))
     return found[0], found[1]
+
+
+def side_lane_index(core: Any, vehicle: Any, side: str) -> tuple | None:
+    """The lane beside ``vehicle``'s: ``side`` ``"left"`` (lane id - 1, highway-env's lane 0 is the leftmost) or
+    ``"right"`` (id + 1); None at the road's edge, where ``LANE_LEFT`` / ``LANE_RIGHT`` keep the lane."""
+    if not vehicle.lane_index:
+        return None
+    _from, _to, _id = vehicle.lane_index
+    side_id = _id - 1 if side == "left" else _id + 1
+    lanes = core.road.network.all_side_lanes(vehicle.lane_index)
+    return (_from, _to, side_id) if 0 <= side_id < len(lanes) else None
 
 
 def time_to_collision(core: Any, vehicle: Any) -> float:

@@ -7,8 +7,8 @@ from a generator, such as ``random``, draws the same numbers).
 
 Each trace row is one agent's decision (:data:`TRACE_COLUMNS`): the state it chose in (lane, speed, target speed,
 the nearest vehicle or object ahead in its lane with the bumper-to-bumper gap, the closing speed and the time to
-collision, and the nearest one behind), the action, then the step's reward and whether it crashed, into what and
-where (:func:`ind_sb3.envs.multi_agent.crash_partner`).
+collision, the nearest one behind, and the gaps ahead and behind in the lanes beside it), the action, then the
+step's reward and whether it crashed, into what and where (:func:`ind_sb3.envs.multi_agent.crash_partner`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from ind_sb3.config import ConfigError
-from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, lane_neighbours, road_object_kind
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, lane_neighbours, road_object_kind, side_lane_index
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, EVAL_SEED_STRIDE, evaluate_policy, evaluation_seeds
 from ind_sb3.evaluation.policies import Policy
 from ind_sb3.results.metrics import EpisodeRecord
@@ -45,6 +45,16 @@ TRACE_COLUMNS = (
     "rear",
     "rear_gap",  # [m]
     "rear_closing",  # [m/s] how fast the one behind comes nearer
+    # The lanes beside it, where LANE_LEFT / LANE_RIGHT would take it (empty at the road's edge, or when empty):
+    # bumper-to-bumper gaps along that lane to the nearest vehicle ahead of it and behind it there (0: alongside).
+    "left_front_gap",  # [m]
+    "left_front_closing",  # [m/s] how fast that gap shrinks
+    "left_rear_gap",  # [m]
+    "left_rear_closing",  # [m/s]
+    "right_front_gap",
+    "right_front_closing",
+    "right_rear_gap",
+    "right_rear_closing",
     "reward",  # the step's env reward
     "crashed",  # after the step
     "crash_with",  # on the step it crashed
@@ -54,7 +64,8 @@ TRACE_COLUMNS = (
 
 def vehicle_situation(core: Any, vehicle: Any) -> dict[str, Any]:
     """What :data:`TRACE_COLUMNS` records of one vehicle's surroundings: lane, speeds, front and rear neighbours
-    (:func:`ind_sb3.envs.multi_agent.lane_neighbours`: gaps and closing speeds along its lane)."""
+    (:func:`ind_sb3.envs.multi_agent.lane_neighbours`: gaps and closing speeds along its lane), and the gaps and
+    closing speeds in the lanes beside it (:func:`ind_sb3.envs.multi_agent.side_lane_index`)."""
     lane_index = vehicle.lane_index
     front, rear = lane_neighbours(core, vehicle)
     row: dict[str, Any] = {
@@ -69,6 +80,12 @@ def vehicle_situation(core: Any, vehicle: Any) -> dict[str, Any]:
         "rear_gap": math.nan if rear is None else rear[1],
         "rear_closing": math.nan if rear is None else rear[2],
     }
+    for side in ("left", "right"):
+        lane = side_lane_index(core, vehicle, side)
+        neighbours = lane_neighbours(core, vehicle, lane) if lane else (None, None)
+        for where, neighbour in zip(("front", "rear"), neighbours, strict=True):
+            row[f"{side}_{where}_gap"] = math.nan if neighbour is None else neighbour[1]
+            row[f"{side}_{where}_closing"] = math.nan if neighbour is None else neighbour[2]
     return row
 
 
