@@ -15,10 +15,16 @@ reward. Every decision of every agent goes to ``trace.csv`` (columns:
 ``<folder>/replay/seed<s>__episode<e>/`` (the folder is the run folder, or a baseline's ``--out``); replaying the
 same episode again is refused unless ``--force`` is given.
 
+``--all`` replays the first ``--within`` episodes instead (as ``evaluate --episodes`` played them) and sorts every
+crash after the first step by the decision it came on (:data:`ind_sb3.evaluation.replay.CRASH_KINDS`: a cut-in
+next to a car in the new lane, a late swerve, another lane change, too close to the car ahead without one, or
+other), per agent; it writes ``trace.csv`` and ``crashes.csv`` to ``<folder>/replay/seed<s>__all<n>/``.
+
 Examples::
 
     python -m ind_sb3.replay runs/light_traffic__dqn__s0__20261220-101500 --seed 999 --video
     python -m ind_sb3.replay RUN_DIR --seed 999 --crash 3 --agent agent_0 --last 0
+    python -m ind_sb3.replay RUN_DIR --seed 999 --all           # why the 100 evaluation episodes crashed
     python -m ind_sb3.replay --baseline idm --config experiments/light_traffic.yaml --seed 999 --episode 17
 """
 
@@ -35,9 +41,17 @@ import pandas as pd
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
-from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES
+from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, evaluate_policy, evaluation_seeds
 from ind_sb3.evaluation.policies import BASELINES, ModelPolicy, Policy
-from ind_sb3.evaluation.replay import Replay, film_replay, replay_evaluation
+from ind_sb3.evaluation.replay import (
+    CRASH_KINDS,
+    Replay,
+    StepTrace,
+    crash_kind_table,
+    crash_kinds,
+    film_replay,
+    replay_evaluation,
+)
 from ind_sb3.evaluation.runs import baseline_experiment, baseline_folder, check_new_files, load_run
 from ind_sb3.results.run_folder import atomic_write_text
 
@@ -113,8 +127,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     which = parser.add_mutually_exclusive_group()
     which.add_argument("--episode", type=int, help="the episode index to replay (eval.csv's episode)")
     which.add_argument("--crash", type=int, default=1, help="replay the K-th episode with a crash (1: the first)")
+    which.add_argument(
+        "--all", action="store_true", help="replay the first --within episodes and sort all their crashes by kind"
+    )
     parser.add_argument("--agent", help="only that agent's crashes, and only its decisions printed (e.g. agent_0)")
-    parser.add_argument("--within", type=int, default=DEFAULT_EVAL_EPISODES, help="episodes searched for the crash")
+    parser.add_argument(
+        "--within", type=int, default=DEFAULT_EVAL_EPISODES, help="episodes searched for the crash (--all: replayed)"
+    )
     parser.add_argument("--last", type=int, default=10, help="decisions printed per agent (0: all)")
     parser.add_argument("--video", action="store_true", help="also write replay.mp4 of the episode")
     parser.add_argument("--out", help="with --baseline: the folder whose replay/ gets the files")
@@ -130,6 +149,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError(f"--last must be an integer >= 0 (0: every decision), got {args.last}")
         if (args.run_dir is None) == (args.baseline is None):
             raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
+        if args.all and (args.video or args.agent):
+            raise ConfigError("--all sorts the crashes of every agent in many episodes: without --video or --agent")
+        if args.all and args.within < 1:
+            raise ConfigError(f"--within must be an integer >= 1, got {args.within}")
         if args.baseline is not None:
             exp = baseline_experiment(args.config, args.baseline)
             folder = baseline_folder(exp, args.baseline, args.out)
@@ -145,6 +168,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         probe = make_policy()
         driver = probe.name if getattr(probe, "drives_itself", False) else None
         env = HighwayMultiAgentEnv(exp.env_id, exp.env, render_mode="rgb_array" if args.video else None)
+        if args.all:
+            return _replay_all(make_policy, env, folder, seed, args.within, algos, driver, args.force)
         if args.episode is not None:
             _check_new(_replay_dir(folder, seed, args.episode), args.force)
         replay = replay_evaluation(
@@ -183,6 +208,41 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         print(replay_markdown(rows, args.last))
     print(f"\nwrote: {out / 'trace.csv'}" + (f", {out / 'replay.mp4'}" if args.video else ""))
+    return 0
+
+
+def _replay_all(
+    make_policy: Callable[[], Policy],
+    env: HighwayMultiAgentEnv,
+    folder: Path,
+    seed: int,
+    episodes: int,
+    algos: dict[str, str] | None,
+    driver: str | None,
+    force: bool,
+) -> int:
+    """``--all``: trace ``episodes`` episodes of evaluation seed ``seed`` and print their crashes by kind."""
+    out = folder / "replay" / f"seed{seed}__all{episodes}"
+    check_new_files(out, ("trace.csv", "crashes.csv"), "a replay of these episodes", force)
+    trace = StepTrace(driver)
+    result = evaluate_policy(make_policy(), env, evaluation_seeds(seed, episodes), algos, observer=trace)
+    env.close()
+    frame = trace.frame()
+    crashes = crash_kinds(frame)
+    table = crash_kind_table(crashes, list(env.possible_agents))
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "trace.csv", frame.to_csv(index=False))
+    atomic_write_text(out / "crashes.csv", crashes.to_csv(index=False))
+    spawn = sum(r.spawn_crash for r in result.records)
+    print(
+        f"{episodes} episodes of evaluation seed {seed}: {len(crashes)} crashes after the first step in "
+        f"{len(result.records)} agent-episodes ({spawn} spawn crashes not counted), by the decision crashed on:\n"
+    )
+    print("| kind | " + " | ".join(table.columns) + " | what |")
+    print("|---|" + "---:|" * len(table.columns) + "---|")
+    for kind, row in table.iterrows():
+        print(f"| {kind} | " + " | ".join(str(int(n)) for n in row) + f" | {CRASH_KINDS[str(kind)]} |")
+    print(f"\nwrote: {out / 'trace.csv'}, {out / 'crashes.csv'}")
     return 0
 
 

@@ -11,7 +11,16 @@ import pytest
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, make_env
 from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds
 from ind_sb3.evaluation.policies import BASELINES, RandomPolicy
-from ind_sb3.evaluation.replay import TRACE_COLUMNS, StepTrace, film_replay, replay_evaluation, vehicle_situation
+from ind_sb3.evaluation.replay import (
+    CRASH_KINDS,
+    TRACE_COLUMNS,
+    StepTrace,
+    crash_kind_table,
+    crash_kinds,
+    film_replay,
+    replay_evaluation,
+    vehicle_situation,
+)
 from ind_sb3.replay import main
 from ind_sb3.run import main as run_main
 from tests.test_crash_partner import IDLE, place
@@ -117,6 +126,70 @@ def test_front_and_rear_neighbours_are_measured_along_the_lane():
     env.close()
 
 
+def trace_row(agent: str, step: int, action: str, crashed: bool = True, **situation) -> dict:
+    row = dict.fromkeys(TRACE_COLUMNS, math.nan)
+    row.update(episode=0, agent=agent, step=step, action=action, crashed=crashed, has_left=True, has_right=True)
+    return {**row, **situation}
+
+
+def test_crashes_are_sorted_by_the_decision_they_came_on():
+    rows = [
+        trace_row("agent_0", 5, "LANE_RIGHT", right_front_gap=2.0, front_ttc=9.0),  # next to a car
+        trace_row("agent_0", 6, "LANE_LEFT", left_rear_gap=0.0, left_front_gap=40.0),  # one is alongside, behind
+        trace_row("agent_1", 7, "LANE_LEFT", left_front_gap=30.0, front_ttc=0.8),  # room there, away from a car
+        trace_row("agent_2", 3, "LANE_LEFT", left_front_gap=30.0, front_ttc=6.0),
+        trace_row("agent_2", 4, "LANE_RIGHT", right_front_gap=1.0, has_right=False, front_ttc=1.0),  # edge no-op
+        trace_row("agent_1", 9, "IDLE", front_ttc=1.9),
+        trace_row("agent_1", 8, "FASTER", front_ttc=2.5),
+        trace_row("agent_0", 7, "SLOWER"),  # hit from behind: nothing ahead
+        trace_row("agent_2", 1, "IDLE", front_ttc=0.1),  # a spawn crash: not counted
+        trace_row("agent_0", 2, "LANE_RIGHT", crashed=False, right_front_gap=0.0),  # no crash
+    ]
+    crashes = crash_kinds(pd.DataFrame(rows, columns=list(TRACE_COLUMNS)))
+    assert list(crashes["kind"]) == [
+        "cut-in",
+        "cut-in",
+        "late swerve",
+        "lane change",
+        "too close",
+        "too close",
+        "other",
+        "other",
+    ]
+    table = crash_kind_table(crashes, ["agent_0", "agent_1", "agent_2"])
+    assert list(table.index) == list(CRASH_KINDS)
+    assert table.loc["cut-in"].tolist() == [2, 0, 0, 2]
+    assert table.loc["too close"].tolist() == [0, 1, 1, 2]
+    assert table.loc["other"].tolist() == [1, 1, 0, 2]
+    assert int(table["all"].sum()) == 8
+    empty = crash_kind_table(crash_kinds(pd.DataFrame(rows[-2:], columns=list(TRACE_COLUMNS))), ["agent_0"])
+    assert int(empty.to_numpy().sum()) == 0
+
+
+def test_replay_all_sorts_every_crash_of_the_evaluation(tmp_path, capsys):
+    config = tmp_path / "small.yaml"
+    config.write_text("name: small\nepisodes: 1\nenv:\n  vehicles_count: 6\n  vehicles_density: 1\n  duration: 12\n")
+    args = ["--baseline", "random", "--config", str(config), "--seed", "5", "--out", str(tmp_path / "random")]
+    assert main([*args, "--all", "--within", "12"]) == 0
+    out = capsys.readouterr().out
+    rows = evaluated(5, 12)
+    chosen = rows[rows["crashed"] & ~rows["spawn_crash"]]
+    assert out.startswith(f"12 episodes of evaluation seed 5: {len(chosen)} crashes after the first step in 36 ")
+    assert "| kind | agent_0 | agent_1 | agent_2 | all | what |" in out
+    folder = tmp_path / "random" / "replay" / "seed5__all12"
+    crashes = pd.read_csv(folder / "crashes.csv")
+    pairs = sorted(zip(crashes["episode"], crashes["agent"], strict=True))
+    assert pairs == sorted(zip(chosen["episode"], chosen["agent"], strict=True))
+    assert set(crashes["kind"]) <= set(CRASH_KINDS)
+    for kind, n in crashes["kind"].value_counts().items():
+        assert f"| {kind} | " in out and f" | {n} | {CRASH_KINDS[kind]} |" in out
+    assert len(pd.read_csv(folder / "trace.csv")) == int(rows["length"].sum())
+    before = (folder / "crashes.csv").read_bytes()
+    assert main([*args, "--all", "--within", "12"]) == 2
+    assert "already holds a replay of these episodes" in capsys.readouterr().err
+    assert (folder / "crashes.csv").read_bytes() == before
+
+
 def test_the_filmed_episode_is_the_replayed_one(tmp_path):
     import imageio.v2 as imageio
 
@@ -196,6 +269,8 @@ def test_replay_cli_on_a_baseline_prints_the_crash(tmp_path, capsys):
         (["--baseline", "idle", "--within", "0"], "the episodes to search must be an integer >= 1"),
         (["--baseline", "idm", "--within", "1"], "0 of the first 1 episodes of evaluation seed 0"),
         (["--baseline", "idle", "--episode", "1", "--crash", "2"], "not allowed with argument"),
+        (["--baseline", "idle", "--all", "--video"], "--all sorts the crashes of every agent"),
+        (["--baseline", "idle", "--all", "--within", "0"], "--within must be an integer >= 1"),
     ],
 )
 def test_cli_errors(args, message, capsys, tmp_path):

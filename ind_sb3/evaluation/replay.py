@@ -45,8 +45,11 @@ TRACE_COLUMNS = (
     "rear",
     "rear_gap",  # [m]
     "rear_closing",  # [m/s] how fast the one behind comes nearer
-    # The lanes beside it, where LANE_LEFT / LANE_RIGHT would take it (empty at the road's edge, or when empty):
-    # bumper-to-bumper gaps along that lane to the nearest vehicle ahead of it and behind it there (0: alongside).
+    # The lanes beside it, where LANE_LEFT / LANE_RIGHT would take it: whether there is one (at the road's edge
+    # highway-env keeps the lane), then the bumper-to-bumper gaps along it to the nearest vehicle ahead of it and
+    # behind it there (0: alongside; empty when there is no lane or nobody in it).
+    "has_left",
+    "has_right",
     "left_front_gap",  # [m]
     "left_front_closing",  # [m/s] how fast that gap shrinks
     "left_rear_gap",  # [m]
@@ -82,11 +85,58 @@ def vehicle_situation(core: Any, vehicle: Any) -> dict[str, Any]:
     }
     for side in ("left", "right"):
         lane = side_lane_index(core, vehicle, side)
+        row[f"has_{side}"] = lane is not None
         neighbours = lane_neighbours(core, vehicle, lane) if lane else (None, None)
         for where, neighbour in zip(("front", "rear"), neighbours, strict=True):
             row[f"{side}_{where}_gap"] = math.nan if neighbour is None else neighbour[1]
             row[f"{side}_{where}_closing"] = math.nan if neighbour is None else neighbour[2]
     return row
+
+
+#: A lane change is a cut-in when the lane it moves into has a vehicle closer than this [m] ahead or behind
+#: (bumper to bumper, along that lane; 0: alongside).
+CUT_IN_GAP = 5.0
+#: A time to collision with what is ahead below this [s] is a close call.
+CLOSE_TTC = 2.0
+
+#: The kinds of crash :func:`crash_kinds` tells apart, by the decision the agent crashed on (its state before it).
+CRASH_KINDS = {
+    "cut-in": f"a lane change into a lane with a vehicle within {CUT_IN_GAP:g} m ahead or behind",
+    "late swerve": f"a lane change with room in the new lane, away from a car ahead under {CLOSE_TTC:g} s",
+    "lane change": "any other lane change",
+    "too close": f"no lane change (or one the road's edge made a no-op), a car ahead under {CLOSE_TTC:g} s",
+    "other": "the rest (e.g. hit from behind, or from the side while keeping the lane)",
+}
+
+
+def crash_kinds(trace: pd.DataFrame) -> pd.DataFrame:
+    """The crashes of a :data:`TRACE_COLUMNS` trace, one row each (spawn crashes, on an agent's first step, left
+    out: no policy chose them), with their :data:`CRASH_KINDS` ``kind``.
+
+    :return: the crashed decisions' trace rows plus ``kind``
+    """
+    crashes = trace[trace["crashed"] & (trace["step"] > 1)].copy()
+    left = crashes["action"].eq("LANE_LEFT") & crashes["has_left"].astype(bool)
+    right = crashes["action"].eq("LANE_RIGHT") & crashes["has_right"].astype(bool)
+    changes = left | right
+    near = pd.Series(False, index=crashes.index)
+    for side, moved in (("left", left), ("right", right)):
+        gaps = crashes[[f"{side}_front_gap", f"{side}_rear_gap"]].min(axis=1)  # NaN (nobody there) is no gap
+        near |= moved & (gaps < CUT_IN_GAP)
+    close = crashes["front_ttc"] < CLOSE_TTC
+    crashes["kind"] = np.select(
+        [near, changes & close, changes, close], ["cut-in", "late swerve", "lane change", "too close"], "other"
+    )
+    return crashes
+
+
+def crash_kind_table(crashes: pd.DataFrame, agents: list[str]) -> pd.DataFrame:
+    """Crashes per :data:`CRASH_KINDS` kind (rows) and agent (columns, plus ``all``), from :func:`crash_kinds`."""
+    table = pd.DataFrame(0, index=list(CRASH_KINDS), columns=agents)
+    for (kind, agent), n in crashes.groupby(["kind", "agent"]).size().items():
+        table.loc[kind, agent] = int(n)
+    table["all"] = table.sum(axis=1)
+    return table
 
 
 def action_name(env: HighwayMultiAgentEnv, agent: str, action: Any) -> str:
