@@ -18,7 +18,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ind_sb3.envs.scenarios import scenario_class, validate_env_config
+from ind_sb3.envs.scenarios import IND_SB3_ENV_KEYS, scenario_class, validate_env_config
 from ind_sb3.envs.scenarios.base import Scenario
 
 AgentID = str
@@ -31,7 +31,7 @@ def agent_name(index: int) -> AgentID:
 
 def highway_config(env_config: Mapping[str, Any]) -> dict[str, Any]:
     """Turn ind_sb3's env config (per-agent observation/action) into highway-env's multi-agent config."""
-    config = dict(env_config)
+    config = {k: v for k, v in env_config.items() if k not in IND_SB3_ENV_KEYS}
     config["observation"] = {"type": "MultiAgentObservation", "observation_config": dict(env_config["observation"])}
     config["action"] = {"type": "MultiAgentAction", "action_config": dict(env_config["action"])}
     return config
@@ -106,6 +106,12 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._distance = np.zeros(n_agents)
         self._steps = 0
         self._crashes: list[tuple[str, str]] = [NO_CRASH] * n_agents
+        #: With ``lane_change_shield``: the action index of each lane change and its side, and IDLE's.
+        self._shield: dict[int, str] = {}
+        self._shielded = [False] * n_agents
+        if config.get("lane_change_shield", False):
+            names = dict(self.core.action_type.agents_action_types[0].actions)
+            self._shield = {i: n.removeprefix("LANE_").lower() for i, n in names.items() if n.startswith("LANE_")}
 
     # PettingZoo requires these to return the same object every call.
     def observation_space(self, agent: AgentID) -> spaces.Space:
@@ -129,6 +135,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._distance[:] = 0.0
         self._steps = 0
+        self._shielded = [False] * len(self.possible_agents)
         self._crashes = [NO_CRASH] * len(self.possible_agents)
         obs = {a: observations[i] for i, a in enumerate(self.agents)}
         infos = {a: self._agent_info(i) for i, a in enumerate(self.agents)}
@@ -173,6 +180,8 @@ class HighwayMultiAgentEnv(ParallelEnv):
             self._action(actions[a]) if a in actions and a in self.agents else self._idle_action
             for a in self.possible_agents
         )
+        if self._shield:
+            joint = self._shield_lane_changes(joint)
         before = np.array([v.position for v in core.controlled_vehicles], dtype=float)
         crashed_before = [bool(v.crashed) for v in core.controlled_vehicles]
         # AbstractEnv.step without its own observation/reward/info, which would be computed for vehicle 0 only
@@ -205,6 +214,19 @@ class HighwayMultiAgentEnv(ParallelEnv):
         scenario.after_step()
         return obs, rewards, terminations, truncations, infos
 
+    def _shield_lane_changes(self, joint: tuple) -> tuple:
+        """``lane_change_shield``: each lane change into a gap :func:`lane_change_is_safe` refuses becomes IDLE.
+
+        The model keeps the action it chose (its replay buffer or rollout stores that one); the road sees IDLE,
+        and the agent's info says ``shielded``.
+        """
+        shielded = []
+        for i, (action, vehicle) in enumerate(zip(joint, self.core.controlled_vehicles, strict=True)):
+            side = self._shield.get(action)
+            self._shielded[i] = side is not None and not lane_change_is_safe(self.core, vehicle, side)
+            shielded.append(self._idle_action if self._shielded[i] else action)
+        return tuple(shielded)
+
     def _action(self, action: Any) -> Any:
         """One agent's action as highway-env's action type takes it (an int for discrete action spaces)."""
         if self._discrete_actions:
@@ -227,6 +249,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
             "lane": int(vehicle.lane_index[2]),
             "right_lane": int(vehicle.lane_index[2]) == len(lanes) - 1,
             "on_road": bool(vehicle.on_road),
+            **({"shielded": self._shielded[index]} if self._shield else {}),
             **self.scenario.agent_info(index),
         }
 
@@ -320,15 +343,44 @@ def lane_neighbours(
     return found[0], found[1]
 
 
-def side_lane_index(core: Any, vehicle: Any, side: str) -> tuple | None:
-    """The lane beside ``vehicle``'s: ``side`` ``"left"`` (lane id - 1, highway-env's lane 0 is the leftmost) or
-    ``"right"`` (id + 1); None at the road's edge, where ``LANE_LEFT`` / ``LANE_RIGHT`` keep the lane."""
-    if not vehicle.lane_index:
+def side_lane_index(core: Any, vehicle: Any, side: str, lane_index: tuple | None = None) -> tuple | None:
+    """The lane beside ``lane_index`` (default: ``vehicle``'s lane): ``side`` ``"left"`` (lane id - 1, highway-env's
+    lane 0 is the leftmost) or ``"right"`` (id + 1); None at the road's edge, where ``LANE_LEFT`` / ``LANE_RIGHT``
+    keep the lane."""
+    lane_index = lane_index or vehicle.lane_index
+    if not lane_index:
         return None
-    _from, _to, _id = vehicle.lane_index
+    _from, _to, _id = lane_index
     side_id = _id - 1 if side == "left" else _id + 1
-    lanes = core.road.network.all_side_lanes(vehicle.lane_index)
+    lanes = core.road.network.all_side_lanes(lane_index)
     return (_from, _to, side_id) if 0 <= side_id < len(lanes) else None
+
+
+#: :func:`lane_change_is_safe`'s rule: the nearest vehicles ahead and behind in the new lane must be at least this
+#: far away, bumper to bumper [m] ...
+SAFE_LANE_CHANGE_GAP = 5.0
+#: ... and, where the gap to one shrinks, at least this many seconds from meeting it [s].
+SAFE_LANE_CHANGE_TTC = 2.0
+
+
+def lane_change_is_safe(core: Any, vehicle: Any, side: str) -> bool:
+    """Whether ``vehicle`` may change to the lane on its ``side`` (``"left"`` / ``"right"``) under the shield's rule.
+
+    Safe unless the nearest vehicle or object ahead of it or behind it in that lane (:func:`lane_neighbours`) is
+    within :data:`SAFE_LANE_CHANGE_GAP` m, or closing in on it faster than that gap lasts
+    :data:`SAFE_LANE_CHANGE_TTC` s. The lane is the one highway-env's ``LANE_LEFT`` / ``LANE_RIGHT`` would aim at
+    (beside the lane the vehicle is heading for). At the road's edge there is none and nothing changes: safe.
+    """
+    lane_index = side_lane_index(core, vehicle, side, getattr(vehicle, "target_lane_index", None))
+    if lane_index is None:
+        return True
+    for neighbour in lane_neighbours(core, vehicle, lane_index):
+        if neighbour is None:
+            continue
+        _, gap, closing = neighbour
+        if gap < SAFE_LANE_CHANGE_GAP or (closing > 0 and gap < closing * SAFE_LANE_CHANGE_TTC):
+            return False
+    return True
 
 
 def time_to_collision(core: Any, vehicle: Any) -> float:

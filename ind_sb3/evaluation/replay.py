@@ -23,7 +23,14 @@ import numpy as np
 import pandas as pd
 
 from ind_sb3.config import ConfigError
-from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, lane_neighbours, road_object_kind, side_lane_index
+from ind_sb3.envs.multi_agent import (
+    SAFE_LANE_CHANGE_GAP,
+    SAFE_LANE_CHANGE_TTC,
+    HighwayMultiAgentEnv,
+    lane_neighbours,
+    road_object_kind,
+    side_lane_index,
+)
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, EVAL_SEED_STRIDE, evaluate_policy, evaluation_seeds
 from ind_sb3.evaluation.policies import Policy
 from ind_sb3.results.metrics import EpisodeRecord
@@ -35,6 +42,7 @@ TRACE_COLUMNS = (
     "time_s",  # simulated time of the decision
     "agent",
     "action",  # the action's name (DiscreteMetaAction), its values (continuous), or the driver that ignores it
+    "shielded",  # with lane_change_shield: the lane change was refused and driven as IDLE
     "lane",  # highway-env's lane index of the lane the agent is in
     "speed",  # [m/s]
     "target_speed",  # [m/s] the speed the low-level controller tracks (meta-actions change it)
@@ -93,20 +101,25 @@ def vehicle_situation(core: Any, vehicle: Any) -> dict[str, Any]:
     return row
 
 
-#: A lane change is a cut-in when the lane it moves into has a vehicle closer than this [m] ahead or behind
-#: (bumper to bumper, along that lane; 0: alongside).
-CUT_IN_GAP = 5.0
 #: A time to collision with what is ahead below this [s] is a close call.
 CLOSE_TTC = 2.0
 
 #: The kinds of crash :func:`crash_kinds` tells apart, by the decision the agent crashed on (its state before it).
 CRASH_KINDS = {
-    "cut-in": f"a lane change into a lane with a vehicle within {CUT_IN_GAP:g} m ahead or behind",
-    "late swerve": f"a lane change with room in the new lane, away from a car ahead under {CLOSE_TTC:g} s",
+    "cut-in": (
+        f"a lane change into a gap lane_change_shield refuses (a vehicle within {SAFE_LANE_CHANGE_GAP:g} m ahead or "
+        f"behind in the new lane, or closing in to meet it within {SAFE_LANE_CHANGE_TTC:g} s)"
+    ),
+    "late swerve": f"another lane change, away from a car ahead under {CLOSE_TTC:g} s",
     "lane change": "any other lane change",
-    "too close": f"no lane change (or one the road's edge made a no-op), a car ahead under {CLOSE_TTC:g} s",
+    "too close": f"no lane change (or one the road's edge or the shield refused), a car ahead under {CLOSE_TTC:g} s",
     "other": "the rest (e.g. hit from behind, or from the side while keeping the lane)",
 }
+
+
+def _unsafe_gap(gap: pd.Series, closing: pd.Series) -> pd.Series:
+    """:func:`~ind_sb3.envs.multi_agent.lane_change_is_safe`'s rule on trace columns (NaN: nobody there)."""
+    return (gap < SAFE_LANE_CHANGE_GAP) | ((closing > 0) & (gap < closing * SAFE_LANE_CHANGE_TTC))
 
 
 def crash_kinds(trace: pd.DataFrame) -> pd.DataFrame:
@@ -116,13 +129,14 @@ def crash_kinds(trace: pd.DataFrame) -> pd.DataFrame:
     :return: the crashed decisions' trace rows plus ``kind``
     """
     crashes = trace[trace["crashed"] & (trace["step"] > 1)].copy()
-    left = crashes["action"].eq("LANE_LEFT") & crashes["has_left"].astype(bool)
-    right = crashes["action"].eq("LANE_RIGHT") & crashes["has_right"].astype(bool)
+    made = ~crashes["shielded"].astype(bool)  # a lane change the shield refused was driven as IDLE
+    left = crashes["action"].eq("LANE_LEFT") & crashes["has_left"].astype(bool) & made
+    right = crashes["action"].eq("LANE_RIGHT") & crashes["has_right"].astype(bool) & made
     changes = left | right
     near = pd.Series(False, index=crashes.index)
     for side, moved in (("left", left), ("right", right)):
-        gaps = crashes[[f"{side}_front_gap", f"{side}_rear_gap"]].min(axis=1)  # NaN (nobody there) is no gap
-        near |= moved & (gaps < CUT_IN_GAP)
+        for where in ("front", "rear"):
+            near |= moved & _unsafe_gap(crashes[f"{side}_{where}_gap"], crashes[f"{side}_{where}_closing"])
     close = crashes["front_ttc"] < CLOSE_TTC
     crashes["kind"] = np.select(
         [near, changes & close, changes, close], ["cut-in", "late swerve", "lane change", "too close"], "other"
@@ -195,6 +209,7 @@ class StepTrace:
             info = infos[agent]
             row = self._pending.pop(agent)
             row.update(
+                shielded=bool(info.get("shielded", False)),
                 reward=float(reward),
                 crashed=bool(info["crashed"]),
                 crash_with=str(info.get("crash_with", "")),

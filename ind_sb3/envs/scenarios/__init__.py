@@ -81,6 +81,14 @@ def _merge_typed(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str
     return deep_merge(base, update)
 
 
+#: ind_sb3's own env keys (highway-env has no such key), with their defaults. A full config holds one only when it
+#: is given, so the configs (and config hashes) written before a key existed stay as they were.
+#:
+#: ``lane_change_shield``: with DiscreteMetaAction, a lane change into an unsafe gap is driven as IDLE
+#: (:func:`ind_sb3.envs.multi_agent.lane_change_is_safe`), in training and evaluation alike.
+IND_SB3_ENV_KEYS: dict[str, Any] = {"lane_change_shield": False}
+
+
 def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
     """Merge ``config`` over the scenario's defaults and reject unknown keys with the closest valid ones.
 
@@ -99,7 +107,7 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     scenario = scenario_class(env_id)
     env_cls = _env_class(env_id)
     # A scenario may add keys its highway-env class lacks (merge-v0 has no ``duration``).
-    check_keys(config, {**env_cls.default_config(), **scenario.default_config}, f"{env_id} config")
+    check_keys(config, {**env_cls.default_config(), **scenario.default_config, **IND_SB3_ENV_KEYS}, f"{env_id} config")
     # The id's own per-agent observation/action defaults apply only while their type is kept (racetrack's
     # OccupancyGrid options are no Kinematics options).
     merged = _merge_typed(_merge_typed(env_cls.default_config(), scenario.default_config), config)
@@ -140,5 +148,15 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     duration = merged.get("duration")
     if not isinstance(duration, int | float) or isinstance(duration, bool) or duration < 1:
         raise ConfigError(f"duration must be a number >= 1, got {duration!r}")
+    shield = merged.get("lane_change_shield", False)
+    if not isinstance(shield, bool):
+        raise ConfigError(f"lane_change_shield must be true or false, got {shield!r}")
+    if shield and act_type != "DiscreteMetaAction":
+        raise ConfigError(
+            f"lane_change_shield needs action.type 'DiscreteMetaAction' (its lane changes), got {act_type!r}"
+        )
+    for key, default in IND_SB3_ENV_KEYS.items():
+        if merged.get(key, default) == default:
+            merged.pop(key, None)  # as if not given: the same config as before the key existed
     scenario.validate(merged)
     return merged
