@@ -242,6 +242,12 @@ def _replay_all(
     print("|---|" + "---:|" * len(table.columns) + "---|")
     for kind, row in table.iterrows():
         print(f"| {kind} | " + " | ".join(str(int(n)) for n in row) + f" | {CRASH_KINDS[str(kind)]} |")
+    if frame["shielded"].any():
+        changes = frame["action"].isin(["LANE_LEFT", "LANE_RIGHT"]).sum()
+        print(
+            f"\nlane_change_shield refused {int(frame['shielded'].sum())} of the {int(changes)} lane changes asked for "
+            f"({len(frame)} decisions) and drove them as IDLE"
+        )
     print(f"\nwrote: {out / 'trace.csv'}, {out / 'crashes.csv'}")
     return 0
 

@@ -189,6 +189,7 @@ def test_replay_all_sorts_every_crash_of_the_evaluation(tmp_path, capsys):
     for kind, n in crashes["kind"].value_counts().items():
         assert f"| {kind} | " in out and f" | {n} | {CRASH_KINDS[kind]} |" in out
     assert len(pd.read_csv(folder / "trace.csv")) == int(rows["length"].sum())
+    assert "lane_change_shield refused" not in out
     before = (folder / "crashes.csv").read_bytes()
     assert main([*args, "--all", "--within", "12"]) == 2
     assert "already holds a replay of these episodes" in capsys.readouterr().err

@@ -107,3 +107,23 @@ def test_the_committed_shield_experiment_is_the_close_call_one_behind_the_shield
     plain = load_experiment(root / "light_traffic_ttc.yaml")
     assert shielded.env.pop("lane_change_shield") is True and shielded.tag == "tuned-fine-obs-ttc-shield"
     assert dataclasses.replace(shielded, tag=plain.tag) == plain
+
+
+def test_replay_all_counts_what_the_shield_refused(tmp_path, capsys):
+    import pandas as pd
+
+    from ind_sb3.replay import main
+
+    config = tmp_path / "dense.yaml"
+    config.write_text(
+        "name: dense\nepisodes: 1\nenv:\n  vehicles_count: 12\n  vehicles_density: 2\n  duration: 10\n"
+        "  lane_change_shield: true\n"
+    )
+    assert main(["--baseline", "random", "--config", str(config), "--all", "--within", "4", "--out", str(tmp_path)]) == 0
+    trace = pd.read_csv(tmp_path / "replay" / "seed0__all4" / "trace.csv")
+    refused = int(trace["shielded"].sum())
+    asked = int(trace["action"].isin(["LANE_LEFT", "LANE_RIGHT"]).sum())
+    assert 0 < refused < asked
+    assert not trace.loc[trace["shielded"], "action"].isin(["IDLE", "FASTER", "SLOWER"]).any()
+    out = capsys.readouterr().out
+    assert f"lane_change_shield refused {refused} of the {asked} lane changes asked for ({len(trace)} decisions)" in out
