@@ -119,7 +119,8 @@ def test_replay_all_counts_what_the_shield_refused(tmp_path, capsys):
         "name: dense\nepisodes: 1\nenv:\n  vehicles_count: 12\n  vehicles_density: 2\n  duration: 10\n"
         "  lane_change_shield: true\n"
     )
-    assert main(["--baseline", "random", "--config", str(config), "--all", "--within", "4", "--out", str(tmp_path)]) == 0
+    args = ["--baseline", "random", "--config", str(config), "--all", "--within", "4", "--out", str(tmp_path)]
+    assert main(args) == 0
     trace = pd.read_csv(tmp_path / "replay" / "seed0__all4" / "trace.csv")
     refused = int(trace["shielded"].sum())
     asked = int(trace["action"].isin(["LANE_LEFT", "LANE_RIGHT"]).sum())
