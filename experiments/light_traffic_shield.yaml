@@ -4,8 +4,10 @@
 # the agent within 2 s (ind_sb3.envs.multi_agent.lane_change_is_safe), in training and in evaluation. The policy is
 # learned; the shield is a rule it did not learn, so its board rows carry their own name. Why: replaying the 100
 # evaluation episodes of light_traffic_ttc.yaml's seed-100 run sorts its crashes by the decision they came on
-# (python -m ind_sb3.replay RUN_DIR --seed 999 --all), and lane changes into such gaps are a third of them
-# (README: Light traffic, Where the learners crash).
+# (python -m ind_sb3.replay RUN_DIR --seed 999 --all), and lane changes into such gaps are 16 of its 35. On one
+# training run (seed 100, evaluated on evaluation seed 999, 100 episodes) it gave 35.52 with a crash rate of 0.130
+# against 35.93 and 0.117 without the shield: the cut-ins are gone, the agents now hit the car ahead instead
+# (README: Light traffic, The shield removes the cut-ins, not the crashes).
 # Benchmark: python -m ind_sb3.benchmark --config experiments/light_traffic_shield.yaml --algos idqn
 # (leaderboard name idqn-tuned-fine-obs-ttc-shield, on the light_traffic board).
 name: light_traffic
