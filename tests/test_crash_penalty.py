@@ -146,3 +146,11 @@ def test_the_committed_close_call_experiment_is_the_fine_observation_one_plus_it
     fine = load_experiment(root / "light_traffic_fine_obs.yaml")
     assert (shaped.ttc_penalty, shaped.ttc_threshold, shaped.tag) == (1.0, 4.0, "tuned-fine-obs-ttc")
     assert dataclasses.replace(shaped, ttc_penalty=0.0, ttc_threshold=2.0, tag=fine.tag) == fine
+
+
+def test_the_committed_paper_close_call_experiment_is_the_tuned_one_plus_its_penalty() -> None:
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    shaped = load_experiment(root / "paper_ttc.yaml")
+    tuned = load_experiment(root / "tuned" / "paper_dqn.yaml")
+    assert (shaped.ttc_penalty, shaped.ttc_threshold, shaped.tag) == (1.0, 4.0, "tuned-ttc")
+    assert dataclasses.replace(shaped, ttc_penalty=0.0, ttc_threshold=2.0, tag=tuned.tag) == tuned
