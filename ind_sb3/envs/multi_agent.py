@@ -106,7 +106,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._distance = np.zeros(n_agents)
         self._steps = 0
         self._crashes: list[tuple[str, str]] = [NO_CRASH] * n_agents
-        #: With ``lane_change_shield``: the action index of each lane change and its side, and IDLE's.
+        #: With ``lane_change_shield``: the side (``"left"`` / ``"right"``) of each lane-change action index.
         self._shield: dict[int, str] = {}
         self._shielded = [False] * n_agents
         if config.get("lane_change_shield", False):
@@ -363,6 +363,12 @@ SAFE_LANE_CHANGE_GAP = 5.0
 SAFE_LANE_CHANGE_TTC = 2.0
 
 
+def gap_is_unsafe(gap: Any, closing: Any) -> Any:
+    """The shield's rule on one neighbour in the new lane: within :data:`SAFE_LANE_CHANGE_GAP` m, or closing in to
+    meet it within :data:`SAFE_LANE_CHANGE_TTC` s. Takes floats, arrays or pandas columns (NaN, nobody: safe)."""
+    return (gap < SAFE_LANE_CHANGE_GAP) | ((closing > 0) & (gap < closing * SAFE_LANE_CHANGE_TTC))
+
+
 def lane_change_is_safe(core: Any, vehicle: Any, side: str) -> bool:
     """Whether ``vehicle`` may change to the lane on its ``side`` (``"left"`` / ``"right"``) under the shield's rule.
 
@@ -374,13 +380,7 @@ def lane_change_is_safe(core: Any, vehicle: Any, side: str) -> bool:
     lane_index = side_lane_index(core, vehicle, side, getattr(vehicle, "target_lane_index", None))
     if lane_index is None:
         return True
-    for neighbour in lane_neighbours(core, vehicle, lane_index):
-        if neighbour is None:
-            continue
-        _, gap, closing = neighbour
-        if gap < SAFE_LANE_CHANGE_GAP or (closing > 0 and gap < closing * SAFE_LANE_CHANGE_TTC):
-            return False
-    return True
+    return not any(n is not None and gap_is_unsafe(n[1], n[2]) for n in lane_neighbours(core, vehicle, lane_index))
 
 
 def time_to_collision(core: Any, vehicle: Any) -> float:

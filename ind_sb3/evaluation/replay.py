@@ -27,6 +27,7 @@ from ind_sb3.envs.multi_agent import (
     SAFE_LANE_CHANGE_GAP,
     SAFE_LANE_CHANGE_TTC,
     HighwayMultiAgentEnv,
+    gap_is_unsafe,
     lane_neighbours,
     road_object_kind,
     side_lane_index,
@@ -117,11 +118,6 @@ CRASH_KINDS = {
 }
 
 
-def _unsafe_gap(gap: pd.Series, closing: pd.Series) -> pd.Series:
-    """:func:`~ind_sb3.envs.multi_agent.lane_change_is_safe`'s rule on trace columns (NaN: nobody there)."""
-    return (gap < SAFE_LANE_CHANGE_GAP) | ((closing > 0) & (gap < closing * SAFE_LANE_CHANGE_TTC))
-
-
 def crash_kinds(trace: pd.DataFrame) -> pd.DataFrame:
     """The crashes of a :data:`TRACE_COLUMNS` trace, one row each (spawn crashes, on an agent's first step, left
     out: no policy chose them), with their :data:`CRASH_KINDS` ``kind``.
@@ -136,7 +132,7 @@ def crash_kinds(trace: pd.DataFrame) -> pd.DataFrame:
     near = pd.Series(False, index=crashes.index)
     for side, moved in (("left", left), ("right", right)):
         for where in ("front", "rear"):
-            near |= moved & _unsafe_gap(crashes[f"{side}_{where}_gap"], crashes[f"{side}_{where}_closing"])
+            near |= moved & gap_is_unsafe(crashes[f"{side}_{where}_gap"], crashes[f"{side}_{where}_closing"])
     close = crashes["front_ttc"] < CLOSE_TTC
     crashes["kind"] = np.select(
         [near, changes & close, changes, close], ["cut-in", "late swerve", "lane change", "too close"], "other"
