@@ -248,6 +248,8 @@ def _replay_all(
             f"\nlane_change_shield refused {int(frame['shielded'].sum())} of the {int(changes)} lane changes asked for "
             f"({len(frame)} decisions) and drove them as IDLE"
         )
+    if frame["braked"].any():
+        print(f"\nheadway_shield drove {int(frame['braked'].sum())} of the {len(frame)} decisions as SLOWER")
     print(f"\nwrote: {out / 'trace.csv'}, {out / 'crashes.csv'}")
     return 0
 

@@ -128,7 +128,7 @@ def test_front_and_rear_neighbours_are_measured_along_the_lane():
 
 def trace_row(agent: str, step: int, action: str, crashed: bool = True, **situation) -> dict:
     row = dict.fromkeys(TRACE_COLUMNS, math.nan)
-    row.update(episode=0, agent=agent, step=step, action=action, shielded=False, crashed=crashed)
+    row.update(episode=0, agent=agent, step=step, action=action, shielded=False, braked=False, crashed=crashed)
     row.update(has_left=True, has_right=True)
     return {**row, **situation}
 
@@ -141,6 +141,7 @@ def test_crashes_are_sorted_by_the_decision_they_came_on():
         trace_row("agent_1", 7, "LANE_LEFT", left_front_gap=30.0, front_ttc=0.8),  # room there, away from a car
         trace_row("agent_2", 3, "LANE_LEFT", left_front_gap=30.0, left_rear_gap=30.0, left_rear_closing=14.0),
         trace_row("agent_1", 3, "LANE_LEFT", left_front_gap=1.0, shielded=True, front_ttc=0.5),  # driven as IDLE
+        trace_row("agent_0", 4, "LANE_LEFT", left_front_gap=1.0, braked=True, front_ttc=0.5),  # driven as SLOWER
         trace_row("agent_2", 4, "LANE_RIGHT", right_front_gap=1.0, has_right=False, front_ttc=1.0),  # edge no-op
         trace_row("agent_1", 9, "IDLE", front_ttc=1.9),
         trace_row("agent_1", 8, "FASTER", front_ttc=2.5),
@@ -158,15 +159,16 @@ def test_crashes_are_sorted_by_the_decision_they_came_on():
         "too close",
         "too close",
         "too close",
+        "too close",
         "other",
         "other",
     ]
     table = crash_kind_table(crashes, ["agent_0", "agent_1", "agent_2"])
     assert list(table.index) == list(CRASH_KINDS)
     assert table.loc["cut-in"].tolist() == [2, 0, 1, 3]
-    assert table.loc["too close"].tolist() == [0, 2, 1, 3]
+    assert table.loc["too close"].tolist() == [1, 2, 1, 4]
     assert table.loc["other"].tolist() == [1, 1, 0, 2]
-    assert int(table["all"].sum()) == 10
+    assert int(table["all"].sum()) == 11
     empty = crash_kind_table(crash_kinds(pd.DataFrame(rows[-2:], columns=list(TRACE_COLUMNS))), ["agent_0"])
     assert int(empty.to_numpy().sum()) == 0
 

@@ -106,12 +106,16 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._distance = np.zeros(n_agents)
         self._steps = 0
         self._crashes: list[tuple[str, str]] = [NO_CRASH] * n_agents
-        #: With ``lane_change_shield``: the side (``"left"`` / ``"right"``) of each lane-change action index.
-        self._shield: dict[int, str] = {}
+        names = dict(getattr(self.core.action_type.agents_action_types[0], "actions", {}))
+        #: The side (``"left"`` / ``"right"``) of each lane-change action index (DiscreteMetaAction).
+        self._lane_sides = {i: n.removeprefix("LANE_").lower() for i, n in names.items() if n.startswith("LANE_")}
+        self._shield = bool(config.get("lane_change_shield", False))
         self._shielded = [False] * n_agents
-        if config.get("lane_change_shield", False):
-            names = dict(self.core.action_type.agents_action_types[0].actions)
-            self._shield = {i: n.removeprefix("LANE_").lower() for i, n in names.items() if n.startswith("LANE_")}
+        #: ``headway_shield``'s time to collision [s] (0: off), the SLOWER action it drives instead, and whether
+        #: it did for each agent's last action.
+        self._headway = float(config.get("headway_shield", 0.0))
+        self._slower_action = {n: i for i, n in names.items()}.get("SLOWER")
+        self._braked = [False] * n_agents
 
     # PettingZoo requires these to return the same object every call.
     def observation_space(self, agent: AgentID) -> spaces.Space:
@@ -136,6 +140,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._distance[:] = 0.0
         self._steps = 0
         self._shielded = [False] * len(self.possible_agents)
+        self._braked = [False] * len(self.possible_agents)
         self._crashes = [NO_CRASH] * len(self.possible_agents)
         obs = {a: observations[i] for i, a in enumerate(self.agents)}
         infos = {a: self._agent_info(i) for i, a in enumerate(self.agents)}
@@ -182,6 +187,8 @@ class HighwayMultiAgentEnv(ParallelEnv):
         )
         if self._shield:
             joint = self._shield_lane_changes(joint)
+        if self._headway:
+            joint = self._shield_headway(joint)
         before = np.array([v.position for v in core.controlled_vehicles], dtype=float)
         crashed_before = [bool(v.crashed) for v in core.controlled_vehicles]
         # AbstractEnv.step without its own observation/reward/info, which would be computed for vehicle 0 only
@@ -222,10 +229,22 @@ class HighwayMultiAgentEnv(ParallelEnv):
         """
         shielded = []
         for i, (action, vehicle) in enumerate(zip(joint, self.core.controlled_vehicles, strict=True)):
-            side = self._shield.get(action)
+            side = self._lane_sides.get(action)
             self._shielded[i] = side is not None and not lane_change_is_safe(self.core, vehicle, side)
             shielded.append(self._idle_action if self._shielded[i] else action)
         return tuple(shielded)
+
+    def _shield_headway(self, joint: tuple) -> tuple:
+        """``headway_shield``: an action that keeps an agent too near the car ahead (:func:`headway_is_safe`)
+        becomes SLOWER; the model keeps the action it chose, and the agent's info says ``braked``."""
+        braked = []
+        for i, (action, vehicle) in enumerate(zip(joint, self.core.controlled_vehicles, strict=True)):
+            side = self._lane_sides.get(action)
+            self._braked[i] = action != self._slower_action and not headway_is_safe(
+                self.core, vehicle, self._headway, side
+            )
+            braked.append(self._slower_action if self._braked[i] else action)
+        return tuple(braked)
 
     def _action(self, action: Any) -> Any:
         """One agent's action as highway-env's action type takes it (an int for discrete action spaces)."""
@@ -250,6 +269,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
             "right_lane": int(vehicle.lane_index[2]) == len(lanes) - 1,
             "on_road": bool(vehicle.on_road),
             **({"shielded": self._shielded[index]} if self._shield else {}),
+            **({"braked": self._braked[index]} if self._headway else {}),
             **self.scenario.agent_info(index),
         }
 
@@ -363,10 +383,11 @@ SAFE_LANE_CHANGE_GAP = 5.0
 SAFE_LANE_CHANGE_TTC = 2.0
 
 
-def gap_is_unsafe(gap: Any, closing: Any) -> Any:
-    """The shield's rule on one neighbour in the new lane: within :data:`SAFE_LANE_CHANGE_GAP` m, or closing in to
-    meet it within :data:`SAFE_LANE_CHANGE_TTC` s. Takes floats, arrays or pandas columns (NaN, nobody: safe)."""
-    return (gap < SAFE_LANE_CHANGE_GAP) | ((closing > 0) & (gap < closing * SAFE_LANE_CHANGE_TTC))
+def gap_is_unsafe(gap: Any, closing: Any, ttc: float = SAFE_LANE_CHANGE_TTC) -> Any:
+    """The shields' rule on one neighbour: within :data:`SAFE_LANE_CHANGE_GAP` m, or closing in to meet it within
+    ``ttc`` s (the lane-change shield's :data:`SAFE_LANE_CHANGE_TTC`, or ``headway_shield``'s). Takes floats,
+    arrays or pandas columns (NaN, nobody: safe)."""
+    return (gap < SAFE_LANE_CHANGE_GAP) | ((closing > 0) & (gap < closing * ttc))
 
 
 def lane_change_is_safe(core: Any, vehicle: Any, side: str) -> bool:
@@ -381,6 +402,24 @@ def lane_change_is_safe(core: Any, vehicle: Any, side: str) -> bool:
     if lane_index is None:
         return True
     return not any(n is not None and gap_is_unsafe(n[1], n[2]) for n in lane_neighbours(core, vehicle, lane_index))
+
+
+def headway_is_safe(core: Any, vehicle: Any, ttc: float, side: str | None = None) -> bool:
+    """Whether ``vehicle`` may keep its action under ``headway_shield``'s rule (else it is driven as SLOWER).
+
+    Safe unless the nearest vehicle or object ahead of it (:func:`lane_neighbours`) is within
+    :data:`SAFE_LANE_CHANGE_GAP` m, or closing in on it faster than that gap lasts ``ttc`` s, in the lanes it is
+    driving in: the new lane of a lane change to ``side`` (``"left"`` / ``"right"``; the lane-change shield checks
+    that lane's gaps), otherwise its lane and, in the middle of a lane change, the lane it is heading for.
+    """
+    heading_for = getattr(vehicle, "target_lane_index", None) or vehicle.lane_index
+    new_lane = side_lane_index(core, vehicle, side, heading_for) if side else None
+    lanes = [new_lane] if new_lane else list(dict.fromkeys([vehicle.lane_index, heading_for]))
+    for lane_index in lanes:
+        front = lane_neighbours(core, vehicle, lane_index)[0]
+        if front is not None and gap_is_unsafe(front[1], front[2], ttc):
+            return False
+    return True
 
 
 def time_to_collision(core: Any, vehicle: Any) -> float:

@@ -44,6 +44,7 @@ TRACE_COLUMNS = (
     "agent",
     "action",  # the action's name (DiscreteMetaAction), its values (continuous), or the driver that ignores it
     "shielded",  # with lane_change_shield: the lane change was refused and driven as IDLE
+    "braked",  # with headway_shield: the action was driven as SLOWER (too near the car ahead)
     "lane",  # highway-env's lane index of the lane the agent is in
     "speed",  # [m/s]
     "target_speed",  # [m/s] the speed the low-level controller tracks (meta-actions change it)
@@ -113,7 +114,7 @@ CRASH_KINDS = {
     ),
     "late swerve": f"another lane change, away from a car ahead under {CLOSE_TTC:g} s",
     "lane change": "any other lane change",
-    "too close": f"no lane change (or one the road's edge or the shield refused), a car ahead under {CLOSE_TTC:g} s",
+    "too close": f"no lane change (or one the road's edge or a shield refused), a car ahead under {CLOSE_TTC:g} s",
     "other": "the rest (e.g. hit from behind, or from the side while keeping the lane)",
 }
 
@@ -125,7 +126,8 @@ def crash_kinds(trace: pd.DataFrame) -> pd.DataFrame:
     :return: the crashed decisions' trace rows plus ``kind``
     """
     crashes = trace[trace["crashed"] & (trace["step"] > 1)].copy()
-    made = ~crashes["shielded"].astype(bool)  # a lane change the shield refused was driven as IDLE
+    # A lane change a shield refused was driven as IDLE (lane_change_shield) or SLOWER (headway_shield).
+    made = ~(crashes["shielded"].astype(bool) | crashes.get("braked", pd.Series(False, crashes.index)).astype(bool))
     left = crashes["action"].eq("LANE_LEFT") & crashes["has_left"].astype(bool) & made
     right = crashes["action"].eq("LANE_RIGHT") & crashes["has_right"].astype(bool) & made
     changes = left | right
@@ -206,6 +208,7 @@ class StepTrace:
             row = self._pending.pop(agent)
             row.update(
                 shielded=bool(info.get("shielded", False)),
+                braked=bool(info.get("braked", False)),
                 reward=float(reward),
                 crashed=bool(info["crashed"]),
                 crash_with=str(info.get("crash_with", "")),

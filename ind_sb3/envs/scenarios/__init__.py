@@ -86,7 +86,9 @@ def _merge_typed(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str
 #:
 #: ``lane_change_shield``: with DiscreteMetaAction, a lane change into an unsafe gap is driven as IDLE
 #: (:func:`ind_sb3.envs.multi_agent.lane_change_is_safe`), in training and evaluation alike.
-IND_SB3_ENV_KEYS: dict[str, Any] = {"lane_change_shield": False}
+#: ``headway_shield``: a time to collision [s] (0: off); with DiscreteMetaAction, an action that keeps an agent
+#: nearer the car ahead than that is driven as SLOWER (:func:`ind_sb3.envs.multi_agent.headway_is_safe`).
+IND_SB3_ENV_KEYS: dict[str, Any] = {"lane_change_shield": False, "headway_shield": 0.0}
 
 
 def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any]:
@@ -154,6 +156,14 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     if shield and act_type != "DiscreteMetaAction":
         raise ConfigError(
             f"lane_change_shield needs action.type 'DiscreteMetaAction' (its lane changes), got {act_type!r}"
+        )
+    headway = merged.get("headway_shield", 0.0)
+    if not isinstance(headway, int | float) or isinstance(headway, bool) or not headway >= 0:
+        raise ConfigError(f"headway_shield must be a time to collision in seconds >= 0 (0: off), got {headway!r}")
+    if headway and (act_type != "DiscreteMetaAction" or not act_cfg.get("longitudinal", True)):
+        raise ConfigError(
+            "headway_shield needs action.type 'DiscreteMetaAction' with its SLOWER action (longitudinal), got "
+            f"{act_type!r}" + ("" if act_cfg.get("longitudinal", True) else " with longitudinal: false")
         )
     for key, default in IND_SB3_ENV_KEYS.items():
         if merged.get(key, default) == default:

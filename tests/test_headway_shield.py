@@ -1,0 +1,130 @@
+"""``headway_shield``: an action that keeps an agent too near the car ahead is driven as SLOWER."""
+
+from __future__ import annotations
+
+import pytest
+
+from ind_sb3.config import ConfigError
+from ind_sb3.envs.multi_agent import SAFE_LANE_CHANGE_GAP, headway_is_safe, highway_config, make_env
+from ind_sb3.envs.scenarios import validate_env_config
+from tests.test_crash_partner import FASTER, IDLE, SLOWER, place
+
+LANE_LEFT = 0
+SCENE = {"controlled_vehicles": 2, "vehicles_count": 0, "lanes_count": 3}
+TTC = 3.0
+LENGTH = 5.0  # highway-env's vehicle length: gaps are bumper to bumper
+
+
+def scene(front_x: float, front_speed: float, headway: float = TTC, front_lane: int = 1, **extra):
+    """agent_0 in lane 1 at x=100, 25 m/s; agent_1 in ``front_lane`` at ``front_x``."""
+    env = make_env("highway-v0", {**SCENE, "headway_shield": headway, **extra})
+    env.reset(seed=0)
+    me, other = env.core.controlled_vehicles
+    place(me, 1, 100.0, 25.0)
+    place(other, front_lane, front_x, front_speed)
+    return env, me
+
+
+def test_the_rule_brakes_for_close_or_closing_cars_ahead_only():
+    for front_x, front_speed, safe in [
+        (100.0 + LENGTH + SAFE_LANE_CHANGE_GAP - 0.5, 25.0, False),  # too close, same speed
+        (100.0 + LENGTH + SAFE_LANE_CHANGE_GAP + 0.5, 25.0, True),
+        (100.0 + LENGTH + 30.0, 25.0 - 30.0 / TTC - 1.0, False),  # 30 m ahead, met within TTC
+        (100.0 + LENGTH + 30.0, 25.0 - 30.0 / TTC + 1.0, True),
+        (100.0 - LENGTH - 2.0, 40.0, True),  # behind: not the shield's business
+    ]:
+        env, me = scene(front_x, front_speed)
+        assert headway_is_safe(env.core, me, TTC) is safe, (front_x, front_speed)
+        assert headway_is_safe(env.core, me, TTC, "left")  # the lane it would move to is empty
+        env.close()
+    env, me = scene(100.0 + LENGTH + 30.0, 25.0 - 30.0 / TTC - 1.0, front_lane=0)  # the closing car is on the left
+    assert headway_is_safe(env.core, me, TTC) and not headway_is_safe(env.core, me, TTC, "left")
+    assert headway_is_safe(env.core, me, TTC, "right")
+    env.close()
+
+
+@pytest.mark.parametrize("action", [FASTER, IDLE])
+def test_too_near_the_car_ahead_keeping_the_lane_is_driven_as_slower(action):
+    env, me = scene(100.0 + LENGTH + 20.0, 15.0)  # 20 m ahead, 10 m/s slower: met in 2 s
+    _, _, _, _, infos = env.step({"agent_0": action, "agent_1": IDLE})
+    assert infos["agent_0"]["braked"] and not infos["agent_1"]["braked"]
+    assert me.target_speed < 25.0 and me.target_lane_index[2] == 1
+    env.close()
+    # Where the new lane is clear, a lane change is the escape and goes through.
+    env, me = scene(100.0 + LENGTH + 20.0, 15.0)
+    _, _, _, _, infos = env.step({"agent_0": LANE_LEFT, "agent_1": IDLE})
+    assert not infos["agent_0"]["braked"] and me.target_lane_index[2] == 0
+    env.close()
+
+
+def test_a_lane_change_towards_a_closing_car_is_driven_as_slower():
+    env, me = scene(100.0 + LENGTH + 20.0, 15.0, front_lane=0)  # the closing car is in the left lane
+    _, _, _, _, infos = env.step({"agent_0": LANE_LEFT, "agent_1": IDLE})
+    assert infos["agent_0"]["braked"] and me.target_lane_index[2] == 1 and me.target_speed < 25.0
+    env.close()
+    env, me = scene(100.0 + LENGTH + 20.0, 15.0, front_lane=0)
+    _, _, _, _, infos = env.step({"agent_0": IDLE, "agent_1": IDLE})  # its own lane is clear
+    assert not infos["agent_0"]["braked"] and me.target_speed == 25.0
+    env.close()
+
+
+def test_slower_and_safe_actions_pass_and_off_means_absent():
+    env, me = scene(100.0 + LENGTH + 20.0, 15.0)
+    _, _, _, _, infos = env.step({"agent_0": SLOWER, "agent_1": IDLE})
+    assert not infos["agent_0"]["braked"]  # it already brakes
+    env.close()
+    env, me = scene(100.0 + LENGTH + 80.0, 25.0)
+    _, _, _, _, infos = env.step({"agent_0": FASTER, "agent_1": IDLE})
+    assert not infos["agent_0"]["braked"] and me.target_speed > 25.0
+    env.close()
+    env, me = scene(100.0 + LENGTH + 20.0, 15.0, headway=0)
+    _, _, _, _, infos = env.step({"agent_0": FASTER, "agent_1": IDLE})
+    assert "braked" not in infos["agent_0"] and me.target_speed > 25.0  # highway-env's own driving
+    env.close()
+
+
+def test_the_key_is_validated_and_left_out_until_given():
+    full = validate_env_config("highway-v0", {})
+    assert "headway_shield" not in full and validate_env_config("highway-v0", {"headway_shield": 0}) == full
+    on = validate_env_config("highway-v0", {"headway_shield": 3})
+    assert on["headway_shield"] == 3 and "headway_shield" not in highway_config(on)
+    for bad in ("yes", True, -1.0, float("nan")):
+        with pytest.raises(ConfigError, match=r"headway_shield must be a time to collision in seconds >= 0"):
+            validate_env_config("highway-v0", {"headway_shield": bad})
+    with pytest.raises(ConfigError, match=r"headway_shield needs action\.type 'DiscreteMetaAction'"):
+        validate_env_config("racetrack-v0", {"headway_shield": 3})
+    with pytest.raises(ConfigError, match="with longitudinal: false"):
+        validate_env_config(
+            "highway-v0", {"headway_shield": 3, "action": {"type": "DiscreteMetaAction", "longitudinal": False}}
+        )
+
+
+def test_replay_all_counts_the_braked_decisions(tmp_path, capsys):
+    import pandas as pd
+
+    from ind_sb3.replay import main
+
+    config = tmp_path / "dense.yaml"
+    config.write_text(
+        "name: dense\nepisodes: 1\nenv:\n  vehicles_count: 12\n  vehicles_density: 2\n  duration: 10\n"
+        "  headway_shield: 3\n"
+    )
+    args = ["--baseline", "idle", "--config", str(config), "--all", "--within", "4", "--out", str(tmp_path)]
+    assert main(args) == 0
+    trace = pd.read_csv(tmp_path / "replay" / "seed0__all4" / "trace.csv")
+    braked = int(trace["braked"].sum())
+    assert 0 < braked < len(trace) and (trace.loc[trace["braked"], "action"] == "IDLE").all()
+    assert f"headway_shield drove {braked} of the {len(trace)} decisions as SLOWER" in capsys.readouterr().out
+
+
+def test_the_committed_shields_experiment_is_the_lane_change_shield_one_with_the_headway_shield():
+    import dataclasses
+    from pathlib import Path
+
+    from ind_sb3.experiment import load_experiment
+
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    both = load_experiment(root / "light_traffic_shields.yaml")
+    one = load_experiment(root / "light_traffic_shield.yaml")
+    assert both.env.pop("headway_shield") == 3.0 and both.tag == "tuned-fine-obs-ttc-shields"
+    assert dataclasses.replace(both, tag=one.tag) == one
