@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 import pytest
 
 from ind_sb3.config import ConfigError
 from ind_sb3.envs.multi_agent import SAFE_LANE_CHANGE_GAP, headway_is_safe, highway_config, make_env
 from ind_sb3.envs.scenarios import validate_env_config
+from ind_sb3.experiment import load_experiment
 from tests.test_crash_partner import FASTER, IDLE, SLOWER, place
+from tests.test_shield import replay_all_dense
 
 LANE_LEFT = 0
 SCENE = {"controlled_vehicles": 2, "vehicles_count": 0, "lanes_count": 3}
@@ -100,29 +105,13 @@ def test_the_key_is_validated_and_left_out_until_given():
 
 
 def test_replay_all_counts_the_braked_decisions(tmp_path, capsys):
-    import pandas as pd
-
-    from ind_sb3.replay import main
-
-    config = tmp_path / "dense.yaml"
-    config.write_text(
-        "name: dense\nepisodes: 1\nenv:\n  vehicles_count: 12\n  vehicles_density: 2\n  duration: 10\n"
-        "  headway_shield: 3\n"
-    )
-    args = ["--baseline", "idle", "--config", str(config), "--all", "--within", "4", "--out", str(tmp_path)]
-    assert main(args) == 0
-    trace = pd.read_csv(tmp_path / "replay" / "seed0__all4" / "trace.csv")
+    trace = replay_all_dense(tmp_path, "idle", "headway_shield: 3")
     braked = int(trace["braked"].sum())
     assert 0 < braked < len(trace) and (trace.loc[trace["braked"], "action"] == "IDLE").all()
     assert f"headway_shield drove {braked} of the {len(trace)} decisions as SLOWER" in capsys.readouterr().out
 
 
 def test_the_committed_shields_experiment_is_the_lane_change_shield_one_with_the_headway_shield():
-    import dataclasses
-    from pathlib import Path
-
-    from ind_sb3.experiment import load_experiment
-
     root = Path(__file__).resolve().parents[1] / "experiments"
     both = load_experiment(root / "light_traffic_shields.yaml")
     one = load_experiment(root / "light_traffic_shield.yaml")

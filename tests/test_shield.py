@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from ind_sb3.config import ConfigError
@@ -109,19 +110,22 @@ def test_the_committed_shield_experiment_is_the_close_call_one_behind_the_shield
     assert dataclasses.replace(shielded, tag=plain.tag) == plain
 
 
-def test_replay_all_counts_what_the_shield_refused(tmp_path, capsys):
-    import pandas as pd
-
+def replay_all_dense(tmp_path: Path, baseline: str, env_line: str) -> pd.DataFrame:
+    """The trace of ``replay --all`` of a baseline over 4 episodes of denser short traffic, ``env_line`` added to
+    its env."""
     from ind_sb3.replay import main
 
     config = tmp_path / "dense.yaml"
     config.write_text(
-        "name: dense\nepisodes: 1\nenv:\n  vehicles_count: 12\n  vehicles_density: 2\n  duration: 10\n"
-        "  lane_change_shield: true\n"
+        f"name: dense\nepisodes: 1\nenv:\n  vehicles_count: 12\n  vehicles_density: 2\n  duration: 10\n  {env_line}\n"
     )
-    args = ["--baseline", "random", "--config", str(config), "--all", "--within", "4", "--out", str(tmp_path)]
+    args = ["--baseline", baseline, "--config", str(config), "--all", "--within", "4", "--out", str(tmp_path)]
     assert main(args) == 0
-    trace = pd.read_csv(tmp_path / "replay" / "seed0__all4" / "trace.csv")
+    return pd.read_csv(tmp_path / "replay" / "seed0__all4" / "trace.csv")
+
+
+def test_replay_all_counts_what_the_shield_refused(tmp_path, capsys):
+    trace = replay_all_dense(tmp_path, "random", "lane_change_shield: true")
     refused = int(trace["shielded"].sum())
     asked = int(trace["action"].isin(["LANE_LEFT", "LANE_RIGHT"]).sum())
     assert 0 < refused < asked
