@@ -117,3 +117,11 @@ def test_the_committed_shields_experiment_is_the_lane_change_shield_one_with_the
     one = load_experiment(root / "light_traffic_shield.yaml")
     assert both.env.pop("headway_shield") == 3.0 and both.tag == "tuned-fine-obs-ttc-shields"
     assert dataclasses.replace(both, tag=one.tag) == one
+
+
+def test_the_committed_paper_shields_experiment_is_the_close_call_one_behind_both_shields():
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    both = load_experiment(root / "paper_shields.yaml")
+    plain = load_experiment(root / "paper_ttc.yaml")
+    assert (both.env.pop("lane_change_shield"), both.env.pop("headway_shield")) == (True, 3.0)
+    assert both.tag == "tuned-ttc-shields" and dataclasses.replace(both, tag=plain.tag) == plain
