@@ -8,7 +8,13 @@ from pathlib import Path
 import pytest
 
 from ind_sb3.config import ConfigError
-from ind_sb3.envs.multi_agent import SAFE_LANE_CHANGE_GAP, headway_is_safe, highway_config, make_env
+from ind_sb3.envs.multi_agent import (
+    SAFE_LANE_CHANGE_GAP,
+    headway_is_safe,
+    highway_config,
+    make_env,
+    speed_heading_for,
+)
 from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.experiment import load_experiment
 from tests.test_crash_partner import FASTER, IDLE, SLOWER, place
@@ -88,6 +94,32 @@ def test_slower_and_safe_actions_pass_and_off_means_absent():
     env.close()
 
 
+def test_anticipate_reads_the_closing_speed_at_the_speed_faster_heads_for():
+    # 40 m ahead at 15 m/s: met in 4 s at 25 m/s (let through with T = 3), in 2.7 s at FASTER's 30 m/s.
+    front = (100.0 + LENGTH + 40.0, 15.0)
+    env, me = scene(*front)
+    assert speed_heading_for(me, faster=True) == 30.0 and speed_heading_for(me, faster=False) == 25.0
+    assert headway_is_safe(env.core, me, TTC) and not headway_is_safe(env.core, me, TTC, speed=30.0)
+    assert headway_is_safe(env.core, me, TTC, speed=20.0)  # a lower speed does not relax the rule ...
+    env.close()
+    env, me = scene(100.0 + LENGTH + 28.0, 15.0)  # ... met in 2.8 s now: braked whatever the action heads for
+    assert not headway_is_safe(env.core, me, TTC, speed=20.0)
+    env.close()
+    for anticipate, braked in [(False, False), (True, True)]:
+        env, me = scene(*front, headway_shield_anticipate=anticipate)
+        _, _, _, _, infos = env.step({"agent_0": FASTER, "agent_1": IDLE})
+        assert infos["agent_0"]["braked"] is braked and bool(me.target_speed < 25.0) is braked
+        env.close()
+    env, me = scene(*front, headway_shield_anticipate=True)
+    _, _, _, _, infos = env.step({"agent_0": IDLE, "agent_1": IDLE})  # IDLE keeps 25 m/s: 4 s, let through
+    assert not infos["agent_0"]["braked"] and me.target_speed == 25.0
+    env.close()
+    env, me = scene(100.0 + LENGTH + 80.0, 25.0, headway_shield_anticipate=True)
+    _, _, _, _, infos = env.step({"agent_0": FASTER, "agent_1": IDLE})  # 80 m at 5 m/s closing: 16 s
+    assert not infos["agent_0"]["braked"] and me.target_speed == 30.0
+    env.close()
+
+
 def test_the_key_is_validated_and_left_out_until_given():
     full = validate_env_config("highway-v0", {})
     assert "headway_shield" not in full and validate_env_config("highway-v0", {"headway_shield": 0}) == full
@@ -102,6 +134,13 @@ def test_the_key_is_validated_and_left_out_until_given():
         validate_env_config(
             "highway-v0", {"headway_shield": 3, "action": {"type": "DiscreteMetaAction", "longitudinal": False}}
         )
+    assert validate_env_config("highway-v0", {"headway_shield": 3, "headway_shield_anticipate": False}) == on
+    both = validate_env_config("highway-v0", {"headway_shield": 3, "headway_shield_anticipate": True})
+    assert both["headway_shield_anticipate"] is True and "headway_shield_anticipate" not in highway_config(both)
+    with pytest.raises(ConfigError, match="headway_shield_anticipate must be true or false, got 'yes'"):
+        validate_env_config("highway-v0", {"headway_shield": 3, "headway_shield_anticipate": "yes"})
+    with pytest.raises(ConfigError, match=r"headway_shield_anticipate needs headway_shield \(a time"):
+        validate_env_config("highway-v0", {"headway_shield_anticipate": True})
 
 
 def test_replay_all_counts_the_braked_decisions(tmp_path, capsys):

@@ -114,7 +114,10 @@ class HighwayMultiAgentEnv(ParallelEnv):
         #: ``headway_shield``'s time to collision [s] (0: off), the SLOWER action it drives instead, and whether
         #: it did for each agent's last action.
         self._headway = float(config.get("headway_shield", 0.0))
-        self._slower_action = {n: i for i, n in names.items()}.get("SLOWER")
+        #: ``headway_shield_anticipate``: the rule reads the closing speed at the speed the action heads for.
+        self._anticipate = bool(config.get("headway_shield_anticipate", False))
+        indices = {n: i for i, n in names.items()}
+        self._slower_action, self._faster_action = indices.get("SLOWER"), indices.get("FASTER")
         self._braked = [False] * n_agents
 
     # PettingZoo requires these to return the same object every call.
@@ -240,8 +243,9 @@ class HighwayMultiAgentEnv(ParallelEnv):
         braked = []
         for i, (action, vehicle) in enumerate(zip(joint, self.core.controlled_vehicles, strict=True)):
             side = self._lane_sides.get(action)
+            speed = speed_heading_for(vehicle, action == self._faster_action) if self._anticipate else None
             self._braked[i] = action != self._slower_action and not headway_is_safe(
-                self.core, vehicle, self._headway, side
+                self.core, vehicle, self._headway, side, speed
             )
             braked.append(self._slower_action if self._braked[i] else action)
         return tuple(braked)
@@ -404,22 +408,37 @@ def lane_change_is_safe(core: Any, vehicle: Any, side: str) -> bool:
     return not any(n is not None and gap_is_unsafe(n[1], n[2]) for n in lane_neighbours(core, vehicle, lane_index))
 
 
-def headway_is_safe(core: Any, vehicle: Any, ttc: float, side: str | None = None) -> bool:
+def headway_is_safe(core: Any, vehicle: Any, ttc: float, side: str | None = None, speed: float | None = None) -> bool:
     """Whether ``vehicle`` may keep its action under ``headway_shield``'s rule (else it is driven as SLOWER).
 
     Safe unless the nearest vehicle or object ahead of it (:func:`lane_neighbours`) is within
     :data:`SAFE_LANE_CHANGE_GAP` m, or closing in on it faster than that gap lasts ``ttc`` s, in the lanes it is
     driving in: the new lane of a lane change to ``side`` (``"left"`` / ``"right"``; the lane-change shield checks
     that lane's gaps), otherwise its lane and, in the middle of a lane change, the lane it is heading for.
+
+    ``speed`` (``headway_shield_anticipate``; :func:`speed_heading_for`) is the speed the action heads for [m/s]:
+    where it is above the vehicle's speed, the closing speed is read as if the vehicle drove at it (the closing
+    speed now plus the difference), so that an acceleration towards the car ahead is braked before it is made.
     """
     heading_for = getattr(vehicle, "target_lane_index", None) or vehicle.lane_index
     new_lane = side_lane_index(core, vehicle, side, heading_for) if side else None
     lanes = [new_lane] if new_lane else list(dict.fromkeys([vehicle.lane_index, heading_for]))
+    speed_up = max(0.0, speed - float(vehicle.speed)) if speed is not None else 0.0
     for lane_index in lanes:
         front = lane_neighbours(core, vehicle, lane_index)[0]
-        if front is not None and gap_is_unsafe(front[1], front[2], ttc):
+        if front is not None and gap_is_unsafe(front[1], front[2] + speed_up, ttc):
             return False
     return True
+
+
+def speed_heading_for(vehicle: Any, faster: bool) -> float:
+    """The target speed [m/s] a DiscreteMetaAction leaves ``vehicle`` (a highway-env ``MDPVehicle``) with, SLOWER
+    aside: FASTER (``faster``) raises it to the next of its ``target_speeds`` above its speed, as
+    ``MDPVehicle.act`` does; IDLE and the lane changes keep its ``target_speed``."""
+    if not faster:
+        return float(vehicle.target_speed)
+    index = min(int(vehicle.speed_to_index(vehicle.speed)) + 1, len(vehicle.target_speeds) - 1)
+    return float(vehicle.index_to_speed(index))
 
 
 def time_to_collision(core: Any, vehicle: Any) -> float:
