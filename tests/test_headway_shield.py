@@ -164,3 +164,17 @@ def test_the_committed_paper_shields_experiment_is_the_close_call_one_behind_bot
     plain = load_experiment(root / "paper_ttc.yaml")
     assert (both.env.pop("lane_change_shield"), both.env.pop("headway_shield")) == (True, 3.0)
     assert both.tag == "tuned-ttc-shields" and dataclasses.replace(both, tag=plain.tag) == plain
+
+
+def test_the_shields_stand_aside_for_vehicles_that_drive_themselves():
+    env, _ = scene(100.0 + LENGTH + 20.0, 15.0, lane_change_shield=True)  # agent_0 would be braked
+    env.replace_controlled_vehicles()  # IDM/MOBIL, as the idm baseline does: it ignores the actions
+    _, _, _, _, infos = env.step({"agent_0": FASTER, "agent_1": IDLE})
+    assert not infos["agent_0"]["braked"] and not infos["agent_0"]["shielded"]
+    env.reset(seed=0)  # a reset brings back the meta-action vehicles, and the shields with them
+    me, other = env.core.controlled_vehicles
+    place(me, 1, 100.0, 25.0)
+    place(other, 1, 100.0 + LENGTH + 20.0, 15.0)
+    _, _, _, _, infos = env.step({"agent_0": FASTER, "agent_1": IDLE})
+    assert infos["agent_0"]["braked"]
+    env.close()

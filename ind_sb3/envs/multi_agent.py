@@ -119,6 +119,8 @@ class HighwayMultiAgentEnv(ParallelEnv):
         indices = {n: i for i, n in names.items()}
         self._slower_action, self._faster_action = indices.get("SLOWER"), indices.get("FASTER")
         self._braked = [False] * n_agents
+        #: Whether :meth:`replace_controlled_vehicles` gave the agents drivers of their own since the last reset.
+        self._drive_themselves = False
 
     # PettingZoo requires these to return the same object every call.
     def observation_space(self, agent: AgentID) -> spaces.Space:
@@ -144,6 +146,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._steps = 0
         self._shielded = [False] * len(self.possible_agents)
         self._braked = [False] * len(self.possible_agents)
+        self._drive_themselves = False
         self._crashes = [NO_CRASH] * len(self.possible_agents)
         obs = {a: observations[i] for i, a in enumerate(self.agents)}
         infos = {a: self._agent_info(i) for i, a in enumerate(self.agents)}
@@ -188,9 +191,10 @@ class HighwayMultiAgentEnv(ParallelEnv):
             self._action(actions[a]) if a in actions and a in self.agents else self._idle_action
             for a in self.possible_agents
         )
-        if self._shield:
+        # The shields act on the policy's decisions; vehicles that drive themselves (IDM/MOBIL) make none.
+        if self._shield and not self._drive_themselves:
             joint = self._shield_lane_changes(joint)
-        if self._headway:
+        if self._headway and not self._drive_themselves:
             joint = self._shield_headway(joint)
         before = np.array([v.position for v in core.controlled_vehicles], dtype=float)
         crashed_before = [bool(v.crashed) for v in core.controlled_vehicles]
@@ -282,7 +286,8 @@ class HighwayMultiAgentEnv(ParallelEnv):
 
         ``factory`` defaults to the scenario's rule-based (IDM/MOBIL) driver. The new vehicles take the old ones'
         places on the road, in ``controlled_vehicles`` and in the observation and action types, so rewards and
-        observations follow them.
+        observations follow them. Until the next reset the shields stand aside: the new drivers choose their own
+        actions, and the agents' ``shielded`` / ``braked`` stay false.
         """
         core = self.core
         factory = factory or self.scenario.rule_based_vehicle
@@ -293,6 +298,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         core.define_spaces()
         if self._observer is not None:
             self._observer.reset()
+        self._drive_themselves = True
 
     def render(self) -> np.ndarray | None:
         return self.core.render()
