@@ -178,3 +178,11 @@ def test_the_shields_stand_aside_for_vehicles_that_drive_themselves():
     _, _, _, _, infos = env.step({"agent_0": FASTER, "agent_1": IDLE})
     assert infos["agent_0"]["braked"]
     env.close()
+
+
+def test_the_committed_paper_ippo_shields_experiment_is_the_shielded_one_with_ppo_defaults():
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    ppo = load_experiment(root / "paper_ppo_shields.yaml")
+    dqn = load_experiment(root / "paper_shields.yaml")
+    assert ppo.algo == ["ppo"] * 3 and ppo.tag == "ttc-shields" and not ppo.hyperparams
+    assert dataclasses.replace(ppo, algo=dqn.algo, tag=dqn.tag, hyperparams=dqn.hyperparams) == dqn
