@@ -186,3 +186,11 @@ def test_the_committed_paper_ippo_shields_experiment_is_the_shielded_one_with_pp
     dqn = load_experiment(root / "paper_shields.yaml")
     assert ppo.algo == ["ppo"] * 3 and ppo.tag == "ttc-shields" and not ppo.hyperparams
     assert dataclasses.replace(ppo, algo=dqn.algo, tag=dqn.tag, hyperparams=dqn.hyperparams) == dqn
+
+
+def test_the_committed_anticipating_experiment_is_the_shields_one_with_the_key():
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    ahead = load_experiment(root / "light_traffic_shields_anticipate.yaml")
+    both = load_experiment(root / "light_traffic_shields.yaml")
+    assert ahead.env.pop("headway_shield_anticipate") is True
+    assert ahead.tag == "tuned-fine-obs-ttc-shields-anticipate" and dataclasses.replace(ahead, tag=both.tag) == both
