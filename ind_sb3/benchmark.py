@@ -673,4 +673,9 @@ def _print_leaderboards(boards: list[Path]) -> None:
 
 
 if __name__ == "__main__":
+    # Ctrl-C (SIGINT) stops the matrix cleanly however the command was started: Python leaves a SIGINT that the
+    # parent ignores (a shell's background job, a CI runner) ignored, and the cells would then run to their end.
+    import signal
+
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     raise SystemExit(main())
