@@ -192,10 +192,11 @@ class HighwayMultiAgentEnv(ParallelEnv):
             for a in self.possible_agents
         )
         # The shields act on the policy's decisions; vehicles that drive themselves (IDM/MOBIL) make none.
-        if self._shield and not self._drive_themselves:
-            joint = self._shield_lane_changes(joint)
-        if self._headway and not self._drive_themselves:
-            joint = self._shield_headway(joint)
+        if not self._drive_themselves:
+            if self._shield:
+                joint = self._shield_lane_changes(joint)
+            if self._headway:
+                joint = self._shield_headway(joint)
         before = np.array([v.position for v in core.controlled_vehicles], dtype=float)
         crashed_before = [bool(v.crashed) for v in core.controlled_vehicles]
         # AbstractEnv.step without its own observation/reward/info, which would be computed for vehicle 0 only
