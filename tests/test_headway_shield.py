@@ -194,3 +194,11 @@ def test_the_committed_anticipating_experiment_is_the_shields_one_with_the_key()
     both = load_experiment(root / "light_traffic_shields.yaml")
     assert ahead.env.pop("headway_shield_anticipate") is True
     assert ahead.tag == "tuned-fine-obs-ttc-shields-anticipate" and dataclasses.replace(ahead, tag=both.tag) == both
+
+
+def test_the_committed_paper_anticipating_experiment_is_the_shielded_one_with_the_key():
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    ahead = load_experiment(root / "paper_shields_anticipate.yaml")
+    both = load_experiment(root / "paper_shields.yaml")
+    assert ahead.env.pop("headway_shield_anticipate") is True
+    assert ahead.tag == "tuned-ttc-shields-anticipate" and dataclasses.replace(ahead, tag=both.tag) == both
