@@ -188,17 +188,64 @@ def test_the_committed_paper_ippo_shields_experiment_is_the_shielded_one_with_pp
     assert dataclasses.replace(ppo, algo=dqn.algo, tag=dqn.tag, hyperparams=dqn.hyperparams) == dqn
 
 
-def test_the_committed_anticipating_experiment_is_the_shields_one_with_the_key():
-    root = Path(__file__).resolve().parents[1] / "experiments"
-    ahead = load_experiment(root / "light_traffic_shields_anticipate.yaml")
-    both = load_experiment(root / "light_traffic_shields.yaml")
-    assert ahead.env.pop("headway_shield_anticipate") is True
-    assert ahead.tag == "tuned-fine-obs-ttc-shields-anticipate" and dataclasses.replace(ahead, tag=both.tag) == both
+def test_stop_brakes_below_the_lowest_target_speed_behind_a_standing_car_only():
+    wreck = (100.0 + LENGTH + 25.0, 0.0)  # standing 25 m ahead
+    speeds = {}
+    for stop in (False, True):
+        env, me = scene(*wreck, headway_shield_stop=stop)
+        _, _, _, _, infos = env.step({"agent_0": IDLE, "agent_1": IDLE})
+        assert infos["agent_0"]["braked"] and infos["agent_0"].get("stopped", False) is stop
+        # SLOWER's lowest target is 20 m/s; with the key the target is the standing car's speed.
+        assert me.target_speed == (0.0 if stop else 20.0) and not me.crashed
+        speeds[stop] = me.speed
+        env.close()
+    assert speeds[True] < speeds[False] - 5.0  # it brakes harder than SLOWER can
+    # The policy's own SLOWER is braked likewise; a car ahead at SLOWER's speed or faster is left to SLOWER.
+    env, me = scene(*wreck, headway_shield_stop=True)
+    _, _, _, _, infos = env.step({"agent_0": SLOWER, "agent_1": IDLE})
+    assert infos["agent_0"]["stopped"] and me.target_speed == 0.0
+    env.close()
+    env, me = scene(100.0 + LENGTH + 25.0, 20.0, headway_shield_stop=True)  # 5 m/s slower, 25 m: met in 5 s
+    _, _, _, _, infos = env.step({"agent_0": SLOWER, "agent_1": IDLE})
+    assert not infos["agent_0"]["stopped"] and me.target_speed == 20.0
+    env.close()
+    env, me = scene(100.0 + LENGTH + 25.0, 10.0, headway_shield_stop=True)  # 15 m/s slower: too near
+    _, _, _, _, infos = env.step({"agent_0": FASTER, "agent_1": IDLE})
+    assert infos["agent_0"]["braked"] and infos["agent_0"]["stopped"] and me.target_speed == 10.0
+    # The next decision sets the target again: FASTER from the speed reached, when the way is clear.
+    place(env.core.controlled_vehicles[1], 0, 100.0, 10.0)  # the slow car moves away to the left lane
+    _, _, _, _, infos = env.step({"agent_0": FASTER, "agent_1": IDLE})
+    assert not infos["agent_0"]["braked"] and not infos["agent_0"]["stopped"] and me.target_speed > 10.0
+    env.close()
 
 
-def test_the_committed_paper_anticipating_experiment_is_the_shielded_one_with_the_key():
+def test_stop_is_validated_and_absent_when_off():
+    assert "headway_shield_stop" not in validate_env_config("highway-v0", {"headway_shield": 3})
+    on = validate_env_config("highway-v0", {"headway_shield": 3})
+    assert validate_env_config("highway-v0", {"headway_shield": 3, "headway_shield_stop": False}) == on
+    both = validate_env_config("highway-v0", {"headway_shield": 3, "headway_shield_stop": True})
+    assert both["headway_shield_stop"] is True and "headway_shield_stop" not in highway_config(both)
+    with pytest.raises(ConfigError, match="headway_shield_stop must be true or false, got 1"):
+        validate_env_config("highway-v0", {"headway_shield": 3, "headway_shield_stop": 1})
+    with pytest.raises(ConfigError, match="headway_shield_stop needs headway_shield"):
+        validate_env_config("highway-v0", {"headway_shield_stop": True})
+
+
+@pytest.mark.parametrize(
+    ("name", "base", "key", "tag"),
+    [
+        (
+            "light_traffic_shields_anticipate",
+            "light_traffic_shields",
+            "headway_shield_anticipate",
+            "tuned-fine-obs-ttc-shields-anticipate",
+        ),
+        ("paper_shields_anticipate", "paper_shields", "headway_shield_anticipate", "tuned-ttc-shields-anticipate"),
+        ("paper_shields_stop", "paper_shields_anticipate", "headway_shield_stop", "tuned-ttc-shields-stop"),
+    ],
+)
+def test_a_committed_shield_experiment_is_its_base_with_one_key_more(name, base, key, tag):
     root = Path(__file__).resolve().parents[1] / "experiments"
-    ahead = load_experiment(root / "paper_shields_anticipate.yaml")
-    both = load_experiment(root / "paper_shields.yaml")
-    assert ahead.env.pop("headway_shield_anticipate") is True
-    assert ahead.tag == "tuned-ttc-shields-anticipate" and dataclasses.replace(ahead, tag=both.tag) == both
+    exp, base_exp = load_experiment(root / f"{name}.yaml"), load_experiment(root / f"{base}.yaml")
+    assert exp.env.pop(key) is True and key not in base_exp.env
+    assert exp.tag == tag and dataclasses.replace(exp, tag=base_exp.tag) == base_exp

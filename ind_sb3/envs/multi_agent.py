@@ -116,6 +116,10 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._headway = float(config.get("headway_shield", 0.0))
         #: ``headway_shield_anticipate``: the rule reads the closing speed at the speed the action heads for.
         self._anticipate = bool(config.get("headway_shield_anticipate", False))
+        #: ``headway_shield_stop``: a SLOWER that leaves the car ahead too near may brake below the lowest target
+        #: speed, to that car's speed (:meth:`_brake_to_the_car_ahead`); whether it did for each agent's last action.
+        self._stop = bool(config.get("headway_shield_stop", False))
+        self._stopped = [False] * n_agents
         indices = {n: i for i, n in names.items()}
         self._slower_action, self._faster_action = indices.get("SLOWER"), indices.get("FASTER")
         self._braked = [False] * n_agents
@@ -146,6 +150,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._steps = 0
         self._shielded = [False] * len(self.possible_agents)
         self._braked = [False] * len(self.possible_agents)
+        self._stopped = [False] * len(self.possible_agents)
         self._drive_themselves = False
         self._crashes = [NO_CRASH] * len(self.possible_agents)
         obs = {a: observations[i] for i, a in enumerate(self.agents)}
@@ -192,6 +197,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
             for a in self.possible_agents
         )
         # The shields act on the policy's decisions; vehicles that drive themselves (IDM/MOBIL) make none.
+        stop = self._stop and not self._drive_themselves
         if not self._drive_themselves:
             if self._shield:
                 joint = self._shield_lane_changes(joint)
@@ -202,7 +208,12 @@ class HighwayMultiAgentEnv(ParallelEnv):
         # AbstractEnv.step without its own observation/reward/info, which would be computed for vehicle 0 only
         # (and the stock observation alone is half the cost of a step).
         core.time += 1 / core.config["policy_frequency"]
-        core._simulate(joint)
+        if stop:
+            # What _simulate does with the actions in its first frame, then the lower target speeds, then the
+            # frames (road.act recomputes every vehicle's control from its target speed in each of them).
+            core.action_type.act(joint)
+            self._brake_to_the_car_ahead(joint)
+        core._simulate(None if stop else joint)
         self._steps += 1
         after = np.array([v.position for v in core.controlled_vehicles], dtype=float)
         self._distance += np.linalg.norm(after - before, axis=1)
@@ -255,6 +266,21 @@ class HighwayMultiAgentEnv(ParallelEnv):
             braked.append(self._slower_action if self._braked[i] else action)
         return tuple(braked)
 
+    def _brake_to_the_car_ahead(self, joint: tuple) -> None:
+        """``headway_shield_stop``: after the actions are applied, each agent driven as SLOWER (its own choice or
+        the headway shield's) whose car ahead is still too near under the rule (:func:`headway_is_safe` at the
+        speeds now) and slower than SLOWER's target speed targets that car's speed instead (0 at the least).
+
+        A meta-action vehicle cannot brake below the lowest of its ``target_speeds`` (20 m/s by default), so a
+        standing wreck ahead was out of the shield's reach. The next decision's action sets the target again
+        (IDLE keeps it, FASTER / SLOWER move from the speed reached); the agent's info says ``stopped``.
+        """
+        for i, (action, vehicle) in enumerate(zip(joint, self.core.controlled_vehicles, strict=True)):
+            ahead = car_ahead_speed(self.core, vehicle, self._headway) if action == self._slower_action else None
+            self._stopped[i] = ahead is not None and not vehicle.crashed and bool(ahead < vehicle.target_speed)
+            if ahead is not None and self._stopped[i]:
+                vehicle.target_speed = max(0.0, ahead)
+
     def _action(self, action: Any) -> Any:
         """One agent's action as highway-env's action type takes it (an int for discrete action spaces)."""
         if self._discrete_actions:
@@ -279,6 +305,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
             "on_road": bool(vehicle.on_road),
             **({"shielded": self._shielded[index]} if self._shield else {}),
             **({"braked": self._braked[index]} if self._headway else {}),
+            **({"stopped": self._stopped[index]} if self._stop else {}),
             **self.scenario.agent_info(index),
         }
 
@@ -436,6 +463,18 @@ def headway_is_safe(core: Any, vehicle: Any, ttc: float, side: str | None = None
         if front is not None and gap_is_unsafe(front[1], front[2] + speed_up, ttc):
             return False
     return True
+
+
+def car_ahead_speed(core: Any, vehicle: Any, ttc: float) -> float | None:
+    """The speed [m/s] of the slowest car ahead of ``vehicle`` that :func:`headway_is_safe`'s rule finds too near
+    (in its lane and, in the middle of a lane change, the lane it is heading for), or None where none is."""
+    heading_for = getattr(vehicle, "target_lane_index", None) or vehicle.lane_index
+    speeds = []
+    for lane_index in dict.fromkeys([vehicle.lane_index, heading_for]):
+        front = lane_neighbours(core, vehicle, lane_index)[0]
+        if front is not None and gap_is_unsafe(front[1], front[2], ttc):
+            speeds.append(float(getattr(front[0], "speed", 0.0)))  # road objects stand still
+    return min(speeds, default=None)
 
 
 def speed_heading_for(vehicle: Any, faster: bool) -> float:

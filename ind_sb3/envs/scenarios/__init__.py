@@ -90,10 +90,13 @@ def _merge_typed(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str
 #: nearer the car ahead than that is driven as SLOWER (:func:`ind_sb3.envs.multi_agent.headway_is_safe`).
 #: ``headway_shield_anticipate``: with ``headway_shield``, its rule reads the closing speed at the speed the action
 #: heads for (FASTER's next target speed; :func:`ind_sb3.envs.multi_agent.speed_heading_for`), not the one now.
+#: ``headway_shield_stop``: with ``headway_shield``, a SLOWER that leaves the car ahead too near brakes to that car's
+#: speed where it is below SLOWER's (down to a stop behind a wreck; ``HighwayMultiAgentEnv._brake_to_the_car_ahead``).
 IND_SB3_ENV_KEYS: dict[str, Any] = {
     "lane_change_shield": False,
     "headway_shield": 0.0,
     "headway_shield_anticipate": False,
+    "headway_shield_stop": False,
 }
 
 
@@ -171,11 +174,12 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
             "headway_shield needs action.type 'DiscreteMetaAction' with its SLOWER action (longitudinal), got "
             f"{act_type!r}" + ("" if act_cfg.get("longitudinal", True) else " with longitudinal: false")
         )
-    anticipate = merged.get("headway_shield_anticipate", False)
-    if not isinstance(anticipate, bool):
-        raise ConfigError(f"headway_shield_anticipate must be true or false, got {anticipate!r}")
-    if anticipate and not headway:
-        raise ConfigError("headway_shield_anticipate needs headway_shield (a time to collision in seconds > 0)")
+    for key in ("headway_shield_anticipate", "headway_shield_stop"):
+        value = merged.get(key, False)
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key} must be true or false, got {value!r}")
+        if value and not headway:
+            raise ConfigError(f"{key} needs headway_shield (a time to collision in seconds > 0)")
     for key, default in IND_SB3_ENV_KEYS.items():
         if merged.get(key, default) == default:
             merged.pop(key, None)  # as if not given: the same config as before the key existed
