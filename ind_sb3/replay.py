@@ -250,6 +250,11 @@ def _replay_all(
         )
     if frame["braked"].any():
         print(f"\nheadway_shield drove {int(frame['braked'].sum())} of the {len(frame)} decisions as SLOWER")
+    if frame["stopped"].any():
+        print(
+            f"\nheadway_shield_stop braked {int(frame['stopped'].sum())} SLOWER decisions to the slower car ahead's "
+            "speed, below the lowest target speed"
+        )
     print(f"\nwrote: {out / 'trace.csv'}, {out / 'crashes.csv'}")
     return 0
 

@@ -249,3 +249,14 @@ def test_a_committed_shield_experiment_is_its_base_with_one_key_more(name, base,
     exp, base_exp = load_experiment(root / f"{name}.yaml"), load_experiment(root / f"{base}.yaml")
     assert exp.env.pop(key) is True and key not in base_exp.env
     assert exp.tag == tag and dataclasses.replace(exp, tag=base_exp.tag) == base_exp
+
+
+def test_replay_all_counts_the_decisions_braked_to_the_car_ahead(tmp_path, capsys):
+    trace = replay_all_dense(tmp_path, "idle", "headway_shield: 3\n  headway_shield_stop: true")
+    stopped = trace[trace["stopped"]]
+    assert 0 < len(stopped) <= int(trace["braked"].sum()) and stopped["braked"].all()  # IDLE, braked to stop
+    # A row's state is the one before its decision: the agent's next row shows the target below SLOWER's 20 m/s.
+    after = trace.sort_values("step").groupby(["episode", "agent"])["target_speed"].shift(-1)[stopped.index]
+    assert after.notna().any() and (after.dropna() < 20.0).all()
+    out = capsys.readouterr().out
+    assert f"headway_shield_stop braked {len(stopped)} SLOWER decisions to the slower car ahead's speed" in out

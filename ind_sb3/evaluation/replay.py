@@ -45,6 +45,7 @@ TRACE_COLUMNS = (
     "action",  # the action's name (DiscreteMetaAction), its values (continuous), or the driver that ignores it
     "shielded",  # with lane_change_shield: the lane change was refused and driven as IDLE
     "braked",  # with headway_shield: the action was driven as SLOWER (too near the car ahead)
+    "stopped",  # with headway_shield_stop: SLOWER targeted the slower car ahead's speed, below the lowest target
     "lane",  # highway-env's lane index of the lane the agent is in
     "speed",  # [m/s]
     "target_speed",  # [m/s] the speed the low-level controller tracks (meta-actions change it)
@@ -209,6 +210,7 @@ class StepTrace:
             row.update(
                 shielded=bool(info.get("shielded", False)),
                 braked=bool(info.get("braked", False)),
+                stopped=bool(info.get("stopped", False)),
                 reward=float(reward),
                 crashed=bool(info["crashed"]),
                 crash_with=str(info.get("crash_with", "")),
