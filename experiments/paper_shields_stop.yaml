@@ -2,10 +2,8 @@
 # car ahead too near brakes to that car's speed where it is below SLOWER's lowest target (20 m/s), down to a stop
 # behind a wreck (README: Semantics). Why: of the 25 crashes after spawn left behind the three rules (one training
 # run, seed 100, evaluation seed 999, 100 episodes), 23 were "too close" and 14 of them into a car standing or nearly
-# standing ahead (closing at 17 m/s or more), mostly the wrecks of spawn crashes, which a meta-action vehicle at
-# 20 m/s cannot stop for. The same trained models evaluated on the same scenes with this key (the rule at test
-# time only): 24.61 with a crash rate of 0.343 (0.303 at spawn), against 23.47 and 0.387 without it and IDM/MOBIL's
-# 23.53 and 0.320.
+# standing ahead (closing at 17 m/s or more): wrecks and the traffic stopped behind them, which a meta-action vehicle at
+# 20 m/s cannot stop for (python -m ind_sb3.replay RUN_DIR --seed 999 --all on that run).
 # Benchmark: python -m ind_sb3.benchmark --config experiments/paper_shields_stop.yaml --algos idqn
 # (leaderboard name idqn-tuned-ttc-shields-stop, on the paper board).
 name: paper
