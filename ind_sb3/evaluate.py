@@ -13,6 +13,10 @@ Results: every evaluation writes ``eval.csv``, ``eval_summary.yaml`` (and with `
 folder of its own settings, ``<folder>/eval/seed<s>__ep<n>/`` (:func:`ind_sb3.evaluation.runs.evaluation_dir`; the
 folder is the run folder, or a baseline's ``--out``), so evaluations with other settings never replace each other;
 evaluating with the same settings again is refused unless ``--force`` is given.
+
+Test-time shields: ``--set env.<key>=<value>`` (run folders only; the env's shield keys,
+:data:`ind_sb3.envs.scenarios.IND_SB3_ENV_KEYS`) evaluates the run's models behind rules they did not train with,
+on the same scenes, into ``seed<s>__ep<n>__<key>-<value>/``.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from ind_sb3.evaluation.runs import (
     evaluate_baseline,
     evaluate_run_dir,
     evaluation_dir,
+    shield_overrides,
     write_evaluation,
 )
 
@@ -54,6 +59,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="with --baseline: the folder whose eval/seed<s>__ep<n>/ gets the results "
         "(default: runs/<experiment>__<baseline>__eval)",
     )
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="env.KEY=VALUE",
+        help="with a run folder: a test-time shield (env.lane_change_shield, env.headway_shield, ...; repeatable)",
+    )
     parser.add_argument("--video", action="store_true", help="write eval.mp4 of the first evaluation episode")
     parser.add_argument(
         "--force",
@@ -71,7 +84,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError(f"--seed must be an integer >= 0, got {args.seed}")
         if (args.run_dir is None) == (args.baseline is None):
             raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
+        shields = shield_overrides(args.overrides)
         if args.baseline is not None:
+            if shields:
+                raise ConfigError("--set is for run folders; a baseline's shields are its --config's env keys")
             exp = baseline_experiment(args.config, args.baseline)
             seed = exp.seed if args.seed is None else args.seed
             out = evaluation_dir(baseline_folder(exp, args.baseline, args.out), seed, args.episodes)
@@ -88,7 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         else:
             result, summary = evaluate_run_dir(
-                args.run_dir, args.episodes, args.seed, video=args.video, overwrite=args.force
+                args.run_dir, args.episodes, args.seed, video=args.video, overwrite=args.force, shields=shields
             )
             assert result.out_dir is not None
             out = result.out_dir

@@ -8,9 +8,11 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 from ind_sb3.envs.multi_agent import make_env
 from ind_sb3.evaluate import main
+from ind_sb3.evaluation import runs
 from ind_sb3.evaluation.loop import EVAL_SEED_BASE, evaluate_policy, evaluation_seeds, summarize_episodes
 from ind_sb3.evaluation.policies import IDMPolicy, RandomPolicy
 from ind_sb3.evaluation.runs import evaluate_baseline
@@ -234,3 +236,39 @@ def test_foreign_folder_is_rejected_without_traceback(tmp_path):
         [sys.executable, "-m", "ind_sb3.evaluate", str(tmp_path)], capture_output=True, text=True, timeout=120
     )
     assert proc.returncode == 2 and "has no saved model" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_run_is_evaluated_behind_test_time_shields_into_a_folder_of_their_own(tmp_path, capsys, monkeypatch):
+    assert run_main(["--episodes", "1", "--out", str(tmp_path), "--set", "env.duration=3", "--no-progress"]) == 0
+    (run_dir,) = tmp_path.iterdir()
+    assert main([str(run_dir), "--episodes", "2"]) == 0
+    plain = (run_dir / "eval" / "seed0__ep2" / "eval.csv").read_bytes()
+    configs = []
+
+    class Recording(runs.HighwayMultiAgentEnv):
+        def __init__(self, env_id, config, **kwargs):
+            configs.append(dict(config))
+            super().__init__(env_id, config, **kwargs)
+
+    monkeypatch.setattr(runs, "HighwayMultiAgentEnv", Recording)
+    shields = ["--set", "env.lane_change_shield=true", "--set", "env.headway_shield=3"]
+    assert main([str(run_dir), "--episodes", "2", *shields]) == 0
+    (config,) = configs
+    assert config["lane_change_shield"] is True and config["headway_shield"] == 3
+    assert "headway_shield" not in yaml.safe_load((run_dir / "config.yaml").read_text())["env"]  # the run's own
+    folder = run_dir / "eval" / "seed0__ep2__headway_shield-3__lane_change_shield-true"
+    assert len(pd.read_csv(folder / "eval.csv")) == 6
+    summary = yaml.safe_load((folder / "eval_summary.yaml").read_text())
+    assert summary["test_time_shields"] == {"lane_change_shield": True, "headway_shield": 3}
+    assert (run_dir / "eval" / "seed0__ep2" / "eval.csv").read_bytes() == plain  # the plain evaluation stays
+    capsys.readouterr()
+    for args, message in [
+        (["--set", "env.vehicles_density=2"], "evaluate --set takes the env's shield keys only, got 'env.vehicles_"),
+        (["--set", "env.headway_shield_stop=true"], "headway_shield_stop needs headway_shield"),
+        (["--set", "env.headway_shield=3", "--set", "env.lane_change_shield=true"], "already holds an evaluation"),
+    ]:
+        assert main([str(run_dir), "--episodes", "2", *args]) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
+    assert main(["--baseline", "idle", "--set", "env.headway_shield=3"]) == 2
+    assert "--set is for run folders" in capsys.readouterr().err

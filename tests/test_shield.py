@@ -132,3 +132,31 @@ def test_replay_all_counts_what_the_shield_refused(tmp_path, capsys):
     assert not trace.loc[trace["shielded"], "action"].isin(["IDLE", "FASTER", "SLOWER"]).any()
     out = capsys.readouterr().out
     assert f"lane_change_shield refused {refused} of the {asked} lane changes asked for ({len(trace)} decisions)" in out
+
+
+def test_merges_reads_the_lane_beyond_the_new_one():
+    """A car two lanes over, alongside, may move into the new lane in the same step (MOBIL does not yield)."""
+    for beyond_x, merges, safe in [(100.0, False, True), (100.0, True, False), (160.0, True, True)]:
+        env = make_env("highway-v0", {**SCENE, "lane_change_shield": True, "lane_change_shield_merges": merges})
+        env.reset(seed=0)
+        me, other = env.core.controlled_vehicles
+        place(me, 0, 100.0, 25.0)
+        place(other, 2, beyond_x, 25.0)  # lane 1, the new lane, is empty
+        assert lane_change_is_safe(env.core, me, "right", merges) is safe, (beyond_x, merges)
+        _, _, _, _, infos = env.step({"agent_0": 2, "agent_1": IDLE})  # LANE_RIGHT
+        assert infos["agent_0"]["shielded"] is not safe and me.target_lane_index[2] == (1 if safe else 0)
+        env.close()
+    env, me = scene(True, 100.0)  # a car alongside on the left; on the right lane 2, then the road's edge
+    assert not lane_change_is_safe(env.core, me, "left", True) and lane_change_is_safe(env.core, me, "right", True)
+    env.close()
+
+
+def test_merges_is_validated_and_absent_when_off():
+    on = validate_env_config("highway-v0", {"lane_change_shield": True})
+    assert validate_env_config("highway-v0", {"lane_change_shield": True, "lane_change_shield_merges": False}) == on
+    both = validate_env_config("highway-v0", {"lane_change_shield": True, "lane_change_shield_merges": True})
+    assert both["lane_change_shield_merges"] is True and "lane_change_shield_merges" not in highway_config(both)
+    with pytest.raises(ConfigError, match="lane_change_shield_merges must be true or false, got 'no'"):
+        validate_env_config("highway-v0", {"lane_change_shield": True, "lane_change_shield_merges": "no"})
+    with pytest.raises(ConfigError, match="lane_change_shield_merges needs lane_change_shield: true"):
+        validate_env_config("highway-v0", {"lane_change_shield_merges": True})

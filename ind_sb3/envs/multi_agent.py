@@ -110,6 +110,8 @@ class HighwayMultiAgentEnv(ParallelEnv):
         #: The side (``"left"`` / ``"right"``) of each lane-change action index (DiscreteMetaAction).
         self._lane_sides = {i: n.removeprefix("LANE_").lower() for i, n in names.items() if n.startswith("LANE_")}
         self._shield = bool(config.get("lane_change_shield", False))
+        #: ``lane_change_shield_merges``: the rule also reads the lane beyond the new one (cars that may merge in).
+        self._merges = bool(config.get("lane_change_shield_merges", False))
         self._shielded = [False] * n_agents
         #: ``headway_shield``'s time to collision [s] (0: off), the SLOWER action it drives instead, and whether
         #: it did for each agent's last action.
@@ -249,7 +251,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         shielded = []
         for i, (action, vehicle) in enumerate(zip(joint, self.core.controlled_vehicles, strict=True)):
             side = self._lane_sides.get(action)
-            self._shielded[i] = side is not None and not lane_change_is_safe(self.core, vehicle, side)
+            self._shielded[i] = side is not None and not lane_change_is_safe(self.core, vehicle, side, self._merges)
             shielded.append(self._idle_action if self._shielded[i] else action)
         return tuple(shielded)
 
@@ -428,18 +430,28 @@ def gap_is_unsafe(gap: Any, closing: Any, ttc: float = SAFE_LANE_CHANGE_TTC) -> 
     return (gap < SAFE_LANE_CHANGE_GAP) | ((closing > 0) & (gap < closing * ttc))
 
 
-def lane_change_is_safe(core: Any, vehicle: Any, side: str) -> bool:
+def lane_change_is_safe(core: Any, vehicle: Any, side: str, merges: bool = False) -> bool:
     """Whether ``vehicle`` may change to the lane on its ``side`` (``"left"`` / ``"right"``) under the shield's rule.
 
     Safe unless the nearest vehicle or object ahead of it or behind it in that lane (:func:`lane_neighbours`) is
     within :data:`SAFE_LANE_CHANGE_GAP` m, or closing in on it faster than that gap lasts
     :data:`SAFE_LANE_CHANGE_TTC` s. The lane is the one highway-env's ``LANE_LEFT`` / ``LANE_RIGHT`` would aim at
     (beside the lane the vehicle is heading for). At the road's edge there is none and nothing changes: safe.
+
+    ``merges`` (``lane_change_shield_merges``): the nearest vehicles in the lane beyond that one are read by the same
+    rule as if they were in it, since they may move into it in the same step (highway-env's MOBIL drivers do not
+    yield to a car merging in behind them).
     """
     lane_index = side_lane_index(core, vehicle, side, getattr(vehicle, "target_lane_index", None))
-    if lane_index is None:
-        return True
-    return not any(n is not None and gap_is_unsafe(n[1], n[2]) for n in lane_neighbours(core, vehicle, lane_index))
+    lanes = [lane_index]
+    if merges and lane_index is not None:
+        lanes.append(side_lane_index(core, vehicle, side, lane_index))
+    return not any(
+        n is not None and gap_is_unsafe(n[1], n[2])
+        for lane in lanes
+        if lane is not None
+        for n in lane_neighbours(core, vehicle, lane)
+    )
 
 
 def headway_is_safe(core: Any, vehicle: Any, ttc: float, side: str | None = None, speed: float | None = None) -> bool:

@@ -3,19 +3,22 @@
 Every evaluation writes ``eval.csv``, ``eval_summary.yaml`` (and with a video ``eval.mp4``) into
 ``<folder>/eval/seed<s>__ep<n>/`` (:func:`evaluation_dir`; the folder is the run folder, or a baseline's ``--out``),
 so evaluations with other settings never replace each other; the same settings again are refused unless asked.
+A run's models can also be evaluated behind shields they did not train with (:func:`shield_overrides`), into
+``seed<s>__ep<n>__<key>-<value>/``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 import yaml
 
-from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig
+from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, parse_override
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.envs.scenarios import IND_SB3_ENV_KEYS, validate_env_config
 from ind_sb3.evaluation.loop import (
     DEFAULT_EVAL_EPISODES,
     EvalResult,
@@ -87,14 +90,37 @@ class EvaluationExistsError(ConfigError):
     """An evaluation with the same settings is already in the folder (and replacing it was not asked for)."""
 
 
-def evaluation_dir(folder: str | Path, seed: int, episodes: int) -> Path:
-    """The folder of one evaluation's files: ``<folder>/eval/seed<s>__ep<n>``, one per evaluation setting.
+def evaluation_dir(folder: str | Path, seed: int, episodes: int, shields: Mapping[str, Any] | None = None) -> Path:
+    """The folder of one evaluation's files: ``<folder>/eval/seed<s>__ep<n>``, one per evaluation setting
+    (``__<key>-<value>`` added per test-time shield override, :func:`shield_overrides`).
 
     :param folder: the run folder (or a baseline's output folder)
     :param seed: the evaluation seed
     :param episodes: the number of evaluation episodes
+    :param shields: test-time overrides of the env's shield keys
     """
-    return Path(folder) / "eval" / f"seed{seed}__ep{episodes}"
+    extra = "".join(f"__{key}-{str(value).lower()}" for key, value in sorted((shields or {}).items()))
+    return Path(folder) / "eval" / f"seed{seed}__ep{episodes}{extra}"
+
+
+def shield_overrides(overrides: Sequence[str]) -> dict[str, Any]:
+    """``evaluate --set env.<key>=<value>`` overrides as ``{key: value}``: ind_sb3's shield keys only
+    (:data:`ind_sb3.envs.scenarios.IND_SB3_ENV_KEYS`), so a trained policy can be evaluated behind rules it did not
+    train with on the same scenes; the traffic and everything else stay the run's.
+
+    :raises ConfigError: for another key, naming the accepted ones
+    """
+    shields: dict[str, Any] = {}
+    for text in overrides:
+        path, value = parse_override(text)
+        key = ".".join(path)
+        if len(path) != 2 or path[0] != "env" or path[1] not in IND_SB3_ENV_KEYS:
+            raise ConfigError(
+                f"evaluate --set takes the env's shield keys only, got {key!r}; accepted: "
+                + ", ".join(f"env.{k}" for k in IND_SB3_ENV_KEYS)
+            )
+        shields[path[1]] = value
+    return shields
 
 
 def check_new_files(out_dir: Path, names: tuple[str, ...], what: str, overwrite: bool = False, hint: str = "") -> None:
@@ -141,19 +167,24 @@ def evaluate_run_dir(
     fast_observation: bool = True,
     *,
     overwrite: bool = False,
+    shields: Mapping[str, Any] | None = None,
 ) -> tuple[EvalResult, dict[str, Any]]:
     """Evaluate a run folder's models on held-out seeds; write the results into :func:`evaluation_dir`.
 
     :param overwrite: replace an earlier evaluation with the same seed and episodes instead of refusing
+    :param shields: test-time overrides of the env's shield keys (:func:`shield_overrides`), validated with the
+        run's env config
     :raises EvaluationExistsError: when that evaluation exists and ``overwrite`` is false (before evaluating)
     """
     run_dir = Path(run_dir)
     exp, policy = load_run(run_dir)
     seed = exp.seed if seed is None else seed
-    out_dir = evaluation_dir(run_dir, seed, episodes)
+    shields = dict(shields or {})
+    env_config = validate_env_config(exp.env_id, {**exp.env, **shields}) if shields else exp.env
+    out_dir = evaluation_dir(run_dir, seed, episodes, shields)
     check_new_evaluation(out_dir, overwrite)
     env = HighwayMultiAgentEnv(
-        exp.env_id, exp.env, render_mode="rgb_array" if video else None, fast_observation=fast_observation
+        exp.env_id, env_config, render_mode="rgb_array" if video else None, fast_observation=fast_observation
     )
     algos = dict(zip(env.possible_agents, exp.algo, strict=True))
     result = evaluate_policy(
@@ -174,6 +205,7 @@ def evaluate_run_dir(
             "eval_seed": seed,
             "episodes": episodes,
             "seeds": f"{evaluation_seeds(seed, 1)[0]}..",
+            **({"test_time_shields": shields} if shields else {}),
         },
     )
     return result, summary

@@ -86,6 +86,8 @@ def _merge_typed(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str
 #:
 #: ``lane_change_shield``: with DiscreteMetaAction, a lane change into an unsafe gap is driven as IDLE
 #: (:func:`ind_sb3.envs.multi_agent.lane_change_is_safe`), in training and evaluation alike.
+#: ``lane_change_shield_merges``: with ``lane_change_shield``, its rule also reads the lane beyond the new one, whose
+#: cars may merge into it in the same step.
 #: ``headway_shield``: a time to collision [s] (0: off); with DiscreteMetaAction, an action that keeps an agent
 #: nearer the car ahead than that is driven as SLOWER (:func:`ind_sb3.envs.multi_agent.headway_is_safe`).
 #: ``headway_shield_anticipate``: with ``headway_shield``, its rule reads the closing speed at the speed the action
@@ -94,6 +96,7 @@ def _merge_typed(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str
 #: speed where it is below SLOWER's (down to a stop behind a wreck; ``HighwayMultiAgentEnv._brake_to_the_car_ahead``).
 IND_SB3_ENV_KEYS: dict[str, Any] = {
     "lane_change_shield": False,
+    "lane_change_shield_merges": False,
     "headway_shield": 0.0,
     "headway_shield_anticipate": False,
     "headway_shield_stop": False,
@@ -166,6 +169,11 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
         raise ConfigError(
             f"lane_change_shield needs action.type 'DiscreteMetaAction' (its lane changes), got {act_type!r}"
         )
+    merges = merged.get("lane_change_shield_merges", False)
+    if not isinstance(merges, bool):
+        raise ConfigError(f"lane_change_shield_merges must be true or false, got {merges!r}")
+    if merges and not shield:
+        raise ConfigError("lane_change_shield_merges needs lane_change_shield: true")
     headway = merged.get("headway_shield", 0.0)
     if not isinstance(headway, int | float) or isinstance(headway, bool) or not headway >= 0:
         raise ConfigError(f"headway_shield must be a time to collision in seconds >= 0 (0: off), got {headway!r}")
