@@ -242,6 +242,12 @@ def test_stop_is_validated_and_absent_when_off():
         ),
         ("paper_shields_anticipate", "paper_shields", "headway_shield_anticipate", "tuned-ttc-shields-anticipate"),
         ("paper_shields_stop", "paper_shields_anticipate", "headway_shield_stop", "tuned-ttc-shields-stop"),
+        (
+            "light_traffic_shields_merges",
+            "light_traffic_shields_anticipate",
+            "lane_change_shield_merges",
+            "tuned-fine-obs-ttc-shields-merges",
+        ),
     ],
 )
 def test_a_committed_shield_experiment_is_its_base_with_one_key_more(name, base, key, tag):
