@@ -466,26 +466,25 @@ def headway_is_safe(core: Any, vehicle: Any, ttc: float, side: str | None = None
     where it is above the vehicle's speed, the closing speed is read as if the vehicle drove at it (the closing
     speed now plus the difference), so that an acceleration towards the car ahead is braked before it is made.
     """
+    speed_up = max(0.0, speed - float(vehicle.speed)) if speed is not None else 0.0
+    return not fronts_too_near(core, vehicle, ttc, side, speed_up)
+
+
+def fronts_too_near(core: Any, vehicle: Any, ttc: float, side: str | None = None, speed_up: float = 0.0) -> list[Any]:
+    """The nearest vehicles or objects ahead that :func:`headway_is_safe`'s rule finds too near, one per lane it
+    reads (the new lane of a lane change to ``side``, otherwise its lane and the lane it is heading for), the
+    closing speeds read ``speed_up`` m/s higher."""
     heading_for = getattr(vehicle, "target_lane_index", None) or vehicle.lane_index
     new_lane = side_lane_index(core, vehicle, side, heading_for) if side else None
     lanes = [new_lane] if new_lane else list(dict.fromkeys([vehicle.lane_index, heading_for]))
-    speed_up = max(0.0, speed - float(vehicle.speed)) if speed is not None else 0.0
-    for lane_index in lanes:
-        front = lane_neighbours(core, vehicle, lane_index)[0]
-        if front is not None and gap_is_unsafe(front[1], front[2] + speed_up, ttc):
-            return False
-    return True
+    fronts = [lane_neighbours(core, vehicle, lane_index)[0] for lane_index in lanes]
+    return [f[0] for f in fronts if f is not None and gap_is_unsafe(f[1], f[2] + speed_up, ttc)]
 
 
 def car_ahead_speed(core: Any, vehicle: Any, ttc: float) -> float | None:
     """The speed [m/s] of the slowest car ahead of ``vehicle`` that :func:`headway_is_safe`'s rule finds too near
     (in its lane and, in the middle of a lane change, the lane it is heading for), or None where none is."""
-    heading_for = getattr(vehicle, "target_lane_index", None) or vehicle.lane_index
-    speeds = []
-    for lane_index in dict.fromkeys([vehicle.lane_index, heading_for]):
-        front = lane_neighbours(core, vehicle, lane_index)[0]
-        if front is not None and gap_is_unsafe(front[1], front[2], ttc):
-            speeds.append(float(getattr(front[0], "speed", 0.0)))  # road objects stand still
+    speeds = [float(getattr(front, "speed", 0.0)) for front in fronts_too_near(core, vehicle, ttc)]  # objects: 0
     return min(speeds, default=None)
 
 
