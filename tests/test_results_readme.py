@@ -8,7 +8,7 @@ from pathlib import Path
 from ind_sb3.leaderboard import main
 from ind_sb3.results.board_io import append_row, read_leaderboard
 from ind_sb3.results.markdown import to_markdown
-from ind_sb3.results.ranking import summarize
+from ind_sb3.results.ranking import improvement, summarize
 from ind_sb3.results.readme import find_blocks, update
 from tests.test_leaderboard import PROJECT_ROOT, make_row
 
@@ -109,3 +109,37 @@ def test_the_leaderboard_command_prints_the_budget_table_when_a_board_has_siblin
     out = capsys.readouterr().out
     assert f"Per training budget, with {tmp_path / 'toy__ep3000.csv'}:" in out
     assert "| method | no training | 500 episodes | 3000 episodes |" in out and "40.0 [40.0, 40.0] (1)" in out
+
+
+def test_the_headline_block_puts_each_boards_best_learner_beside_its_best_baseline(tmp_path: Path, capsys) -> None:
+    readme = _project(
+        tmp_path, "# x\n\n<!-- board:*:headline -->\n<!-- /board -->\n\n<!-- board:zeta:ranking -->\n<!-- /board -->\n"
+    )
+    boards = tmp_path / "leaderboards"
+    scores = {"dqn": [20.0, 22.0, 25.0], "ppo": [30.0, 31.0, 29.0], "idle": [10.0, 11.0, 9.0], "idm": [26.0, 27, 28]}
+    for algo, values in scores.items():
+        budget = {"train_budget": "none"} if algo in ("idle", "idm") else {}
+        for seed, score in enumerate(values):
+            crash = {"ppo": 0.1 * seed, "idm": 0.0}.get(algo, 0.5)
+            row = make_row(experiment="zeta", algo=algo, seed=seed, score=score, crash_rate=crash, **budget)
+            append_row(boards / "zeta.csv", row)
+    _fill(boards / "alpha.csv")  # dqn above idle; no block of its own yet: it gets a section after zeta's
+    assert main(["--readme", str(readme)]) == 0
+    text = readme.read_text()
+    body = text[text.index("<!-- board:*:headline -->") :].split("\n")
+    rows = [[cell.strip() for cell in line.strip("|").split("|")] for line in body[3:5]]
+    assert [row[0] for row in rows] == ["zeta", "alpha"]  # README order, not name order
+    zeta = read_leaderboard(boards / "zeta.csv")
+    ppo = summarize(zeta).set_index("algo").loc["ppo"]
+    assert rows[0][1:5] == ["ppo", "3", f"{ppo.iqm:.1f} [{ppo.iqm_ci_low:.1f}, {ppo.iqm_ci_high:.1f}]", "0.100"]
+    assert rows[0][5:9] == ["idm", "3", "27.0 [26.0, 28.0]", "0.000"]
+    pairs = improvement(zeta).set_index(["learner", "baseline"]).loc[("ppo", "idm")]
+    assert rows[0][9] == f"{pairs.probability:.2f} [{pairs.ci_low:.2f}, {pairs.ci_high:.2f}]" == "1.00 [1.00, 1.00]"
+    assert rows[1][1] == "dqn" and rows[1][5] == "idle" and rows[1][9].startswith("1.00")
+    assert main(["--readme", str(readme), "--check"]) == 0
+    # A board has no headline of its own, and only the headline is over every board.
+    for marker in ("board:zeta:headline", "board:*:ranking"):
+        readme.write_text(f"<!-- {marker} -->\n<!-- /board -->\n")
+        assert main(["--readme", str(readme)]) == 2
+        err = capsys.readouterr().err
+        assert "headline block is over every board" in err and err.count("\n") == 1

@@ -8,12 +8,13 @@ import numpy as np
 import pandas as pd
 
 from ind_sb3.results.metrics import METRIC_INFO, METRICS
-from ind_sb3.results.ranking import latest_runs, method_labels, set_keys, summarize
+from ind_sb3.results.ranking import improvement, latest_runs, method_labels, set_keys, summarize
 from ind_sb3.results.schema import NO_TRAINING, budget_order
 
 __all__ = [
     "budgets_markdown",
     "describe_sets",
+    "headline_markdown",
     "improvement_markdown",
     "md_escape",
     "metrics_markdown",
@@ -261,3 +262,76 @@ def metrics_markdown(df: pd.DataFrame) -> str:
             lines.append("| " + " | ".join(cells) + " |")
         blocks.append("\n".join(lines))
     return "\n\n".join(blocks)
+
+
+def headline_markdown(boards: list[tuple[str, pd.DataFrame]], reps: int = 2000, seed: int = 0) -> str:
+    """Every board in one table: its best learner against its best baseline, on score and crash rate.
+
+    Per board, the learner with the highest IQM score of any ranking (:func:`summarize`'s sets) and the baseline
+    with the highest IQM score of that same ranking; each with its seeds, IQM score [95% CI] and IQM crash rate,
+    then the probability that a run of the learner beats a run of the baseline on score
+    (:func:`~ind_sb3.results.ranking.improvement`). A board without a learner (or without a baseline) shows what
+    it has.
+
+    :param boards: (board name, leaderboard rows) in the order to show.
+    :param reps: Bootstrap replicates, as the leaderboard command's default.
+    :param seed: Bootstrap seed, as the leaderboard command's default.
+    :returns: The table and a line saying what it shows, joined with ``\\n``; empty without boards.
+    """
+    if not boards:
+        return ""
+    header = ["board", "best learner", "seeds", "IQM score [95% CI]", "IQM crash rate", "best baseline", "seeds"]
+    header += ["IQM score [95% CI]", "IQM crash rate", "P(learner's score > baseline's) [95% CI]"]
+    align = [":---", *[":---", "---:", "---:", "---:"] * 2, "---:"]
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(align) + " |"]
+    lines += ["| " + " | ".join([md_escape(name), *_headline_cells(df, reps, seed)]) + " |" for name, df in boards]
+    lines += [
+        "",
+        "Per board, the learner with the highest IQM score and the best baseline of its ranking (same training "
+        "budget and evaluation episodes); IQM over seeds with 95% stratified-bootstrap intervals.",
+    ]
+    return "\n".join(lines)
+
+
+def _headline_cells(df: pd.DataFrame, reps: int, seed: int) -> list[str]:
+    """One board's cells of :func:`headline_markdown`: learner (4), baseline (4), probability of improvement."""
+    by_score = summarize(df, "score", reps, seed)
+    crash = summarize(df, "crash_rate", reps=1)  # only the IQM points are shown
+    labels = method_labels(by_score)
+    keys = list(zip(by_score["experiment"], set_keys(by_score), strict=True))
+    runs = latest_runs(df)
+    trained = ~by_score["algo"].isin(set(runs.loc[runs["train_budget"] == NO_TRAINING, "algo"]))
+    learner = int(by_score["iqm"].where(trained).idxmax()) if trained.any() else None
+    in_set = pd.Series([learner is None or key == keys[learner] for key in keys], index=by_score.index)
+    baseline_scores = by_score["iqm"].where(~trained & in_set)
+    baseline = int(baseline_scores.idxmax()) if baseline_scores.notna().any() else None
+
+    def method(i: int | None) -> list[str]:
+        if i is None:
+            return ["", "", "", ""]
+        r = by_score.loc[i]
+        same = (crash["experiment"] == r["experiment"]) & (crash["algo"] == r["algo"])
+        same &= (crash["config_hash"].astype(str) == str(r["config_hash"])) & (
+            crash["train_budget"] == r["train_budget"]
+        )
+        rate = f"{float(crash.loc[same, 'iqm'].iloc[0]):.3f}" if same.any() else ""
+        return [
+            md_escape(labels[i]),
+            str(r["n_seeds"]),
+            f"{r['iqm']:.1f} [{r['iqm_ci_low']:.1f}, {r['iqm_ci_high']:.1f}]",
+            rate,
+        ]
+
+    probability = ""
+    if learner is not None and baseline is not None:
+        pairs = improvement(df, "score", reps, seed)
+        match = pairs[
+            (pairs["learner"] == labels[learner])
+            & (pairs["baseline"] == labels[baseline])
+            & (pairs["experiment"] == by_score.loc[learner, "experiment"])
+            & (pairs["train_budget"] == by_score.loc[learner, "train_budget"])
+        ]
+        if len(match):
+            m = match.iloc[0]
+            probability = f"{m['probability']:.2f} [{m['ci_low']:.2f}, {m['ci_high']:.2f}]"
+    return [*method(learner), *method(baseline), probability]

@@ -17,7 +17,9 @@ A generated block sits between two markers::
 * ``agents``: the per-agent table, from ``leaderboards/<board>_agents.csv``, which the leaderboard command writes
   with ``<board>_agents.png`` from the run folders (they are not in git); without that file the block is left
   as it is;
-* ``figures``: the board's figures (``leaderboards/<board>_*.png``) that exist.
+* ``figures``: the board's figures (``leaderboards/<board>_*.png``) that exist;
+* ``headline``, with ``*`` for the board (``<!-- board:*:headline -->``): one table of every experiment board,
+  each board's best learner against its best baseline, boards in the order the README first shows them.
 
 Rankings use the command's defaults (2000 bootstrap replicates, seed 0), so a block equals what the command
 prints. ``python -m ind_sb3.leaderboard --readme`` rewrites every block and adds a section from
@@ -28,7 +30,7 @@ block yet, e.g. a new scenario's; ``--check`` only says whether the README is up
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -38,6 +40,7 @@ import pandas as pd
 from ind_sb3.results.board_io import read_leaderboard
 from ind_sb3.results.markdown import (
     budgets_markdown,
+    headline_markdown,
     improvement_markdown,
     metrics_markdown,
     runs_markdown,
@@ -49,6 +52,7 @@ from ind_sb3.results.schema import BUDGET_BOARD_PART, LeaderboardError
 
 __all__ = [
     "BLOCK_KINDS",
+    "EVERY_BOARD",
     "SECTION_TEMPLATE",
     "Block",
     "agents_table_path",
@@ -59,7 +63,7 @@ __all__ = [
 ]
 
 _BLOCK: Final[re.Pattern[str]] = re.compile(
-    r"<!-- board:(?P<board>[\w.-]+):(?P<kind>[a-z]+)(?::(?P<metric>\w+))? -->\n(?P<body>.*?)<!-- /board -->",
+    r"<!-- board:(?P<board>[\w.-]+|\*):(?P<kind>[a-z]+)(?::(?P<metric>\w+))? -->\n(?P<body>.*?)<!-- /board -->",
     re.DOTALL,
 )
 
@@ -173,17 +177,29 @@ BLOCK_KINDS: Final[dict[str, bool]] = {
     "runs": False,
     "agents": False,
     "figures": False,
+    "headline": False,
 }
 
+#: The board name of a block over every experiment board (``<!-- board:*:headline -->``).
+EVERY_BOARD: Final[str] = "*"
 
-def render_block(block: Block, board: Path, readme_dir: Path, reps: int = 2000, seed: int = 0) -> str | None:
+
+def render_block(
+    block: Block,
+    board: Path,
+    readme_dir: Path,
+    reps: int = 2000,
+    seed: int = 0,
+    board_order: Sequence[str] = (),
+) -> str | None:
     """The content of one block, from its board.
 
     :param block: The block.
-    :param board: Its board CSV.
+    :param board: Its board CSV; for a ``headline`` block, the folder of the boards.
     :param readme_dir: The README's folder (figure links are relative to it).
     :param reps: Bootstrap replicates, as the leaderboard command's default.
     :param seed: Bootstrap seed, as the leaderboard command's default.
+    :param board_order: For a ``headline`` block, the boards to show first, in this order (the rest by name).
     :returns: The block's lines (ending in a newline), or ``None`` to keep the block as it is.
     :raises LeaderboardError: If the block is unknown or the board cannot be read.
     """
@@ -193,6 +209,11 @@ def render_block(block: Block, board: Path, readme_dir: Path, reps: int = 2000, 
         )
     if block.metric is not None and not BLOCK_KINDS[block.kind]:
         raise LeaderboardError(f"README block {block.label}: {block.kind} takes no metric; expected board:NAME:kind")
+    if (block.kind == "headline") != (block.board == EVERY_BOARD):
+        raise LeaderboardError(
+            f"README block {block.label}: a headline block is over every board and only it is; "
+            f"expected board:{EVERY_BOARD}:headline or board:NAME:kind"
+        )
     metric = block.metric or "score"
     renderers: dict[str, Callable[[], str | None]] = {
         "ranking": lambda: to_markdown(summarize(_board(board), metric, reps, seed)),
@@ -202,6 +223,9 @@ def render_block(block: Block, board: Path, readme_dir: Path, reps: int = 2000, 
         "runs": lambda: runs_markdown(_board(board)),
         "agents": lambda: _agents(board),
         "figures": lambda: _figures(board, readme_dir),
+        "headline": lambda: headline_markdown(
+            [(path.stem, _board(path)) for path in _experiment_boards(board, board_order)], reps, seed
+        ),
     }
     body = renderers[block.kind]()
     return None if body is None else (body + "\n" if body else "")
@@ -237,17 +261,26 @@ def _board(path: Path) -> pd.DataFrame:
     return _BOARDS[key]
 
 
+def _experiment_boards(boards: Path, first: Sequence[str] = ()) -> list[Path]:
+    """The experiment boards of a folder (``<name>.csv``, no ``__`` in the name, not a per-agent table): those
+    named in ``first`` in that order, then the others by name."""
+    found = {
+        board.stem: board
+        for board in sorted(boards.glob("*.csv"))
+        if "__" not in board.stem and not board.stem.endswith("_agents")
+    }
+    return [found[name] for name in dict.fromkeys(first) if name in found] + [
+        board for name, board in found.items() if name not in first
+    ]
+
+
 def _with_sections(text: str, boards: Path) -> tuple[str, list[str]]:
     """``text`` with a section from :data:`SECTION_TEMPLATE` for every experiment board without a block.
 
     Sections go before the first ``## `` heading after ``## Leaderboards`` (at the end without one).
     """
     present = {block.board for block in find_blocks(text)}
-    new = [
-        board.stem
-        for board in sorted(boards.glob("*.csv"))
-        if "__" not in board.stem and not board.stem.endswith("_agents") and board.stem not in present
-    ]
+    new = [board.stem for board in _experiment_boards(boards) if board.stem not in present]
     if not new:
         return text, []
     sections = "".join(SECTION_TEMPLATE.format(name=name) + "\n" for name in new)
@@ -275,11 +308,13 @@ def update(readme: Path, boards: Path, reps: int = 2000, seed: int = 0) -> tuple
     kept: list[str] = []
     pieces: list[str] = []
     position = 0
-    for block in find_blocks(text):
-        board = boards / f"{block.board}.csv"
-        if not board.is_file():
+    blocks = find_blocks(text)
+    order = [block.board for block in blocks if block.board != EVERY_BOARD]
+    for block in blocks:
+        board = boards if block.board == EVERY_BOARD else boards / f"{block.board}.csv"
+        if not board.exists():
             raise LeaderboardError(f"README block {block.label}: no board {board}; expected a leaderboard CSV there")
-        body = render_block(block, board, readme.parent, reps, seed)
+        body = render_block(block, board, readme.parent, reps, seed, order)
         old = text[block.start : block.end]
         if body is None:
             kept.append(block.label)
