@@ -8,7 +8,8 @@ import pandas as pd
 import pytest
 import yaml
 
-from ind_sb3.benchmark import Cell, board_path, build_parser, cell_experiment, cell_identity, finished_cells, main, plan
+from ind_sb3.benchmark import board_path, build_parser, finished_cells, main, plan
+from ind_sb3.cells import Cell, cell_experiment, cell_identity
 from ind_sb3.results.board_io import append_row, read_leaderboard
 from ind_sb3.results.schema import LEADERBOARD_COLUMNS
 

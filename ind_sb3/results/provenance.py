@@ -5,7 +5,7 @@ An older row's success rate, for example, follows from its crash rate only on so
 
 1. the row's run folder, ``config.yaml`` (written by every run), when the folder is here;
 2. the experiment YAML under ``<project root>/experiments/`` that gives the row's identity again, config hash
-   included (:func:`ind_sb3.benchmark.row_experiment`): equal hashes mean equal resolved configs.
+   included (:func:`ind_sb3.cells.row_experiment`): equal hashes mean equal resolved configs.
 
 When neither says it for sure, nothing is derived.
 """
@@ -51,7 +51,7 @@ class BoardProvenance:
             return None
         key = tuple(str(row.get(c, "")) for c in ("experiment", "algo", "seed", "train_budget", "config_hash"))
         if key not in self._experiments:
-            from ind_sb3.benchmark import row_experiment
+            from ind_sb3.cells import row_experiment
 
             exp = row_experiment(row, experiments)
             self._experiments[key] = None if exp is None else (exp.env_id, exp.env)

@@ -1,0 +1,178 @@
+"""Benchmark cells: one job of a benchmark (a method on an experiment with a seed), the validated experiment it
+runs, and the identity of the leaderboard row it writes.
+
+A cell's row identity (:func:`cell_identity`: experiment, algo name, seed, training budget, evaluation episodes,
+config hash) is what a rerun compares to skip finished cells, and :func:`row_experiment` goes the other way: from
+a board row back to the experiment YAML that made it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ind_sb3.config import ConfigError, ExperimentConfig, closest, load_yaml, with_run_settings
+from ind_sb3.evaluation.policies import BASELINES
+from ind_sb3.experiment import experiment_record, load_experiment
+from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_methods
+from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES
+
+__all__ = [
+    "Cell",
+    "cell_algo_name",
+    "cell_budget",
+    "cell_experiment",
+    "cell_hash",
+    "cell_identity",
+    "method_names",
+    "parse_method",
+    "row_experiment",
+]
+
+
+def method_names() -> list[str]:
+    """Every method name a benchmark accepts (besides per-agent lists): learners, parameter sharing, baselines."""
+    return [*independent_methods(), *shared_methods(), *BASELINES]
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """One job: a method on an experiment with a seed."""
+
+    config_path: str
+    experiment: str
+    method: str
+    seed: int
+    episodes: int | None
+    timesteps: int | None
+    eval_episodes: int
+    eval_every: int | None = None
+    """Learners: shared episodes between held-out curve evaluations (None: about ten per run; 0: none)."""
+    curve_episodes: int = DEFAULT_CURVE_EPISODES
+    """Learners: held-out scenes per curve evaluation."""
+    config_text: str | None = dataclasses.field(default=None, compare=False, repr=False)
+    """The YAML itself, for a cell that runs where ``config_path`` does not exist (another machine)."""
+
+    @property
+    def label(self) -> str:
+        return f"{self.experiment}/{self.method}/s{self.seed}"
+
+
+def parse_method(method: str) -> tuple[str, list[str] | str]:
+    """``(kind, algos)``: kind is learner, shared or baseline."""
+    if method in independent_methods():
+        return "learner", independent_methods()[method]
+    if method in shared_methods():
+        return "shared", shared_methods()[method]
+    if method in BASELINES:
+        return "baseline", method
+    parts = method.split(",")
+    if len(parts) > 1 and all(p in ALGORITHMS for p in parts):
+        return "learner", parts
+    raise ConfigError(
+        f"unknown method {method!r}{closest(method, method_names())}; accepted: "
+        + ", ".join(method_names())
+        + ", or a per-agent list such as dqn,ppo,dqn"
+    )
+
+
+def cell_experiment(cell: Cell) -> ExperimentConfig:
+    """The validated experiment of a cell: the YAML, with the cell's method, seed and budget."""
+    from ind_sb3.learners.agents import resolve_hyperparams
+
+    data: dict[str, Any] = yaml.safe_load(cell.config_text) if cell.config_text else load_yaml(cell.config_path)
+    kind, algos = parse_method(cell.method)
+    data = with_run_settings(
+        data,
+        algo=None if kind == "baseline" else algos,
+        seed=cell.seed,
+        episodes=cell.episodes,
+        timesteps=cell.timesteps,
+    )
+    if data.get("episodes") is None and data.get("timesteps") is None:
+        data["episodes"] = 1  # baselines do not train; a budget keeps the config valid
+    exp = load_experiment(base=data)
+    resolve_hyperparams(exp)
+    return exp
+
+
+def cell_algo_name(cell: Cell, exp: ExperimentConfig) -> str:
+    kind, _algos = parse_method(cell.method)
+    name = cell.method.replace(",", "-")
+    return f"{name}-{exp.tag}" if exp.tag and kind != "baseline" else name
+
+
+def cell_hash(cell: Cell, exp: ExperimentConfig) -> str:
+    """What makes two cells the same job: env, and for learners the budget and hyperparameters too."""
+    from ind_sb3.results.run_folder import config_hash
+
+    kind, _ = parse_method(cell.method)
+    if kind == "baseline":
+        return config_hash({"env_id": exp.env_id, "env": exp.env})
+    return config_hash({**experiment_record(exp), "method": cell.method})
+
+
+def cell_budget(cell: Cell, exp: ExperimentConfig) -> str:
+    """The cell's ``train_budget`` leaderboard cell: the learners' budget, ``none`` for a baseline."""
+    from ind_sb3.results.schema import format_budget
+
+    kind, _ = parse_method(cell.method)
+    if kind == "baseline":
+        return format_budget()
+    return format_budget(episodes=exp.episodes, timesteps=exp.timesteps)
+
+
+def cell_identity(cell: Cell, exp: ExperimentConfig) -> dict[str, Any]:
+    """The identity fields of the cell's leaderboard row (:data:`ind_sb3.results.schema.ROW_IDENTITY`).
+
+    The row a cell writes and the check that skips finished cells both use these, compared with
+    :func:`ind_sb3.results.schema.row_identity`.
+    """
+    return {
+        "experiment": exp.name,
+        "algo": cell_algo_name(cell, exp),
+        "seed": cell.seed,
+        "train_budget": cell_budget(cell, exp),
+        "eval_episodes": cell.eval_episodes,
+        "config_hash": cell_hash(cell, exp),
+    }
+
+
+def row_experiment(row: Mapping[str, Any], experiments: str | Path) -> ExperimentConfig | None:
+    """The experiment a leaderboard row was made from: the cell of an experiment YAML under ``experiments`` (any
+    depth) whose identity, config hash included, is the row's, for a method the row's algo names.
+
+    Equal config hashes mean equal resolved configs, so the returned experiment is the row's run's, env included.
+
+    :param row: A leaderboard row (numbers or text cells; ``train_budget`` set).
+    :param experiments: Folder of experiment YAMLs.
+    :returns: The experiment with the row's method and seed, or ``None`` if no YAML there gives the row's identity.
+    """
+    from ind_sb3.results.schema import parse_budget, row_identity
+
+    target = row_identity(row)
+    experiment, algo, seed, budget, eval_episodes, _ = target
+    episodes, timesteps = parse_budget(budget)
+    for path in sorted(Path(experiments).rglob("*.yaml")):
+        try:
+            data = load_yaml(path)
+        except ConfigError:
+            continue
+        if str(data.get("name", experiment)) != experiment:  # the identity below checks the name too
+            continue
+        tag = str(data.get("tag") or "")
+        names = {algo, algo.removesuffix(f"-{tag}")} if tag else {algo}
+        for method in {m for name in names for m in (name, name.replace("-", ","))}:
+            try:
+                parse_method(method)
+                cell = Cell(str(path), experiment, method, seed, episodes, timesteps, eval_episodes or 0)
+                exp = cell_experiment(cell)
+            except (ConfigError, ValueError):
+                continue
+            if row_identity({**cell_identity(cell, exp), "eval_episodes": eval_episodes}) == target:
+                return exp
+    return None
