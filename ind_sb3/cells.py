@@ -30,6 +30,7 @@ __all__ = [
     "cell_identity",
     "method_names",
     "parse_method",
+    "row_cell",
     "row_experiment",
 ]
 
@@ -142,15 +143,17 @@ def cell_identity(cell: Cell, exp: ExperimentConfig) -> dict[str, Any]:
     }
 
 
-def row_experiment(row: Mapping[str, Any], experiments: str | Path) -> ExperimentConfig | None:
-    """The experiment a leaderboard row was made from: the cell of an experiment YAML under ``experiments`` (any
-    depth) whose identity, config hash included, is the row's, for a method the row's algo names.
+def row_cell(row: Mapping[str, Any], experiments: str | Path) -> Cell | None:
+    """The cell a leaderboard row was made from: the cell of an experiment YAML under ``experiments`` (any depth)
+    whose identity, config hash included, is the row's, for a method the row's algo names.
 
-    Equal config hashes mean equal resolved configs, so the returned experiment is the row's run's, env included.
+    Equal config hashes mean equal resolved configs, so the cell's experiment is the row's run's, env included, and
+    running the cell again makes the row again.
 
     :param row: A leaderboard row (numbers or text cells; ``train_budget`` set).
     :param experiments: Folder of experiment YAMLs.
-    :returns: The experiment with the row's method and seed, or ``None`` if no YAML there gives the row's identity.
+    :returns: The cell (its ``config_path`` under ``experiments``, its budget set as the row's), or ``None`` if no
+        YAML there gives the row's identity.
     """
     from ind_sb3.results.schema import parse_budget, row_identity
 
@@ -166,7 +169,7 @@ def row_experiment(row: Mapping[str, Any], experiments: str | Path) -> Experimen
             continue
         tag = str(data.get("tag") or "")
         names = {algo, algo.removesuffix(f"-{tag}")} if tag else {algo}
-        for method in {m for name in names for m in (name, name.replace("-", ","))}:
+        for method in sorted({m for name in names for m in (name, name.replace("-", ","))}):
             try:
                 parse_method(method)
                 cell = Cell(str(path), experiment, method, seed, episodes, timesteps, eval_episodes or 0)
@@ -174,5 +177,16 @@ def row_experiment(row: Mapping[str, Any], experiments: str | Path) -> Experimen
             except (ConfigError, ValueError):
                 continue
             if row_identity({**cell_identity(cell, exp), "eval_episodes": eval_episodes}) == target:
-                return exp
+                return cell
     return None
+
+
+def row_experiment(row: Mapping[str, Any], experiments: str | Path) -> ExperimentConfig | None:
+    """The experiment a leaderboard row was made from (:func:`row_cell`'s).
+
+    :param row: A leaderboard row (numbers or text cells; ``train_budget`` set).
+    :param experiments: Folder of experiment YAMLs.
+    :returns: The experiment with the row's method and seed, or ``None`` if no YAML there gives the row's identity.
+    """
+    cell = row_cell(row, experiments)
+    return None if cell is None else cell_experiment(cell)

@@ -13,7 +13,7 @@ import pytest
 import torch
 import yaml
 
-from ind_sb3 import benchmark, evaluate, leaderboard, replay, run, tune
+from ind_sb3 import benchmark, evaluate, leaderboard, replay, reproduce, run, tune
 from ind_sb3.cli import ArgumentParser, plain_text
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError
 from ind_sb3.evaluation.runs import evaluation_dir
@@ -26,6 +26,7 @@ MAINS: dict[str, Callable[[list[str]], int]] = {
     "benchmark": benchmark.main,
     "leaderboard": leaderboard.main,
     "replay": replay.main,
+    "reproduce": reproduce.main,
     "tune": tune.main,
 }
 

@@ -1,0 +1,119 @@
+"""``python -m ind_sb3.reproduce``: a board row made again from the row alone, compared cell by cell."""
+
+from __future__ import annotations
+
+import shlex
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from ind_sb3.benchmark import build_parser, plan
+from ind_sb3.benchmark import main as benchmark_main
+from ind_sb3.reproduce import main
+from ind_sb3.results.board_io import read_leaderboard
+
+TINY = {
+    "name": "tiny",
+    "env": {"vehicles_count": 5, "duration": 5, "controlled_vehicles": 2},
+    "algo": "dqn",
+    "episodes": 2,
+    "hyperparams": {"dqn": {"learning_starts": 5}},
+}
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A project with one experiment YAML and a board of an IDQN row and an IDLE row made by the benchmark."""
+    root = tmp_path_factory.mktemp("made")
+    (root / "experiments").mkdir()
+    (root / "experiments" / "tiny.yaml").write_text(yaml.safe_dump(TINY))
+    args = ["--config", str(root / "experiments" / "tiny.yaml"), "--algos", "idqn", "idle", "--seeds", "1"]
+    args += ["--eval-episodes", "3", "--workers", "1", "--out", str(root / "runs")]
+    args += ["--leaderboards", str(root / "leaderboards"), "--no-progress"]
+    assert benchmark_main(args) == 0
+    return root
+
+
+@pytest.fixture
+def project(made: Path, tmp_path: Path) -> Path:
+    """A copy of :func:`made`'s experiments and boards for one test to change."""
+    for folder in ("experiments", "leaderboards"):
+        shutil.copytree(made / folder, tmp_path / folder)
+    return tmp_path
+
+
+def test_a_row_is_made_again_equal_and_the_board_is_only_read(project: Path, capsys) -> None:
+    board = project / "leaderboards" / "tiny__eval3.csv"
+    before = board.read_bytes()
+    out = project / "again"
+    assert main([str(board), "idqn", "--seed", "1", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "every compared cell is equal: the row is reproduced" in printed
+    assert "| score |" in printed and "DIFFERS" not in printed
+    assert board.read_bytes() == before  # the board is read, never written
+    old, new = read_leaderboard(board), read_leaderboard(out / "reproduced.csv")
+    old = old[old["algo"] == "idqn"].iloc[0]
+    assert len(new) == 1 and new["score"].iloc[0] == old["score"] and new["config_hash"].iloc[0] == old["config_hash"]
+    # A trained run left no held-out curve: the reproduction skips it (it changes no training).
+    assert not (Path(new["run_dir"].iloc[0]) / "evaluations.csv").exists()
+
+
+def test_a_row_that_differs_is_named_and_exits_1(project: Path, capsys) -> None:
+    board = project / "leaderboards" / "tiny__eval3.csv"
+    rows = pd.read_csv(board)
+    rows.loc[rows["algo"] == "idle", "score"] += 1.0  # as if made by other code or another CPU
+    rows.to_csv(board, index=False)
+    assert main([str(board), "idle", "--seed", "1", "--out", str(project / "again")]) == 1
+    printed = capsys.readouterr().out
+    assert "| score |" in printed and "DIFFERS" in printed
+    assert "1 of the compared cells differ: score" in printed
+
+
+def test_the_dry_run_prints_the_benchmark_command_of_the_same_cell(project: Path, capsys, monkeypatch) -> None:
+    board = project / "leaderboards" / "tiny__eval3.csv"
+    monkeypatch.chdir(project)
+    assert main([str(board), "idqn", "--seed", "1", "--dry-run", "--out", "x"]) == 0
+    printed = capsys.readouterr().out
+    command = next(line.strip() for line in printed.splitlines() if "ind_sb3.benchmark" in line)
+    assert command.startswith("python -m ind_sb3.benchmark --config experiments/tiny.yaml --algos idqn --seeds 1")
+    (cell,) = plan(build_parser().parse_args(shlex.split(command)[3:]))
+    assert (cell.method, cell.seed, cell.episodes, cell.eval_episodes, cell.eval_every) == ("idqn", 1, 2, 3, 0)
+    assert not (project / "x").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["idqm", "--seed", "1"], "no row of algo 'idqm' (did you mean 'idqn'?) on the board; its algos: idle, idqn"),
+        (["idqn", "--seed", "4"], "no row of idqn with seed 4; its seeds: 1"),
+        (["idqn", "--seed", "-1"], "--seed must be an integer >= 0, got -1"),
+        (["idqn", "--seed", "1", "--experiments", "nowhere"], "no folder nowhere of experiment YAMLs"),
+    ],
+)
+def test_bad_input_is_one_line(project: Path, capsys, args: list[str], message: str) -> None:
+    assert main([str(project / "leaderboards" / "tiny__eval3.csv"), *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_a_row_whose_yaml_changed_is_refused_in_one_line(project: Path, capsys) -> None:
+    changed = {**TINY, "hyperparams": {"dqn": {"learning_starts": 6}}}  # another config hash
+    (project / "experiments" / "tiny.yaml").write_text(yaml.safe_dump(changed))
+    assert main([str(project / "leaderboards" / "tiny__eval3.csv"), "idqn", "--seed", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "no experiment YAML under" in err and "gives this row's identity" in err and err.count("\n") == 1
+    assert main([str(project / "leaderboards" / "nope.csv"), "idqn", "--seed", "1"]) == 2
+    assert "no board" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("content", [bytes(range(256)) * 4, b"not,a\nboard,at all\n"])
+def test_a_file_that_is_not_a_board_is_one_line(tmp_path: Path, capsys, content: bytes) -> None:
+    board = tmp_path / "leaderboards" / "x.csv"
+    board.parent.mkdir()
+    board.write_bytes(content)
+    assert main([str(board), "idqn", "--seed", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
