@@ -117,3 +117,22 @@ def test_a_file_that_is_not_a_board_is_one_line(tmp_path: Path, capsys, content:
     assert main([str(board), "idqn", "--seed", "0"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_every_committed_row_is_made_by_a_committed_experiment() -> None:
+    """Each row of every committed board has an experiment YAML under experiments/ whose cell has its identity,
+    config hash included, so ``python -m ind_sb3.reproduce`` can make it again; editing a YAML that made committed
+    rows fails here."""
+    from ind_sb3.cells import row_cell
+    from ind_sb3.results.ranking import latest_runs
+
+    root = Path(__file__).resolve().parents[1]
+    boards = [path for path in sorted((root / "leaderboards").glob("*.csv")) if not path.stem.endswith("_agents")]
+    assert len(boards) >= 6
+    orphans = [
+        f"{board.name}: {row['algo']} seed {row['seed']} ({row['train_budget']}, {row['config_hash']})"
+        for board in boards
+        for row in latest_runs(read_leaderboard(board)).to_dict("records")
+        if row_cell(row, root / "experiments") is None
+    ]
+    assert not orphans, orphans
