@@ -136,3 +136,18 @@ def test_every_committed_row_is_made_by_a_committed_experiment() -> None:
         if row_cell(row, root / "experiments") is None
     ]
     assert not orphans, orphans
+
+
+def test_an_algo_and_seed_of_several_cells_asks_for_the_config_hash(project: Path, capsys) -> None:
+    board = project / "leaderboards" / "tiny__eval3.csv"
+    rows = pd.read_csv(board)
+    other = rows[rows["algo"] == "idqn"].assign(config_hash="beef")  # the same name with another configuration
+    pd.concat([rows, other]).to_csv(board, index=False)
+    assert main([str(board), "idqn", "--seed", "1", "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert "idqn seed 1 has rows of 2 cells; choose one: --config-hash " in err and "--config-hash beef" in err
+    real = str(rows.loc[rows["algo"] == "idqn", "config_hash"].iloc[0])
+    assert main([str(board), "idqn", "--seed", "1", "--dry-run", "--config-hash", real]) == 0
+    assert f"config hash {real}" in capsys.readouterr().out
+    assert main([str(board), "idqn", "--seed", "1", "--dry-run", "--config-hash", "cafe"]) == 2
+    assert "with config hash cafe" in capsys.readouterr().err
