@@ -7,7 +7,9 @@
 # with no crash (seed 0) and 38.81 with a crash rate of 0.003 (seed 1), against 38.46 / 0.010 and 38.55 / 0.020
 # without it.
 # Benchmark: python -m ind_sb3.benchmark --config experiments/light_traffic_shields_merges.yaml --algos idqn
-# (leaderboard name idqn-tuned-fine-obs-ttc-shields-merges, on the light_traffic board).
+# --seeds 0 1 2 3 4 (leaderboard name idqn-tuned-fine-obs-ttc-shields-merges, on the light_traffic board): IQM
+# 38.3 [38.1, 38.7] with a crash rate of 0.000 [0.000, 0.002] on five seeds (one crash in 1500 agent-episodes),
+# against IDM/MOBIL's 34.2 with none.
 name: light_traffic
 env_id: highway-v0
 env:
