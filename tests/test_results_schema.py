@@ -65,7 +65,8 @@ def test_older_rows_get_a_success_rate_only_where_their_config_is_known(tmp_path
     np.testing.assert_allclose(df["success_rate"], 1 - df["crash_rate"], atol=1e-6)
     assert df["train_env_steps"].tolist() == committed["train_env_steps"].tolist()
     # Without the experiment that made them (another config hash), nothing is derived.
-    _as_v2(PROJECT_ROOT / "leaderboards" / "light_traffic.csv", old, config_hash="edited")
+    # (run_dir too: a row's run folder may exist on the machine that made it, and its config.yaml would say it)
+    _as_v2(PROJECT_ROOT / "leaderboards" / "light_traffic.csv", old, config_hash="edited", run_dir="gone")
     assert read_leaderboard(old)["success_rate"].isna().all()
     # Nor on an env whose episodes can end otherwise: offroad_terminal.
     run = tmp_path / "run"
