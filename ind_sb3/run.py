@@ -39,7 +39,10 @@ def build_parser() -> argparse.ArgumentParser:
         description=__doc__,
     )
     parser.add_argument("--config", help="experiment YAML (default: the built-in default experiment)")
-    parser.add_argument("--algo", help="dqn or ppo, or a comma list with one per agent (e.g. dqn,ppo,dqn)")
+    parser.add_argument(
+        "--algo",
+        help=f"one of {', '.join(ALGORITHMS)}, or a comma list with one per agent (e.g. dqn,ppo,dqn)",
+    )
     parser.add_argument("--agents", type=int, help="number of controlled vehicles (agents)")
     budget = parser.add_mutually_exclusive_group()
     budget.add_argument("--episodes", type=int, help="training budget in shared episodes")

@@ -53,7 +53,11 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m ind_sb3.tune",
         description=__doc__,
     )
-    parser.add_argument("--algo", required=True, help="dqn (tunes idqn) or ppo (tunes ippo); every agent uses it")
+    parser.add_argument(
+        "--algo",
+        required=True,
+        help=f"one of {', '.join(ALGORITHMS)} (dqn tunes idqn, ...); every agent uses it",
+    )
     parser.add_argument(
         "--config", default="experiments/paper.yaml", help="experiment YAML (default: experiments/paper.yaml)"
     )

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 from highway_env import utils
 from pettingzoo.test import parallel_api_test, parallel_seed_test
-from stable_baselines3 import DQN, PPO
 
 from ind_sb3.config import ConfigError
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, make_env
@@ -21,7 +20,7 @@ from ind_sb3.learners.agents import model_kwargs
 from ind_sb3.learners.training import train
 
 from .conftest import stock_single_agent_config
-from .test_coordinator import FAST_HYPERPARAMS, state_dicts_equal
+from .test_coordinator import FAST_HYPERPARAMS, LIBRARY_CLASSES, state_dicts_equal
 
 #: Reference reward of one agent: (env, controlled vehicle index, that agent's action) -> reward.
 ReferenceReward = Callable[[HighwayMultiAgentEnv, int, int], float]
@@ -198,7 +197,7 @@ class ScenarioContract:
             assert result.progress.episodes >= 3  # episodes ended and the env was reset
 
             stock_env = gymnasium.make(self.env_id, config=stock_single_agent_config(exp.env))
-            algo_class = {"dqn": DQN, "ppo": PPO}[algo]
+            algo_class = LIBRARY_CLASSES[algo]
             stock = algo_class(
                 "MlpPolicy", stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo])
             )

@@ -15,14 +15,17 @@ import torch
 import yaml
 
 from ind_sb3.experiment import load_experiment
+from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.learners.checkpoint import latest_checkpoint
 from ind_sb3.learners.training import train
 
-# DQN with train_freq 3 (a checkpoint falls inside its collection phase) and an episode-unit train_freq, PPO with
-# 32-step rollouts (a checkpoint falls inside a partly filled rollout buffer).
+# DQN and QR-DQN with train_freq 3 (a checkpoint falls inside their collection phase) and an episode-unit
+# train_freq, PPO with 32-step rollouts (a checkpoint falls inside a partly filled rollout buffer).
+OFF_POLICY = {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500, "train_freq": 3}
 HYPERPARAMS = {
-    "dqn": {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500, "train_freq": 3},
+    "dqn": OFF_POLICY,
     "ppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2},
+    "qrdqn": {**OFF_POLICY, "policy_kwargs": {"n_quantiles": 7}},
 }
 ENV = {"controlled_vehicles": 3, "vehicles_count": 6, "vehicles_density": 2, "duration": 10}
 
@@ -49,32 +52,44 @@ class _Kill(KeyboardInterrupt):
     pass
 
 
+EPISODE_TRAIN_FREQ = {"train_freq": [1, "episode"], "gradient_steps": -1}
+
+
 @pytest.mark.parametrize(
-    "hyperparams",
-    [HYPERPARAMS, {**HYPERPARAMS, "dqn": {**HYPERPARAMS["dqn"], "train_freq": [1, "episode"], "gradient_steps": -1}}],
-    ids=["step-train-freq", "episode-train-freq"],
+    ("algo", "hyperparams"),
+    [
+        ("dqn,ppo,dqn", HYPERPARAMS),
+        ("dqn,ppo,dqn", {**HYPERPARAMS, "dqn": {**HYPERPARAMS["dqn"], **EPISODE_TRAIN_FREQ}}),
+        ("qrdqn,ppo,qrdqn", HYPERPARAMS),
+        ("qrdqn,dqn,qrdqn", {**HYPERPARAMS, "qrdqn": {**HYPERPARAMS["qrdqn"], **EPISODE_TRAIN_FREQ}}),
+    ],
+    ids=["step-train-freq", "episode-train-freq", "qrdqn-step-train-freq", "qrdqn-episode-train-freq"],
 )
-def test_resumed_run_equals_uninterrupted_run(tmp_path, hyperparams):
+def test_resumed_run_equals_uninterrupted_run(tmp_path, algo, hyperparams):
     """Interrupted after episode 4, resumed from the checkpoint at episode 3: same weights, counters, schedules."""
     torch.set_num_threads(1)
-    uninterrupted = train(experiment(hyperparams=hyperparams))
+    uninterrupted = train(experiment(algo, hyperparams=hyperparams))
 
     def stop_after_four(records, progress):
         if progress.episodes == 4:
             raise _Kill
 
     first = train(
-        experiment(hyperparams=hyperparams), on_episode=stop_after_four, checkpoint_dir=tmp_path, checkpoint_every=3
+        experiment(algo, hyperparams=hyperparams),
+        on_episode=stop_after_four,
+        checkpoint_dir=tmp_path,
+        checkpoint_every=3,
     )
     assert first.interrupted
     checkpoint = latest_checkpoint(tmp_path)
     assert checkpoint is not None and checkpoint.name == "episode_000003"
-    resumed = train(experiment(hyperparams=hyperparams), resume_from=checkpoint)
+    resumed = train(experiment(algo, hyperparams=hyperparams), resume_from=checkpoint)
 
     assert resumed.progress.episodes == uninterrupted.progress.episodes == 8
     assert resumed.progress.env_steps == uninterrupted.progress.env_steps
     for agent, model in uninterrupted.models.items():
         other = resumed.models[agent]
+        assert type(other) is type(model)
         assert other.num_timesteps == model.num_timesteps
         assert other._n_updates == model._n_updates > 0
         assert other._current_progress_remaining == model._current_progress_remaining
@@ -114,9 +129,9 @@ CONFIG = {
 }
 
 
-def _config(tmp_path: Path) -> Path:
+def _config(tmp_path: Path, algo: str = CONFIG["algo"]) -> Path:
     path = tmp_path / "ck.yaml"
-    path.write_text(yaml.safe_dump(CONFIG))
+    path.write_text(yaml.safe_dump({**CONFIG, "algo": algo}))
     return path
 
 
@@ -159,14 +174,16 @@ def _wait_for_checkpoint(out: Path, process: subprocess.Popen, at_least: int, ti
 
 
 def _model_weights(run_dir: Path, agent: str) -> dict:
-    from stable_baselines3 import DQN, PPO
+    algo = {spec["agent"]: spec["algo"] for spec in yaml.safe_load((run_dir / "config.yaml").read_text())["agents"]}
+    model = ALGORITHMS[algo[agent]].sb3_class.load(run_dir / "models" / f"{agent}.zip", device="cpu")
+    return model.policy.state_dict()
 
-    algo = {"agent_1": PPO}.get(agent, DQN)
-    return algo.load(run_dir / "models" / f"{agent}.zip", device="cpu").policy.state_dict()
 
-
-def test_kill9_after_a_checkpoint_then_resume_gives_the_uninterrupted_run(tmp_path):
-    config = _config(tmp_path)
+# QR-DQN's in-process resume is checked above; its command-line round trip takes as long as DQN's (minutes).
+@pytest.mark.parametrize("algo", ["dqn,ppo,dqn", pytest.param("qrdqn,ppo,qrdqn", marks=pytest.mark.slow)])
+@pytest.mark.expensive  # real runs in subprocesses; the in-process resume above is the fast check
+def test_kill9_after_a_checkpoint_then_resume_gives_the_uninterrupted_run(tmp_path, algo):
+    config = _config(tmp_path, algo)
     reference = _run(
         "--config", str(config), "--out", str(tmp_path / "reference"), "--checkpoint-every", "0", cwd=tmp_path
     )
@@ -223,6 +240,7 @@ sys.exit(main(sys.argv[1:]))
 KILL_ARGS = ("--checkpoint-every", "2", "--no-progress")
 
 
+@pytest.mark.expensive
 def test_kill_during_a_checkpoint_write_keeps_the_previous_one(tmp_path):
     config = _config(tmp_path)
     out = tmp_path / "runs"
@@ -247,6 +265,7 @@ def test_kill_during_a_checkpoint_write_keeps_the_previous_one(tmp_path):
     assert not list((run_dir / "checkpoints").glob(".*tmp*"))  # cleaned by the next checkpoint
 
 
+@pytest.mark.expensive
 def test_resume_without_any_checkpoint_restarts_in_the_same_folder(tmp_path):
     config = _config(tmp_path)
     out = tmp_path / "runs"
@@ -283,7 +302,10 @@ def test_resume_refusals_are_one_line(tmp_path):
     result = _run("--config", str(config), "--checkpoint-every", "-1", cwd=tmp_path)
     assert result.returncode == 2 and "--checkpoint-every" in result.stderr
 
-    # An unfinished run whose config.yaml was edited afterwards.
+
+@pytest.mark.expensive
+def test_resume_of_a_killed_run_whose_config_was_edited_is_refused_in_one_line(tmp_path):
+    config = _config(tmp_path)
     out = tmp_path / "runs"
     process = _start("--config", str(config), "--out", str(out), "--checkpoint-every", "2", cwd=tmp_path)
     run_dir = _wait_for_checkpoint(out, process, at_least=2)
@@ -296,6 +318,7 @@ def test_resume_refusals_are_one_line(tmp_path):
     assert result.returncode == 2 and "edited" in result.stderr and "Traceback" not in result.stderr
 
 
+@pytest.mark.expensive
 def test_a_killed_benchmark_cell_resumes_from_its_checkpoint(tmp_path):
     config = tmp_path / "ck.yaml"
     config.write_text(yaml.safe_dump({**CONFIG, "algo": "dqn", "episodes": 8}))

@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from sb3_contrib import QRDQN
 from stable_baselines3 import DQN, PPO
 
 from ind_sb3.experiment import load_experiment
@@ -21,7 +22,10 @@ from .conftest import stock_single_agent_config
 FAST_HYPERPARAMS = {
     "dqn": {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500},
     "ppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2},
+    "qrdqn": {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500},
 }
+#: The library classes the one-agent runs are checked against, written out rather than taken from the registry.
+LIBRARY_CLASSES = {"dqn": DQN, "ppo": PPO, "qrdqn": QRDQN}
 ONE_AGENT_ENV = {"controlled_vehicles": 1, "vehicles_count": 5, "vehicles_density": 2, "duration": 10}
 
 
@@ -36,7 +40,7 @@ def state_dicts_equal(a: torch.nn.Module, b: torch.nn.Module) -> bool:
     return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
 
 
-@pytest.mark.parametrize(("algo", "timesteps"), [("dqn", 100), ("ppo", 70)])
+@pytest.mark.parametrize(("algo", "timesteps"), [("dqn", 100), ("ppo", 70), ("qrdqn", 100)])
 def test_one_agent_run_is_sb3_learn_on_stock_highway_env(algo, timesteps):
     """The coordinator with one agent computes exactly what SB3's own learn() computes on stock highway-env."""
     exp = experiment(algo, ONE_AGENT_ENV, timesteps=timesteps)
@@ -45,7 +49,7 @@ def test_one_agent_run_is_sb3_learn_on_stock_highway_env(algo, timesteps):
     assert result.progress.episodes >= 3  # episodes ended (crashes or time limit) and the env was reset
 
     stock_env = gymnasium.make("highway-v0", config=stock_single_agent_config(exp.env))
-    algo_class = {"dqn": DQN, "ppo": PPO}[algo]
+    algo_class = LIBRARY_CLASSES[algo]
     stock = algo_class(
         "MlpPolicy", stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo])
     )

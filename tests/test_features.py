@@ -1,4 +1,4 @@
-"""The paper's CNN extractor: shapes, use inside SB3's DQN and PPO policies, save and load."""
+"""The paper's CNN extractor: shapes, use inside the DQN, PPO and QR-DQN policies, save and load."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
+from sb3_contrib import QRDQN
 from stable_baselines3 import DQN, PPO
 
 from ind_sb3.features import KinematicsCNN
@@ -68,3 +69,23 @@ def test_dqn_q_head_and_ppo_policy_head(tmp_path):
         expected, _ = model.predict(obs, deterministic=True)
         got, _ = loaded.predict(obs, deterministic=True)
         assert np.array_equal(expected, got)
+
+
+def test_qrdqn_quantile_head_and_its_target_copy(tmp_path):
+    obs = np.random.default_rng(1).normal(size=(3, 5, 6)).astype(np.float32)
+    qrdqn = build_model("qrdqn", AgentVecEnv(OBS, ACT), seed=0)
+    assert isinstance(qrdqn.quantile_net.features_extractor, KinematicsCNN)
+    assert isinstance(qrdqn.quantile_net_target.features_extractor, KinematicsCNN)
+    assert qrdqn.quantile_net.features_extractor is not qrdqn.quantile_net_target.features_extractor
+    assert qrdqn.n_quantiles == 25  # qrdqn.yml's policy_kwargs, not the library's 200
+    (head,) = qrdqn.quantile_net.quantile_net  # net_arch=[]: one linear layer on the 64 ReLU units
+    assert head.in_features == 64 and head.out_features == 5 * 25
+    assert qrdqn.quantile_net(torch.as_tensor(obs)).shape == (3, 25, 5)
+
+    path = tmp_path / "QRDQN.zip"
+    qrdqn.save(path)
+    loaded = QRDQN.load(path, device="cpu")
+    assert isinstance(loaded.quantile_net.features_extractor, KinematicsCNN) and loaded.n_quantiles == 25
+    expected, _ = qrdqn.predict(obs, deterministic=True)
+    got, _ = loaded.predict(obs, deterministic=True)
+    assert np.array_equal(expected, got)

@@ -91,6 +91,29 @@ def test_paper_config_mixed_algorithms_writes_complete_run_folder(tmp_path, caps
     assert "agent_1   ppo" in out and str(folder / "learning_curve.png") in out
 
 
+def test_qrdqn_mixed_with_dqn_trains_and_evaluates(tmp_path):
+    from sb3_contrib import QRDQN
+
+    from ind_sb3.evaluate import main as evaluate_main
+
+    qrdqn = ["--set", "qrdqn.learning_starts=10", "--set", "qrdqn.policy_kwargs.n_quantiles=9"]
+    args = ["--algo", "qrdqn,dqn,dqn", "--episodes", "3", "--out", str(tmp_path), *TINY, *qrdqn]
+    assert main(args) == 0
+    folder = run_folder(tmp_path)
+    assert folder.name.startswith("default__qrdqn-dqn-dqn__s0__")
+    config = yaml.safe_load((folder / "config.yaml").read_text())
+    # The override keeps qrdqn.yml's other keys; the record names the CNN under the quantile head.
+    assert config["hyperparams"]["qrdqn"]["policy_kwargs"] == {"n_quantiles": 9}
+    policy = config["agents"][0]["kwargs"]["policy_kwargs"]
+    assert policy["n_quantiles"] == 9 and policy["features_extractor_class"] == "ind_sb3.features.KinematicsCNN"
+    model = QRDQN.load(folder / "models" / "agent_0.zip", device="cpu")
+    assert model.n_quantiles == 9 and model.num_timesteps > 10 and model._n_updates > 0
+    assert list(pd.read_csv(folder / "episodes.csv").groupby("agent")["algo"].first()) == ["qrdqn", "dqn", "dqn"]
+    assert evaluate_main([str(folder), "--episodes", "2"]) == 0
+    evaluated = pd.read_csv(folder / "eval" / "seed0__ep2" / "eval.csv")
+    assert len(evaluated) == 6 and set(evaluated["algo"]) == {"qrdqn", "dqn"}
+
+
 def test_rerun_from_config_yaml_reproduces_episodes(tmp_path):
     first, second = tmp_path / "a", tmp_path / "b"
     assert main(["--episodes", "2", "--out", str(first), *TINY]) == 0
@@ -132,6 +155,15 @@ def test_timesteps_budget(tmp_path):
             "invalid hyperparameter dqn.learning_rate=-1: must be in (0, inf]",
         ),
         (["--set", "ppo.n_steps=abc"], "invalid hyperparameter ppo.n_steps='abc': an integer"),
+        (
+            ["--set", "qrdqn.n_quantiles=0"],
+            "unknown qrdqn hyperparameter 'n_quantiles' (a keyword of qrdqn's policy: set "
+            "qrdqn.policy_kwargs.n_quantiles)",
+        ),
+        (
+            ["--algo", "qrdqn", "--set", "qrdqn.policy_kwargs.n_quantiles=0"],
+            "invalid hyperparameter qrdqn.policy_kwargs.n_quantiles=0: an integer >= 1",
+        ),
         (["--set", "dqn.gamma=1.5"], "invalid hyperparameter dqn.gamma=1.5: must be in (0, 1]"),
         (["--set", "extractor.n_filters=0"], "extractor.n_filters must be an integer >= 1"),
         (["--set", "nonsense"], "--set expects key=value"),

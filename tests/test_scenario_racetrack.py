@@ -17,6 +17,7 @@ from ind_sb3.evaluation.policies import IDMPolicy
 from ind_sb3.evaluation.runs import evaluate_baseline
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.agents import model_kwargs
+from ind_sb3.learners.algorithms import independent_methods, shared_methods
 from ind_sb3.learners.training import train
 
 from .conftest import PROJECT_ROOT, check_scenario_env, compare_with_stock, stock_single_agent_config
@@ -182,7 +183,7 @@ def test_only_the_listed_baselines_apply(tmp_path, capsys):
         plan(build_parser().parse_args(["--config", str(config), "--algos", "random", "slower"]))
     # By default the benchmark runs the scenario's own baselines.
     methods = {cell.method for cell in plan(build_parser().parse_args(["--config", str(config), "--seeds", "0"]))}
-    assert methods == {"idqn", "ippo", "ps-dqn", "ps-ppo", "random", "idm"}
+    assert methods == {*independent_methods(), *shared_methods(), "random", "idm"}  # every registered learner
 
 
 @pytest.mark.parametrize(

@@ -22,6 +22,7 @@ TINY_ENV: dict[str, Any] = {"vehicles_count": 5, "duration": 6}
 TINY_HYPERPARAMS: dict[str, dict[str, Any]] = {
     "dqn": {"learning_starts": 10},
     "ppo": {"n_steps": 16, "batch_size": 8, "n_epochs": 2},
+    "qrdqn": {"learning_starts": 10},
 }
 #: The env's own step, unpatched: the replays below must not log themselves.
 ENV_STEP = HighwayMultiAgentEnv.step
@@ -161,7 +162,7 @@ def test_records_are_the_envs_own_rewards_and_first_reset_uses_the_run_seed(acti
     assert logged == pytest.approx(scores, abs=1e-4)
 
 
-@pytest.mark.parametrize("algo", ["dqn", "ppo"])
+@pytest.mark.parametrize("algo", ["dqn", "ppo", "qrdqn"])
 def test_episode_budget_stops_on_the_last_episodes_final_step(algo: str) -> None:
     exp = experiment(episodes=3)
     calls: list[list[EpisodeRecord]] = []
@@ -173,6 +174,8 @@ def test_episode_budget_stops_on_the_last_episodes_final_step(algo: str) -> None
     # No extra (empty) step per episode and none after the last one.
     assert result.progress.env_steps == sum(max(r.length for r in c) for c in calls)
     assert result.models["agent_0"].num_timesteps == result.progress.env_steps * exp.n_agents
+    if algo != "ppo":  # PPO's first rollout (16 steps x 3 slots) is not full yet
+        assert result.models["agent_0"]._n_updates > 0  # one model learned from the agents' slots
 
 
 def test_timestep_budget_counts_steps_per_agent() -> None:

@@ -66,7 +66,9 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
         try:
             models[agent] = ALGORITHMS[algo].sb3_class.load(path, device="cpu")
         except Exception as exc:
-            raise ConfigError(f"cannot load {str(path)!r} with SB3 {algo.upper()}: {exc}") from None
+            raise ConfigError(
+                f"cannot load {str(path)!r} with {ALGORITHMS[algo].sb3_class.__name__}.load: {exc}"
+            ) from None
     name = ALGORITHMS[exp.algo[0]].shared_method if shared else learner_method(exp.algo)
     return exp, ModelPolicy(models, name)
 

@@ -47,6 +47,12 @@ _RANGES: dict[str, tuple[float, float, bool, bool]] = {
 }
 
 
+# Policy keywords whose range the policy does not check itself: (lowest value, what is expected).
+_POLICY_RANGES: dict[str, tuple[int, str]] = {
+    "n_quantiles": (1, "an integer >= 1 (quantiles of each action's return)"),
+}
+
+
 def accepted_hyperparams(algo: str) -> dict[str, Any]:
     """The constructor kwargs a user may set for ``algo``, with SB3's defaults."""
     signature = inspect.signature(ALGORITHMS[algo].sb3_class.__init__)
@@ -88,24 +94,52 @@ def _check_type(algo: str, key: str, value: Any, default: Any) -> None:
             raise ConfigError(f"invalid hyperparameter {where}={value!r}: must be in {lo}, {hi}")
 
 
+def policy_keywords(algo: str) -> set[str]:
+    """The keywords of ``algo``'s ``MlpPolicy`` (what ``policy_kwargs`` may hold, e.g. QR-DQN's ``n_quantiles``)."""
+    policy_class = ALGORITHMS[algo].sb3_class.policy_aliases["MlpPolicy"]
+    return set(inspect.signature(policy_class.__init__).parameters) - {"self", "observation_space", "action_space"}
+
+
+def _check_policy_kwargs(algo: str, policy: Mapping[str, Any]) -> None:
+    for key, (low, kind) in _POLICY_RANGES.items():
+        if key in policy:
+            value = policy[key]
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ConfigError(f"invalid hyperparameter {algo}.policy_kwargs.{key}={value!r}: {kind}")
+
+
 def validate_hyperparams(algo: str, hyperparams: Mapping[str, Any]) -> None:
     """Reject unknown, mistyped or out-of-range SB3 constructor kwargs with one clear line."""
     accepted = accepted_hyperparams(algo)
     for key, value in hyperparams.items():
         if key not in accepted:
             reserved = " (set by ind_sb3: use the run's --seed / --out)" if key in _RESERVED else ""
+            if key in policy_keywords(algo):
+                reserved = f" (a keyword of {algo}'s policy: set {algo}.policy_kwargs.{key})"
             raise ConfigError(
                 f"unknown {algo} hyperparameter {key!r}{reserved}{closest(key, accepted)}; accepted: "
                 + ", ".join(sorted(accepted))
             )
         _check_type(algo, key, value, accepted[key])
+        if key == "policy_kwargs":
+            _check_policy_kwargs(algo, value)
 
 
 def resolved_hyperparams(
     algo: str, hyperparams: Mapping[str, Any] | None = None, scenario: str | None = None
 ) -> dict[str, Any]:
-    """ind_sb3's defaults for ``algo`` (in ``scenario``) with the user's overrides: what a run folder records."""
-    return {**ALGORITHMS[algo].defaults(scenario), **(hyperparams or {})}
+    """ind_sb3's defaults for ``algo`` (in ``scenario``) with the user's overrides: what a run folder records.
+
+    ``policy_kwargs`` merges key by key, so overriding one policy keyword keeps the defaults' others (QR-DQN's
+    ``n_quantiles``).
+    """
+    defaults = ALGORITHMS[algo].defaults(scenario)
+    resolved = {**defaults, **(hyperparams or {})}
+    default_policy = defaults.get("policy_kwargs")
+    user_policy = (hyperparams or {}).get("policy_kwargs")
+    if isinstance(default_policy, Mapping) and isinstance(user_policy, Mapping):
+        resolved["policy_kwargs"] = {**default_policy, **user_policy}
+    return resolved
 
 
 def resolve_hyperparams(exp: ExperimentConfig) -> None:

@@ -1,4 +1,4 @@
-"""Parameter-sharing baselines (ps-dqn, ps-ppo): one Stable-Baselines3 model drives every vehicle.
+"""Parameter-sharing baselines (ps-dqn, ps-ppo, ...): one Stable-Baselines3 model drives every vehicle.
 
 This is the route SB3's documentation points to for multi-agent work: SuperSuit turns the PettingZoo env into one
 SB3 ``VecEnv`` with one slot per agent, and a single model learns from all of them. The stack, inside out::
@@ -283,14 +283,14 @@ def train_shared(
     command: Sequence[str] = (),
     curve: HeldOutCurve | None = None,
 ) -> TrainResult:
-    """Train one SB3 model shared by every agent (ps-dqn / ps-ppo) on the experiment's env.
+    """Train one SB3 model shared by every agent (``ps-<algo>``: ps-dqn, ps-ppo, ...) on the experiment's env.
 
     The model is built like an independent learner's (:func:`ind_sb3.learners.agents.build_model`: same extractor and
     hyperparameters) with the run seed, and the shared env's first reset uses the run seed; later resets continue
     the env's own RNG, as for the independent learners.
 
     :param exp: a validated experiment (its ``algo`` list is ignored: ``algo`` drives every agent)
-    :param algo: ``dqn`` or ``ppo``
+    :param algo: a key of :data:`~ind_sb3.learners.algorithms.ALGORITHMS`
     :param folder: run folder to write (config, command, versions, episodes.csv, SB3 logs, ``models/shared.zip``,
         summary, learning curve), or None to write nothing
     :param on_episode: called with each finished shared episode's records and the progress counters

@@ -32,7 +32,7 @@ class TuneSettings:
     """Everything a tuning worker needs; plain data, so that spawned worker processes receive it pickled."""
 
     algo: str
-    """Algorithm of every agent (dqn: idqn, ppo: ippo)."""
+    """Algorithm of every agent, a key of :data:`ind_sb3.learners.algorithms.ALGORITHMS` (dqn: idqn, ...)."""
     config: str
     """The experiment YAML the study tunes on."""
     experiment: dict[str, Any]

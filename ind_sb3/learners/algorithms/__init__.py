@@ -1,4 +1,4 @@
-"""The algorithm registry: every Stable-Baselines3 algorithm ind_sb3 trains, one :class:`Algorithm` entry each.
+"""The algorithm registry: every Stable-Baselines3 (or sb3-contrib) algorithm ind_sb3 trains, one entry each.
 
 An entry holds the SB3 class, the default hyperparameters (``<name>.yml`` beside this module: a ``default``
 section and optional per-scenario sections, as rl-baselines3-zoo's ``hyperparams/<algo>.yml``), the Optuna search
@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from sb3_contrib import QRDQN
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 
@@ -70,6 +71,7 @@ class Algorithm:
 ALGORITHMS: dict[str, Algorithm] = {
     "dqn": Algorithm("dqn", DQN, spaces.sample_dqn, spaces.DQN_DEFAULT_POINT),
     "ppo": Algorithm("ppo", PPO, spaces.sample_ppo, spaces.PPO_DEFAULT_POINT),
+    "qrdqn": Algorithm("qrdqn", QRDQN, spaces.sample_qrdqn, spaces.QRDQN_DEFAULT_POINT),
 }
 
 

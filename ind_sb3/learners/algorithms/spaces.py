@@ -90,6 +90,18 @@ def sample_dqn(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
     return hyperparams, _extractor(trial)
 
 
+def sample_qrdqn(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
+    """QR-DQN: DQN's space (:func:`sample_dqn`) plus the number of quantiles, as rl-zoo's ``sample_qrdqn_params``.
+
+    :param trial: the trial that samples
+    :return: ``(QRDQN kwargs, extractor kwargs)``
+    """
+    hyperparams, extractor = sample_dqn(trial)
+    # rl-zoo's range; n_quantiles is a policy keyword, so it goes through policy_kwargs.
+    hyperparams["policy_kwargs"] = {"n_quantiles": trial.suggest_int("n_quantiles", 5, 200)}
+    return hyperparams, extractor
+
+
 def sample_ppo(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
     """PPO: learning rate, rollout length, minibatch size, epochs, horizon, GAE, clipping, entropy, CNN width.
 
@@ -116,7 +128,7 @@ def sample_ppo(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
 
 _WIDTHS = {"n_filters_pow": 6, "features_dim_pow": 6}  # the paper's 64 maps and 64 units
 
-# The raw values under which each space gives ind_sb3's defaults (the ``default`` sections of dqn.yml / ppo.yml,
+# The raw values under which each space gives ind_sb3's defaults (the ``default`` section of each ``<algo>.yml``,
 # the paper's CNN). A new study runs this point as its first trial (``optuna.Study.enqueue_trial``), so its best
 # trial is never worse than the defaults on the study's own objective, and the trials table shows what tuning
 # gained. PPO's ``ent_coef`` 0 is outside the log scale; its point has the scale's floor, 1e-8.
@@ -135,6 +147,9 @@ DQN_DEFAULT_POINT: dict[str, Any] = {
     "target_update_interval": 50,
     **_WIDTHS,
 }
+
+#: QR-DQN's defaults (qrdqn.yml) in :func:`sample_qrdqn`'s raw values.
+QRDQN_DEFAULT_POINT: dict[str, Any] = {**DQN_DEFAULT_POINT, "n_quantiles": 25}
 
 #: PPO's defaults in :func:`sample_ppo`'s raw values.
 PPO_DEFAULT_POINT: dict[str, Any] = {
