@@ -1,6 +1,6 @@
 PY ?= .venv/bin/python
 
-.PHONY: install run test slow lint type bench
+.PHONY: install run test expensive slow ci lint type bench
 
 install:
 	python3 -m venv .venv && $(PY) -m pip install -c constraints.txt -e ".[dev]"
@@ -11,8 +11,14 @@ run:
 test:
 	$(PY) -m pytest
 
+# The tests the default command leaves out (README: slow, expensive, ray, postgres).
+expensive:
+	$(PY) -m pytest -m "slow or expensive or ray or postgres"
+
 slow:
 	$(PY) -m pytest -m slow
+
+ci: lint type test expensive
 
 lint:
 	$(PY) -m ruff check ind_sb3 tests benchmarks

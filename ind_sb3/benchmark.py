@@ -171,22 +171,51 @@ def train_and_evaluate(cell: Cell, out: str) -> dict[str, Any]:
     return row
 
 
+CELL_TASK_PID = "task.pid"
+
+
+def ray_scratch_root(out: str | Path) -> Path:
+    """The folder of this machine where the Ray cell tasks of a benchmark writing to ``out`` run and keep their
+    checkpoints: ``<temporary directory>/ind_sb3-ray-<uid>/<hash of the resolved out path>``.
+
+    Per user and per driver output folder: a retry of a cell on the same node finds its folder again, while two
+    benchmarks with different ``--out`` (or two users) never share one.
+    """
+    import hashlib
+    import tempfile
+
+    digest = hashlib.sha256(str(Path(out).resolve()).encode()).hexdigest()[:16]
+    return Path(tempfile.gettempdir()) / f"ind_sb3-ray-{os.getuid()}" / digest
+
+
+def ray_scratch_dir(cell: Cell, out: str | Path) -> Path:
+    """The scratch folder of one cell under :func:`ray_scratch_root`; a task running the cell writes its process
+    id into ``CELL_TASK_PID`` there."""
+    import hashlib
+
+    identity = hashlib.sha256(f"{cell!r}{cell.config_text}".encode()).hexdigest()[:12]
+    return ray_scratch_root(out) / f"{cell.experiment}__{cell.method}__s{cell.seed}__{identity}"
+
+
 def _cell_task(job: tuple[Cell, str, bool]) -> tuple[dict[str, Any], str | None, dict[str, bytes]]:
     """One cell as a Ray task: its row, and (unless the run folders are on a shared filesystem) the run folder's
     path relative to ``out`` and its files, which the driver writes.
 
-    Without a shared filesystem the cell runs in a fixed folder of the node's temporary directory, so that a
-    retry on the same node resumes a learner from its checkpoint; the checkpoints stay there.
+    The cell runs in its folder of :func:`ray_scratch_dir` (without a shared filesystem, so that a retry on the
+    same node resumes a learner from its checkpoint; the checkpoints stay there), and the task writes its process
+    id into that folder's ``CELL_TASK_PID`` while it runs, so that whoever started the benchmark can find the
+    processes of its own cells.
     """
-    import hashlib
     import shutil
-    import tempfile
 
     cell, out, shared_fs = job
+    work = ray_scratch_dir(cell, out)
+    work.mkdir(parents=True, exist_ok=True)
+    (work / CELL_TASK_PID).write_text(f"{os.getpid()}\n")
     if shared_fs:
-        return train_and_evaluate(cell, out), None, {}
-    identity = hashlib.sha256(f"{cell!r}{cell.config_text}".encode()).hexdigest()[:12]
-    work = Path(tempfile.gettempdir()) / "ind_sb3-ray" / f"{cell.experiment}__{cell.method}__s{cell.seed}__{identity}"
+        row = train_and_evaluate(cell, out)
+        shutil.rmtree(work, ignore_errors=True)
+        return row, None, {}
     row = train_and_evaluate(cell, str(work))
     folder = Path(row["run_dir"])
     files = {
@@ -510,8 +539,9 @@ def _run_all(todo: list[Cell], args: argparse.Namespace) -> int:
     if args.ray is not None:
         from ind_sb3.distributed.ray_cluster import run_on_cluster
 
+        out = str(Path(args.out).resolve())  # resolved here: the tasks' scratch folders are named after it
         jobs = [
-            (dataclasses.replace(cell, config_text=Path(cell.config_path).read_text()), args.out, args.shared_fs)
+            (dataclasses.replace(cell, config_text=Path(cell.config_path).read_text()), out, args.shared_fs)
             for cell in todo
         ]
         run_on_cluster(jobs, _cell_task, done, cpus_per_job=args.cpus_per_cell, max_retries=args.max_retries)

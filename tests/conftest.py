@@ -12,9 +12,9 @@ from typing import Any
 import pytest
 import torch
 
+from .helpers import PROJECT_ROOT as PROJECT_ROOT  # the scenario tests import it from here
+
 SMALL_ENV: dict[str, Any] = {"vehicles_count": 6, "duration": 12}
-#: The repository's root (experiments/, leaderboards/).
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
 
 def stock_single_agent_config(env_config: dict[str, Any]) -> dict[str, Any]:

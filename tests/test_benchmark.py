@@ -2,18 +2,30 @@
 
 from __future__ import annotations
 
+import dataclasses
+import os
+import tempfile
 from pathlib import Path
 
 import pandas as pd
 import pytest
 import yaml
 
-from ind_sb3.benchmark import board_path, build_parser, finished_cells, main, plan
+from ind_sb3.benchmark import (
+    CELL_TASK_PID,
+    board_path,
+    build_parser,
+    finished_cells,
+    main,
+    plan,
+    ray_scratch_dir,
+    ray_scratch_root,
+)
 from ind_sb3.cells import Cell, cell_experiment, cell_identity
 from ind_sb3.results.board_io import append_row, read_leaderboard
 from ind_sb3.results.schema import LEADERBOARD_COLUMNS
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
+from .helpers import PROJECT_ROOT
 
 
 @pytest.fixture
@@ -191,3 +203,35 @@ def test_a_quick_check_does_not_land_in_the_experiments_board(tiny_experiment, t
     captured = capsys.readouterr()
     assert f"rows go to {named} (named by --leaderboard)" in captured.err
     assert "2 already on the leaderboard, 0 to run" in captured.err
+
+
+def test_ray_scratch_folders_are_per_user_and_per_output_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    root = ray_scratch_root(tmp_path / "runs")
+    assert root == ray_scratch_root("runs")  # the resolved path: the same folder however --out is spelled
+    assert root != ray_scratch_root(tmp_path / "other")
+    assert root.parent.name == f"ind_sb3-ray-{os.getuid()}" and root.is_relative_to(tempfile.gettempdir())
+    cell = _cell(tmp_path / "tiny.yaml", seed=1)
+    assert ray_scratch_dir(cell, "runs").parent == root
+    assert ray_scratch_dir(cell, "runs") != ray_scratch_dir(_cell(tmp_path / "tiny.yaml", seed=2), "runs")
+
+
+def test_a_cell_task_records_its_process_id_in_its_scratch_folder_while_it_runs(tiny_experiment, tmp_path, monkeypatch):
+    """``_cell_task`` called directly (no Ray): the id is there while the cell trains, the folder gone after."""
+    import ind_sb3.benchmark as benchmark
+
+    cell = dataclasses.replace(_cell(tiny_experiment, "idle", eval_episodes=2), config_text=tiny_experiment.read_text())
+    out = tmp_path / "runs"
+    seen: list[int] = []
+    real = benchmark.train_and_evaluate
+
+    def spying(cell: Cell, work: str) -> dict:
+        seen.append(int((ray_scratch_dir(cell, out) / CELL_TASK_PID).read_text()))
+        assert Path(work) == ray_scratch_dir(cell, out)  # no shared filesystem: the cell runs in its scratch folder
+        return real(cell, work)
+
+    monkeypatch.setattr(benchmark, "train_and_evaluate", spying)
+    row, relative, files = benchmark._cell_task((cell, str(out), False))
+    assert seen == [os.getpid()] and row["algo"] == "idle"
+    assert Path(row["run_dir"]) == ray_scratch_dir(cell, out) / relative and files  # returned to the driver
+    assert not ray_scratch_dir(cell, out).exists()

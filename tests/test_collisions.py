@@ -15,7 +15,7 @@ from highway_env.vehicle.objects import RoadObject
 from ind_sb3.envs import fast_sim
 from ind_sb3.envs.multi_agent import make_env
 
-from .test_fast_sim import run_pair
+from .helpers import run_pair
 
 DT = 1 / 15
 

@@ -17,19 +17,7 @@ from ind_sb3.envs.multi_agent import crash_partner, make_env
 from ind_sb3.evaluation.loop import crash_breakdown, crash_markdown
 from ind_sb3.results.metrics import EpisodeTracker
 
-LANE_RIGHT, IDLE, FASTER, SLOWER = 2, 1, 3, 4
-
-
-def place(vehicle: Any, lane: int, x: float, speed: float) -> None:
-    """Put ``vehicle`` on lane ``lane`` of the straight highway at ``x``, driving at ``speed`` (and aiming at it)."""
-    road_lane = vehicle.road.network.get_lane(("0", "1", lane))
-    vehicle.lane_index = vehicle.target_lane_index = ("0", "1", lane)
-    vehicle.lane = road_lane
-    vehicle.position = road_lane.position(x, 0)
-    vehicle.heading = road_lane.heading_at(x)
-    vehicle.speed = speed
-    if hasattr(vehicle, "target_speed"):
-        vehicle.target_speed = speed
+from .helpers import FASTER, IDLE, LANE_RIGHT, SLOWER, place
 
 
 def drive(env: Any, actions: dict[str, int], steps: int = 8) -> tuple[EpisodeTracker, dict[str, dict]]:

@@ -18,7 +18,8 @@ from ind_sb3.learners.coordinator import TrainingReward
 from ind_sb3.learners.shared import train_shared
 from ind_sb3.learners.training import train
 from ind_sb3.results.run_folder import config_hash
-from tests.test_crash_partner import place
+
+from .helpers import place
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

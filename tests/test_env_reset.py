@@ -7,7 +7,7 @@ from highway_env.envs.common.observation import KinematicObservation
 
 from ind_sb3.envs.multi_agent import make_env
 
-from .test_fast_sim import assert_same, assert_same_rng, assert_same_traffic
+from .helpers import assert_same, assert_same_rng, assert_same_traffic
 
 
 def test_shuffled_order_matches_the_stock_observation_env():

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import inspect
-import math
 import sys
 from typing import Any
 
@@ -15,13 +14,11 @@ from highway_env.road.road import Road
 from highway_env.vehicle.behavior import IDMVehicle
 
 from ind_sb3.envs import fast_sim
-from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, highway_config, make_env
+from ind_sb3.envs.multi_agent import highway_config, make_env
 from ind_sb3.envs.scenarios import validate_env_config
 
 from .conftest import stock_single_agent_config
-
-#: Persistent per-vehicle state the simulation writes (beyond the five named in the issue).
-EXTRA_STATE = ("target_lane_index", "target_speed", "speed_index", "timer", "hit", "impact", "action")
+from .helpers import assert_same, assert_same_rng, assert_same_traffic, run_pair
 
 
 def _class_snapshot() -> dict[type, dict[str, Any]]:
@@ -42,110 +39,6 @@ def _class_snapshot() -> dict[type, dict[str, Any]]:
 
 #: Taken when pytest imports this module, before any test of the session installs anything.
 CLASSES_AT_IMPORT = _class_snapshot()
-
-
-def assert_same(a: Any, b: Any, where: str) -> None:
-    """Bitwise equality: same type, same value, same sign of zero (NaN equals NaN)."""
-    assert type(a) is type(b), f"{where}: {type(a).__name__} != {type(b).__name__}"
-    if isinstance(a, np.ndarray):
-        assert a.dtype == b.dtype and a.shape == b.shape, where
-        assert a.tobytes() == b.tobytes(), f"{where}: {a!r} != {b!r}"
-    elif isinstance(a, float | np.floating):
-        same = (a != a and b != b) or (a == b and math.copysign(1.0, a) == math.copysign(1.0, b))
-        assert same, f"{where}: {a!r} != {b!r}"
-    elif isinstance(a, dict):
-        assert a.keys() == b.keys(), where
-        for key in a:
-            assert_same(a[key], b[key], f"{where}[{key!r}]")
-    elif isinstance(a, tuple | list):
-        assert len(a) == len(b), where
-        for k, (x, y) in enumerate(zip(a, b, strict=True)):
-            assert_same(x, y, f"{where}[{k}]")
-    else:
-        assert a == b, f"{where}: {a!r} != {b!r}"
-
-
-def assert_same_traffic(core_a: Any, core_b: Any, where: str) -> None:
-    """Every vehicle's position, speed, heading, crashed flag, lane index, lane object and extra state."""
-    vehicles_a, vehicles_b = core_a.road.vehicles, core_b.road.vehicles
-    assert [type(v) for v in vehicles_a] == [type(v) for v in vehicles_b], where
-    lanes_a, lanes_b = core_a.road.network.lanes_list(), core_b.road.network.lanes_list()
-    for i, (a, b) in enumerate(zip(vehicles_a, vehicles_b, strict=True)):
-        at = f"{where} vehicle {i}"
-        for name in ("position", "speed", "heading", "crashed", "lane_index"):
-            assert_same(getattr(a, name), getattr(b, name), f"{at} {name}")
-        assert np.array_equal(a.position, b.position) and a.speed == b.speed and a.heading == b.heading
-        assert lanes_a.index(a.lane) == lanes_b.index(b.lane), f"{at} lane"
-        for name in EXTRA_STATE:
-            assert hasattr(a, name) == hasattr(b, name), f"{at} {name}"
-            if hasattr(a, name):
-                assert_same(getattr(a, name), getattr(b, name), f"{at} {name}")
-
-
-def assert_same_rng(core_a: Any, core_b: Any) -> None:
-    assert core_a.np_random.bit_generator.state == core_b.np_random.bit_generator.state
-    assert core_a.road.np_random.bit_generator.state == core_b.road.np_random.bit_generator.state
-
-
-def assert_fast_path_active(core: Any) -> None:
-    """The road has the fast methods and nothing forces the stock fallback (classes, lanes, vehicles)."""
-    fast = core.road.__dict__["step"].__self__
-    assert isinstance(fast, fast_sim._FastRoad) and fast.road is core.road
-    assert core.road.__dict__["act"].__self__ is fast
-    assert fast._road_ok()
-    assert all(fast._supported(v) for v in core.road.vehicles)
-    assert all(fast._geometry(lane) is not None for lane in core.road.network.lanes_list())
-
-
-def run_pair(
-    fast: HighwayMultiAgentEnv,
-    slow: HighwayMultiAgentEnv,
-    seeds: list[int],
-    episodes: int,
-    max_steps: int,
-    keep_going: bool = False,
-    expect_fast: bool = True,
-) -> dict[str, int]:
-    """Drive both ind_sb3 envs with the same seeds and random actions; compare everything at every step.
-
-    The first episode of a seed is reset with the seed, the next ones without (the env RNG continues). With
-    ``keep_going`` the simulation continues (all agents idle) after the shared episode ended.
-    Returns counts (crashed vehicles at episode ends, lane changes decided by traffic) to check coverage.
-    """
-    assert fast_sim.is_installed(fast.core) and not fast_sim.is_installed(slow.core)
-    stats = {"crashed": 0, "lane_changes": 0, "steps": 0}
-    for seed in seeds:
-        rng = np.random.default_rng(seed)
-        for episode in range(episodes):
-            reset_seed = seed if episode == 0 else None
-            obs_f, info_f = fast.reset(seed=reset_seed)
-            obs_s, info_s = slow.reset(seed=reset_seed)
-            where = f"seed {seed} episode {episode}"
-            assert_same(obs_f, obs_s, f"{where} reset obs")
-            assert_same(info_f, info_s, f"{where} reset info")
-            assert_same_traffic(fast.core, slow.core, f"{where} reset")
-            if expect_fast:
-                assert_fast_path_active(fast.core)
-            for t in range(max_steps):
-                if not fast.agents and not keep_going:
-                    break
-                targets = [getattr(v, "target_lane_index", None) for v in fast.core.road.vehicles]
-                actions = {agent: int(rng.integers(0, 5)) for agent in fast.agents}
-                result_f = fast.step(actions)
-                result_s = slow.step(actions)
-                # obs, rewards, terminations, truncations, infos
-                assert_same(result_f, result_s, f"{where} step {t}")
-                assert_same_traffic(fast.core, slow.core, f"{where} step {t}")
-                assert fast.agents == slow.agents
-                traffic = [v not in fast.core.controlled_vehicles for v in fast.core.road.vehicles]
-                stats["lane_changes"] += sum(
-                    other and before != v.target_lane_index
-                    for v, before, other in zip(fast.core.road.vehicles, targets, traffic, strict=True)
-                )
-                stats["steps"] += 1
-            stats["crashed"] += sum(v.crashed for v in fast.core.road.vehicles)
-        assert_same_rng(fast.core, slow.core)
-    return stats
 
 
 def test_paper_setup_dense_traffic_is_bit_identical():

@@ -17,8 +17,8 @@ from ind_sb3.envs.multi_agent import (
 )
 from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.experiment import load_experiment
-from tests.test_crash_partner import FASTER, IDLE, SLOWER, place
-from tests.test_shield import replay_all_dense
+
+from .helpers import FASTER, IDLE, SLOWER, place, replay_all_dense
 
 LANE_LEFT = 0
 SCENE = {"controlled_vehicles": 2, "vehicles_count": 0, "lanes_count": 3}

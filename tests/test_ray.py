@@ -1,4 +1,8 @@
-"""Benchmark cells and tuning workers on a real local Ray cluster (token authentication on, bound to loopback)."""
+"""Benchmark cells and tuning workers on a real local Ray cluster (token authentication on, addressed as 127.0.0.1).
+
+A test finds the processes of its own cells by the ids they record in their scratch folders, which are named after
+the test's own --out folder, and signals only those.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,6 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 import uuid
 from pathlib import Path
@@ -16,10 +19,12 @@ import pandas as pd
 import pytest
 import yaml
 
-from ind_sb3.benchmark import main
+from ind_sb3.benchmark import main, ray_scratch_root
 from ind_sb3.distributed.ray_cluster import LocalHead, free_port
 
-pytestmark = pytest.mark.ray
+from .helpers import cell_task_pids, is_cell_task
+
+# Every test that starts a cluster is marked ray; the address checks need none and stay in the default run.
 
 RAY = str(Path(sys.executable).parent / "ray")
 METHODS = ("idle", "idqn")
@@ -36,7 +41,7 @@ def cluster():
 @pytest.fixture
 def tiny(tmp_path):
     path = tmp_path / "tiny.yaml"
-    name = f"tiny{uuid.uuid4().hex[:6]}"  # the tasks' scratch folders are per cell: keep runs apart
+    name = f"tiny{uuid.uuid4().hex[:6]}"
     path.write_text(
         yaml.safe_dump(
             {
@@ -73,6 +78,7 @@ def _args(
     ]
 
 
+@pytest.mark.ray
 def test_a_matrix_on_ray_gives_the_local_pools_scores(cluster, tiny, tmp_path, capsys):
     config, _ = tiny
     assert main(_args(config, tmp_path, "local", "--workers", "2")) == 0
@@ -94,6 +100,7 @@ def test_a_matrix_on_ray_gives_the_local_pools_scores(cluster, tiny, tmp_path, c
     assert "4 already on the leaderboard, 0 to run" in capsys.readouterr().err
 
 
+@pytest.mark.ray
 def test_a_killed_worker_is_retried_and_the_cell_lands_once(cluster, tiny, tmp_path):
     config, name = tiny
     data = yaml.safe_load(config.read_text())
@@ -101,17 +108,17 @@ def test_a_killed_worker_is_retried_and_the_cell_lands_once(cluster, tiny, tmp_p
     matrix = _args(config, tmp_path, "killed", "--ray", cluster["address"], algos=("idqn",))
     args = [sys.executable, "-m", "ind_sb3.benchmark", *matrix]
     process = subprocess.Popen(args, env=cluster["env"], stderr=subprocess.PIPE, text=True)
-    scratch = Path(tempfile.gettempdir()) / "ind_sb3-ray"
+    out = tmp_path / "killed" / "runs"
     deadline = time.monotonic() + 120
     victim = None
     while victim is None and time.monotonic() < deadline:
         assert process.poll() is None, process.stderr.read() if process.stderr else ""
-        started = [p for p in scratch.glob(f"{name}__idqn__s0__*") if any(p.rglob("episodes.csv"))]
-        if started:
-            found = subprocess.run(["pgrep", "-f", "ray::_cell_task"], capture_output=True, text=True).stdout.split()
-            victim = int(found[0]) if found else None
+        # Only this benchmark's cells: the process id its seed-0 cell task wrote into its own scratch folder.
+        running = cell_task_pids(out, f"{name}__idqn__s0__*")
+        started = [pid for folder, pid in running.items() if any(folder.rglob("episodes.csv"))]
+        victim = started[0] if started else None
         time.sleep(0.1)
-    assert victim is not None, "no running cell task to kill"
+    assert victim is not None and is_cell_task(victim), "no running cell task to kill"
     os.kill(victim, signal.SIGKILL)
     _, err = process.communicate(timeout=600)
     assert process.returncode == 0, err
@@ -120,6 +127,7 @@ def test_a_killed_worker_is_retried_and_the_cell_lands_once(cluster, tiny, tmp_p
     assert (board["train_episodes"] == 40).all()
 
 
+@pytest.mark.ray
 def test_ctrl_c_on_the_driver_cancels_the_running_cells_and_leaves_whole_rows(cluster, tiny, tmp_path):
     config, name = tiny
     data = yaml.safe_load(config.read_text())
@@ -128,17 +136,21 @@ def test_ctrl_c_on_the_driver_cancels_the_running_cells_and_leaves_whole_rows(cl
     process = subprocess.Popen(
         [sys.executable, "-m", "ind_sb3.benchmark", *matrix], env=cluster["env"], stderr=subprocess.PIPE, text=True
     )
-    scratch = Path(tempfile.gettempdir()) / "ind_sb3-ray"
+    out = tmp_path / "interrupted" / "runs"
+    scratch = ray_scratch_root(out)
     deadline = time.monotonic() + 120
     while not any(p for p in scratch.glob(f"{name}__idqn__s*") if any(p.rglob("episodes.csv"))):
         assert process.poll() is None and time.monotonic() < deadline, "no learner cell started"
         time.sleep(0.1)
+    running = set(cell_task_pids(out).values())
+    assert running, "no cell task recorded its process id"
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130, err
     assert "interrupted: the finished cells are on the board" in err and "Traceback" not in err
+    running |= set(cell_task_pids(out).values())
     deadline = time.monotonic() + 30
-    while subprocess.run(["pgrep", "-f", "ray::_cell_task"], capture_output=True).returncode == 0:
+    while any(is_cell_task(pid) for pid in running):  # this benchmark's cell tasks, by the ids they recorded
         assert time.monotonic() < deadline, "a cancelled cell is still running"
         time.sleep(0.2)
     board = tmp_path / "interrupted" / "board.csv"
@@ -169,6 +181,7 @@ def _kill_tree(root: int) -> None:
             os.kill(pid, signal.SIGKILL)
 
 
+@pytest.mark.ray
 def test_a_lost_node_is_retried_on_another_and_resumes_from_its_checkpoint(tiny, tmp_path, monkeypatch):
     """A head without CPUs and two 1-CPU worker nodes; the node running the cell dies mid-cell (every process
     of it killed), and with ``--shared-fs`` the retry on the other node continues from the last checkpoint to
@@ -244,14 +257,15 @@ def _kill_the_cells_node_and_finish(
     process = subprocess.Popen(
         [sys.executable, "-m", "ind_sb3.benchmark", *matrix, *single], env=env, stderr=subprocess.PIPE, text=True
     )
-    checkpoints = tmp_path / "node" / "runs" / name
+    out = tmp_path / "node" / "runs"
+    checkpoints = out / name
     deadline = time.monotonic() + 180
     victim = None
     while victim is None and time.monotonic() < deadline:
         assert process.poll() is None, process.stderr.read() if process.stderr else ""
         if any(checkpoints.glob("*/checkpoints/latest")):
-            found = subprocess.run(["pgrep", "-f", "ray::_cell_task"], capture_output=True, text=True).stdout.split()
-            owners = [node for node in nodes for pid in found if node.pid in _ancestors(int(pid))]
+            found = cell_task_pids(out).values()  # the process id this benchmark's cell task recorded
+            owners = [node for node in nodes for pid in found if node.pid in _ancestors(pid)]
             victim = owners[0] if owners else None
         time.sleep(0.05)
     assert victim is not None, "no cell running on a worker node after its first checkpoint"
@@ -272,6 +286,7 @@ def test_bad_addresses_get_one_line(tiny, tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "bad" / "board.csv").exists()
 
 
+@pytest.mark.ray
 def test_a_driver_without_the_token_is_refused(cluster, tiny, tmp_path):
     # A subprocess: Ray keeps the token it read for the life of a process that has connected once.
     config, _ = tiny
@@ -283,6 +298,7 @@ def test_a_driver_without_the_token_is_refused(cluster, tiny, tmp_path):
     assert "Traceback" not in refused.stderr
 
 
+@pytest.mark.ray
 def test_a_driver_with_another_ray_version_gets_one_line(cluster, tiny, tmp_path):
     """Ray's own version check against the real cluster; only the driver's reported version is changed."""
     config, _ = tiny
@@ -303,6 +319,8 @@ def test_a_driver_with_another_ray_version_gets_one_line(cluster, tiny, tmp_path
     assert not (tmp_path / "mismatch" / "board.csv").exists()
 
 
+@pytest.mark.ray
+@pytest.mark.postgres
 def test_tuning_workers_run_as_ray_tasks_on_one_postgresql_study(cluster, tiny, tmp_path, capsys):
     """``tune --ray --workers 2 --storage postgresql://...``: two tasks share the study and its trial budget."""
     import optuna

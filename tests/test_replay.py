@@ -23,7 +23,8 @@ from ind_sb3.evaluation.replay import (
 )
 from ind_sb3.replay import main
 from ind_sb3.run import main as run_main
-from tests.test_crash_partner import IDLE, place
+
+from .helpers import IDLE, place
 
 # Light traffic, short: random actions crash in some episodes and not in others.
 ENV = {"controlled_vehicles": 3, "vehicles_count": 6, "vehicles_density": 1, "duration": 12}

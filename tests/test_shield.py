@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-import pandas as pd
 import pytest
 
 from ind_sb3.config import ConfigError
@@ -19,7 +18,8 @@ from ind_sb3.envs.multi_agent import (
 from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.experiment import experiment_record, load_experiment
 from ind_sb3.results.run_folder import config_hash
-from tests.test_crash_partner import IDLE, place
+
+from .helpers import IDLE, place, replay_all_dense
 
 LANE_LEFT = 0
 SCENE = {"controlled_vehicles": 2, "vehicles_count": 0, "lanes_count": 3}
@@ -108,20 +108,6 @@ def test_the_committed_shield_experiment_is_the_close_call_one_behind_the_shield
     plain = load_experiment(root / "light_traffic_ttc.yaml")
     assert shielded.env.pop("lane_change_shield") is True and shielded.tag == "tuned-fine-obs-ttc-shield"
     assert dataclasses.replace(shielded, tag=plain.tag) == plain
-
-
-def replay_all_dense(tmp_path: Path, baseline: str, env_line: str) -> pd.DataFrame:
-    """The trace of ``replay --all`` of a baseline over 4 episodes of denser short traffic, ``env_line`` added to
-    its env."""
-    from ind_sb3.replay import main
-
-    config = tmp_path / "dense.yaml"
-    config.write_text(
-        f"name: dense\nepisodes: 1\nenv:\n  vehicles_count: 12\n  vehicles_density: 2\n  duration: 10\n  {env_line}\n"
-    )
-    args = ["--baseline", baseline, "--config", str(config), "--all", "--within", "4", "--out", str(tmp_path)]
-    assert main(args) == 0
-    return pd.read_csv(tmp_path / "replay" / "seed0__all4" / "trace.csv")
 
 
 def test_replay_all_counts_what_the_shield_refused(tmp_path, capsys):

@@ -25,9 +25,10 @@ from ind_sb3.learners.algorithms import ALGORITHMS, spaces
 from ind_sb3.learners.coordinator import live_learners
 from ind_sb3.tuning import objective
 from ind_sb3.tuning.report import export_origin, study_holds
-from ind_sb3.tuning.settings import TuneSettings
-from ind_sb3.tuning.storage import open_storage, rdb_url
-from ind_sb3.tuning.study import create_or_load_study, evaluation_points
+from ind_sb3.tuning.storage import rdb_url
+from ind_sb3.tuning.study import evaluation_points
+
+from .helpers import PROJECT_ROOT, run_together
 
 TINY_EXPERIMENT: dict[str, Any] = {
     "name": "tiny",
@@ -412,8 +413,6 @@ def test_evaluation_points_are_evenly_spaced_and_end_at_the_budget():
 # The export never replaces another study's export unless asked to
 # ------------------------------------------------------------------------------------------------------------
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-
 
 def test_export_of_another_study_is_never_replaced(tiny, monkeypatch, capsys):
     monkeypatch.chdir(tiny["config"].parent)  # the default export, experiments/tuned/tiny_dqn.yaml, is under tmp
@@ -490,65 +489,8 @@ def test_the_committed_exports_are_recognised_by_their_own_studies(tmp_path):
 
 
 # ------------------------------------------------------------------------------------------------------------
-# Workers started together on a new storage (the PostgreSQL tests use these helpers too)
+# Workers started together on a new storage (helpers.run_together, which the PostgreSQL tests use too)
 # ------------------------------------------------------------------------------------------------------------
-
-Job = TuneSettings | list[str]
-"""What a process does once released: open the storage and the study (settings), or run ``tune.main(argv)``
-(``{process}`` in an argument becomes the process's index, e.g. for an ``--out`` of its own)."""
-
-
-def _run_when_released(process: int, jobs: list[Job], barrier: Any, results: Any) -> None:
-    """One of :func:`run_together`'s processes: per job, wait at the barrier for the others, then run the job."""
-    import contextlib
-    import io
-
-    import torch
-
-    torch.set_num_threads(1)  # N processes share this machine's cores, as N machines would have their own
-    for number, job in enumerate(jobs):
-        output = io.StringIO()
-        try:
-            barrier.wait(timeout=120)
-            with contextlib.redirect_stdout(output), contextlib.redirect_stderr(output):
-                if isinstance(job, TuneSettings):
-                    create_or_load_study(job, open_storage(job))
-                    code = 0
-                else:
-                    code = tune.main([arg.replace("{process}", str(process)) for arg in job])
-        except Exception as exc:  # reported to the test, which fails with it
-            code = -1
-            output.write(f"{type(exc).__name__}: {exc}")
-        results.put((number, code, output.getvalue()))
-
-
-def run_together(jobs: list[Job], processes: int) -> list[list[tuple[int, str]]]:
-    """Run each job in ``processes`` processes released at the same moment (a barrier); one job after another.
-
-    Returns, per job, every process's exit code (``tune.main``'s, 0 for an opened study, -1 for an exception)
-    and output.
-    """
-    import multiprocessing
-
-    # A fork server that imported ind_sb3.tune once starts each process in milliseconds, where spawn would
-    # import torch in every process; its processes still share no state (DB connections) with the tests'.
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["ind_sb3.tune"])
-    barrier, results = context.Barrier(processes), context.Queue()
-    children = [
-        context.Process(target=_run_when_released, args=(process, jobs, barrier, results))
-        for process in range(processes)
-    ]
-    for child in children:
-        child.start()
-    try:
-        outcomes = [results.get(timeout=300) for _ in range(processes * len(jobs))]
-    finally:
-        for child in children:
-            child.join(timeout=30)
-            if child.is_alive():
-                child.kill()
-    return [[(code, output) for number, code, output in outcomes if number == job] for job in range(len(jobs))]
 
 
 def test_workers_started_together_on_new_sqlite_databases_all_open_it(paths, tmp_path):

@@ -31,7 +31,8 @@ from ind_sb3.config import ConfigError
 from ind_sb3.tuning.settings import TuneSettings
 from ind_sb3.tuning.storage import CREATION_LOCK_KEY, open_storage, rdb_url
 from ind_sb3.tuning.study import create_or_load_study
-from tests.test_tune import run_together
+
+from .helpers import run_together
 
 pytestmark = pytest.mark.postgres
 

@@ -145,7 +145,10 @@ def free_port() -> int:
 
 
 class LocalHead:
-    """A single-machine Ray cluster on loopback with its own token, for tests and benchmarks (a context manager).
+    """A single-machine Ray cluster addressed as 127.0.0.1, with its own token, for tests and benchmarks (a context
+    manager). Ray 2.61 cannot bind it to loopback: ``ray start`` turns ``--node-ip-address 127.0.0.1`` into the
+    machine's own address and its gRPC servers listen on all interfaces, so the token is what keeps others out
+    (README, "Many machines (Ray)").
 
     Runs ``ray start --head --block`` (so that stopping it stops exactly the processes it started, not another
     cluster of this machine), with token authentication on, the dashboard and usage statistics off, and its own

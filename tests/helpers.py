@@ -1,0 +1,254 @@
+"""Helpers shared by several test modules (fixtures live in conftest.py): the repository's root, bitwise
+comparisons of two simulations, scripted vehicle placement, processes started together, and the process ids of
+a benchmark's own Ray cell tasks."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ind_sb3 import tune
+from ind_sb3.benchmark import CELL_TASK_PID, ray_scratch_root
+from ind_sb3.envs import fast_sim
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.tuning.settings import TuneSettings
+from ind_sb3.tuning.storage import open_storage
+from ind_sb3.tuning.study import create_or_load_study
+
+#: The repository's root (experiments/, leaderboards/).
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+# ---- two simulations compared bit for bit (the fast simulation against highway-env's) --------------------------
+
+#: Persistent per-vehicle state the simulation writes (beyond position, speed, heading, crashed, lane index).
+EXTRA_STATE = ("target_lane_index", "target_speed", "speed_index", "timer", "hit", "impact", "action")
+
+
+def assert_same(a: Any, b: Any, where: str) -> None:
+    """Bitwise equality: same type, same value, same sign of zero (NaN equals NaN)."""
+    assert type(a) is type(b), f"{where}: {type(a).__name__} != {type(b).__name__}"
+    if isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.shape == b.shape, where
+        assert a.tobytes() == b.tobytes(), f"{where}: {a!r} != {b!r}"
+    elif isinstance(a, float | np.floating):
+        same = (a != a and b != b) or (a == b and math.copysign(1.0, a) == math.copysign(1.0, b))
+        assert same, f"{where}: {a!r} != {b!r}"
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for key in a:
+            assert_same(a[key], b[key], f"{where}[{key!r}]")
+    elif isinstance(a, tuple | list):
+        assert len(a) == len(b), where
+        for k, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_same(x, y, f"{where}[{k}]")
+    else:
+        assert a == b, f"{where}: {a!r} != {b!r}"
+
+
+def assert_same_traffic(core_a: Any, core_b: Any, where: str) -> None:
+    """Every vehicle's position, speed, heading, crashed flag, lane index, lane object and extra state."""
+    vehicles_a, vehicles_b = core_a.road.vehicles, core_b.road.vehicles
+    assert [type(v) for v in vehicles_a] == [type(v) for v in vehicles_b], where
+    lanes_a, lanes_b = core_a.road.network.lanes_list(), core_b.road.network.lanes_list()
+    for i, (a, b) in enumerate(zip(vehicles_a, vehicles_b, strict=True)):
+        at = f"{where} vehicle {i}"
+        for name in ("position", "speed", "heading", "crashed", "lane_index"):
+            assert_same(getattr(a, name), getattr(b, name), f"{at} {name}")
+        assert np.array_equal(a.position, b.position) and a.speed == b.speed and a.heading == b.heading
+        assert lanes_a.index(a.lane) == lanes_b.index(b.lane), f"{at} lane"
+        for name in EXTRA_STATE:
+            assert hasattr(a, name) == hasattr(b, name), f"{at} {name}"
+            if hasattr(a, name):
+                assert_same(getattr(a, name), getattr(b, name), f"{at} {name}")
+
+
+def assert_same_rng(core_a: Any, core_b: Any) -> None:
+    assert core_a.np_random.bit_generator.state == core_b.np_random.bit_generator.state
+    assert core_a.road.np_random.bit_generator.state == core_b.road.np_random.bit_generator.state
+
+
+def assert_fast_path_active(core: Any) -> None:
+    """The road has the fast methods and nothing forces the stock fallback (classes, lanes, vehicles)."""
+    fast = core.road.__dict__["step"].__self__
+    assert isinstance(fast, fast_sim._FastRoad) and fast.road is core.road
+    assert core.road.__dict__["act"].__self__ is fast
+    assert fast._road_ok()
+    assert all(fast._supported(v) for v in core.road.vehicles)
+    assert all(fast._geometry(lane) is not None for lane in core.road.network.lanes_list())
+
+
+def run_pair(
+    fast: HighwayMultiAgentEnv,
+    slow: HighwayMultiAgentEnv,
+    seeds: list[int],
+    episodes: int,
+    max_steps: int,
+    keep_going: bool = False,
+    expect_fast: bool = True,
+) -> dict[str, int]:
+    """Drive both ind_sb3 envs with the same seeds and random actions; compare everything at every step.
+
+    The first episode of a seed is reset with the seed, the next ones without (the env RNG continues). With
+    ``keep_going`` the simulation continues (all agents idle) after the shared episode ended.
+    Returns counts (crashed vehicles at episode ends, lane changes decided by traffic) to check coverage.
+    """
+    assert fast_sim.is_installed(fast.core) and not fast_sim.is_installed(slow.core)
+    stats = {"crashed": 0, "lane_changes": 0, "steps": 0}
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        for episode in range(episodes):
+            reset_seed = seed if episode == 0 else None
+            obs_f, info_f = fast.reset(seed=reset_seed)
+            obs_s, info_s = slow.reset(seed=reset_seed)
+            where = f"seed {seed} episode {episode}"
+            assert_same(obs_f, obs_s, f"{where} reset obs")
+            assert_same(info_f, info_s, f"{where} reset info")
+            assert_same_traffic(fast.core, slow.core, f"{where} reset")
+            if expect_fast:
+                assert_fast_path_active(fast.core)
+            for t in range(max_steps):
+                if not fast.agents and not keep_going:
+                    break
+                targets = [getattr(v, "target_lane_index", None) for v in fast.core.road.vehicles]
+                actions = {agent: int(rng.integers(0, 5)) for agent in fast.agents}
+                result_f = fast.step(actions)
+                result_s = slow.step(actions)
+                # obs, rewards, terminations, truncations, infos
+                assert_same(result_f, result_s, f"{where} step {t}")
+                assert_same_traffic(fast.core, slow.core, f"{where} step {t}")
+                assert fast.agents == slow.agents
+                traffic = [v not in fast.core.controlled_vehicles for v in fast.core.road.vehicles]
+                stats["lane_changes"] += sum(
+                    other and before != v.target_lane_index
+                    for v, before, other in zip(fast.core.road.vehicles, targets, traffic, strict=True)
+                )
+                stats["steps"] += 1
+            stats["crashed"] += sum(v.crashed for v in fast.core.road.vehicles)
+        assert_same_rng(fast.core, slow.core)
+    return stats
+
+
+# ---- scripted scenes on the straight highway ------------------------------------------------------------------
+
+#: DiscreteMetaAction indices.
+LANE_RIGHT, IDLE, FASTER, SLOWER = 2, 1, 3, 4
+
+
+def place(vehicle: Any, lane: int, x: float, speed: float) -> None:
+    """Put ``vehicle`` on lane ``lane`` of the straight highway at ``x``, driving at ``speed`` (and aiming at it)."""
+    road_lane = vehicle.road.network.get_lane(("0", "1", lane))
+    vehicle.lane_index = vehicle.target_lane_index = ("0", "1", lane)
+    vehicle.lane = road_lane
+    vehicle.position = road_lane.position(x, 0)
+    vehicle.heading = road_lane.heading_at(x)
+    vehicle.speed = speed
+    if hasattr(vehicle, "target_speed"):
+        vehicle.target_speed = speed
+
+
+def replay_all_dense(tmp_path: Path, baseline: str, env_line: str) -> pd.DataFrame:
+    """The trace of ``replay --all`` of a baseline over 4 episodes of denser short traffic, ``env_line`` added to
+    its env."""
+    from ind_sb3.replay import main
+
+    config = tmp_path / "dense.yaml"
+    config.write_text(
+        f"name: dense\nepisodes: 1\nenv:\n  vehicles_count: 12\n  vehicles_density: 2\n  duration: 10\n  {env_line}\n"
+    )
+    args = ["--baseline", baseline, "--config", str(config), "--all", "--within", "4", "--out", str(tmp_path)]
+    assert main(args) == 0
+    return pd.read_csv(tmp_path / "replay" / "seed0__all4" / "trace.csv")
+
+
+# ---- processes released together -------------------------------------------------------------------------------
+
+Job = TuneSettings | list[str]
+"""What a process does once released: open the storage and the study (settings), or run ``tune.main(argv)``
+(``{process}`` in an argument becomes the process's index, e.g. for an ``--out`` of its own)."""
+
+
+def _run_when_released(process: int, jobs: list[Job], barrier: Any, results: Any) -> None:
+    """One of :func:`run_together`'s processes: per job, wait at the barrier for the others, then run the job."""
+    import contextlib
+    import io
+
+    import torch
+
+    torch.set_num_threads(1)  # N processes share this machine's cores, as N machines would have their own
+    for number, job in enumerate(jobs):
+        output = io.StringIO()
+        try:
+            barrier.wait(timeout=120)
+            with contextlib.redirect_stdout(output), contextlib.redirect_stderr(output):
+                if isinstance(job, TuneSettings):
+                    create_or_load_study(job, open_storage(job))
+                    code = 0
+                else:
+                    code = tune.main([arg.replace("{process}", str(process)) for arg in job])
+        except Exception as exc:  # reported to the test, which fails with it
+            code = -1
+            output.write(f"{type(exc).__name__}: {exc}")
+        results.put((number, code, output.getvalue()))
+
+
+def run_together(jobs: list[Job], processes: int) -> list[list[tuple[int, str]]]:
+    """Run each job in ``processes`` processes released at the same moment (a barrier); one job after another.
+
+    Returns, per job, every process's exit code (``tune.main``'s, 0 for an opened study, -1 for an exception)
+    and output.
+    """
+    import multiprocessing
+
+    # A fork server that imported ind_sb3.tune once starts each process in milliseconds, where spawn would
+    # import torch in every process; its processes still share no state (DB connections) with the tests'.
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["ind_sb3.tune"])
+    barrier, results = context.Barrier(processes), context.Queue()
+    children = [
+        context.Process(target=_run_when_released, args=(process, jobs, barrier, results))
+        for process in range(processes)
+    ]
+    for child in children:
+        child.start()
+    try:
+        outcomes = [results.get(timeout=300) for _ in range(processes * len(jobs))]
+    finally:
+        for child in children:
+            child.join(timeout=30)
+            if child.is_alive():
+                child.kill()
+    return [[(code, output) for number, code, output in outcomes if number == job] for job in range(len(jobs))]
+
+
+# ---- a benchmark's own Ray cell tasks --------------------------------------------------------------------------
+
+#: What Ray puts in the command line of a worker process while it runs a benchmark cell.
+CELL_TASK_TITLE = "ray::_cell_task"
+
+
+def is_cell_task(pid: int) -> bool:
+    """Whether process ``pid`` exists and its command line says it is running a benchmark cell task now."""
+    try:
+        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return False
+    return CELL_TASK_TITLE.encode() in cmdline
+
+
+def cell_task_pids(out: Path, pattern: str = "*") -> dict[Path, int]:
+    """The process ids that the Ray cell tasks of the benchmark writing to ``out`` recorded in their scratch
+    folders (those whose name matches ``pattern``), keyed by folder; only processes that still run a cell task."""
+    found: dict[Path, int] = {}
+    for folder in sorted(ray_scratch_root(out).glob(pattern)):
+        try:
+            pid = int((folder / CELL_TASK_PID).read_text())
+        except (OSError, ValueError):
+            continue
+        if is_cell_task(pid):
+            found[folder] = pid
+    return found
