@@ -52,7 +52,7 @@ from ind_sb3.config import ConfigError, ExperimentConfig, load_yaml
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.algorithms import independent_methods, shared_methods
-from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES
+from ind_sb3.learners.heldout import CURVE_EVAL_SEED, DEFAULT_CURVE_EPISODES
 from ind_sb3.results.metrics import METRICS
 
 
@@ -417,6 +417,16 @@ def plan(args: argparse.Namespace) -> list[Cell]:
     evaluation_seeds(0, args.curve_episodes)  # rejects more scenes than an evaluation seed's block holds
     if any(seed < 0 for seed in args.seeds):
         raise ConfigError(f"--seeds must be integers >= 0, got {args.seeds}")
+    from ind_sb3.tuning.settings import TUNING_EVAL_SEED  # lazy: the tuning package imports optuna
+
+    reserved = {CURVE_EVAL_SEED: "the held-out learning curve's", TUNING_EVAL_SEED: "tuning's"}
+    taken = [seed for seed in args.seeds if seed in reserved]
+    if taken:
+        raise ConfigError(
+            f"--seeds {' '.join(map(str, taken))}: a cell evaluates on its seed's scenes, and those are "
+            + " and ".join(f"{reserved[s]} (seed {s})" for s in taken)
+            + "; choose other seeds (0 .. 997, or above 999)"
+        )
     if args.algos is not None:
         args.algos = list(dict.fromkeys(args.algos))  # a method named twice is one set of cells
         for method in args.algos:

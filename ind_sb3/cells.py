@@ -32,6 +32,7 @@ __all__ = [
     "parse_method",
     "row_cell",
     "row_experiment",
+    "rules_cell",
 ]
 
 
@@ -127,12 +128,32 @@ def cell_budget(cell: Cell, exp: ExperimentConfig) -> str:
     return format_budget(episodes=exp.episodes, timesteps=exp.timesteps)
 
 
+def rules_cell(method: str, env: Mapping[str, Any]) -> str:
+    """A board row's ``rules`` cell: the rules its env config puts between the method's policies and the road
+    (:func:`ind_sb3.envs.scenarios.rules_label`), empty for a baseline whose vehicles drive themselves (IDM/MOBIL:
+    the rules stand aside, so its row is the road's without rules).
+
+    :param method: The method or board algo name (a baseline's board name is its own).
+    :param env: The full env config of the row's run.
+    :returns: The cell.
+    """
+    from ind_sb3.envs.scenarios import rules_label
+
+    if method in BASELINES and getattr(BASELINES[method](0), "drives_itself", False):
+        return ""
+    return rules_label(env)
+
+
 def cell_identity(cell: Cell, exp: ExperimentConfig) -> dict[str, Any]:
-    """The identity fields of the cell's leaderboard row (:data:`ind_sb3.results.schema.ROW_IDENTITY`).
+    """The identity fields of the cell's leaderboard row (:data:`ind_sb3.results.schema.ROW_IDENTITY`), and the
+    road it is scored on: its ``rules`` (:func:`rules_cell`) and ``road_hash``
+    (:func:`ind_sb3.envs.scenarios.road_hash`), which decide the rows it is ranked with.
 
     The row a cell writes and the check that skips finished cells both use these, compared with
-    :func:`ind_sb3.results.schema.row_identity`.
+    :func:`ind_sb3.results.schema.row_identity` (which reads the identity fields only).
     """
+    from ind_sb3.envs.scenarios import road_hash
+
     return {
         "experiment": exp.name,
         "algo": cell_algo_name(cell, exp),
@@ -140,6 +161,8 @@ def cell_identity(cell: Cell, exp: ExperimentConfig) -> dict[str, Any]:
         "train_budget": cell_budget(cell, exp),
         "eval_episodes": cell.eval_episodes,
         "config_hash": cell_hash(cell, exp),
+        "rules": rules_cell(cell.method, exp.env),
+        "road_hash": road_hash(exp.env_id, exp.env),
     }
 
 

@@ -52,6 +52,7 @@ from ind_sb3.results.plots import (
 from ind_sb3.results.ranking import RankedMethod, improvement, learner_methods, ranked_methods, summarize
 from ind_sb3.results.run_files import read_run_csv, run_file, runs_root
 from ind_sb3.results.schema import (
+    BOOTSTRAP_REPS,
     LEADERBOARD_COLUMNS,
     LEGACY_COLUMNS,
     LOWER_IS_BETTER,
@@ -134,7 +135,9 @@ def _build_parser() -> ArgumentParser:
     )
     parser.add_argument("--metric", default="score", choices=METRIC_COLUMNS, help="column to rank by (default: score)")
     parser.add_argument("--out", type=Path, default=None, help="directory for the PNGs (default: next to the CSV)")
-    parser.add_argument("--reps", type=_positive_int, default=2000, help="bootstrap replicates (default: 2000)")
+    parser.add_argument(
+        "--reps", type=_positive_int, default=BOOTSTRAP_REPS, help=f"bootstrap replicates (default: {BOOTSTRAP_REPS})"
+    )
     parser.add_argument("--seed", type=int, default=0, help="bootstrap seed (default: 0)")
     parser.add_argument(
         "--window",

@@ -42,7 +42,7 @@ from ind_sb3.evaluation.loop import evaluation_seeds
 from ind_sb3.experiment import build_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.tuning.report import check_export_target, export_best, print_summary, write_report
-from ind_sb3.tuning.settings import PRUNERS, TUNING_EVAL_SEED, TuneSettings, per_trial_budget
+from ind_sb3.tuning.settings import PRUNERS, TUNING_EVAL_SEED, TUNING_TRAIN_SEED, TuneSettings, per_trial_budget
 from ind_sb3.tuning.storage import check_copy_target, copy_to_journal, open_storage, shown_url, storage_kind
 from ind_sb3.tuning.study import budget_used, create_or_load_study, release_dead_trials
 from ind_sb3.tuning.workers import run_ray_workers, run_workers
@@ -111,7 +111,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="sample one hyperparameter set per agent instead of one shared by all",
     )
-    parser.add_argument("--seed", type=int, help="training seed of every trial (default: the YAML's)")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        help=f"training seed of every trial (default: {TUNING_TRAIN_SEED}, a seed no board cell trains with)",
+    )
     parser.add_argument("--out", help="folder of trials.csv and the plots (default: tuning/studies/<study>/)")
     parser.add_argument(
         "--export",
@@ -192,7 +196,11 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
         )
 
     data = with_run_settings(
-        load_yaml(args.config), algo=algo, seed=args.seed, episodes=args.episodes, timesteps=args.timesteps
+        load_yaml(args.config),
+        algo=algo,
+        seed=TUNING_TRAIN_SEED if args.seed is None else args.seed,
+        episodes=args.episodes,
+        timesteps=args.timesteps,
     )
     exp = build_experiment(data)
     if not args.report:

@@ -23,7 +23,7 @@ from ind_sb3.leaderboard import main
 from ind_sb3.results.board_io import append_row, read_leaderboard
 from ind_sb3.results.markdown import to_markdown
 from ind_sb3.results.plots import plot_intervals, plot_learning_curves
-from ind_sb3.results.ranking import summarize
+from ind_sb3.results.ranking import improvement, summarize
 from ind_sb3.results.schema import (
     LEADERBOARD_COLUMNS,
     LEGACY_COLUMNS,
@@ -61,6 +61,8 @@ def make_row(**overrides: Any) -> dict[str, Any]:
         "versions": "stable-baselines3=2.7.0;highway-env=1.12.0",
         "git_commit": "1a6b2f5",
         "config_hash": "c0ffee",
+        "rules": "",
+        "road_hash": "r0ad",
         "run_dir": "",
         "finished_at": "2025-06-01T12:00:00+00:00",
         "schema": SCHEMA_VERSION,
@@ -95,6 +97,7 @@ def test_columns_are_the_documented_fixed_order() -> None:
     assert LEADERBOARD_COLUMNS == [
         "experiment",
         "algo",
+        "rules",
         "seed",
         "train_budget",
         "train_episodes",
@@ -115,6 +118,7 @@ def test_columns_are_the_documented_fixed_order() -> None:
         "versions",
         "git_commit",
         "config_hash",
+        "road_hash",
         "run_dir",
         "finished_at",
         "schema",
@@ -297,7 +301,8 @@ N_COLUMNS = len(LEADERBOARD_COLUMNS)
 
 
 def _good_line(**overrides: Any) -> str:
-    return ",".join("" if v is None else str(v) for v in make_row(**overrides).values())
+    row = make_row(**overrides)
+    return ",".join("" if row[c] is None else str(row[c]) for c in LEADERBOARD_COLUMNS)
 
 
 @pytest.mark.parametrize(
@@ -443,11 +448,54 @@ def test_to_markdown_formats_point_and_interval() -> None:
     assert "experiment" not in lines[0]  # shown only when there are several experiments
 
 
-def test_to_markdown_shows_experiment_when_several() -> None:
+def test_to_markdown_gives_each_experiment_a_table_of_its_own() -> None:
     rows = [{"experiment": e, "algo": "dqn", "seed": s, "crash_rate": 0.05} for e in ("a", "b") for s in range(2)]
     table = to_markdown(summarize(_frame(rows), metric="crash_rate", reps=50))
-    assert table.splitlines()[0].startswith("| rank | experiment | algo |")
-    assert "| 1 | a | dqn | 2 | 0.050 [0.050, 0.050] |" in table  # small values get more decimals
+    blocks = table.split("\n\n")
+    assert [b.splitlines()[0] for b in blocks[::2]] == [
+        f"**{e}, training budget 500 episodes, 10 evaluation episodes per run**" for e in "ab"
+    ]
+    assert blocks[1].splitlines()[0].startswith("| rank | algo | seeds |")
+    assert "| 1 | dqn | 2 | 0.050 [0.050, 0.050] |" in blocks[1]  # small values get more decimals
+
+
+def test_a_rules_row_is_ranked_with_the_baselines_behind_the_same_rules_and_idm() -> None:
+    """A learner behind rules never shares a ranking with baselines that drove without them; IDM/MOBIL, whose
+    vehicles drive themselves, joins every rules ranking of its road; another road is another ranking."""
+    rows = [
+        {"algo": "idle", "seed": s, "train_budget": "none", "config_hash": "e", "rules": "", "score": 20.0}
+        for s in range(2)
+    ]
+    rows += [
+        {"algo": "idle", "seed": s, "train_budget": "none", "config_hash": "r", "rules": "lane_change", "score": 30.0}
+        for s in range(2)
+    ]
+    rows += [
+        {"algo": "idm", "seed": s, "train_budget": "none", "config_hash": "e", "rules": "", "score": 34.0}
+        for s in range(2)
+    ]
+    rows += [
+        {"algo": "idqn-r", "seed": s, "train_budget": "10 episodes", "config_hash": "l", "rules": "lane_change"}
+        | {"score": 38.0}
+        for s in range(2)
+    ]
+    rows += [
+        {"algo": "idqn", "seed": s, "train_budget": "10 episodes", "config_hash": "m", "rules": "", "score": 35.0}
+        | {"road_hash": "dense"}
+        for s in range(2)
+    ]
+    frame = _frame(rows)
+    summary = summarize(frame, reps=50)
+    rankings = {name: list(group["algo"]) for name, group in summary.groupby("experiment", sort=False)}
+    assert rankings == {
+        "highway3 (road r0ad)": ["idm", "idle"],
+        "highway3 + rules lane_change (road r0ad)": ["idqn-r", "idm", "idle"],
+        "highway3 (road dense)": ["idqn"],
+    }
+    ruled = summary[summary["experiment"] == "highway3 + rules lane_change (road r0ad)"]
+    assert ruled.set_index("algo").loc["idle", "iqm"] == 30.0  # the idle runs behind the rules, not the others
+    pairs = improvement(frame, reps=50)
+    assert set(zip(pairs["learner"], pairs["baseline"], strict=True)) == {("idqn-r", "idm"), ("idqn-r", "idle")}
 
 
 # ----------------------------------------------------------------------------------------------

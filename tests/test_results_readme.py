@@ -59,6 +59,33 @@ def test_a_board_without_blocks_gets_a_section_from_the_template(tmp_path: Path)
     assert update(readme, tmp_path / "leaderboards")[1] == []  # and up to date
 
 
+def test_the_headline_shows_a_rules_row_beside_the_baseline_behind_the_same_rules(tmp_path: Path) -> None:
+    """A learner behind rules is not the board's best learner: it gets a row of its own, beside the best baseline
+    that drove behind the same rules, while the row without rules keeps the best learner without them."""
+    readme = _project(tmp_path, "# x\n\n<!-- board:*:headline -->\n<!-- /board -->\n")
+    board = tmp_path / "leaderboards" / "zeta.csv"
+    methods = {
+        ("dqn", ""): [20.0, 22.0, 25.0],
+        ("dqn-r", "lane_change"): [38.0, 39.0, 40.0],
+        ("idle", ""): [10.0, 11.0, 9.0],
+        ("idle", "lane_change"): [30.0, 31.0, 32.0],
+        ("idm", ""): [34.0, 35.0, 36.0],
+    }
+    for (algo, rules), values in methods.items():
+        budget = {"train_budget": "none"} if algo in ("idle", "idm") else {}
+        for seed, score in enumerate(values):
+            row = make_row(experiment="zeta", algo=algo, seed=seed, score=score, rules=rules, **budget)
+            append_row(board, {**row, "config_hash": f"{algo}{rules}"})
+    assert main(["--readme", str(readme)]) == 0
+    body = readme.read_text().split("\n")
+    start = body.index("<!-- board:*:headline -->")
+    rows = [[cell.strip() for cell in line.strip("|").split("|")] for line in body[start + 3 : start + 5]]
+    assert [(r[1], r[2], r[8], r[11]) for r in rows] == [
+        ("none", "dqn", "idm", "35.0 [34.0, 36.0]"),
+        ("lane_change", "dqn-r", "idle", "31.0 [30.0, 32.0]"),
+    ]
+
+
 def test_blocks_naming_a_missing_board_or_kind_are_one_line_errors(tmp_path: Path, capsys) -> None:
     readme = _project(tmp_path, "<!-- board:nope:ranking -->\n<!-- /board -->\n")
     assert main(["--readme", str(readme)]) == 2
@@ -128,14 +155,15 @@ def test_the_headline_block_puts_each_boards_best_learner_beside_its_best_baseli
     text = readme.read_text()
     body = text[text.index("<!-- board:*:headline -->") :].split("\n")
     rows = [[cell.strip() for cell in line.strip("|").split("|")] for line in body[3:5]]
-    assert [row[0] for row in rows] == ["zeta", "alpha"]  # README order, not name order
+    assert [row[:2] for row in rows] == [["zeta", "none"], ["alpha", "none"]]  # README order, not name order
     zeta = read_leaderboard(boards / "zeta.csv")
     ppo = summarize(zeta).set_index("algo").loc["ppo"]
-    assert rows[0][1:5] == ["ppo", "3", f"{ppo.iqm:.1f} [{ppo.iqm_ci_low:.1f}, {ppo.iqm_ci_high:.1f}]", "0.100"]
-    assert rows[0][5:9] == ["idm", "3", "27.0 [26.0, 28.0]", "0.000"]
+    interval = f"{ppo.iqm:.1f} [{ppo.iqm_ci_low:.1f}, {ppo.iqm_ci_high:.1f}]"
+    assert rows[0][2:8] == ["ppo", "3", "500 episodes", interval, "0.100", "0.800"]
+    assert rows[0][8:14] == ["idm", "3", "none", "27.0 [26.0, 28.0]", "0.000", "0.800"]
     pairs = improvement(zeta).set_index(["learner", "baseline"]).loc[("ppo", "idm")]
-    assert rows[0][9] == f"{pairs.probability:.2f} [{pairs.ci_low:.2f}, {pairs.ci_high:.2f}]" == "1.00 [1.00, 1.00]"
-    assert rows[1][1] == "dqn" and rows[1][5] == "idle" and rows[1][9].startswith("1.00")
+    assert rows[0][14] == f"{pairs.probability:.2f} [{pairs.ci_low:.2f}, {pairs.ci_high:.2f}]" == "1.00 [1.00, 1.00]"
+    assert rows[1][2] == "dqn" and rows[1][8] == "idle" and rows[1][14].startswith("1.00")
     assert main(["--readme", str(readme), "--check"]) == 0
     # A board has no headline of its own, and only the headline is over every board.
     for marker in ("board:zeta:headline", "board:*:ranking"):

@@ -63,7 +63,7 @@ def test_constant_data_gives_zero_width_interval_at_the_constant(statistic: obje
 
 def test_two_point_data_gives_the_full_range() -> None:
     # Bootstrap means of [0, 1] are 0, 0.5 or 1 with probabilities 1/4, 1/2, 1/4: the 2.5 % and
-    # 97.5 % percentiles of 2000 replicates are the extremes.
+    # 97.5 % percentiles of the default replicates are the extremes.
     assert bootstrap_ci([0.0, 1.0], mean) == (0.0, 1.0)
 
 

@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 
 from ind_sb3.results.metrics import METRIC_INFO, METRICS
-from ind_sb3.results.ranking import improvement, latest_runs, method_labels, set_keys, summarize
-from ind_sb3.results.schema import NO_TRAINING, budget_order
+from ind_sb3.results.ranking import improvement, latest_runs, method_labels, ranked_runs, set_keys, summarize
+from ind_sb3.results.schema import BOOTSTRAP_REPS, NO_TRAINING, budget_order
 
 __all__ = [
     "budgets_markdown",
@@ -63,10 +63,10 @@ def set_heading(budget: str, eval_episodes: int | None) -> str:
 def to_markdown(summary_df: pd.DataFrame, decimals: int | None = None) -> str:
     """Render a :func:`~ind_sb3.results.ranking.summarize` result as plain markdown tables, one method per line.
 
-    Point estimates and intervals are shown as ``12.3 [10.1, 14.2]``. The experiment column is shown
-    only when a table holds more than one experiment. A summary of several training budgets (or
-    evaluation-episode counts) gives one table per budget, each under a bold line naming it, with
-    the baselines in every table; a single set gives a single table without that line.
+    Point estimates and intervals are shown as ``12.3 [10.1, 14.2]``. A summary of several rankings (ranking
+    names, training budgets or evaluation-episode counts) gives one table per ranking, each under a bold line naming
+    it (with the ranking name where there are several), with the baselines in every table; a single ranking gives
+    a single table without that line.
 
     :param summary_df: Output of :func:`~ind_sb3.results.ranking.summarize`.
     :param decimals: Decimals for all numbers; ``None`` chooses from the magnitude of the values.
@@ -76,28 +76,27 @@ def to_markdown(summary_df: pd.DataFrame, decimals: int | None = None) -> str:
     pct = f"{100 * summary_df.attrs.get('confidence', 0.95):g}%"
     shown = ["mean", "mean_ci_low", "mean_ci_high", "iqm", "iqm_ci_low", "iqm_ci_high", "std"]
     d = _auto_decimals(summary_df[shown].to_numpy(dtype=np.float64).ravel()) if decimals is None else decimals
-    keys = set_keys(summary_df)
+    keys = list(zip(summary_df["experiment"], set_keys(summary_df), strict=True))
     labels = method_labels(summary_df)
     set_order = list(dict.fromkeys(keys))
+    with_experiment = len({experiment for experiment, _ in set_order}) > 1
 
     def interval(point: float, low: float, high: float) -> str:
         return f"{point:.{d}f} [{low:.{d}f}, {high:.{d}f}]"
 
     blocks = []
-    for set_key in set_order or [("", None)]:
-        members = [i for i, k in enumerate(keys) if k == set_key]
-        with_experiment = summary_df["experiment"].iloc[members].nunique() > 1
-        header = ["rank", *(["experiment"] if with_experiment else []), "algo", "seeds"]
-        header += [f"IQM {metric} [{pct} CI]", f"mean {metric} [{pct} CI]", "std"]
-        align = ["---:", *([":---"] if with_experiment else []), ":---", "---:", "---:", "---:", "---:"]
+    for experiment, set_key in set_order or [("", ("", None))]:
+        members = [i for i, k in enumerate(keys) if k == (experiment, set_key)]
+        header = ["rank", "algo", "seeds", f"IQM {metric} [{pct} CI]", f"mean {metric} [{pct} CI]", "std"]
+        align = ["---:", ":---", "---:", "---:", "---:", "---:"]
         lines = ["| " + " | ".join(md_escape(h) for h in header) + " |", "| " + " | ".join(align) + " |"]
         if len(set_order) > 1:
-            lines = [f"**{md_escape(set_heading(*set_key))}**", "", *lines]
+            name = (f"{experiment}, " if with_experiment else "") + set_heading(*set_key)
+            lines = [f"**{md_escape(name)}**", "", *lines]
         for i in members:
             r = summary_df.iloc[i]
-            cells = [str(r["rank"]), *([md_escape(r["experiment"])] if with_experiment else []), md_escape(labels[i])]
+            cells = [str(r["rank"]), md_escape(labels[i]), str(r["n_seeds"])]
             cells += [
-                str(r["n_seeds"]),
                 interval(r["iqm"], r["iqm_ci_low"], r["iqm_ci_high"]),
                 interval(r["mean"], r["mean_ci_low"], r["mean_ci_high"]),
                 f"{r['std']:.{d}f}",
@@ -164,7 +163,7 @@ def runs_markdown(df: pd.DataFrame) -> str:
     :param df: Leaderboard rows, e.g. from :func:`~ind_sb3.results.board_io.read_leaderboard`.
     :returns: A markdown table (header only if no run trained).
     """
-    runs = latest_runs(df)
+    runs = ranked_runs(df)
     learners = runs[runs["train_budget"] != NO_TRAINING]
     with_experiment = learners["experiment"].nunique() > 1
     header = [*(["experiment"] if with_experiment else []), "algo", "seed", "train budget", "train env steps"]
@@ -184,7 +183,7 @@ def runs_markdown(df: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def budgets_markdown(df: pd.DataFrame, metric: str = "score", reps: int = 2000, seed: int = 0) -> str:
+def budgets_markdown(df: pd.DataFrame, metric: str = "score", reps: int = BOOTSTRAP_REPS, seed: int = 0) -> str:
     """One line per method, one column per training budget: the budget axis of a board and its longer-budget
     siblings, each cell ``IQM [95% CI] (seeds)`` as in the rankings.
 
@@ -264,14 +263,17 @@ def metrics_markdown(df: pd.DataFrame) -> str:
     return "\n\n".join(blocks)
 
 
-def headline_markdown(boards: list[tuple[str, pd.DataFrame]], reps: int = 2000, seed: int = 0) -> str:
-    """Every board in one table: its best learner against its best baseline, on score and crash rate.
+def headline_markdown(boards: list[tuple[str, pd.DataFrame]], reps: int = BOOTSTRAP_REPS, seed: int = 0) -> str:
+    """Every board in one table: its best learner without rules against its best baseline, and, where the board
+    has rows behind rules, its best learner behind rules against the best baseline behind the same rules.
 
-    Per board, the learner with the highest IQM score of any ranking (:func:`summarize`'s sets) and the baseline
-    with the highest IQM score of that same ranking; each with its seeds, IQM score [95% CI] and IQM crash rate,
-    then the probability that a run of the learner beats a run of the baseline on score
-    (:func:`~ind_sb3.results.ranking.improvement`). A board without a learner (or without a baseline) shows what
-    it has.
+    Per board, the learner with the highest IQM score of the rankings without rules (:func:`summarize`'s sets),
+    and the baseline with the highest IQM score of that same ranking. Then, if learners ran behind rules, the one
+    with the highest IQM score of those rankings and the best baseline that drove behind the same rules (always-IDLE,
+    always-SLOWER or random; IDM/MOBIL, whose vehicles drive themselves, stands on the row without rules). Each
+    with its seeds, training budget, IQM score [95% CI], IQM crash rate and IQM success rate, then the probability
+    that a run of the learner beats a run of the baseline on score (:func:`~ind_sb3.results.ranking.improvement`).
+    A board without a learner (or without a baseline) shows what it has.
 
     :param boards: (board name, leaderboard rows) in the order to show.
     :param reps: Bootstrap replicates, as the leaderboard command's default.
@@ -280,58 +282,89 @@ def headline_markdown(boards: list[tuple[str, pd.DataFrame]], reps: int = 2000, 
     """
     if not boards:
         return ""
-    header = ["board", "best learner", "seeds", "IQM score [95% CI]", "IQM crash rate", "best baseline", "seeds"]
-    header += ["IQM score [95% CI]", "IQM crash rate", "P(learner's score > baseline's) [95% CI]"]
-    align = [":---", *[":---", "---:", "---:", "---:"] * 2, "---:"]
+    method_head = ["seeds", "training", "IQM score [95% CI]", "IQM crash rate", "IQM success rate"]
+    header = ["board", "rules", "best learner", *method_head, "best baseline", *method_head]
+    header += ["P(learner's score > baseline's) [95% CI]"]
+    align = [":---", ":---", *[":---", "---:", ":---", "---:", "---:", "---:"] * 2, "---:"]
     lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(align) + " |"]
-    lines += ["| " + " | ".join([md_escape(name), *_headline_cells(df, reps, seed)]) + " |" for name, df in boards]
+    for name, df in boards:
+        for rules, cells in _headline_rows(df, reps, seed):
+            lines.append("| " + " | ".join([md_escape(name), md_escape(rules or "none"), *cells]) + " |")
     lines += [
         "",
-        "Per board, the learner with the highest IQM score and the best baseline of its ranking (same training "
-        "budget and evaluation episodes); IQM over seeds with 95% stratified-bootstrap intervals.",
+        "Per board, the learner with the highest IQM score without rules and the best baseline of its ranking (same "
+        "road, training budget and evaluation episodes); where learners ran behind rules, also the best of those "
+        "beside the best baseline behind the same rules (a learner behind rules is a hybrid: its margin over that "
+        "baseline is what the learned part adds). IQM over seeds with 95% stratified-bootstrap intervals.",
     ]
     return "\n".join(lines)
 
 
-def _headline_cells(df: pd.DataFrame, reps: int, seed: int) -> list[str]:
-    """One board's cells of :func:`headline_markdown`: learner (4), baseline (4), probability of improvement."""
+def _headline_rows(df: pd.DataFrame, reps: int, seed: int) -> list[tuple[str, list[str]]]:
+    """One board's rows of :func:`headline_markdown`: (rules, cells) without rules, then behind rules if any."""
     by_score = summarize(df, "score", reps, seed)
-    crash = summarize(df, "crash_rate", reps=1)  # only the IQM points are shown
+    others = {metric: summarize(df, metric, reps=1) for metric in ("crash_rate", "success_rate")}  # IQM points only
     labels = method_labels(by_score)
     keys = list(zip(by_score["experiment"], set_keys(by_score), strict=True))
-    runs = latest_runs(df)
-    trained = ~by_score["algo"].isin(set(runs.loc[runs["train_budget"] == NO_TRAINING, "algo"]))
-    learner = int(by_score["iqm"].where(trained).idxmax()) if trained.any() else None
-    in_set = pd.Series([learner is None or key == keys[learner] for key in keys], index=by_score.index)
-    baseline_scores = by_score["iqm"].where(~trained & in_set)
-    baseline = int(baseline_scores.idxmax()) if baseline_scores.notna().any() else None
+    runs = ranked_runs(df)
+    rules_of = dict(zip(runs["experiment"], runs["rules"].fillna("").astype(str), strict=True)) if len(runs) else {}
+    baseline_algos = set(runs.loc[runs["train_budget"] == NO_TRAINING, "algo"])
+    trained = ~by_score["algo"].isin(baseline_algos)
+    ruled = by_score["experiment"].map(lambda e: bool(rules_of.get(e, "")))
+    own_rules = pd.Series(
+        [
+            bool(rules_of.get(e, "")) and str(a) in set(runs.loc[(runs["experiment"] == e), "algo"])
+            for e, a in zip(by_score["experiment"], by_score["algo"], strict=True)
+        ],
+        index=by_score.index,
+    )
+
+    def best(mask: pd.Series) -> int | None:
+        scores = by_score["iqm"].where(mask)
+        return int(scores.idxmax()) if scores.notna().any() else None
 
     def method(i: int | None) -> list[str]:
         if i is None:
-            return ["", "", "", ""]
+            return [""] * 6
         r = by_score.loc[i]
-        same = (crash["experiment"] == r["experiment"]) & (crash["algo"] == r["algo"])
-        same &= (crash["config_hash"].astype(str) == str(r["config_hash"])) & (
-            crash["train_budget"] == r["train_budget"]
-        )
-        rate = f"{float(crash.loc[same, 'iqm'].iloc[0]):.3f}" if same.any() else ""
-        return [
-            md_escape(labels[i]),
-            str(r["n_seeds"]),
-            f"{r['iqm']:.1f} [{r['iqm_ci_low']:.1f}, {r['iqm_ci_high']:.1f}]",
-            rate,
-        ]
+        rates = []
+        for frame in others.values():
+            same = (frame["experiment"] == r["experiment"]) & (frame["algo"] == r["algo"])
+            same &= (frame["config_hash"].astype(str) == str(r["config_hash"])) & (
+                frame["train_budget"] == r["train_budget"]
+            )
+            value = frame.loc[same, "iqm"]
+            rates.append(f"{float(value.iloc[0]):.3f}" if same.any() and pd.notna(value.iloc[0]) else "")
+        training = "none" if r["algo"] in baseline_algos else str(r["train_budget"])
+        score = f"{r['iqm']:.1f} [{r['iqm_ci_low']:.1f}, {r['iqm_ci_high']:.1f}]"
+        return [md_escape(labels[i]), str(r["n_seeds"]), md_escape(training), score, *rates]
 
-    probability = ""
-    if learner is not None and baseline is not None:
-        pairs = improvement(df, "score", reps, seed)
+    pairs = improvement(df, "score", reps, seed) if trained.any() else None
+
+    def probability(learner: int | None, baseline: int | None) -> str:
+        if learner is None or baseline is None or pairs is None:
+            return ""
         match = pairs[
             (pairs["learner"] == labels[learner])
             & (pairs["baseline"] == labels[baseline])
             & (pairs["experiment"] == by_score.loc[learner, "experiment"])
             & (pairs["train_budget"] == by_score.loc[learner, "train_budget"])
         ]
-        if len(match):
-            m = match.iloc[0]
-            probability = f"{m['probability']:.2f} [{m['ci_low']:.2f}, {m['ci_high']:.2f}]"
-    return [*method(learner), *method(baseline), probability]
+        if not len(match):
+            return ""
+        m = match.iloc[0]
+        return f"{m['probability']:.2f} [{m['ci_low']:.2f}, {m['ci_high']:.2f}]"
+
+    out = []
+    learner = best(trained & ~ruled)
+    in_set = pd.Series([learner is None or key == keys[learner] for key in keys], index=by_score.index)
+    baseline = best(~trained & ~ruled & in_set)
+    if learner is not None or baseline is not None or not ruled.any():
+        out.append(("", [*method(learner), *method(baseline), probability(learner, baseline)]))
+    hybrid = best(trained & ruled)
+    if hybrid is not None:
+        in_set = pd.Series([key == keys[hybrid] for key in keys], index=by_score.index)
+        behind = best(~trained & own_rules & in_set)
+        rules = rules_of[by_score.loc[hybrid, "experiment"]]
+        out.append((rules, [*method(hybrid), *method(behind), probability(hybrid, behind)]))
+    return out

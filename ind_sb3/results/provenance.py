@@ -56,3 +56,20 @@ class BoardProvenance:
             exp = row_experiment(row, experiments)
             self._experiments[key] = None if exp is None else (exp.env_id, exp.env)
         return self._experiments[key]
+
+    def road_of(self, row: Mapping[str, str]) -> tuple[str, str] | None:
+        """The ``rules`` and ``road_hash`` cells of the row's run (:func:`ind_sb3.cells.cell_identity`'s), or
+        ``None`` when its env config cannot be known for sure (:meth:`env_of`).
+
+        :param row: The row's text cells (``train_budget`` included).
+        :returns: ``(rules, road_hash)`` or ``None``.
+        """
+        env = self.env_of(row)
+        if env is None:
+            return None
+        # Lazy: the cells module imports the env layer (highway-env), needed only by migrations that add these cells.
+        from ind_sb3.cells import rules_cell
+        from ind_sb3.envs.scenarios import road_hash
+
+        env_id, config = env
+        return rules_cell(str(row.get("algo", "")), config), road_hash(env_id, config)

@@ -6,6 +6,12 @@ are different cells. :func:`summarize` aggregates the runs the rliable way (IQM 
 intervals, see :mod:`ind_sb3.results.stats`) in separate rankings per experiment, evaluation-episode count and
 training budget: learners trained for different budgets are never ranked together, and baselines (which do not
 train, ``train_budget`` ``none``) appear in every budget's ranking. A method is an algo and its config hash.
+
+Rows are compared only with rows scored on the same road behind the same rules (the ``road_hash`` and ``rules``
+columns, :func:`ranked_runs`): a learner behind rules is ranked with the baselines behind the same rules, under
+the ranking name ``<experiment> + rules <rules>``, and with the baselines whose vehicles drive themselves
+(:data:`~ind_sb3.results.schema.SELF_DRIVING_BASELINES`: the rules stand aside for them), which join every rules
+ranking of their road.
 """
 
 from __future__ import annotations
@@ -16,10 +22,12 @@ import numpy as np
 import pandas as pd
 
 from ind_sb3.results.schema import (
+    BOOTSTRAP_REPS,
     LOWER_IS_BETTER,
     METRIC_COLUMNS,
     NO_TRAINING,
     ROW_IDENTITY,
+    SELF_DRIVING_BASELINES,
     LeaderboardError,
     budget_order,
     derived_budget,
@@ -36,6 +44,7 @@ __all__ = [
     "learner_methods",
     "method_labels",
     "ranked_methods",
+    "ranked_runs",
     "set_keys",
     "summarize",
 ]
@@ -109,6 +118,49 @@ def latest_runs(df: pd.DataFrame) -> pd.DataFrame:
     return df[~keys.duplicated(keep="last")]
 
 
+def _text(df: pd.DataFrame, column: str) -> pd.Series:
+    """A column as text, empty where it is missing (a board of format 3 or older read without migration)."""
+    if column not in df.columns:
+        return pd.Series("", index=df.index, dtype=object)
+    return df[column].fillna("").astype(str).str.strip()
+
+
+def ranked_runs(df: pd.DataFrame) -> pd.DataFrame:
+    """:func:`latest_runs` with ``experiment`` set to the name of the ranking each run belongs to: its experiment,
+    `` + rules <rules>`` where rules stood between its policies and the road, and `` (road <road_hash>)`` where its
+    experiment has rows on more than one road. The board's own experiment name moves to ``board_experiment``.
+
+    :param df: Leaderboard rows.
+    :returns: The deduplicated rows, relabelled (a copy).
+    """
+    runs = latest_runs(df).copy()
+    rules, roads = _text(runs, "rules"), _text(runs, "road_hash")
+    experiments = runs["experiment"].astype(str)
+    several_roads = roads.groupby(experiments).transform("nunique") > 1
+    names = experiments.where(rules == "", experiments + " + rules " + rules)
+    names = names.where(~several_roads, names + " (road " + roads + ")")
+    runs["board_experiment"] = runs["experiment"]
+    runs["experiment"] = names
+    return runs
+
+
+def _rankings(runs: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """(ranking name, rows) of :func:`ranked_runs`' rows: each name's rows, and for a rules ranking the
+    self-driving baselines of its experiment and road without rules too."""
+    rules, roads = _text(runs, "rules"), _text(runs, "road_hash")
+    out = []
+    for name in pd.unique(runs["experiment"]):
+        mine = runs["experiment"] == name
+        first = runs.index[mine][0]
+        if rules[first]:
+            same_road = (runs["board_experiment"] == runs.loc[first, "board_experiment"]) & (roads == roads[first])
+            joins = same_road & (rules == "") & runs["algo"].isin(SELF_DRIVING_BASELINES)
+            joins &= runs["train_budget"] == NO_TRAINING
+            mine |= joins
+        out.append((str(name), runs[mine]))
+    return out
+
+
 def same_value(column: pd.Series, value: Any) -> pd.Series:
     """Rows of ``column`` equal to ``value``, NaN matching NaN.
 
@@ -124,15 +176,15 @@ def same_value(column: pd.Series, value: Any) -> pd.Series:
 def comparable_sets(runs: pd.DataFrame) -> list[tuple[Any, str, Any, pd.DataFrame]]:
     """Split runs into the sets that may be ranked together.
 
-    Per experiment and evaluation-episode count, one set per training budget (ascending): the learners
-    trained for that budget plus the baselines, which do not train. Without learners, the baselines alone.
+    Per ranking name (:func:`ranked_runs`: experiment, road and rules) and evaluation-episode count, one set per
+    training budget (ascending): the learners trained for that budget plus the baselines, which do not train.
+    Without learners, the baselines alone.
 
-    :param runs: Deduplicated rows with a train_budget.
-    :returns: (experiment, train_budget, eval_episodes, rows) per set, in order.
+    :param runs: :func:`ranked_runs`' rows.
+    :returns: (ranking name, train_budget, eval_episodes, rows) per set, in order.
     """
     sets: list[tuple[Any, str, Any, pd.DataFrame]] = []
-    for experiment in pd.unique(runs["experiment"]):
-        in_experiment = runs[runs["experiment"] == experiment]
+    for experiment, in_experiment in _rankings(runs):
         for eval_episodes in pd.unique(in_experiment["eval_episodes"]):
             rows = in_experiment[same_value(in_experiment["eval_episodes"], eval_episodes)]
             trained = rows["train_budget"] != NO_TRAINING
@@ -145,7 +197,7 @@ def comparable_sets(runs: pd.DataFrame) -> list[tuple[Any, str, Any, pd.DataFram
 def summarize(
     df: pd.DataFrame,
     metric: str = "score",
-    reps: int = 2000,
+    reps: int = BOOTSTRAP_REPS,
     seed: int = 0,
     *,
     confidence: float = 0.95,
@@ -197,7 +249,7 @@ def summarize(
 
     higher = metric not in LOWER_IS_BETTER if higher_is_better is None else higher_is_better
 
-    runs = latest_runs(df)
+    runs = ranked_runs(df)
     runs = runs[np.isfinite(pd.to_numeric(runs[metric]).to_numpy(dtype=np.float64))]
     out_rows: list[dict[str, Any]] = []
     for experiment, budget, eval_episodes, members in comparable_sets(runs):
@@ -284,21 +336,27 @@ def ranked_methods(
     :returns: The methods, set after set.
     """
     summary = summarize(df, metric, reps=1, higher_is_better=higher_is_better)  # only its order and names are used
-    runs = latest_runs(df)
+    runs = ranked_runs(df)
     runs = runs[np.isfinite(pd.to_numeric(runs[metric]).to_numpy(dtype=np.float64))]
+    sets = comparable_sets(runs)
     methods = []
     for label, r in zip(method_labels(summary), summary.itertuples(index=False), strict=True):
-        in_set = runs["train_budget"].isin([r.train_budget, NO_TRAINING]) & (runs["experiment"] == r.experiment)
-        in_set &= same_value(runs["eval_episodes"], r.eval_episodes)
-        mine = in_set & (runs["algo"] == r.algo) & same_value(runs["config_hash"], r.config_hash)
-        methods.append(RankedMethod(r.experiment, str(r.train_budget), r.eval_episodes, label, runs[mine]))
+        members = next(
+            rows
+            for experiment, budget, eval_episodes, rows in sets
+            if experiment == r.experiment
+            and budget == r.train_budget
+            and (eval_episodes == r.eval_episodes or (pd.isna(eval_episodes) and pd.isna(r.eval_episodes)))
+        )
+        mine = (members["algo"] == r.algo) & same_value(members["config_hash"], r.config_hash)
+        methods.append(RankedMethod(r.experiment, str(r.train_budget), r.eval_episodes, label, members[mine]))
     return methods
 
 
 def improvement(
     df: pd.DataFrame,
     metric: str = "score",
-    reps: int = 2000,
+    reps: int = BOOTSTRAP_REPS,
     seed: int = 0,
     *,
     confidence: float = 0.95,
@@ -364,7 +422,7 @@ def learner_methods(df: pd.DataFrame) -> list[tuple[Any, str, str, pd.DataFrame]
     :param df: Leaderboard rows.
     :returns: One entry per method, in order of first appearance.
     """
-    runs = latest_runs(df)
+    runs = ranked_runs(df)
     learners = runs[runs["train_budget"] != NO_TRAINING]
     hashes_per_algo = learners.groupby(["experiment", "train_budget", "algo"])["config_hash"].nunique(dropna=False)
     methods = []

@@ -21,10 +21,10 @@ A generated block sits between two markers::
 * ``headline``, with ``*`` for the board (``<!-- board:*:headline -->``): one table of every experiment board,
   each board's best learner against its best baseline, boards in the order the README first shows them.
 
-Rankings use the command's defaults (2000 bootstrap replicates, seed 0), so a block equals what the command
-prints. ``python -m ind_sb3.leaderboard --readme`` rewrites every block and adds a section from
-:data:`SECTION_TEMPLATE` for each experiment board (``leaderboards/<name>.csv``, no ``__`` in the name) that has no
-block yet, e.g. a new scenario's; ``--check`` only says whether the README is up to date.
+Rankings use the command's defaults (:data:`~ind_sb3.results.schema.BOOTSTRAP_REPS` bootstrap replicates, seed 0),
+so a block equals what the command prints. ``python -m ind_sb3.leaderboard --readme`` rewrites every block and adds
+a section from :data:`SECTION_TEMPLATE` for each experiment board (``leaderboards/<name>.csv``, no ``__`` in the
+name) that has no block yet, e.g. a new scenario's; ``--check`` only says whether the README is up to date.
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ from ind_sb3.results.markdown import (
 )
 from ind_sb3.results.metrics import METRICS
 from ind_sb3.results.ranking import improvement, summarize
-from ind_sb3.results.schema import BUDGET_BOARD_PART, LeaderboardError
+from ind_sb3.results.schema import BOOTSTRAP_REPS, BUDGET_BOARD_PART, LeaderboardError
 
 __all__ = [
     "BLOCK_KINDS",
@@ -188,7 +188,7 @@ def render_block(
     block: Block,
     board: Path,
     readme_dir: Path,
-    reps: int = 2000,
+    reps: int = BOOTSTRAP_REPS,
     seed: int = 0,
     board_order: Sequence[str] = (),
 ) -> str | None:
@@ -291,7 +291,7 @@ def _with_sections(text: str, boards: Path) -> tuple[str, list[str]]:
     return prefix + sections + text[at:], new
 
 
-def update(readme: Path, boards: Path, reps: int = 2000, seed: int = 0) -> tuple[str, list[str], list[str]]:
+def update(readme: Path, boards: Path, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> tuple[str, list[str], list[str]]:
     """The README with every generated block rewritten from its board, and new boards' sections added.
 
     :param readme: The README file.

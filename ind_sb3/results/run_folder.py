@@ -41,6 +41,7 @@ from ind_sb3.results.metrics import EPISODE_COLUMNS, EVALUATION_COLUMNS, Episode
 PACKAGES = (
     "ind_sb3",
     "stable_baselines3",
+    "sb3_contrib",
     "highway_env",
     "gymnasium",
     "torch",

@@ -27,6 +27,7 @@ from ind_sb3.results.markdown import md_escape, set_heading
 from ind_sb3.results.plots import draw_from_run_folders, group_label, new_figure, save_figure
 from ind_sb3.results.ranking import learner_methods, ranked_methods
 from ind_sb3.results.run_files import read_run_csv, run_file, runs_root
+from ind_sb3.results.schema import BOOTSTRAP_REPS
 
 _EVALUATION_COLUMNS = ["train_episodes", "episode", "agent", "score", "crashed"]
 _EVAL_COLUMNS = ["episode", "agent", "score", "crashed"]
@@ -100,7 +101,7 @@ def run_heldout_curve(path: Path) -> pd.DataFrame:
     )
 
 
-def heldout_curve_points(files: Sequence[Path], reps: int = 2000, seed: int = 0) -> pd.DataFrame:
+def heldout_curve_points(files: Sequence[Path], reps: int = BOOTSTRAP_REPS, seed: int = 0) -> pd.DataFrame:
     """A method's curve across seeds: at every point all its runs have, the IQM over runs of the score and the
     crash rate, each with a stratified-bootstrap interval over runs.
 
@@ -124,7 +125,7 @@ def heldout_curve_points(files: Sequence[Path], reps: int = 2000, seed: int = 0)
 
 
 def plot_heldout_curves(
-    curve_sets: Sequence[CurveSet], path: str | os.PathLike[str], reps: int = 2000, seed: int = 0
+    curve_sets: Sequence[CurveSet], path: str | os.PathLike[str], reps: int = BOOTSTRAP_REPS, seed: int = 0
 ) -> Path:
     """Draw the held-out curves: per curve set (training budget) a row of two panels, score and crash rate.
 
@@ -170,7 +171,7 @@ def plot_heldout_curves(
     return save_figure(fig, path)
 
 
-def draw_heldout_curves(df: pd.DataFrame, path: Path, reps: int = 2000, seed: int = 0) -> str | None:
+def draw_heldout_curves(df: pd.DataFrame, path: Path, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> str | None:
     """Draw ``<board>_heldout.png`` from the runs that have an ``evaluations.csv`` (see
     :func:`ind_sb3.results.plots.draw_from_run_folders` for when it is not drawn).
 
@@ -241,7 +242,7 @@ class AgentResults(NamedTuple):
 
 
 def agent_results(
-    df: pd.DataFrame, reps: int = 2000, seed: int = 0, root: str | os.PathLike[str] | None = None
+    df: pd.DataFrame, reps: int = BOOTSTRAP_REPS, seed: int = 0, root: str | os.PathLike[str] | None = None
 ) -> AgentResults:
     """Per ranking (as :func:`ind_sb3.results.ranking.summarize`'s, by score) and method: per agent index the IQM
     over seeds of each run's mean score and crash rate in its final evaluation, with stratified-bootstrap

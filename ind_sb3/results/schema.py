@@ -19,7 +19,11 @@ in the current format under its lock. The versions:
    derived only where it is exact: on highway without ``offroad_terminal`` an agent's episode ends by a crash or
    at the time limit, so ``success_rate = 1 - crash_rate``; the row's env config comes from its run folder's
    ``config.yaml`` or from the experiment YAML that reproduces its config hash
-   (:mod:`ind_sb3.results.provenance`). Elsewhere the cell stays empty.
+   (:mod:`ind_sb3.results.provenance`). Elsewhere the cell stays empty;
+4. ``rules`` after ``algo`` and ``road_hash`` after ``config_hash`` (:func:`ind_sb3.cells.cell_identity`): which
+   rules stood between the policies and the road, and which road the row was scored on. A ranking compares only
+   rows of one road and one rules set (:mod:`ind_sb3.results.ranking`). An older row's two cells are derived from
+   its env config, found as for version 3; a row whose env config cannot be found keeps them empty.
 
 Adding a metric: its entry in :data:`ind_sb3.results.metrics.METRIC_INFO`, and a migration here that adds its
 column (derived where the older rows determine it, else empty).
@@ -36,6 +40,7 @@ from typing import Any, Final, Protocol
 from ind_sb3.results.metrics import METRIC_INFO, METRICS
 
 __all__ = [
+    "BOOTSTRAP_REPS",
     "LEADERBOARD_COLUMNS",
     "LEGACY_COLUMNS",
     "LOWER_IS_BETTER",
@@ -46,6 +51,7 @@ __all__ = [
     "ROW_IDENTITY",
     "SCHEMA_COLUMN",
     "SCHEMA_VERSION",
+    "SELF_DRIVING_BASELINES",
     "UNITS",
     "LeaderboardError",
     "Migration",
@@ -62,6 +68,7 @@ __all__ = [
 LEADERBOARD_COLUMNS: Final[list[str]] = [
     "experiment",  # experiment (config) name the run belongs to; summaries are made per experiment
     "algo",  # learner or baseline name: dqn, ppo, random, idle, slower, idm, ...
+    "rules",  # rules between the policies and the road (e.g. lane_change+headway3+anticipate); empty when none
     "seed",  # integer seed of the run (training and evaluation)
     "train_budget",  # planned training budget: "<n> episodes" or "<n> timesteps" (per model); "none" for baselines
     "train_episodes",  # episodes played during training (0 for baselines)
@@ -82,6 +89,7 @@ LEADERBOARD_COLUMNS: Final[list[str]] = [
     "versions",  # versions of the key packages, e.g. "stable-baselines3=2.7.0;highway-env=1.12.0"
     "git_commit",  # commit of this repository the run was made from
     "config_hash",  # hash of the resolved run config, to tell apart same-named runs with other settings
+    "road_hash",  # hash of the env id and env config without observation and rules: rows on one road compare
     "run_dir",  # run output directory (holds episodes.csv); relative paths are from the project root
     "finished_at",  # ISO-8601 UTC timestamp of when the run finished
     "schema",  # the board format's version (SCHEMA_VERSION); filled in by the board when a row leaves it out
@@ -91,7 +99,18 @@ LEADERBOARD_COLUMNS: Final[list[str]] = [
 SCHEMA_COLUMN: Final[str] = "schema"
 
 #: The current board format.
-SCHEMA_VERSION: Final[int] = 3
+SCHEMA_VERSION: Final[int] = 4
+
+#: Baselines whose vehicles choose their own actions inside the simulation (IDM/MOBIL,
+#: ``ind_sb3.evaluation.policies.IDMPolicy.drives_itself``): rules stand aside for them, so their rows (``rules``
+#: empty) join every rules ranking of their road.
+SELF_DRIVING_BASELINES: Final[frozenset[str]] = frozenset({"idm"})
+
+#: Bootstrap replicates of every interval the boards print (the leaderboard command's and the README blocks'
+#: default). With 2,000, a bound could move by a printed digit with the bootstrap seed (a probability of
+#: improvement's lower bound read 0.84 or 0.76 depending on it); the percentile bounds' Monte Carlo error shrinks
+#: with the square root of the replicates.
+BOOTSTRAP_REPS: Final[int] = 10_000
 
 #: ``train_budget`` of a run that did not train (a baseline); such runs join every budget's ranking.
 NO_TRAINING: Final[str] = "none"
@@ -250,6 +269,9 @@ class RowProvenance(Protocol):
     def env_of(self, row: Mapping[str, str]) -> tuple[str, Mapping[str, Any]] | None:
         """The env id and full env config the row's run used, or ``None`` when it cannot be known for sure."""
 
+    def road_of(self, row: Mapping[str, str]) -> tuple[str, str] | None:
+        """The row's ``rules`` and ``road_hash`` cells, or ``None`` when its env config cannot be known for sure."""
+
 
 #: Text rows during a migration: column name -> cell text, exactly as in the file.
 TextRow = dict[str, str]
@@ -268,11 +290,13 @@ class Migration:
     """What the version changed, for messages."""
 
 
+_V3_COLUMNS: Final[list[str]] = [c for c in LEADERBOARD_COLUMNS if c not in ("rules", "road_hash")]
+
 #: The row columns of version 1, the first boards (no ``train_budget``). The name is kept from when it was the one
 #: older format.
 LEGACY_COLUMNS: Final[list[str]] = [
     {"train_env_steps": "train_timesteps"}.get(c, c)
-    for c in LEADERBOARD_COLUMNS
+    for c in _V3_COLUMNS
     if c not in ("train_budget", "success_rate", SCHEMA_COLUMN)
 ]
 
@@ -318,16 +342,24 @@ def _env_steps_and_success(row: TextRow, provenance: RowProvenance) -> TextRow:
     return out
 
 
+def _rules_and_road(row: TextRow, provenance: RowProvenance) -> TextRow:
+    """v3 -> v4: the rules and road hash of the row's env config, where it can be found."""
+    road = provenance.road_of(row)
+    rules, road_hash = road if road is not None else ("", "")
+    return {**row, "rules": rules, "road_hash": road_hash, SCHEMA_COLUMN: "4"}
+
+
 #: The chain of format versions, oldest first; the last one's columns are :data:`LEADERBOARD_COLUMNS`.
 MIGRATIONS: Final[list[Migration]] = [
     Migration(1, LEGACY_COLUMNS, lambda row, _provenance: row, "the first format"),
     Migration(2, _V2_COLUMNS, _add_budget, "train_budget added"),
     Migration(
         3,
-        LEADERBOARD_COLUMNS,
+        _V3_COLUMNS,
         _env_steps_and_success,
         "train_timesteps renamed train_env_steps, success_rate and the schema column added",
     ),
+    Migration(4, LEADERBOARD_COLUMNS, _rules_and_road, "rules and road_hash added"),
 ]
 
 

@@ -20,6 +20,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats as _scipy_stats
 
+from ind_sb3.results.schema import BOOTSTRAP_REPS
+
 __all__ = [
     "Scores",
     "Summary",
@@ -78,7 +80,7 @@ def mean(values: npt.ArrayLike) -> float:
 
 
 # Row-wise versions of this module's statistics: a Python call per replicate costs ~0.3 s per
-# 2000 reps, which adds up over a leaderboard; these give the same values in one numpy call.
+# 2,000 reps, which adds up over a leaderboard; these give the same values in one numpy call.
 _VECTORIZED: dict[Callable[..., float], Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]]] = {
     iqm: lambda m: np.asarray(_scipy_stats.trim_mean(m, 0.25, axis=1), dtype=np.float64),
     mean: lambda m: np.asarray(m.mean(axis=1), dtype=np.float64),
@@ -127,7 +129,7 @@ def _percentile_interval(replicates: npt.NDArray[np.float64], confidence: float)
 def bootstrap_ci(
     scores_per_task_or_run: Scores,
     statistic: Callable[[npt.NDArray[np.float64]], float],
-    reps: int = 2000,
+    reps: int = BOOTSTRAP_REPS,
     confidence: float = 0.95,
     seed: int = 0,
 ) -> tuple[float, float]:
@@ -204,7 +206,7 @@ class Summary:
 
 def aggregate_runs(
     values: Scores,
-    reps: int = 2000,
+    reps: int = BOOTSTRAP_REPS,
     confidence: float = 0.95,
     seed: int = 0,
 ) -> Summary:
@@ -280,7 +282,7 @@ def probability_of_improvement(x: Scores, y: Scores) -> float:
 def probability_of_improvement_ci(
     x: Scores,
     y: Scores,
-    reps: int = 2000,
+    reps: int = BOOTSTRAP_REPS,
     confidence: float = 0.95,
     seed: int = 0,
 ) -> tuple[float, float]:

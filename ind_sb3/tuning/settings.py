@@ -19,6 +19,11 @@ from ind_sb3.experiment import build_experiment
 #: (evaluation seed = run seed, 0, 1, 2 ...), so the tuned method is not selected on its test scenes.
 TUNING_EVAL_SEED = 999
 
+#: The training seed of every trial unless ``--seed`` says otherwise: no board cell trains with it (cells train with
+#: seeds 0 .. 997, and the benchmark refuses 998 and 999, the curve's and tuning's evaluation seeds), so a tuned
+#: setting is never chosen on the training run of a board row.
+TUNING_TRAIN_SEED = 1000
+
 #: Trial states that use up the ``--trials`` budget. RUNNING counts so that N workers together never start
 #: more than the budget; FAIL does not (a killed worker's trial is retried), nor WAITING (a queued retry).
 BUDGET_STATES = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)

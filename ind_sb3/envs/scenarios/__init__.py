@@ -7,9 +7,12 @@ full env config of an id. See :mod:`ind_sb3.envs.scenarios.base` for what a scen
 
 from __future__ import annotations
 
+import hashlib
 import inspect
 from collections.abc import Mapping
 from typing import Any
+
+import yaml
 
 from ind_sb3.config import ConfigError, check_keys, closest, deep_merge
 from ind_sb3.envs.scenarios.base import Scenario
@@ -19,7 +22,16 @@ from ind_sb3.envs.scenarios.merge import MergeScenario
 from ind_sb3.envs.scenarios.racetrack import RacetrackScenario
 from ind_sb3.envs.scenarios.roundabout import RoundaboutScenario
 
-__all__ = ["SCENARIOS", "Scenario", "env_ids", "scenario_class", "scenario_name", "validate_env_config"]
+__all__ = [
+    "SCENARIOS",
+    "Scenario",
+    "env_ids",
+    "road_hash",
+    "rules_label",
+    "scenario_class",
+    "scenario_name",
+    "validate_env_config",
+]
 
 #: name -> scenario class; adding a scenario is one module and one entry here.
 SCENARIOS: dict[str, type[Scenario]] = {
@@ -101,6 +113,48 @@ IND_SB3_ENV_KEYS: dict[str, Any] = {
     "headway_shield_anticipate": False,
     "headway_shield_stop": False,
 }
+
+
+def rules_label(config: Mapping[str, Any]) -> str:
+    """The rules an env config puts between the policies and the road, as a board row's ``rules`` cell.
+
+    One part per rule that is on, in the order the step applies them: ``lane_change`` (``lane_change_shield``),
+    ``merges`` (``lane_change_shield_merges``), ``headway<T>`` (``headway_shield: T``), ``anticipate``
+    (``headway_shield_anticipate``), ``stop`` (``headway_shield_stop``), joined with ``+``; empty when none is on.
+
+    :param config: An env config (full or partial).
+    :returns: E.g. ``lane_change+headway3+anticipate``, or ``""``.
+    """
+    parts = []
+    if config.get("lane_change_shield", False):
+        parts.append("lane_change")
+    if config.get("lane_change_shield_merges", False):
+        parts.append("merges")
+    headway = float(config.get("headway_shield", 0.0) or 0.0)
+    if headway > 0:
+        parts.append(f"headway{headway:g}")
+    if config.get("headway_shield_anticipate", False):
+        parts.append("anticipate")
+    if config.get("headway_shield_stop", False):
+        parts.append("stop")
+    return "+".join(parts)
+
+
+def road_hash(env_id: str, config: Mapping[str, Any]) -> str:
+    """A short hash of the road a policy is evaluated on: the env id and the full env config without what only
+    changes what the agents see (``observation``) and without the rules (:data:`IND_SB3_ENV_KEYS`, shown apart by
+    :func:`rules_label`).
+
+    Two board rows with equal road hashes and equal rules were scored on the same task, whatever their
+    observations: the rows a ranking may compare.
+
+    :param env_id: The highway-env id.
+    :param config: The full env config (:func:`validate_env_config`'s result, as a run's ``config.yaml`` holds it).
+    :returns: 12 hex digits.
+    """
+    road = {k: v for k, v in config.items() if k != "observation" and k not in IND_SB3_ENV_KEYS}
+    text = yaml.safe_dump({"env_id": env_id, "env": road}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
 def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any]:

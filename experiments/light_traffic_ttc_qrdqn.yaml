@@ -1,0 +1,60 @@
+# Light traffic, independent QR-DQN (sb3-contrib's QRDQN) in the setting of experiments/light_traffic_ttc.yaml: the
+# finer observation, the training-only close-call penalty (1.0 * (1 - ttc / 4) below 4 s of time to collision;
+# README: Semantics, Training reward) and the DQN hyperparameters tuned for light traffic, with a distribution of
+# returns (25 quantiles per action, ind_sb3/learners/algorithms/qrdqn.yml) in place of one Q-value. The two
+# experiments differ only in the value head, so a board row of each tells what the distributional head adds to a
+# learner without rules. Results: leaderboards/light_traffic.csv (iqrdqn-tuned-fine-obs-ttc).
+# Benchmark: python -m ind_sb3.benchmark --config experiments/light_traffic_ttc_qrdqn.yaml --algos iqrdqn
+name: light_traffic
+env_id: highway-v0
+env:
+  controlled_vehicles: 3
+  vehicles_count: 10
+  vehicles_density: 1
+  observation:
+    type: Kinematics
+    features:
+    - presence
+    - x
+    - y
+    - vx
+    - vy
+    - cos_h
+    features_range:
+      x:
+      - -100
+      - 100
+      y:
+      - -16
+      - 16
+      vx:
+      - -40
+      - 40
+      vy:
+      - -40
+      - 40
+algo: qrdqn
+episodes: 1000
+seed: 0
+hyperparams:
+  qrdqn:
+    learning_rate: 0.0006759587871691443
+    buffer_size: 15000
+    learning_starts: 200
+    batch_size: 64
+    gamma: 0.969167
+    train_freq: 1
+    gradient_steps: 1
+    target_update_interval: 1000
+    exploration_fraction: 0.1932604009701222
+    exploration_final_eps: 0.03310718276222811
+    policy_kwargs:
+      n_quantiles: 25
+extractor:
+  n_filters: 128
+  kernel_size: 2
+  features_dim: 64
+  negative_slope: 0.01
+ttc_penalty: 1.0
+ttc_threshold: 4.0
+tag: tuned-fine-obs-ttc
