@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from ind_sb3.cells import (
+    RULES_OFF_SUFFIX,
     Cell,
     cell_algo_name,
     cell_experiment,
@@ -46,6 +47,7 @@ from ind_sb3.cells import (
     cell_identity,
     method_names,
     parse_method,
+    rules_off,
 )
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, ExperimentConfig, load_yaml
@@ -111,13 +113,44 @@ def _versions() -> str:
     return ";".join(f"{k}={v}" for k, v in package_versions().items())
 
 
-def run_cell(cell: Cell, out: str, leaderboards: str, leaderboard: str | None = None) -> dict[str, Any]:
-    """Train (learners) and evaluate one cell, then append its row to :func:`board_path`."""
+def run_cell(cell: Cell, out: str, leaderboards: str, leaderboard: str | None = None) -> list[dict[str, Any]]:
+    """Train (learners) and evaluate one cell, then append its rows (:func:`cell_rows`) to :func:`board_path`."""
     from ind_sb3.results.board_io import append_row
 
+    rows = cell_rows(cell, out)
+    for row in rows:
+        append_row(board_path(cell, leaderboards, leaderboard), row)
+    return rows
+
+
+def cell_rows(cell: Cell, out: str) -> list[dict[str, Any]]:
+    """Every leaderboard row of one cell: its own (:func:`train_and_evaluate`), and for learners that trained and
+    were evaluated behind rules, the same models evaluated with the rules switched off on the same scenes
+    (algo ``<name>-rules-off``, ``rules`` empty: the learned part alone, ranked with the baselines without rules).
+
+    Runs in a worker process (or a Ray task); the driver appends the rows.
+    """
     row = train_and_evaluate(cell, out)
-    append_row(board_path(cell, leaderboards, leaderboard), row)
-    return row
+    kind, _ = parse_method(cell.method)
+    if kind == "baseline" or not row["rules"]:
+        return [row]
+    from ind_sb3.evaluation.runs import evaluate_run_dir
+
+    exp = cell_experiment(cell)
+    start = time.perf_counter()
+    _, summary = evaluate_run_dir(
+        row["run_dir"], episodes=cell.eval_episodes, seed=cell.seed, overwrite=True, shields=rules_off(exp.env)
+    )
+    joint = summary["joint"]
+    off = {
+        **row,
+        **{k: round(float(joint[k]), 6) for k in (*METRICS, "score_std")},
+        "algo": row["algo"] + RULES_OFF_SUFFIX,
+        "rules": "",
+        "wall_time_s": round(time.perf_counter() - start, 2),
+        "finished_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+    return [row, off]
 
 
 def train_and_evaluate(cell: Cell, out: str) -> dict[str, Any]:
@@ -197,9 +230,9 @@ def ray_scratch_dir(cell: Cell, out: str | Path) -> Path:
     return ray_scratch_root(out) / f"{cell.experiment}__{cell.method}__s{cell.seed}__{identity}"
 
 
-def _cell_task(job: tuple[Cell, str, bool]) -> tuple[dict[str, Any], str | None, dict[str, bytes]]:
-    """One cell as a Ray task: its row, and (unless the run folders are on a shared filesystem) the run folder's
-    path relative to ``out`` and its files, which the driver writes.
+def _cell_task(job: tuple[Cell, str, bool]) -> tuple[list[dict[str, Any]], str | None, dict[str, bytes]]:
+    """One cell as a Ray task: its rows (:func:`cell_rows`), and (unless the run folders are on a shared
+    filesystem) the run folder's path relative to ``out`` and its files, which the driver writes.
 
     The cell runs in its folder of :func:`ray_scratch_dir` (without a shared filesystem, so that a retry on the
     same node resumes a learner from its checkpoint; the checkpoints stay there), and the task writes its process
@@ -213,11 +246,11 @@ def _cell_task(job: tuple[Cell, str, bool]) -> tuple[dict[str, Any], str | None,
     work.mkdir(parents=True, exist_ok=True)
     (work / CELL_TASK_PID).write_text(f"{os.getpid()}\n")
     if shared_fs:
-        row = train_and_evaluate(cell, out)
+        rows = cell_rows(cell, out)
         shutil.rmtree(work, ignore_errors=True)
-        return row, None, {}
-    row = train_and_evaluate(cell, str(work))
-    folder = Path(row["run_dir"])
+        return rows, None, {}
+    rows = cell_rows(cell, str(work))
+    folder = Path(rows[0]["run_dir"])
     files = {
         str(path.relative_to(folder)): path.read_bytes()
         for path in sorted(folder.rglob("*"))
@@ -225,7 +258,7 @@ def _cell_task(job: tuple[Cell, str, bool]) -> tuple[dict[str, Any], str | None,
     }
     relative = str(folder.relative_to(work))
     shutil.rmtree(work, ignore_errors=True)
-    return row, relative, files
+    return rows, relative, files
 
 
 def _write_returned_folder(out: Path, relative: str, files: dict[str, bytes]) -> Path:
@@ -537,12 +570,15 @@ def _run_all(todo: list[Cell], args: argparse.Namespace) -> int:
             failures += 1
             tqdm.write(f"cell {cell.label} failed: {type(error).__name__}: {error}", file=sys.stderr)
         else:
-            row = result
+            rows = result
             if isinstance(result, tuple):  # from a Ray task
-                row, relative, files = result
+                rows, relative, files = result
                 if relative is not None:
-                    row["run_dir"] = str(_write_returned_folder(Path(args.out), relative, files))
-            append_row(board_path(cell, args.leaderboards, args.leaderboard), row)
+                    returned = str(_write_returned_folder(Path(args.out), relative, files))
+                    rows = [{**row, "run_dir": returned} for row in rows]
+            for row in rows:
+                append_row(board_path(cell, args.leaderboards, args.leaderboard), row)
+            row = rows[0]
             bar.set_postfix_str(f"{cell.label}: score {row['score']:.2f}, crash {row['crash_rate']:.0%}")
         bar.update(1)
 
@@ -558,7 +594,7 @@ def _run_all(todo: list[Cell], args: argparse.Namespace) -> int:
     else:
         from ind_sb3.distributed.local import run_local
 
-        run_local(todo, functools.partial(train_and_evaluate, out=args.out), args.workers, done)
+        run_local(todo, functools.partial(cell_rows, out=args.out), args.workers, done)
     bar.close()
     return failures
 

@@ -22,6 +22,7 @@ from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_
 from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES
 
 __all__ = [
+    "RULES_OFF_SUFFIX",
     "Cell",
     "cell_algo_name",
     "cell_budget",
@@ -33,6 +34,7 @@ __all__ = [
     "row_cell",
     "row_experiment",
     "rules_cell",
+    "rules_off",
 ]
 
 
@@ -128,6 +130,23 @@ def cell_budget(cell: Cell, exp: ExperimentConfig) -> str:
     return format_budget(episodes=exp.episodes, timesteps=exp.timesteps)
 
 
+#: The algo suffix of a row whose learners trained behind rules and were evaluated with them switched off
+#: (:func:`ind_sb3.benchmark.cell_rows`).
+RULES_OFF_SUFFIX = "-rules-off"
+
+
+def rules_off(env: Mapping[str, Any]) -> dict[str, Any]:
+    """Test-time overrides that switch off every rule an env config turns on (each key back to its default of
+    :data:`ind_sb3.envs.scenarios.IND_SB3_ENV_KEYS`), for ``evaluate_run_dir(..., shields=...)``.
+
+    :param env: The full env config of a run.
+    :returns: ``{key: default}`` for each rules key that is on; empty when none is.
+    """
+    from ind_sb3.envs.scenarios import IND_SB3_ENV_KEYS
+
+    return {key: default for key, default in IND_SB3_ENV_KEYS.items() if env.get(key, default) != default}
+
+
 def rules_cell(method: str, env: Mapping[str, Any]) -> str:
     """A board row's ``rules`` cell: the rules its env config puts between the method's policies and the road
     (:func:`ind_sb3.envs.scenarios.rules_label`), empty for a baseline whose vehicles drive themselves (IDM/MOBIL:
@@ -181,6 +200,8 @@ def row_cell(row: Mapping[str, Any], experiments: str | Path) -> Cell | None:
     from ind_sb3.results.schema import parse_budget, row_identity
 
     target = row_identity(row)
+    if target[1].endswith(RULES_OFF_SUFFIX):  # made by the same cell as the row behind the rules
+        target = (target[0], target[1].removesuffix(RULES_OFF_SUFFIX), *target[2:])
     experiment, algo, seed, budget, eval_episodes, _ = target
     episodes, timesteps = parse_budget(budget)
     for path in sorted(Path(experiments).rglob("*.yaml")):

@@ -180,7 +180,9 @@ def _reproduce(cell: Cell, row: Mapping[str, Any], out: Path) -> int:
 
     print(f"training and evaluating into {out} ...", flush=True)
     try:
-        new = run_cell(cell, str(out), str(out), str(out / "reproduced.csv"))
+        (new,) = [
+            r for r in run_cell(cell, str(out), str(out), str(out / "reproduced.csv")) if r["algo"] == row["algo"]
+        ]
     except KeyboardInterrupt:
         print(f"interrupted: run the same command with --out {out} to resume", file=sys.stderr)
         return 130

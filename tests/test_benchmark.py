@@ -233,7 +233,33 @@ def test_a_cell_task_records_its_process_id_in_its_scratch_folder_while_it_runs(
         return real(cell, work)
 
     monkeypatch.setattr(benchmark, "train_and_evaluate", spying)
-    row, relative, files = benchmark._cell_task((cell, str(out), False))
+    (row,), relative, files = benchmark._cell_task((cell, str(out), False))
     assert seen == [os.getpid()] and row["algo"] == "idle"
     assert Path(row["run_dir"]) == ray_scratch_dir(cell, out) / relative and files  # returned to the driver
     assert not ray_scratch_dir(cell, out).exists()
+
+
+def test_a_learner_behind_rules_also_gets_its_rules_off_row(tmp_path, capsys):
+    """A cell whose env has rules writes two rows: the learners behind the rules, and the same models evaluated with
+    the rules switched off on the same scenes (the learned part alone), as ``evaluate --set env.<key>=...`` gives."""
+    from ind_sb3.cells import RULES_OFF_SUFFIX, rules_off
+    from ind_sb3.evaluation.runs import evaluate_run_dir
+
+    config = tmp_path / "ruled.yaml"
+    env = {"vehicles_count": 5, "duration": 5, "controlled_vehicles": 2, "lane_change_shield": True}
+    env["headway_shield"] = 3.0
+    data = {"name": "ruled", "env": env, "algo": "dqn", "episodes": 2, "hyperparams": {"dqn": {"learning_starts": 5}}}
+    config.write_text(yaml.safe_dump(data))
+    board = tmp_path / "board.csv"
+    args = ["--config", str(config), "--algos", "idqn", "idle", "--seeds", "0", "--eval-episodes", "3"]
+    assert main([*args, "--out", str(tmp_path / "runs"), "--leaderboard", str(board), "--no-progress"]) == 0
+    rows = read_leaderboard(board).set_index("algo")
+    assert sorted(rows.index) == ["idle", "idqn", "idqn" + RULES_OFF_SUFFIX]
+    assert rows.loc["idqn", "rules"] == rows.loc["idle", "rules"] == "lane_change+headway3"
+    off = rows.loc["idqn" + RULES_OFF_SUFFIX]
+    assert pd.isna(off["rules"]) or off["rules"] == ""
+    assert off["config_hash"] == rows.loc["idqn", "config_hash"] and off["run_dir"] == rows.loc["idqn", "run_dir"]
+    assert rules_off(env) == {"lane_change_shield": False, "headway_shield": 0.0}
+    _, summary = evaluate_run_dir(off["run_dir"], episodes=3, seed=0, overwrite=True, shields=rules_off(env))
+    assert off["score"] == round(float(summary["joint"]["score"]), 6)
+    capsys.readouterr()

@@ -79,7 +79,7 @@ LEADERBOARD_COLUMNS: Final[list[str]] = [
     "avg_reward",  # mean per-step reward, over eval episodes and agents
     "length",  # mean eval episode length in steps
     "crash_rate",  # fraction of eval (episode, agent) pairs that ended in a crash
-    "spawn_crash_rate",  # fraction crashed right at spawn, which no policy could avoid
+    "spawn_crash_rate",  # fraction crashed in the first decision step (after the first action and any rules)
     "success_rate",  # fraction of eval (episode, agent) pairs the scenario counts as a success
     "mean_speed",  # mean speed in m/s, over eval episodes and agents
     "distance",  # mean distance driven per episode in m, over eval episodes and agents
