@@ -6,21 +6,28 @@ Examples::
     python -m ind_sb3.tune --algo ppo --trials 40 --episodes 200 --workers 2  # two processes, one study
     python -m ind_sb3.tune --algo dqn --trials 100 --episodes 200 \\
         --storage postgresql://postgres@db-host:5432/optuna                 # same command on every machine
+    python -m ind_sb3.tune --algo dqn --episodes 200 --report                 # redraw the study's outputs
+    python -m ind_sb3.run --config tuning/studies/paper-dqn/best.yaml         # train with the best trial
 
 A trial trains one SB3 model per agent (every agent uses ``--algo``; one hyperparameter set shared by all
 agents, or one set per agent with ``--per-agent``) on the experiment for the per-trial budget, evaluates the
 models ``--evals`` times during training on held-out scenes (the same scenes for every trial), reports each
 joint score to the pruner, and returns the last evaluation's joint score. Diverged trials (NaN losses, scores
-or weights) are pruned, not crashed.
+or weights) are pruned, not crashed. A budget too short for any model to take a gradient step (below every
+``learning_starts`` the space samples) is announced by a warning line before the trials run.
 
 ``--trials`` is the study's total of finished (complete or pruned) trials, counted over every worker and every
-run: rerunning the same command resumes the study and only runs what is missing.
+run: rerunning the same command resumes the study and only runs what is missing. A study remembers its
+settings (experiment, budget, evaluations, seeds): the same ``--study`` with other settings is refused, with
+the flags that resume it and a ``--study`` name for a new one.
 
-Outputs, written when the workers are done (or with ``--report`` alone): ``<out>/trials.csv``,
-``<out>/history.png``, ``<out>/importance.png``, and the best trial as an experiment YAML (``--export``) for
-``python -m ind_sb3.run --config`` and ``python -m ind_sb3.benchmark --config ... --algos idqn``. The export
-records the study and trial it came from; an existing export of another study is never replaced unless
-``--export`` names the file or ``--force`` is given (the command refuses before any trial runs).
+Outputs, written when the workers are done (or with ``--report`` alone), in the study's folder ``<out>``
+(default ``tuning/studies/<study>/``, git-ignored): ``trials.csv``, ``history.png``, ``importance.png``, and the
+best trial as an experiment YAML, ``best.yaml``, for ``python -m ind_sb3.run --config`` and ``python -m
+ind_sb3.benchmark --config ... --algos idqn``. ``--export PATH`` writes it elsewhere (e.g. a committed
+``experiments/tuned/`` file). The export records the study and trial it came from; an existing export of
+another study is never replaced unless ``--export`` names the file or ``--force`` is given (the command
+refuses before any trial runs).
 """
 
 # The thin entry point (argv -> TuneSettings -> workers -> report); the tuning itself is ind_sb3.tuning's.
@@ -44,7 +51,7 @@ from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.tuning.report import check_export_target, export_best, print_summary, write_report
 from ind_sb3.tuning.settings import PRUNERS, TUNING_EVAL_SEED, TUNING_TRAIN_SEED, TuneSettings, per_trial_budget
 from ind_sb3.tuning.storage import check_copy_target, copy_to_journal, open_storage, shown_url, storage_kind
-from ind_sb3.tuning.study import budget_used, create_or_load_study, release_dead_trials
+from ind_sb3.tuning.study import budget_used, budget_warning, create_or_load_study, release_dead_trials
 from ind_sb3.tuning.workers import run_ray_workers, run_workers
 
 
@@ -119,8 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", help="folder of trials.csv and the plots (default: tuning/studies/<study>/)")
     parser.add_argument(
         "--export",
-        help="experiment YAML of the best trial (default: experiments/tuned/<experiment>_<algo>.yaml, which is "
-        "never replaced if it holds another study's export); a file named here is replaced",
+        metavar="PATH",
+        help="experiment YAML of the best trial (default: <out>/best.yaml, the study's own file, git-ignored "
+        "under tuning/studies/); a file named here is replaced, e.g. --export experiments/tuned/paper_dqn.yaml",
     )
     parser.add_argument(
         "--force",
@@ -221,7 +229,7 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
         raise ConfigError(f"study name {study!r} must be letters, digits, '.', '_' or '-' (it names files)")
     storage = args.storage or str(Path("tuning") / "studies" / f"{study}.log")
     storage_kind(storage)
-    suffix = "_per_agent" if args.per_agent else ""
+    out = args.out or str(Path("tuning") / "studies" / study)
     return TuneSettings(
         algo=algo,
         config=str(args.config),
@@ -238,8 +246,8 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
         startup_trials=args.startup_trials,
         sampler_seed=args.sampler_seed,
         per_agent=args.per_agent,
-        out=args.out or str(Path("tuning") / "studies" / study),
-        export=args.export or str(Path("experiments") / "tuned" / f"{exp.name}_{algo}{suffix}.yaml"),
+        out=out,
+        export=args.export or str(Path(out) / "best.yaml"),
         replace_export=args.force or args.export is not None,
         heartbeat=args.heartbeat,
         grace_period=grace_period,
@@ -286,6 +294,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             + (", one set per agent" if settings.per_agent else ""),
             file=sys.stderr,
         )
+        warning = budget_warning(settings) if used < settings.trials else None
+        if warning is not None:  # before hours of trials that cannot differ
+            print(warning, file=sys.stderr)
         try:
             if used < settings.trials and args.ray is not None:
                 failed_workers = run_ray_workers(settings, len(study.trials), settings.trials - used, args.ray)

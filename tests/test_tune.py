@@ -26,7 +26,7 @@ from ind_sb3.learners.coordinator import live_learners
 from ind_sb3.tuning import objective
 from ind_sb3.tuning.report import export_origin, study_holds
 from ind_sb3.tuning.storage import rdb_url
-from ind_sb3.tuning.study import evaluation_points
+from ind_sb3.tuning.study import budget_warning, evaluation_points
 
 from .helpers import PROJECT_ROOT, run_together
 
@@ -191,8 +191,20 @@ def test_resume_with_other_settings_is_refused(tiny, capsys):
     capsys.readouterr()
     assert tune.main(tune_args(tiny, "--trials", "2", "--episodes", "6")) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: study 'tiny-dqn' was created with episodes=4, this command has episodes=6")
+    assert err == (
+        "error: study 'tiny-dqn' was created with episodes=4, this command has episodes=6: resume it with "
+        "--episodes 4, or start a new study with --study tiny-dqn-ep6\n"
+    )
     assert len(load(tiny).trials) == 1
+    # Every setting that differs is named, with the flag that resumes it.
+    assert tune.main(tune_args(tiny, "--trials", "2", "--timesteps", "30", "--seed", "3")) == 2
+    err = capsys.readouterr().err
+    assert "created with episodes=4, timesteps=None, seed=1000, this command has episodes=None, timesteps=30" in err
+    resume = "resume it with --episodes 4 --seed 1000, or start a new study with --study tiny-dqn-ts30-seed3\n"
+    assert err.endswith(resume)
+    # The suggested name starts a study of its own.
+    assert tune.main(tune_args(tiny, "--trials", "1", "--episodes", "6", "--study", "tiny-dqn-ep6")) == 0
+    assert len(load(tiny, "tiny-dqn-ep6").trials) == 1
 
 
 def test_copy_to_the_studys_own_journal_or_a_file_that_is_no_journal_is_refused(tiny, capsys):
@@ -415,8 +427,7 @@ def test_evaluation_points_are_evenly_spaced_and_end_at_the_budget():
 
 
 def test_export_of_another_study_is_never_replaced(tiny, monkeypatch, capsys):
-    monkeypatch.chdir(tiny["config"].parent)  # the default export, experiments/tuned/tiny_dqn.yaml, is under tmp
-    export = Path("experiments") / "tuned" / "tiny_dqn.yaml"
+    export = tiny["out"] / "best.yaml"  # the default export: the study's own folder
     export.parent.mkdir(parents=True)
     export.write_text("# a hand-written experiment\nname: tiny\n")
     args = ["--algo", "dqn", "--config", str(tiny["config"]), "--storage", str(tiny["storage"])]
@@ -449,18 +460,33 @@ def test_export_of_another_study_is_never_replaced(tiny, monkeypatch, capsys):
     assert export.read_text() != exported
 
 
-def test_the_issues_tiny_study_leaves_the_committed_export_alone(tmp_path, monkeypatch, capsys):
+def test_the_quick_start_in_a_fresh_checkout_exports_into_the_studys_own_folder(tmp_path, monkeypatch, capsys):
+    # The issue's quick-start: the paper experiment, the default study name, storage and export. It used to be
+    # refused because the default export was the committed experiments/tuned/paper_dqn.yaml of another study.
     (tmp_path / "experiments" / "tuned").mkdir(parents=True)
     for name in ("experiments/paper.yaml", "experiments/tuned/paper_dqn.yaml"):
         (tmp_path / name).write_bytes((PROJECT_ROOT / name).read_bytes())
     monkeypatch.chdir(tmp_path)
-    argv = shlex.split("--algo dqn --config experiments/paper.yaml --trials 2 --episodes 4 --evals 1 --eval-episodes 2")
-    assert tune.main(argv) == 2
+    argv = shlex.split("--algo dqn --config experiments/paper.yaml --trials 1 --episodes 1 --evals 1 --eval-episodes 1")
+    assert tune.main(argv) == 0
     err = capsys.readouterr().err
-    holds = "experiments/tuned/paper_dqn.yaml holds trial 11 of study 'paper-dqn-ep1000', not a trial of this study"
-    assert holds in err
+    # One episode of the paper's highway-v0 is at most 40 decisions: no learning_starts of the space is reached.
+    warning = (
+        "warning: each trial has at most 40 env steps per model (1 episodes x 40 steps), not above every "
+        "learning_starts the dqn search space samples (50-2000): no trial takes a gradient step"
+    )
+    assert warning in err
+    assert err.index(warning) < err.index("trial 0")  # before the trials, not after
+    export = Path("tuning/studies/paper-dqn/best.yaml")
+    origin = export_origin(export.read_text())
+    assert origin is not None and origin["study"] == "paper-dqn"
     committed = (PROJECT_ROOT / "experiments/tuned/paper_dqn.yaml").read_bytes()
     assert (tmp_path / "experiments/tuned/paper_dqn.yaml").read_bytes() == committed
+    # A rerun with another budget says how to resume the study or how to start another one, in one line.
+    assert tune.main([*argv[:-6], "--episodes", "2", *argv[-4:]]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: study 'paper-dqn' was created with episodes=1")
+    assert err.endswith("resume it with --episodes 1, or start a new study with --study paper-dqn-ep2\n")
 
 
 def _committed_study(tmp_path: Path, name: str) -> optuna.Study:
@@ -514,3 +540,39 @@ def test_a_storage_that_is_not_a_database_is_not_called_a_bad_url(paths, capsys)
     assert tune.main(tune_args(paths, "--storage", url, "--trials", "1")) == 2
     err = capsys.readouterr().err
     assert err == f"error: storage {url}: creating or reading Optuna's tables failed: file is not a database\n"
+
+
+# ------------------------------------------------------------------------------------------------------------
+# A budget too short for the search space warns before the trials run
+# ------------------------------------------------------------------------------------------------------------
+
+
+def _warning(paths: dict[str, Path], *extra: str, algo: str = "dqn") -> str | None:
+    args = tune.build_parser().parse_args(tune_args(paths, "--evals", "1", *extra, algo=algo))
+    return budget_warning(tune.settings_from_args(args, []))
+
+
+def test_a_budget_below_every_sampled_first_update_warns_that_no_trial_learns(paths):
+    # The real spaces: DQN samples learning_starts 50 .. 2000; the tiny experiment's episodes have 5 decisions.
+    warning = _warning(paths, "--episodes", "4")
+    assert warning == (
+        "warning: each trial has at most 20 env steps per model (4 episodes x 5 steps), not above every "
+        "learning_starts the dqn search space samples (50-2000): no trial takes a gradient step, every trial "
+        "scores as its untrained networks; raise --episodes to 401 or more for every trial to learn"
+    )
+    # PPO learns after its first full rollout (n_steps 64 .. 2048) in an episode budget ...
+    warning = _warning(paths, "--episodes", "4", algo="ppo")
+    assert warning is not None and "below every n_steps the ppo search space samples (64-2048)" in warning
+    # ... while a --timesteps budget always finishes the rollout (SB3's learn), so every PPO trial learns.
+    assert _warning(paths, "--timesteps", "10", algo="ppo") is None
+
+
+def test_a_budget_below_some_sampled_learning_starts_names_the_trials_that_learn_nothing(paths):
+    warning = _warning(paths, "--timesteps", "500")
+    assert warning == (
+        "warning: each trial has exactly 500 env steps per model, not above some learning_starts the dqn search "
+        "space samples (50-2000): trials that sample learning_starts 500 or more take no gradient step and score "
+        "as their untrained networks; raise --timesteps to 2001 or more for every trial to learn"
+    )
+    assert _warning(paths, "--timesteps", "2001") is None
+    assert _warning(paths, "--episodes", "401") is None

@@ -7,7 +7,7 @@ from __future__ import annotations
 import os
 import socket
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import optuna
@@ -75,6 +75,51 @@ def default_point(settings: TuneSettings) -> dict[str, Any]:
     return {f"{agent}.{name}": value for agent in agents for name, value in point.items()}
 
 
+#: The command-line flag of each setting a study records (:meth:`TuneSettings.identity`).
+_IDENTITY_FLAGS = {
+    "algo": "--algo",
+    "episodes": "--episodes",
+    "timesteps": "--timesteps",
+    "seed": "--seed",
+    "eval_episodes": "--eval-episodes",
+    "evals": "--evals",
+    "eval_seed": "--eval-seed",
+}
+#: Short labels of a setting in a suggested new study name (``paper-dqn-ep50``).
+_NAME_LABELS = {"episodes": "ep", "timesteps": "ts", "seed": "seed", "eval_episodes": "eval", "evals": "evals"}
+
+
+def settings_mismatch(study: str, recorded: Mapping[str, Any], identity: Mapping[str, Any]) -> str:
+    """The one line refusing to resume ``study`` with other settings: what differs, the flags that resume it
+    as it was created, and a ``--study`` name of its own for the new settings.
+
+    :param recorded: the settings the stored study was created with
+    :param identity: this command's settings (:meth:`TuneSettings.identity`)
+    """
+    differing = [key for key in identity if recorded.get(key) != identity[key]]
+    created = ", ".join(f"{key}={recorded.get(key)!r}" for key in differing)
+    given = ", ".join(f"{key}={identity[key]!r}" for key in differing)
+    resume: list[str] = []
+    for key in differing:
+        value = recorded.get(key)
+        if key in ("experiment", "env_hash"):
+            text = f"--config of experiment {recorded.get('experiment')!r} with its env as it was"
+            if text not in resume:
+                resume.append(text)
+        elif key == "per_agent":
+            resume.append("--per-agent" if value else "no --per-agent")
+        elif key in _IDENTITY_FLAGS and value is not None:
+            resume.append(f"{_IDENTITY_FLAGS[key]} {value}")
+    labels = [f"{_NAME_LABELS[key]}{identity[key]}" for key in differing if key in _NAME_LABELS and identity[key]]
+    if identity.get("per_agent") and "per_agent" in differing:
+        labels.append("per-agent")
+    new_name = "-".join([study, *labels]) if labels else f"{study}-2"
+    return (
+        f"study {study!r} was created with {created}, this command has {given}: resume it with "
+        f"{' '.join(resume) or 'its own settings'}, or start a new study with --study {new_name}"
+    )
+
+
 def create_or_load_study(settings: TuneSettings, storage: BaseStorage) -> optuna.Study:
     """Create the study, or load it to resume; a resumed study must have been created with the same setup.
 
@@ -100,11 +145,7 @@ def create_or_load_study(settings: TuneSettings, storage: BaseStorage) -> optuna
         if recorded is None:  # a new study (or, without the lock, one whose creator has not recorded its setup yet)
             study.set_user_attr("ind_sb3", identity)
         elif recorded != identity:
-            key = next(k for k in identity if recorded.get(k) != identity[k])
-            raise ConfigError(
-                f"study {settings.study!r} was created with {key}={recorded.get(key)!r}, this command has "
-                f"{key}={identity[key]!r}; resume it with its own settings, or pick another --study"
-            )
+            raise ConfigError(settings_mismatch(settings.study, recorded, identity))
         if created and point:
             study.enqueue_trial(point, user_attrs={"defaults": True})
     return study
@@ -167,3 +208,98 @@ def release_dead_trials(study: optuna.Study, settings: TuneSettings) -> list[int
             retry(study, failed_trial)
         released.append(trial.number)
     return released
+
+
+class _EndOfRange:
+    """A :class:`~ind_sb3.learners.algorithms.spaces.Suggester` that always suggests the low (or the high) end of
+    each range, and the smallest (or largest) of numeric choices: a search space's extremes without a study."""
+
+    def __init__(self, high: bool) -> None:
+        self.high = high
+
+    def suggest_float(self, name: str, low: float, high: float, *, log: bool = False) -> float:
+        return high if self.high else low
+
+    def suggest_int(self, name: str, low: int, high: int, *, log: bool = False) -> int:
+        return high if self.high else low
+
+    def suggest_categorical(self, name: str, choices: Sequence[Any]) -> Any:
+        numeric = all(isinstance(c, int | float) and not isinstance(c, bool) for c in choices)
+        if numeric:
+            return max(choices) if self.high else min(choices)
+        return choices[-1] if self.high else choices[0]
+
+
+def first_update_range(algo: str, scenario: str | None = None) -> tuple[str, int, int] | None:
+    """The hyperparameter that sets how many env steps a model takes before its first gradient step, and the
+    smallest and largest value the study's search space samples for it (with ind_sb3's defaults for what the
+    space leaves alone): ``learning_starts`` for off-policy algorithms (DQN, QR-DQN), ``n_steps`` (the rollout)
+    for on-policy ones (PPO). None for an algorithm that has neither.
+    """
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+    from ind_sb3.learners.agents import resolved_hyperparams
+
+    algorithm = ALGORITHMS[algo]
+    if issubclass(algorithm.sb3_class, OffPolicyAlgorithm):
+        key = "learning_starts"
+    elif issubclass(algorithm.sb3_class, OnPolicyAlgorithm):
+        key = "n_steps"
+    else:
+        return None
+    values = [
+        int(resolved_hyperparams(algo, algorithm.space(_EndOfRange(high))[0], scenario)[key]) for high in (False, True)
+    ]
+    return key, min(values), max(values)
+
+
+def budget_warning(settings: TuneSettings) -> str | None:
+    """One ``warning:`` line when a trial's budget is too short for the search space to change anything, or None.
+
+    A model takes no gradient step before ``learning_starts`` env steps (off-policy), or before its first full
+    rollout of ``n_steps`` in an episode budget (on-policy; a ``--timesteps`` budget always finishes the
+    rollout, as SB3's ``learn`` does). A trial whose models take no gradient step scores as its untrained
+    networks, whatever its learning rate: when that holds for every value the space samples, every trial with the
+    same network widths ties and the "best" trial is chance.
+    """
+    from ind_sb3.envs.multi_agent import max_episode_steps
+    from ind_sb3.envs.scenarios import scenario_name
+
+    exp = settings.experiment_config()
+    found = first_update_range(settings.algo, scenario_name(exp.env_id))
+    if found is None:
+        return None
+    key, smallest, largest = found
+    if exp.timesteps is not None:
+        if key == "n_steps":
+            return None
+        steps, how, per_episode = exp.timesteps, "exactly", 0
+    else:
+        assert exp.episodes is not None
+        per_episode = max_episode_steps(exp.env)
+        steps, how = exp.episodes * per_episode, "at most"
+    # Off-policy SB3 trains once num_timesteps > learning_starts; on-policy once a rollout of n_steps is full.
+    learns = (lambda value: steps > value) if key == "learning_starts" else (lambda value: steps >= value)
+    if learns(largest):
+        return None
+    what = f"each trial has {how} {steps} env steps per model"
+    if exp.episodes is not None:
+        what += f" ({exp.episodes} episodes x {per_episode} steps)"
+    relation = "not above" if key == "learning_starts" else "below"
+    space = f"{key} the {settings.algo} search space samples ({smallest}-{largest})"
+    needed = largest + 1 if key == "learning_starts" else largest
+    if exp.episodes is not None:
+        raise_it = f"raise --episodes to {-(-needed // per_episode)} or more for every trial to learn"
+    else:
+        raise_it = f"raise --timesteps to {needed} or more for every trial to learn"
+    if not learns(smallest):
+        return (
+            f"warning: {what}, {relation} every {space}: no trial takes a gradient step, every trial scores as its "
+            f"untrained networks; {raise_it}"
+        )
+    cut = steps if key == "learning_starts" else steps + 1
+    return (
+        f"warning: {what}, {relation} some {space}: trials that sample {key} {cut} or more take no gradient "
+        f"step and score as their untrained networks; {raise_it}"
+    )
