@@ -209,6 +209,28 @@ def test_video_shows_every_controlled_vehicle(tmp_path):
     assert frame.std() > 5  # not a blank frame
 
 
+def test_a_video_without_xdg_runtime_dir_keeps_stderr_free_of_sdls_error_line(tmp_path):
+    # SDL prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." when pygame starts without
+    # one (containers, batch jobs): it read like an error of this command, which still exited 0.
+    import os
+
+    import imageio.v2 as imageio
+
+    config = tmp_path / "tiny.yaml"
+    config.write_text(yaml.safe_dump({"episodes": 1, "env": {**SMALL, "duration": 2}}))
+    env = {k: v for k, v in os.environ.items() if k not in ("XDG_RUNTIME_DIR", "SDL_VIDEODRIVER")}
+    args = ["--baseline", "idle", "--config", str(config), "--episodes", "1", "--video", "--out", str(tmp_path)]
+    proc = subprocess.run(
+        [sys.executable, "-m", "ind_sb3.evaluate", *args], capture_output=True, text=True, timeout=300, env=env
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "XDG_RUNTIME_DIR" not in proc.stderr and "error" not in proc.stderr, proc.stderr
+    reader = imageio.get_reader(tmp_path / "eval" / "seed0__ep1" / "eval.mp4")
+    frame = reader.get_data(0)
+    reader.close()
+    assert frame.std() > 5  # rendered, not the black frames of SDL's dummy video driver
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -2,12 +2,31 @@
 
 from __future__ import annotations
 
+import atexit
+import os
+import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+
+
+def ensure_runtime_dir() -> None:
+    """Give SDL a runtime folder when the environment has none, before highway-env starts pygame to render.
+
+    Without ``XDG_RUNTIME_DIR`` (a container, a batch job, ``su``) SDL prints ``error: XDG_RUNTIME_DIR is invalid
+    or not set in the environment.`` on stderr and renders anyway: a line that reads like a failure of this
+    program. A private folder of this process (mode 0700, removed at exit) keeps SDL quiet. An existing value is
+    left alone, and so is ``SDL_VIDEODRIVER`` (its ``dummy`` driver makes highway-env render black frames).
+    """
+    if os.environ.get("XDG_RUNTIME_DIR"):
+        return
+    folder = tempfile.mkdtemp(prefix="ind_sb3-runtime-")  # created with mode 0700, as SDL expects
+    os.environ["XDG_RUNTIME_DIR"] = folder
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
 
 
 class _FrameRecorder:
@@ -18,6 +37,7 @@ class _FrameRecorder:
     """
 
     def __init__(self, env: HighwayMultiAgentEnv) -> None:
+        ensure_runtime_dir()  # before the first render starts pygame
         self.env = env
         self.frames: list[np.ndarray] = []
         self.frames_per_sec = 15
