@@ -179,7 +179,20 @@ def load_experiment(
     :param base: raw experiment data used when ``path`` is None
     """
     data: dict[str, Any] = load_yaml(path) if path is not None else copy.deepcopy(dict(base or {}))
+    algorithm_overrides: dict[str, str] = {}
     for text in overrides:
         keys, value = parse_override(text)
         apply_override(data, keys, value)
-    return build_experiment(data)
+        named = keys[1] if keys[0] == "hyperparams" and len(keys) > 1 else keys[0]
+        if named in ALGORITHMS:
+            algorithm_overrides.setdefault(named, text)
+    exp = build_experiment(data)
+    for algo, text in algorithm_overrides.items():
+        # Kept in hyperparams it would change nothing but the config hash: an override no model reads is a typo.
+        if algo not in exp.algo:
+            used = ", ".join(sorted(set(exp.algo)))
+            raise ConfigError(
+                f"--set {text} sets a {algo} hyperparameter, but no agent uses {algo}; this run's algorithms: "
+                f"{used} (--set <algo>.<key>=... for one of them, or --algo {algo})"
+            )
+    return exp

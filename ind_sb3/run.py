@@ -20,6 +20,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import pandas as pd
@@ -183,8 +184,13 @@ def summary_table(records: list[EpisodeRecord], steps: dict[str, int]) -> str:
     return "\n".join(lines)
 
 
+#: Shared episodes over which the progress bar averages score and crash rate.
+PROGRESS_WINDOW = 20
+
+
 class _ProgressBar:
-    """tqdm bar over the budget showing episode, mean score, crash rate and steps/s."""
+    """tqdm bar over the budget showing episode, mean score and crash rate of the last
+    :data:`PROGRESS_WINDOW` shared episodes, and steps/s."""
 
     def __init__(self, exp: ExperimentConfig, enabled: bool) -> None:
         from tqdm import tqdm
@@ -195,8 +201,17 @@ class _ProgressBar:
         self.bar = tqdm(total=total, unit=unit, disable=not enabled, dynamic_ncols=True, file=sys.stderr)
         self.recent: list[list[EpisodeRecord]] = []
 
+    def resumed(self, earlier: list[EpisodeRecord]) -> None:
+        """Fill the window with the episodes a resumed run kept, so its averages continue where they were."""
+        by_episode: dict[int, list[EpisodeRecord]] = {}
+        for record in earlier:
+            by_episode.setdefault(record.episode, []).append(record)
+        self.recent = [by_episode[episode] for episode in sorted(by_episode)][-PROGRESS_WINDOW:]
+        if self.exp.episodes is not None:
+            self.bar.n = min(len(by_episode), self.bar.total)
+
     def __call__(self, records: list[EpisodeRecord], progress: Progress) -> None:
-        self.recent = [*self.recent[-19:], records]
+        self.recent = [*self.recent[-(PROGRESS_WINDOW - 1) :], records]
         flat = [r for episode in self.recent for r in episode]
         score = sum(r.score for r in flat) / len(flat)
         crash = sum(r.crashed for r in flat) / len(flat)
@@ -204,12 +219,39 @@ class _ProgressBar:
         done = progress.episodes if self.exp.episodes is not None else min(progress.agent_steps.values())
         self.bar.n = min(done, self.bar.total)
         self.bar.set_postfix_str(
-            f"episode {progress.episodes} | score(20) {score:.2f} | crash {100 * crash:.0f}% "
+            f"episode {progress.episodes} | score({PROGRESS_WINDOW}) {score:.2f} | crash {100 * crash:.0f}% "
             f"(spawn {100 * spawn:.0f}%) | {progress.steps_per_second:.1f} steps/s"
         )
 
     def close(self) -> None:
         self.bar.close()
+
+
+def run_folder_files(run_dir: Path, written: Sequence[Path]) -> list[Path]:
+    """What a run folder holds at the end of a run, in the order a reader needs it: what reruns it, the episode
+    rows, the models and summary, then the logs and the checkpoint a ``--resume`` continues from.
+
+    :param written: the files written at the end of training (models, learning curve)
+    """
+    from ind_sb3.learners.checkpoint import latest_checkpoint
+
+    candidates = [
+        run_dir / "config.yaml",
+        run_dir / "command.txt",
+        run_dir / "versions.yaml",
+        run_dir / "episodes.csv",
+        run_dir / "evaluations.csv",
+        run_dir / "summary.yaml",
+        *written,
+        run_dir / "logs",
+        latest_checkpoint(run_dir),
+        run_dir / "checkpoints" / "run.yaml",
+    ]
+    files: list[Path] = []
+    for path in candidates:
+        if path is not None and path.exists() and path not in files:
+            files.append(path)
+    return files
 
 
 def _resume_message(run_dir: Any, shared: bool) -> str:
@@ -330,6 +372,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
             resume=args.resume is not None,
             eval_every=eval_every,
             curve_episodes=curve_episodes,
+            on_resume=bar.resumed,
         )
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -345,8 +388,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
         + (" -- interrupted, models saved as trained so far" if result.interrupted else "")
     )
     print("wrote:")
-    for path in [folder.path / "config.yaml", folder.episodes_csv, *written]:
-        print(f"  {path}")
+    for path in run_folder_files(folder.path, written):
+        print(f"  {path}" + ("/" if path.is_dir() else ""))
     return 130 if result.interrupted or folder.save_interrupted else 0
 
 

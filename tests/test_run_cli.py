@@ -12,23 +12,16 @@ import pytest
 import yaml
 from stable_baselines3 import DQN, PPO
 
+from ind_sb3.experiment import load_experiment
+from ind_sb3.learners.checkpoint import latest_checkpoint
 from ind_sb3.run import main
 
 from .conftest import start_run_until_episodes
 
-TINY = [
-    "--set",
-    "env.vehicles_count=5",
-    "--set",
-    "env.duration=6",
-    "--set",
-    "dqn.learning_starts=10",
-    "--set",
-    "ppo.n_steps=16",
-    "--set",
-    "ppo.batch_size=8",
-    "--no-progress",
-]
+# Small traffic, short episodes and a DQN that learns within them (the default experiment trains DQN). An
+# override for an algorithm no agent uses is refused, so PPO's settings are added only where PPO trains.
+TINY = ["--set", "env.vehicles_count=5", "--set", "env.duration=6", "--set", "dqn.learning_starts=10", "--no-progress"]
+TINY_PPO = ["--set", "ppo.n_steps=16", "--set", "ppo.batch_size=8"]
 
 
 def run_folder(out: Path) -> Path:
@@ -48,6 +41,7 @@ def test_paper_config_mixed_algorithms_writes_complete_run_folder(tmp_path, caps
             "--out",
             str(tmp_path),
             *TINY,
+            *TINY_PPO,
         ]
     )
     assert code == 0
@@ -89,6 +83,60 @@ def test_paper_config_mixed_algorithms_writes_complete_run_folder(tmp_path, caps
 
     out = capsys.readouterr().out
     assert "agent_1   ppo" in out and str(folder / "learning_curve.png") in out
+    # The end-of-run list names everything the run folder holds, the checkpoint a --resume would use included.
+    listed = [line.strip() for line in out.split("\nwrote:\n", 1)[1].splitlines()]
+    checkpoint = latest_checkpoint(folder)
+    assert checkpoint is not None
+    expected = [
+        *(str(folder / name) for name in ("config.yaml", "command.txt", "versions.yaml", "episodes.csv")),
+        str(folder / "summary.yaml"),
+        *(str(folder / "models" / f"agent_{i}.zip") for i in range(3)),
+        str(folder / "learning_curve.png"),
+        f"{folder / 'logs'}/",
+        f"{checkpoint}/",
+        str(folder / "checkpoints" / "run.yaml"),
+    ]
+    assert listed == expected
+
+
+def test_a_resumed_run_continues_the_progress_window_from_the_episodes_already_written(tmp_path, monkeypatch):
+    import ind_sb3.run as run_module
+
+    assert main(["--episodes", "5", "--checkpoint-every", "2", "--out", str(tmp_path), *TINY]) == 0
+    folder = run_folder(tmp_path)
+    (folder / "summary.yaml").unlink()  # as if killed after its last checkpoint (episode 4)
+    checkpoint = latest_checkpoint(folder)
+    assert checkpoint is not None and checkpoint.name == "episode_000004"
+    windows: list[list[int]] = []
+
+    class RecordingBar(run_module._ProgressBar):
+        def __call__(self, records, progress):
+            windows.append([episode[0].episode for episode in self.recent])  # the window the new episode joins
+            super().__call__(records, progress)
+
+    monkeypatch.setattr(run_module, "_ProgressBar", RecordingBar)
+    assert main(["--resume", str(folder), "--no-progress"]) == 0
+    assert windows == [[0, 1, 2, 3]]  # not [] (the window restarted at every resume)
+
+
+def test_the_progress_window_keeps_the_last_20_episodes_of_a_resumed_run():
+    from ind_sb3.results.metrics import EpisodeRecord
+    from ind_sb3.run import PROGRESS_WINDOW, _ProgressBar
+
+    assert PROGRESS_WINDOW == 20
+    exp = load_experiment(base={"episodes": 30})
+    bar = _ProgressBar(exp, enabled=False)
+    fields = {"length": 5, "crashed": False, "spawn_crash": False, "truncated": True, "mean_speed": 20.0}
+    fields |= {"distance": 100.0, "right_lane_share": 0.5}
+    earlier = [
+        EpisodeRecord(episode=e, agent=f"agent_{i}", algo="dqn", score=float(e), **fields)
+        for e in range(25)
+        for i in range(3)
+    ]
+    bar.resumed(earlier)
+    assert [episode[0].episode for episode in bar.recent] == list(range(5, 25))
+    assert all(len(episode) == 3 for episode in bar.recent) and bar.bar.n == 25
+    bar.close()
 
 
 def test_qrdqn_mixed_with_dqn_trains_and_evaluates(tmp_path):
@@ -131,7 +179,8 @@ def test_run_folder_is_never_reused(tmp_path):
 
 
 def test_timesteps_budget(tmp_path):
-    assert main(["--algo", "ppo", "--agents", "1", "--timesteps", "20", "--out", str(tmp_path), *TINY]) == 0
+    tiny = [*TINY[:4], *TINY_PPO, "--no-progress"]
+    assert main(["--algo", "ppo", "--agents", "1", "--timesteps", "20", "--out", str(tmp_path), *tiny]) == 0
     summary = yaml.safe_load((run_folder(tmp_path) / "summary.yaml").read_text())
     assert summary["agent_timesteps"] == {"agent_0": 32}  # two 16-step rollouts
 
@@ -168,6 +217,17 @@ def test_timesteps_budget(tmp_path):
         (["--set", "extractor.n_filters=0"], "extractor.n_filters must be an integer >= 1"),
         (["--set", "nonsense"], "--set expects key=value"),
         (["--set", "foo.bar=1"], "unknown --set key 'foo.bar'"),
+        # An override no agent reads would be dropped silently: refused, naming the run's algorithms.
+        (
+            ["--algo", "dqn", "--set", "ppo.learning_rate=0.1"],
+            "--set ppo.learning_rate=0.1 sets a ppo hyperparameter, but no agent uses ppo; this run's "
+            "algorithms: dqn (--set <algo>.<key>=... for one of them, or --algo ppo)",
+        ),
+        (
+            ["--algo", "dqn,ppo,dqn", "--set", "hyperparams.qrdqn.learning_starts=5"],
+            "--set hyperparams.qrdqn.learning_starts=5 sets a qrdqn hyperparameter, but no agent uses qrdqn; "
+            "this run's algorithms: dqn, ppo",
+        ),
         (["--config", "missing.yaml"], "cannot read config file 'missing.yaml'"),
         (["--set", "env_id=parking-v0"], "unknown env id 'parking-v0'"),
         # The default experiment's highway keys do not exist on the merge.

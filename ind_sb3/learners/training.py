@@ -323,6 +323,7 @@ def train_into(
     resume: bool = False,
     eval_every: int = 0,
     curve_episodes: int = DEFAULT_CURVE_EPISODES,
+    on_resume: Callable[[list[EpisodeRecord]], None] | None = None,
 ) -> tuple[TrainResult, list[Path]]:
     """Train and fill a run folder: config and command first, episodes as they finish, then the results.
 
@@ -339,6 +340,8 @@ def train_into(
     :param eval_every: shared episodes between held-out evaluations into ``evaluations.csv``
         (:mod:`ind_sb3.learners.heldout`; also at 0 episodes and at the end of the budget); 0: none
     :param curve_episodes: held-out scenes per evaluation
+    :param on_resume: with ``resume``, called once before training with the episodes kept from before the
+        checkpoint (the rows of ``episodes.csv`` the resumed run continues after), e.g. to fill a progress window
     :return: the training result and the files written at the end (models, learning curve)
     """
 
@@ -353,6 +356,8 @@ def train_into(
     resumed_from = _checkpoint_episodes(checkpoint)
     earlier = folder.keep_episodes_before(resumed_from) if resume else []
     evaluated = folder.keep_evaluations_upto(resumed_from) if resume else []
+    if resume and on_resume is not None:
+        on_resume(earlier)
     curve = None
     if eval_every > 0:
         curve = HeldOutCurve(exp, eval_every, folder, curve_episodes, fast_observation, done=evaluated)
