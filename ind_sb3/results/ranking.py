@@ -147,16 +147,17 @@ def ranked_runs(df: pd.DataFrame) -> pd.DataFrame:
 def _rankings(runs: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
     """(ranking name, rows) of :func:`ranked_runs`' rows: each name's rows, and for a rules ranking the
     self-driving baselines of its experiment and road without rules too."""
-    rules, roads = _text(runs, "rules"), _text(runs, "road_hash")
+    rules = _text(runs, "rules").to_numpy()
+    roads = _text(runs, "road_hash").to_numpy()
+    names = runs["experiment"].to_numpy()
+    boards = runs["board_experiment"].to_numpy()
+    joins_any = runs["algo"].isin(SELF_DRIVING_BASELINES).to_numpy() & (runs["train_budget"] == NO_TRAINING).to_numpy()
     out = []
-    for name in pd.unique(runs["experiment"]):
-        mine = runs["experiment"] == name
-        first = runs.index[mine][0]
+    for name in pd.unique(names):
+        mine = names == name
+        first = int(np.flatnonzero(mine)[0])  # positions: a frame concatenated from several boards repeats labels
         if rules[first]:
-            same_road = (runs["board_experiment"] == runs.loc[first, "board_experiment"]) & (roads == roads[first])
-            joins = same_road & (rules == "") & runs["algo"].isin(SELF_DRIVING_BASELINES)
-            joins &= runs["train_budget"] == NO_TRAINING
-            mine |= joins
+            mine = mine | (joins_any & (rules == "") & (boards == boards[first]) & (roads == roads[first]))
         out.append((str(name), runs[mine]))
     return out
 
