@@ -3,19 +3,27 @@
 ``python -m ind_sb3.evaluate RUN_DIR`` evaluates a run folder's saved models; ``--baseline NAME --config YAML``
 evaluates a baseline policy on an experiment's env without training.
 
-Evaluation seeds: episode ``e`` of an evaluation with seed ``s`` resets the env with
-``EVAL_SEED_BASE + s * EVAL_SEED_STRIDE + e``. Training uses the run seed (below :data:`EVAL_SEED_BASE`, checked by
+Examples::
+
+    python -m ind_sb3.evaluate runs/default__dqn__s0__20261215-101500                # 100 held-out episodes
+    python -m ind_sb3.evaluate runs/default__dqn__s0__20261215-101500 --episodes 10 --video   # and eval.mp4
+    python -m ind_sb3.evaluate RUN_DIR --set env.headway_shield=3       # the same models behind a rule
+    python -m ind_sb3.evaluate --baseline idm --config experiments/paper.yaml --seed 0   # IDM/MOBIL
+
+Evaluation seeds: episode ``e`` of an evaluation with seed ``s`` resets the env with env seed
+1,000,000 + 10,000 s + e. Training uses the run seed (below 1,000,000, checked by
 the config) for its first reset and the env's own RNG afterwards, so evaluation scenes are held out. Runs and
 baselines with the same seed are evaluated on the same scenes (paired comparisons); different seeds see different
 scenes, so a confidence interval over seeds covers both training and scene sampling.
 
-Results: every evaluation writes ``eval.csv``, ``eval_summary.yaml`` (and with ``--video`` ``eval.mp4``) into a
-folder of its own settings, ``<folder>/eval/seed<s>__ep<n>/`` (:func:`ind_sb3.evaluation.runs.evaluation_dir`; the
-folder is the run folder, or a baseline's ``--out``), so evaluations with other settings never replace each other;
-evaluating with the same settings again is refused unless ``--force`` is given.
+Results: every evaluation writes ``eval.csv`` (one row per episode per agent), ``eval_summary.yaml`` (and with
+``--video`` ``eval.mp4``) into a folder of its own settings, ``<folder>/eval/seed<s>__ep<n>/`` (the folder is the
+run folder, or a baseline's ``--out``), so evaluations with other settings never replace each other; evaluating
+with the same settings again is refused unless ``--force`` is given.
 
-Test-time shields: ``--set env.<key>=<value>`` (run folders only; the env's shield keys,
-:data:`ind_sb3.envs.scenarios.IND_SB3_ENV_KEYS`) evaluates the run's models behind rules they did not train with,
+Test-time rules: ``--set env.<key>=<value>`` (run folders only; the env's rule keys ``lane_change_shield``,
+``lane_change_shield_merges``, ``headway_shield``, ``headway_shield_anticipate``, ``headway_shield_stop``)
+evaluates the run's models behind rules they did not train with,
 on the same scenes, into ``seed<s>__ep<n>__<key>-<value>/``.
 """
 
@@ -45,17 +53,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m ind_sb3.evaluate",
         description=__doc__,
     )
-    parser.add_argument("run_dir", nargs="?", help="a run folder written by python -m ind_sb3.run")
-    parser.add_argument("--baseline", help="evaluate a baseline instead: " + ", ".join(BASELINES))
+    parser.add_argument(
+        "run_dir",
+        nargs="?",
+        metavar="RUN_DIR",
+        help="a run folder written by python -m ind_sb3.run (runs/<experiment>__<algos>__s<seed>__<time>/)",
+    )
+    parser.add_argument(
+        "--baseline", metavar="NAME", help="evaluate a baseline policy instead: " + ", ".join(BASELINES)
+    )
     parser.add_argument(
         "--config",
+        metavar="YAML",
         help="with --baseline: the experiment YAML (default: the built-in default experiment, the same as "
         "python -m ind_sb3.run without --config; experiments/paper.yaml is the paper's setup)",
     )
-    parser.add_argument("--episodes", type=int, default=DEFAULT_EVAL_EPISODES, help="evaluation episodes")
-    parser.add_argument("--seed", type=int, help="evaluation seed (default: the run's seed)")
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EVAL_EPISODES, metavar="N", help="evaluation episodes")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        metavar="S",
+        help="evaluation seed: which held-out scenes (default: the run's seed; the same seed gives the same scenes)",
+    )
     parser.add_argument(
         "--out",
+        metavar="DIR",
         help="with --baseline: the folder whose eval/seed<s>__ep<n>/ gets the results "
         "(default: runs/<experiment>__<baseline>__eval)",
     )
@@ -65,7 +87,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="append",
         default=[],
         metavar="env.KEY=VALUE",
-        help="with a run folder: a test-time shield (env.lane_change_shield, env.headway_shield, ...; repeatable)",
+        help="with a run folder: a rule at test time, e.g. env.lane_change_shield=true or env.headway_shield=3 "
+        "(repeatable)",
     )
     parser.add_argument("--video", action="store_true", help="write eval.mp4 of the first evaluation episode")
     parser.add_argument(

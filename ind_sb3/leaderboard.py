@@ -129,12 +129,26 @@ def _build_parser() -> ArgumentParser:
         description="Rank the runs of a leaderboard CSV by IQM with stratified-bootstrap CIs and plot them: "
         "one ranking per training budget (baselines, which do not train, in each). With --readme, rewrite the "
         "README's generated tables from the boards instead.",
+        epilog="""Examples:
+
+    python -m ind_sb3.leaderboard leaderboards/paper.csv                  # rankings, intervals, plots
+    python -m ind_sb3.leaderboard leaderboards/paper.csv --metric crash_rate --runs
+    python -m ind_sb3.leaderboard leaderboards/paper.csv --migrate        # an older board in the current format
+    python -m ind_sb3.leaderboard --readme --check                        # is README.md up to date?
+""",
     )
     parser.add_argument(
-        "leaderboard", type=Path, nargs="?", help="leaderboard CSV written by ind_sb3.results.board_io.append_row"
+        "leaderboard",
+        type=Path,
+        nargs="?",
+        metavar="BOARD",
+        help="a board CSV that python -m ind_sb3.benchmark fills, one row per (method, seed) run: "
+        "leaderboards/<experiment>.csv, e.g. leaderboards/paper.csv",
     )
     parser.add_argument("--metric", default="score", choices=METRIC_COLUMNS, help="column to rank by (default: score)")
-    parser.add_argument("--out", type=Path, default=None, help="directory for the PNGs (default: next to the CSV)")
+    parser.add_argument(
+        "--out", type=Path, default=None, metavar="DIR", help="folder for the PNGs (default: next to the CSV)"
+    )
     parser.add_argument(
         "--reps", type=_positive_int, default=BOOTSTRAP_REPS, help=f"bootstrap replicates (default: {BOOTSTRAP_REPS})"
     )

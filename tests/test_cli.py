@@ -3,6 +3,7 @@ files written for rejected input, "did you mean" for choices."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from collections.abc import Callable
@@ -52,10 +53,27 @@ def test_help_is_plain_text_and_exits_0(command, capsys):
         assert markup not in text, (command, markup)
 
 
+_INTERNAL_NAME = re.compile(r"\bind_sb3\.(?:results|evaluation|learners|envs|tuning|distributed|cells)\.\w+")
+
+
+@pytest.mark.parametrize("command", sorted(MAINS))
+def test_help_has_examples_and_argument_help_in_the_users_terms(command, capsys):
+    assert MAINS[command](["--help"]) == 0
+    text = capsys.readouterr().out
+    assert re.search(r"^Examples?:$", text, re.MULTILINE), command
+    examples = re.findall(rf"^ {{4}}python -m ind_sb3\.{command} ", text, re.MULTILINE)
+    assert examples, f"{command} --help shows no example command line"
+    # The arguments speak of files and values a user has, not of the package's functions.
+    start = text.find("\npositional arguments:\n")
+    arguments = text[start if start >= 0 else text.index("\noptions:\n") :]
+    arguments = arguments.split("\nExample", 1)[0]
+    assert not _INTERNAL_NAME.search(arguments), (command, _INTERNAL_NAME.search(arguments))
+
+
 def test_help_shows_the_defaults(capsys):
     assert evaluate.main(["--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
-    assert "--episodes EPISODES evaluation episodes (default: 100)" in text
+    assert "--episodes N evaluation episodes (default: 100)" in text
     assert benchmark.main(["--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
     assert "parent of the cells' run folders (default: runs/benchmark)" in text
