@@ -257,6 +257,14 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # before the workers started (opening the storage), or while writing the report
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = build_parser().parse_args(argv)

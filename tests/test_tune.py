@@ -576,3 +576,13 @@ def test_a_budget_below_some_sampled_learning_starts_names_the_trials_that_learn
     )
     assert _warning(paths, "--timesteps", "2001") is None
     assert _warning(paths, "--episodes", "401") is None
+
+
+def test_ctrl_c_before_the_trials_start_is_one_line_and_exit_130(tiny, monkeypatch, capsys):
+    # E.g. while the journal file's lock is awaited: no traceback.
+    def interrupted(*args: Any, **kwargs: Any) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tune, "open_storage", interrupted)
+    assert tune.main(tune_args(tiny, "--trials", "1")) == 130
+    assert capsys.readouterr().err == "interrupted\n"

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing
 import sys
+import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -20,6 +21,9 @@ from ind_sb3.tuning.objective import Objective, OverBudget
 from ind_sb3.tuning.settings import BUDGET_STATES, TuneSettings, per_trial_budget
 from ind_sb3.tuning.storage import open_storage, storage_kind
 from ind_sb3.tuning.study import budget_used, evaluation_points, make_pruner, make_sampler
+
+#: Seconds an interrupted command waits for its worker processes to leave on their own before terminating them.
+_WORKER_EXIT_GRACE_S = 10.0
 
 
 def _trial_printer(worker: int) -> Callable[[optuna.Study, FrozenTrial], None]:
@@ -112,8 +116,16 @@ def run_workers(settings: TuneSettings, existing: int, remaining: int) -> int:
             torch.set_num_threads(1)
         run_worker(settings, 0, existing)
     except BaseException:
+        # A Ctrl-C in the terminal reaches the workers too: each fails its trial and leaves. Give them a moment,
+        # since a worker terminated while it writes to the journal file leaves its lock behind (the next run then
+        # waits Optuna's grace period for it). Workers still running are terminated: their trials are failed and
+        # retried by the next run (heartbeat / dead pid).
+        deadline = time.monotonic() + _WORKER_EXIT_GRACE_S
         for child in children:
-            child.terminate()  # their trials are failed and retried by the next run (heartbeat / dead pid)
+            child.join(timeout=max(0.0, deadline - time.monotonic()))
+        for child in children:
+            if child.is_alive():
+                child.terminate()
         raise
     finally:
         for child in children:
