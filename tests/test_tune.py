@@ -25,6 +25,7 @@ from ind_sb3.learners.algorithms import ALGORITHMS, spaces
 from ind_sb3.learners.coordinator import live_learners
 from ind_sb3.tuning import objective
 from ind_sb3.tuning.report import export_origin, study_holds
+from ind_sb3.tuning.settings import TuneSettings
 from ind_sb3.tuning.storage import rdb_url
 from ind_sb3.tuning.study import budget_warning, evaluation_points
 
@@ -586,3 +587,18 @@ def test_ctrl_c_before_the_trials_start_is_one_line_and_exit_130(tiny, monkeypat
     monkeypatch.setattr(tune, "open_storage", interrupted)
     assert tune.main(tune_args(tiny, "--trials", "1")) == 130
     assert capsys.readouterr().err == "interrupted\n"
+
+
+def test_a_journal_lock_left_by_a_killed_worker_can_be_recognised_as_stale(tmp_path, monkeypatch):
+    # Optuna's journal lock is a symlink to the journal file; a killed writer leaves it, and Optuna releases it after
+    # its grace period only if the link resolves. With the default, relative storage path it used to dangle.
+    from ind_sb3.tuning.storage import open_storage
+
+    monkeypatch.chdir(tmp_path)
+    settings = TuneSettings(algo="dqn", config="", experiment={}, study="s", storage="tuning/studies/s.log", trials=1)
+    storage = open_storage(settings)
+    optuna.create_study(storage=storage, study_name="s")
+    lock = storage._backend._lock  # type: ignore[attr-defined]
+    assert lock.acquire()  # the writer is killed here, holding the lock
+    lock_file = Path("tuning/studies/s.log.lock")
+    assert lock_file.is_symlink() and lock_file.exists()  # resolves: its staleness can be seen

@@ -153,7 +153,10 @@ def open_storage(settings: TuneSettings) -> BaseStorage:
         path = Path(settings.storage)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            return JournalStorage(JournalFileBackend(str(path)))
+            # Absolute: Optuna's lock is a symlink <file>.lock -> <file> as given, resolved beside the lock. A
+            # relative target (tuning/studies/x.log) dangles, so a lock left by a killed worker could never be
+            # recognised as stale (Optuna's grace period stats the link) and every later command would wait forever.
+            return JournalStorage(JournalFileBackend(str(path.resolve())))
         except OSError as exc:
             raise ConfigError(f"cannot open journal storage {str(path)!r}: {exc.strerror or exc}") from None
     url = rdb_url(settings.storage)
