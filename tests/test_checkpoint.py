@@ -14,6 +14,7 @@ import pytest
 import torch
 import yaml
 
+from ind_sb3.config import ConfigError
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.learners.checkpoint import latest_checkpoint
@@ -114,6 +115,18 @@ def test_checkpoints_do_not_change_the_run(tmp_path):
         "agent_0.pkl",
         "agent_2.pkl",
     ]
+
+
+def test_a_checkpoint_of_another_experiment_is_refused_in_one_line(tmp_path):
+    """The checkpoint records its experiment's config hash, and a resume checks it against the experiment it
+    continues (a checkpoint folder copied into the wrong run, say)."""
+    train(experiment(episodes=2), checkpoint_dir=tmp_path, checkpoint_every=1)
+    checkpoint = latest_checkpoint(tmp_path)
+    assert checkpoint is not None
+    other = experiment(episodes=2, hyperparams={**HYPERPARAMS, "dqn": {**OFF_POLICY, "gamma": 0.5}})
+    with pytest.raises(ConfigError, match="was written by another experiment") as info:
+        train(other, resume_from=checkpoint)
+    assert "\n" not in str(info.value)
 
 
 # ---- the command line, in real subprocesses ------------------------------------------------------------------

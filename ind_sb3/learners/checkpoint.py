@@ -58,20 +58,30 @@ def _fsync_tree(root: Path) -> None:
                 os.fsync(handle.fileno())
 
 
-def write_run_record(run_dir: Path, config_hash: str, settings: Mapping[str, Any]) -> None:
-    """Record at a run's start what a resume must match (the config hash), the budget and the settings a resume
-    continues with (the held-out curve's)."""
+#: The key of ``checkpoints/run.yaml`` that holds the hash a resume must match.
+RESUME_HASH = "resume_hash"
+
+
+def write_run_record(run_dir: Path, resume_hash: str, settings: Mapping[str, Any]) -> None:
+    """Record at a run's start what a resume must match (``resume_hash``: the hash of the run's whole
+    ``config.yaml``, :func:`ind_sb3.learners.training.resume_hash`), the budget and the settings a resume continues
+    with (the held-out curve's)."""
     root = Path(run_dir) / CHECKPOINTS
     root.mkdir(exist_ok=True)
-    record = {"format": FORMAT_VERSION, "config_hash": config_hash, **dict(settings)}
+    record = {"format": FORMAT_VERSION, RESUME_HASH: resume_hash, **dict(settings)}
     atomic_write_text(root / "run.yaml", yaml.safe_dump(record, sort_keys=False))
 
 
 def read_run_record(run_dir: Path) -> dict[str, Any] | None:
+    """A run's record of :func:`write_run_record`, or None when it has none; the resume hash is under
+    :data:`RESUME_HASH` (run folders written before that name keep it under ``config_hash``)."""
     path = Path(run_dir) / CHECKPOINTS / "run.yaml"
     if not path.exists():
         return None
-    return yaml.safe_load(path.read_text()) or {}
+    record = yaml.safe_load(path.read_text()) or {}
+    if RESUME_HASH not in record and "config_hash" in record:
+        record[RESUME_HASH] = record.pop("config_hash")
+    return record
 
 
 def write_checkpoint(run_dir: Path, snapshot: Snapshot, config_hash: str) -> Path:
@@ -79,7 +89,8 @@ def write_checkpoint(run_dir: Path, snapshot: Snapshot, config_hash: str) -> Pat
 
     :param run_dir: the run folder
     :param snapshot: from the coordinator's ``checkpoint`` callback (its models still suspended in ``learn()``)
-    :param config_hash: the run's config hash, checked again on resume
+    :param config_hash: the run's config hash (:func:`ind_sb3.results.run_folder.config_hash` of its experiment,
+        the board's), which a resume checks against the experiment it continues (:func:`load_checkpoint`)
     """
     root = Path(run_dir) / CHECKPOINTS
     root.mkdir(exist_ok=True)
@@ -146,10 +157,15 @@ class Restored:
 
     snapshot: Snapshot
     config_hash: str
+    """The config hash of the experiment that wrote it (:func:`write_checkpoint`)."""
 
 
 def load_checkpoint(
-    path: Path, algorithms: Mapping[str, type[BaseAlgorithm]], envs: Mapping[str, Any], algos: Mapping[str, str]
+    path: Path,
+    algorithms: Mapping[str, type[BaseAlgorithm]],
+    envs: Mapping[str, Any],
+    algos: Mapping[str, str],
+    config_hash: str | None = None,
 ) -> Restored:
     """Read a checkpoint: SB3 models on their (new) agent envs, buffers, and the coordinator's snapshot.
 
@@ -160,6 +176,8 @@ def load_checkpoint(
     :param algorithms: algorithm name -> SB3 class
     :param envs: agent -> its new :class:`~ind_sb3.learners.coordinator.AgentVecEnv`
     :param algos: agent -> algorithm name
+    :param config_hash: the config hash of the experiment being resumed: a checkpoint of another is refused
+    :raises ConfigError: for an unreadable checkpoint, another format, or another experiment's checkpoint
     """
     try:
         with open(path / "state.pkl", "rb") as handle:
@@ -168,6 +186,11 @@ def load_checkpoint(
         raise ConfigError(f"cannot read checkpoint {str(path)!r}: {exc}") from None
     if state.get("format") != FORMAT_VERSION:
         raise ConfigError(f"checkpoint {str(path)!r} has format {state.get('format')}, expected {FORMAT_VERSION}")
+    if config_hash is not None and str(state.get("config_hash")) != config_hash:
+        raise ConfigError(
+            f"checkpoint {str(path)!r} was written by another experiment (config hash {state.get('config_hash')}, "
+            f"this run's {config_hash}); resume the run folder it belongs to"
+        )
     snapshot: Snapshot = state["snapshot"]
     models: dict[str, BaseAlgorithm] = {}
     for agent, vec_env in envs.items():

@@ -24,6 +24,7 @@ from ind_sb3.features import EXTRACTOR_DEFAULTS, KinematicsCNN
 from ind_sb3.learners.agents import build_model, model_kwargs
 from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.learners.checkpoint import (
+    RESUME_HASH,
     default_checkpoint_every,
     latest_checkpoint,
     load_checkpoint,
@@ -262,7 +263,7 @@ def train(
         else:
             agent_envs = {a: AgentVecEnv(env.observation_space(a), env.action_space(a)) for a in env.possible_agents}
             classes = {name: algorithm.sb3_class for name, algorithm in ALGORITHMS.items()}
-            restored = load_checkpoint(resume_from, classes, agent_envs, algos)
+            restored = load_checkpoint(resume_from, classes, agent_envs, algos, config_hash=run_hash)
             resume = restored.snapshot
             models = dict(resume.models)
             for agent, model in models.items():
@@ -437,7 +438,7 @@ def check_resumable(run_dir: str | Path) -> tuple[dict[str, Any], bool]:
             f"--resume {str(run_dir)!r}: the run has no checkpoint record (written by an ind_sb3 without "
             "checkpoints); rerun it"
         )
-    if record is not None and record.get("config_hash") != resume_hash(config):
+    if record is not None and record.get(RESUME_HASH) != resume_hash(config):
         raise ConfigError(
             f"--resume {str(run_dir)!r}: config.yaml was edited since the run started; a resumed run must continue "
             "the same experiment (restore config.yaml, or start a new run with --config)"
