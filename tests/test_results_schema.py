@@ -32,9 +32,11 @@ def test_the_migrations_chain_up_to_the_current_columns() -> None:
 
 
 def _as_v2(board: Path, target: Path, **replace: str) -> None:
-    """Write ``board`` (current format) as a format-2 board: train_timesteps, no success_rate, no schema."""
+    """Write ``board`` (current format) as a format-2 board: train_timesteps, no success_rate, rules, road_hash
+    or schema."""
     df = pd.read_csv(board, dtype=str, keep_default_na=False)
-    df = df.drop(columns=["success_rate", "schema"]).rename(columns={"train_env_steps": "train_timesteps"})
+    df = df.drop(columns=["success_rate", "rules", "road_hash", "schema"])
+    df = df.rename(columns={"train_env_steps": "train_timesteps"})
     for column, value in replace.items():
         df[column] = value
     assert list(df.columns) == required_columns(2)
@@ -64,6 +66,9 @@ def test_older_rows_get_a_success_rate_only_where_their_config_is_known(tmp_path
     assert df.attrs["schema"] == 2 and list(df.columns) == LEADERBOARD_COLUMNS
     np.testing.assert_allclose(df["success_rate"], 1 - df["crash_rate"], atol=1e-6)
     assert df["train_env_steps"].tolist() == committed["train_env_steps"].tolist()
+    # The rules and the road come from the same experiments: those of the committed board.
+    for column in ("rules", "road_hash"):
+        assert df[column].fillna("").tolist() == committed[column].fillna("").tolist(), column
     # Without the experiment that made them (another config hash), nothing is derived.
     # (run_dir too: a row's run folder may exist on the machine that made it, and its config.yaml would say it)
     _as_v2(PROJECT_ROOT / "leaderboards" / "light_traffic.csv", old, config_hash="edited", run_dir="gone")
