@@ -9,7 +9,7 @@ run:
 	$(PY) -m ind_sb3.run
 
 test:
-	$(PY) -m pytest
+	$(PY) -m pytest -n 2
 
 # The tests the default command leaves out (README: slow, expensive, ray, postgres).
 expensive:
