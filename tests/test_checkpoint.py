@@ -14,10 +14,9 @@ import pytest
 import torch
 import yaml
 
-from ind_sb3.config import ConfigError
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS
-from ind_sb3.learners.checkpoint import latest_checkpoint
+from ind_sb3.learners.checkpoint import RESUME_HASH, latest_checkpoint, read_run_record, write_run_record
 from ind_sb3.learners.training import train
 
 # DQN and QR-DQN with train_freq 3 (a checkpoint falls inside their collection phase) and an episode-unit
@@ -117,16 +116,13 @@ def test_checkpoints_do_not_change_the_run(tmp_path):
     ]
 
 
-def test_a_checkpoint_of_another_experiment_is_refused_in_one_line(tmp_path):
-    """The checkpoint records its experiment's config hash, and a resume checks it against the experiment it
-    continues (a checkpoint folder copied into the wrong run, say)."""
-    train(experiment(episodes=2), checkpoint_dir=tmp_path, checkpoint_every=1)
-    checkpoint = latest_checkpoint(tmp_path)
-    assert checkpoint is not None
-    other = experiment(episodes=2, hyperparams={**HYPERPARAMS, "dqn": {**OFF_POLICY, "gamma": 0.5}})
-    with pytest.raises(ConfigError, match="was written by another experiment") as info:
-        train(other, resume_from=checkpoint)
-    assert "\n" not in str(info.value)
+def test_a_run_record_of_an_older_run_folder_is_read_with_its_resume_hash(tmp_path):
+    """Run folders written before the resume hash had its own name keep it under config_hash; both read the same."""
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "run.yaml").write_text("format: 1\nconfig_hash: abc\neval_every: 3\n")
+    assert read_run_record(tmp_path) == {"format": 1, RESUME_HASH: "abc", "eval_every": 3}
+    write_run_record(tmp_path, "def", {"eval_every": 4})
+    assert read_run_record(tmp_path)[RESUME_HASH] == "def"
 
 
 # ---- the command line, in real subprocesses ------------------------------------------------------------------

@@ -90,7 +90,7 @@ def write_checkpoint(run_dir: Path, snapshot: Snapshot, config_hash: str) -> Pat
     :param run_dir: the run folder
     :param snapshot: from the coordinator's ``checkpoint`` callback (its models still suspended in ``learn()``)
     :param config_hash: the run's config hash (:func:`ind_sb3.results.run_folder.config_hash` of its experiment,
-        the board's), which a resume checks against the experiment it continues (:func:`load_checkpoint`)
+        the board's), recorded for provenance: what a resume must match is ``run.yaml``'s :data:`RESUME_HASH`
     """
     root = Path(run_dir) / CHECKPOINTS
     root.mkdir(exist_ok=True)
@@ -157,7 +157,8 @@ class Restored:
 
     snapshot: Snapshot
     config_hash: str
-    """The config hash of the experiment that wrote it (:func:`write_checkpoint`)."""
+    """The config hash of the experiment that wrote it (:func:`write_checkpoint`), for provenance; a resume is
+    checked against ``run.yaml``'s :data:`RESUME_HASH` instead."""
 
 
 def load_checkpoint(
@@ -165,7 +166,6 @@ def load_checkpoint(
     algorithms: Mapping[str, type[BaseAlgorithm]],
     envs: Mapping[str, Any],
     algos: Mapping[str, str],
-    config_hash: str | None = None,
 ) -> Restored:
     """Read a checkpoint: SB3 models on their (new) agent envs, buffers, and the coordinator's snapshot.
 
@@ -176,8 +176,7 @@ def load_checkpoint(
     :param algorithms: algorithm name -> SB3 class
     :param envs: agent -> its new :class:`~ind_sb3.learners.coordinator.AgentVecEnv`
     :param algos: agent -> algorithm name
-    :param config_hash: the config hash of the experiment being resumed: a checkpoint of another is refused
-    :raises ConfigError: for an unreadable checkpoint, another format, or another experiment's checkpoint
+    :raises ConfigError: for an unreadable checkpoint or another format
     """
     try:
         with open(path / "state.pkl", "rb") as handle:
@@ -186,11 +185,6 @@ def load_checkpoint(
         raise ConfigError(f"cannot read checkpoint {str(path)!r}: {exc}") from None
     if state.get("format") != FORMAT_VERSION:
         raise ConfigError(f"checkpoint {str(path)!r} has format {state.get('format')}, expected {FORMAT_VERSION}")
-    if config_hash is not None and str(state.get("config_hash")) != config_hash:
-        raise ConfigError(
-            f"checkpoint {str(path)!r} was written by another experiment (config hash {state.get('config_hash')}, "
-            f"this run's {config_hash}); resume the run folder it belongs to"
-        )
     snapshot: Snapshot = state["snapshot"]
     models: dict[str, BaseAlgorithm] = {}
     for agent, vec_env in envs.items():

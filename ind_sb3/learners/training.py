@@ -263,7 +263,7 @@ def train(
         else:
             agent_envs = {a: AgentVecEnv(env.observation_space(a), env.action_space(a)) for a in env.possible_agents}
             classes = {name: algorithm.sb3_class for name, algorithm in ALGORITHMS.items()}
-            restored = load_checkpoint(resume_from, classes, agent_envs, algos, config_hash=run_hash)
+            restored = load_checkpoint(resume_from, classes, agent_envs, algos)
             resume = restored.snapshot
             models = dict(resume.models)
             for agent, model in models.items():
