@@ -311,11 +311,10 @@ def _headline_rows(df: pd.DataFrame, reps: int, seed: int) -> list[tuple[str, li
     baseline_algos = set(runs.loc[runs["train_budget"] == NO_TRAINING, "algo"])
     trained = ~by_score["algo"].isin(baseline_algos)
     ruled = by_score["experiment"].map(lambda e: bool(rules_of.get(e, "")))
+    # Methods whose own runs drove behind their ranking's rules (not IDM/MOBIL, which joins from the road without).
+    behind_rules = {(e, str(a)) for e, a in zip(runs["experiment"], runs["algo"], strict=True) if rules_of.get(e, "")}
     own_rules = pd.Series(
-        [
-            bool(rules_of.get(e, "")) and str(a) in set(runs.loc[(runs["experiment"] == e), "algo"])
-            for e, a in zip(by_score["experiment"], by_score["algo"], strict=True)
-        ],
+        [(e, str(a)) in behind_rules for e, a in zip(by_score["experiment"], by_score["algo"], strict=True)],
         index=by_score.index,
     )
 
