@@ -9,6 +9,8 @@ Examples::
     python -m ind_sb3.evaluate runs/default__dqn__s0__20261215-101500 --episodes 10 --video   # and eval.mp4
     python -m ind_sb3.evaluate RUN_DIR --set env.headway_shield=3       # the same models behind a rule
     python -m ind_sb3.evaluate --baseline idm --config experiments/paper.yaml --seed 0   # IDM/MOBIL
+    python -m ind_sb3.evaluate RUN_DIR --partners RUN_DIR2          # each agent beside another run's agents
+    python -m ind_sb3.evaluate RUN_DIR --partners idm --agents agent_0   # agent_0 among IDM/MOBIL vehicles
 
 Evaluation seeds: episode ``e`` of an evaluation with seed ``s`` resets the env with env seed
 1,000,000 + 10,000 s + e. Training uses the run seed (below 1,000,000, checked by
@@ -25,6 +27,13 @@ Test-time rules: ``--set env.<key>=<value>`` (run folders only; the env's rule k
 ``lane_change_shield_merges``, ``headway_shield``, ``headway_shield_anticipate``, ``headway_shield_stop``)
 evaluates the run's models behind rules they did not train with,
 on the same scenes, into ``seed<s>__ep<n>__<key>-<value>/``.
+
+Partners (cross-play, mixed autonomy): ``--partners SPEC`` evaluates each of the run's agents in turn (``--agents``
+chooses which) in its own slot, the other slots driven by SPEC: a run folder (its agent of each slot),
+``RUN_DIR2:agent_1`` (that agent), or a baseline (``idm``, ``idle``, ``slower``, ``random``); one token for every
+other slot or a comma list with one per other slot in slot order. Partners must observe and act as the run's
+agents do (one line says what differs). Results go to ``seed<s>__ep<n>__partners-<...>/``, with the partners in
+its ``eval_summary.yaml``; nothing is written into a partner's folder (:mod:`ind_sb3.evaluation.partners`).
 """
 
 from __future__ import annotations
@@ -35,6 +44,7 @@ from collections.abc import Sequence
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, crash_breakdown, crash_markdown, summary_markdown
+from ind_sb3.evaluation.partners import evaluate_with_partners, partners_markdown
 from ind_sb3.evaluation.policies import BASELINES
 from ind_sb3.evaluation.runs import (
     baseline_experiment,
@@ -90,6 +100,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="with a run folder: a rule at test time, e.g. env.lane_change_shield=true or env.headway_shield=3 "
         "(repeatable)",
     )
+    parser.add_argument(
+        "--partners",
+        metavar="SPEC",
+        help="with a run folder: who drives the other slots while each evaluated agent drives its own: a run "
+        "folder, RUN_DIR2:agent_K or a baseline (" + ", ".join(BASELINES) + "); one for all other slots, or a "
+        "comma list with one per other slot in slot order",
+    )
+    parser.add_argument(
+        "--agents",
+        nargs="+",
+        metavar="AGENT",
+        help="with --partners: the run's agents evaluated, each in turn (default: every one), e.g. agent_0",
+    )
     parser.add_argument("--video", action="store_true", help="write eval.mp4 of the first evaluation episode")
     parser.add_argument(
         "--force",
@@ -108,9 +131,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         if (args.run_dir is None) == (args.baseline is None):
             raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
         shields = shield_overrides(args.overrides)
+        if args.agents and args.partners is None:
+            raise ConfigError("--agents chooses the evaluated agents of a --partners evaluation; give --partners")
         if args.baseline is not None:
             if shields:
                 raise ConfigError("--set is for run folders; a baseline's shields are its --config's env keys")
+            if args.partners is not None:
+                raise ConfigError("--partners is for run folders: a baseline drives every slot itself")
             exp = baseline_experiment(args.config, args.baseline)
             seed = exp.seed if args.seed is None else args.seed
             out = evaluation_dir(baseline_folder(exp, args.baseline, args.out), seed, args.episodes)
@@ -125,6 +152,26 @@ def main(argv: Sequence[str] | None = None) -> int:
             write_evaluation(
                 out, result, summary, {"policy": args.baseline, "eval_seed": seed, "episodes": args.episodes}
             )
+        elif args.partners is not None:
+            frame, document, out = evaluate_with_partners(
+                args.run_dir,
+                args.partners,
+                args.agents,
+                args.episodes,
+                args.seed,
+                shields=shields,
+                overwrite=args.force,
+                video=args.video,
+            )
+            print(partners_markdown(document))
+            print("\ncrashes by partner and side, all passes (README: Semantics, precisely):")
+            print(crash_markdown(crash_breakdown(frame)))
+            print(f"\n{len(frame)} agent-episodes in {len(document['passes'])} passes")
+            print(
+                f"wrote: {out / 'eval.csv'}, {out / 'eval_summary.yaml'}"
+                + (f", {out / 'eval.mp4'}" if args.video else "")
+            )
+            return 0
         else:
             result, summary = evaluate_run_dir(
                 args.run_dir, args.episodes, args.seed, video=args.video, overwrite=args.force, shields=shields

@@ -180,6 +180,19 @@ def test_the_shields_stand_aside_for_vehicles_that_drive_themselves():
     env.close()
 
 
+def test_the_shields_stand_aside_only_for_the_vehicles_that_drive_themselves():
+    # Mixed autonomy (evaluate --partners idm): agent_1 becomes IDM/MOBIL, agent_0 keeps its driver and the rules.
+    env, me = scene(100.0 + LENGTH + 20.0, 15.0, lane_change_shield=True, headway_shield_stop=True)
+    env.replace_controlled_vehicles(agents=["agent_1"])
+    kinds = [type(v).__name__ for v in env.core.controlled_vehicles]
+    assert kinds[0] != "IDMVehicle" and kinds[1] == "IDMVehicle" and env.core.controlled_vehicles[0] is me
+    _, _, _, _, infos = env.step({"agent_0": FASTER, "agent_1": FASTER})
+    assert infos["agent_0"]["braked"] and not infos["agent_1"]["braked"] and not infos["agent_1"]["stopped"]
+    with pytest.raises(ValueError, match="unknown agents"):
+        env.replace_controlled_vehicles(agents=["agent_7"])
+    env.close()
+
+
 def test_the_committed_paper_ippo_shields_experiment_is_the_shielded_one_with_ppo_defaults():
     root = Path(__file__).resolve().parents[1] / "experiments"
     ppo = load_experiment(root / "paper_ppo_shields.yaml")

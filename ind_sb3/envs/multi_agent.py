@@ -10,7 +10,7 @@ highway-env spawns one, and does what the scenario's own ``step`` does besides t
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar, cast
 
 import gymnasium
@@ -125,8 +125,8 @@ class HighwayMultiAgentEnv(ParallelEnv):
         indices = {n: i for i, n in names.items()}
         self._slower_action, self._faster_action = indices.get("SLOWER"), indices.get("FASTER")
         self._braked = [False] * n_agents
-        #: Whether :meth:`replace_controlled_vehicles` gave the agents drivers of their own since the last reset.
-        self._drive_themselves = False
+        #: Per agent: whether :meth:`replace_controlled_vehicles` gave it a driver of its own since the last reset.
+        self._drives_itself = [False] * n_agents
 
     # PettingZoo requires these to return the same object every call.
     def observation_space(self, agent: AgentID) -> spaces.Space:
@@ -153,7 +153,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._shielded = [False] * len(self.possible_agents)
         self._braked = [False] * len(self.possible_agents)
         self._stopped = [False] * len(self.possible_agents)
-        self._drive_themselves = False
+        self._drives_itself = [False] * len(self.possible_agents)
         self._crashes = [NO_CRASH] * len(self.possible_agents)
         obs = {a: observations[i] for i, a in enumerate(self.agents)}
         infos = {a: self._agent_info(i) for i, a in enumerate(self.agents)}
@@ -199,12 +199,11 @@ class HighwayMultiAgentEnv(ParallelEnv):
             for a in self.possible_agents
         )
         # The shields act on the policy's decisions; vehicles that drive themselves (IDM/MOBIL) make none.
-        stop = self._stop and not self._drive_themselves
-        if not self._drive_themselves:
-            if self._shield:
-                joint = self._shield_lane_changes(joint)
-            if self._headway:
-                joint = self._shield_headway(joint)
+        stop = self._stop and not all(self._drives_itself)
+        if self._shield:
+            joint = self._shield_lane_changes(joint)
+        if self._headway:
+            joint = self._shield_headway(joint)
         before = np.array([v.position for v in core.controlled_vehicles], dtype=float)
         crashed_before = [bool(v.crashed) for v in core.controlled_vehicles]
         # AbstractEnv.step without its own observation/reward/info, which would be computed for vehicle 0 only
@@ -250,7 +249,7 @@ class HighwayMultiAgentEnv(ParallelEnv):
         """
         shielded = []
         for i, (action, vehicle) in enumerate(zip(joint, self.core.controlled_vehicles, strict=True)):
-            side = self._lane_sides.get(action)
+            side = None if self._drives_itself[i] else self._lane_sides.get(action)
             self._shielded[i] = side is not None and not lane_change_is_safe(self.core, vehicle, side, self._merges)
             shielded.append(self._idle_action if self._shielded[i] else action)
         return tuple(shielded)
@@ -262,8 +261,10 @@ class HighwayMultiAgentEnv(ParallelEnv):
         for i, (action, vehicle) in enumerate(zip(joint, self.core.controlled_vehicles, strict=True)):
             side = self._lane_sides.get(action)
             speed = speed_heading_for(vehicle, action == self._faster_action) if self._anticipate else None
-            self._braked[i] = action != self._slower_action and not headway_is_safe(
-                self.core, vehicle, self._headway, side, speed
+            self._braked[i] = (
+                not self._drives_itself[i]
+                and action != self._slower_action
+                and not headway_is_safe(self.core, vehicle, self._headway, side, speed)
             )
             braked.append(self._slower_action if self._braked[i] else action)
         return tuple(braked)
@@ -278,7 +279,8 @@ class HighwayMultiAgentEnv(ParallelEnv):
         (IDLE keeps it, FASTER / SLOWER move from the speed reached); the agent's info says ``stopped``.
         """
         for i, (action, vehicle) in enumerate(zip(joint, self.core.controlled_vehicles, strict=True)):
-            ahead = car_ahead_speed(self.core, vehicle, self._headway) if action == self._slower_action else None
+            slower = action == self._slower_action and not self._drives_itself[i]
+            ahead = car_ahead_speed(self.core, vehicle, self._headway) if slower else None
             self._stopped[i] = ahead is not None and not vehicle.crashed and bool(ahead < vehicle.target_speed)
             if ahead is not None and self._stopped[i]:
                 vehicle.target_speed = max(0.0, ahead)
@@ -311,24 +313,34 @@ class HighwayMultiAgentEnv(ParallelEnv):
             **self.scenario.agent_info(index),
         }
 
-    def replace_controlled_vehicles(self, factory: Callable[[Any], Any] | None = None) -> None:
-        """Swap every controlled vehicle for ``factory(vehicle)`` (same state, other driver), after a reset.
+    def replace_controlled_vehicles(
+        self, factory: Callable[[Any], Any] | None = None, agents: Sequence[AgentID] | None = None
+    ) -> None:
+        """Swap the controlled vehicles of ``agents`` (default: every one) for ``factory(vehicle)`` (same state,
+        other driver), after a reset.
 
         ``factory`` defaults to the scenario's rule-based (IDM/MOBIL) driver. The new vehicles take the old ones'
         places on the road, in ``controlled_vehicles`` and in the observation and action types, so rewards and
-        observations follow them. Until the next reset the shields stand aside: the new drivers choose their own
-        actions, and the agents' ``shielded`` / ``braked`` stay false.
+        observations follow them. Until the next reset the shields stand aside for them: the new drivers choose
+        their own actions (the ones passed for them are ignored), and their ``shielded`` / ``braked`` /
+        ``stopped`` stay false; the other agents' vehicles keep their drivers and the rules.
         """
         core = self.core
         factory = factory or self.scenario.rule_based_vehicle
-        for i, old in enumerate(core.controlled_vehicles):
+        chosen = self.possible_agents if agents is None else list(agents)
+        unknown = [a for a in chosen if a not in self._index]
+        if unknown:
+            raise ValueError(f"unknown agents {unknown}; this env has {self.possible_agents}")
+        for agent in chosen:
+            i = self._index[agent]
+            old = core.controlled_vehicles[i]
             new = factory(old)
             core.road.vehicles[core.road.vehicles.index(old)] = new
             core.controlled_vehicles[i] = new
+            self._drives_itself[i] = True
         core.define_spaces()
         if self._observer is not None:
             self._observer.reset()
-        self._drive_themselves = True
 
     def render(self) -> np.ndarray | None:
         return self.core.render()

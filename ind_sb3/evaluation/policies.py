@@ -7,7 +7,7 @@ the others in one line.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Protocol
 
 import numpy as np
@@ -30,6 +30,9 @@ class Policy(Protocol):
 class ModelPolicy:
     """Each agent's own SB3 model, acting deterministically (greedy Q for DQN, the policy's mode for PPO).
 
+    A recurrent policy (RecurrentPPO's LSTM) carries its state per agent from step to step, from zeros at each
+    reset; SB3's other policies return no state, and act as before.
+
     :param models: agent -> SB3 model (several agents may share one model: parameter sharing)
     :param name: leaderboard name
     """
@@ -37,14 +40,18 @@ class ModelPolicy:
     def __init__(self, models: Mapping[str, Any], name: str) -> None:
         self.models = dict(models)
         self.name = name
+        self._states: dict[str, Any] = {}
 
     def reset(self, env: HighwayMultiAgentEnv) -> None:
-        pass
+        self._states = {}
 
     def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
         actions = {}
         for agent, obs in observations.items():
-            action, _ = self.models[agent].predict(obs[None], deterministic=True)
+            episode_start = np.array([agent not in self._states])
+            action, self._states[agent] = self.models[agent].predict(
+                obs[None], state=self._states.get(agent), episode_start=episode_start, deterministic=True
+            )
             actions[agent] = int(np.asarray(action).reshape(-1)[0])
         return actions
 
@@ -95,11 +102,48 @@ class IDMPolicy:
     drives_itself = True
     """The actions it returns are ignored (a replay's trace records ``idm`` as every action)."""
 
+    def __init__(self, agents: Sequence[str] | None = None) -> None:
+        #: The agents whose vehicles it drives (``None``: every one); the others keep theirs (mixed autonomy).
+        self.agents = None if agents is None else list(agents)
+
     def reset(self, env: HighwayMultiAgentEnv) -> None:
-        env.replace_controlled_vehicles()  # the scenario's rule-based driver
+        env.replace_controlled_vehicles(agents=self.agents)  # the scenario's rule-based driver
 
     def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
         return dict.fromkeys(observations, env.scenario.idle_action())
+
+
+class MixedPolicy:
+    """Each agent slot driven by a policy of its own: another run's models, a baseline (cross-play, mixed
+    autonomy; :mod:`ind_sb3.evaluation.partners`).
+
+    Each distinct policy is reset once per episode, in the order of the first slot it drives, and acts for its own
+    slots only. A baseline that replaces vehicles (IDM/MOBIL) must be built for its slots alone
+    (``IDMPolicy(agents)``).
+
+    :param slots: agent -> the policy that drives it (one object may drive several slots)
+    :param name: leaderboard name
+    """
+
+    def __init__(self, slots: Mapping[str, Policy], name: str) -> None:
+        self.slots = dict(slots)
+        self.name = name
+        self._policies: list[Policy] = []
+        for policy in self.slots.values():
+            if not any(policy is seen for seen in self._policies):
+                self._policies.append(policy)
+
+    def reset(self, env: HighwayMultiAgentEnv) -> None:
+        for policy in self._policies:
+            policy.reset(env)
+
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+        actions: dict[str, int] = {}
+        for policy in self._policies:
+            own = {agent: obs for agent, obs in observations.items() if self.slots[agent] is policy}
+            if own:
+                actions.update(policy.act(env, own))
+        return actions
 
 
 BASELINES: dict[str, Callable[[int], Policy]] = {

@@ -92,17 +92,25 @@ class EvaluationExistsError(ConfigError):
     """An evaluation with the same settings is already in the folder (and replacing it was not asked for)."""
 
 
-def evaluation_dir(folder: str | Path, seed: int, episodes: int, shields: Mapping[str, Any] | None = None) -> Path:
+def evaluation_dir(
+    folder: str | Path,
+    seed: int,
+    episodes: int,
+    shields: Mapping[str, Any] | None = None,
+    suffix: str = "",
+) -> Path:
     """The folder of one evaluation's files: ``<folder>/eval/seed<s>__ep<n>``, one per evaluation setting
-    (``__<key>-<value>`` added per test-time shield override, :func:`shield_overrides`).
+    (``__<key>-<value>`` added per test-time shield override, :func:`shield_overrides`, then ``suffix``).
 
     :param folder: the run folder (or a baseline's output folder)
     :param seed: the evaluation seed
     :param episodes: the number of evaluation episodes
     :param shields: test-time overrides of the env's shield keys
+    :param suffix: more settings, e.g. the partners of a cross-play evaluation
+        (:func:`ind_sb3.evaluation.partners.partners_tag`)
     """
     extra = "".join(f"__{key}-{str(value).lower()}" for key, value in sorted((shields or {}).items()))
-    return Path(folder) / "eval" / f"seed{seed}__ep{episodes}{extra}"
+    return Path(folder) / "eval" / f"seed{seed}__ep{episodes}{extra}{suffix}"
 
 
 def shield_overrides(overrides: Sequence[str]) -> dict[str, Any]:
@@ -151,14 +159,36 @@ def check_new_evaluation(out_dir: Path, overwrite: bool = False) -> None:
     )
 
 
-def write_evaluation(out_dir: Path, result: EvalResult, summary: Mapping[str, Any], meta: Mapping[str, Any]) -> None:
-    """Write ``eval.csv`` (one row per episode per agent) and ``eval_summary.yaml`` into ``out_dir``."""
+def write_evaluation(
+    out_dir: Path,
+    result: EvalResult,
+    summary: Mapping[str, Any],
+    meta: Mapping[str, Any],
+    frame: pd.DataFrame | None = None,
+) -> None:
+    """Write ``eval.csv`` (one row per episode per agent; ``frame`` instead of ``result``'s records when given)
+    and ``eval_summary.yaml`` into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     result.out_dir = out_dir
-    rows = pd.DataFrame([record_row(r) for r in result.records])
+    rows = pd.DataFrame([record_row(r) for r in result.records]) if frame is None else frame
     atomic_write_text(out_dir / "eval.csv", rows.to_csv(index=False))
     document = {**meta, "summary": dict(summary), "crashes": crash_breakdown(rows)}
     atomic_write_text(out_dir / "eval_summary.yaml", yaml.safe_dump(document, sort_keys=False))
+
+
+def evaluation_env(
+    exp: ExperimentConfig,
+    shields: Mapping[str, Any] | None = None,
+    video: bool = False,
+    fast_observation: bool = True,
+) -> tuple[HighwayMultiAgentEnv, dict[str, Any]]:
+    """The env a run's models are evaluated in, and its config: the run's, with test-time rule overrides
+    (:func:`shield_overrides`) validated against it."""
+    config = validate_env_config(exp.env_id, {**exp.env, **shields}) if shields else dict(exp.env)
+    env = HighwayMultiAgentEnv(
+        exp.env_id, config, render_mode="rgb_array" if video else None, fast_observation=fast_observation
+    )
+    return env, config
 
 
 def evaluate_run_dir(
@@ -182,12 +212,9 @@ def evaluate_run_dir(
     exp, policy = load_run(run_dir)
     seed = exp.seed if seed is None else seed
     shields = dict(shields or {})
-    env_config = validate_env_config(exp.env_id, {**exp.env, **shields}) if shields else exp.env
     out_dir = evaluation_dir(run_dir, seed, episodes, shields)
     check_new_evaluation(out_dir, overwrite)
-    env = HighwayMultiAgentEnv(
-        exp.env_id, env_config, render_mode="rgb_array" if video else None, fast_observation=fast_observation
-    )
+    env, _ = evaluation_env(exp, shields, video=video, fast_observation=fast_observation)
     algos = dict(zip(env.possible_agents, exp.algo, strict=True))
     result = evaluate_policy(
         policy,
