@@ -20,9 +20,10 @@ seed's agents, one at a time, among that baseline's vehicles in the other contro
 Run folders: the row's ``run_dir`` (as given, then relative to the project root), or ``--runs`` (each checked to
 be the row's: same experiment, board name, seed, road and rules). Every evaluation lands in the evaluated run's
 folder (``eval/seed<s>__ep<n>__partners-...``), and an evaluation found there is read, not run again, so a killed
-cross-play resumes where it stopped. Writes ``<board stem>_crossplay_<algo>.csv`` (one row per cell), ``.yaml``
-(the summary) and ``.png`` (the heat map) beside the board (or at ``--out PREFIX``), ``__eval<M>`` added for
-another ``--episodes``; existing files are refused unless ``--force``.
+cross-play resumes where it stopped. Writes ``crossplay/<board stem>__<algo>.csv`` (one row per cell), ``.yaml``
+(the summary) and ``.png`` (the heat map) in the board's folder (or at ``--out PREFIX``), ``__eval<M>`` added for
+another ``--episodes``; existing files are refused unless ``--force``. The README's ``crossplay`` block of the board
+shows every such summary (``python -m ind_sb3.leaderboard --readme``).
 """
 
 from __future__ import annotations
@@ -261,11 +262,12 @@ def plot_matrix(cells: pd.DataFrame, path: Path, title: str) -> Path:
 
 
 def output_prefix(board: Path, algo: str, episodes: int, out: str | None) -> Path:
-    """``<board dir>/<board stem>_crossplay_<algo>`` (``__eval<M>`` for another number of episodes), or ``out``."""
+    """``<board dir>/crossplay/<board stem>__<algo>`` (``__eval<M>`` for another number of episodes), or ``out``;
+    the README's ``crossplay`` block of the board reads the first (:mod:`ind_sb3.results.readme`)."""
     if out:
         return Path(out)
     extra = "" if episodes == DEFAULT_EVAL_EPISODES else f"__eval{episodes}"
-    return board.with_name(f"{board.stem}_crossplay_{algo}{extra}")
+    return board.parent / "crossplay" / f"{board.stem}__{algo}{extra}"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -318,8 +320,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         cells = run_crossplay(runs, args.algo, args.episodes, args.seed, args.partners, progress)
         summary = crossplay_summary(cells)
-        summary.update({"board": str(board_path), "algo": args.algo, "eval_seed": int(cells["eval_seed"].iloc[0])})
-        summary["episodes"] = args.episodes
+        row = board[board["algo"] == args.algo].iloc[0]
+        summary.update(
+            {
+                "board": str(board_path),
+                "algo": args.algo,
+                "rules": str(row["rules"]),
+                "eval_seed": int(cells["eval_seed"].iloc[0]),
+                "episodes": args.episodes,
+            }
+        )
         prefix.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(outputs[0], cells.to_csv(index=False))
         atomic_write_text(outputs[1], yaml.safe_dump(summary, sort_keys=False))

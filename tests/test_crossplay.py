@@ -270,3 +270,29 @@ def test_crossplay_without_run_folders_says_how_to_get_them(board, tmp_path, cap
     assert crossplay.main([str(moved), "idqn"]) == 2
     err = capsys.readouterr().err
     assert "no run folder on this machine" in err and "--runs" in err
+
+
+def test_the_readme_block_shows_the_boards_crossplay_summaries(board, tmp_path):
+    from ind_sb3.results.readme import update
+
+    boards = tmp_path / "leaderboards"
+    boards.mkdir()
+    shutil.copy(board, boards / "tiny.csv")
+    frame = pd.read_csv(boards / "tiny.csv")
+    frame["eval_episodes"] = 100  # stands for the experiment's own board
+    frame.to_csv(boards / "tiny.csv", index=False)
+    readme = tmp_path / "README.md"
+    readme.write_text("# x\n\n<!-- board:tiny:crossplay -->\n<!-- /board -->\n")
+    text, _, _ = update(readme, boards, reps=100)
+    assert "No cross-play on this board yet" in text
+    runs = [str(Path(r)) for r in frame["run_dir"]]
+    args = [str(boards / "tiny.csv"), "idqn", "--runs", *runs, "--episodes", "2", "--partners", "idm"]
+    assert crossplay.main(args) == 0
+    assert not (boards / "crossplay" / "tiny__idqn.yaml").exists()  # 2 episodes: a file of its own
+    (boards / "crossplay" / "tiny__idqn__eval2.yaml").rename(boards / "crossplay" / "tiny__idqn.yaml")
+    (boards / "crossplay" / "tiny__idqn__eval2.png").rename(boards / "crossplay" / "tiny__idqn.png")
+    text, changed, _ = update(readme, boards, reps=100)
+    summary = yaml.safe_load((boards / "crossplay" / "tiny__idqn.yaml").read_text())
+    gap = summary["score"]["gap"]
+    assert changed == ["board:tiny:crossplay"] and f"{gap[0]:.1f} [{gap[1]:.1f}, {gap[2]:.1f}]" in text
+    assert "beside idm" in text and "](leaderboards/crossplay/tiny__idqn.png)" in text

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -13,6 +14,7 @@ from ind_sb3.results.schema import BOOTSTRAP_REPS, NO_TRAINING, budget_order
 
 __all__ = [
     "budgets_markdown",
+    "crossplay_markdown",
     "describe_sets",
     "headline_markdown",
     "improvement_markdown",
@@ -367,3 +369,32 @@ def _headline_rows(df: pd.DataFrame, reps: int, seed: int) -> list[tuple[str, li
         rules = rules_of[by_score.loc[hybrid, "experiment"]]
         out.append((rules, [*method(hybrid), *method(behind), probability(hybrid, behind)]))
     return out
+
+
+def crossplay_markdown(summaries: Sequence[Mapping[str, Any]]) -> str:
+    """Cross-play summaries (``python -m ind_sb3.crossplay``'s ``.yaml``) as one table: per learner row, the
+    self-play and cross-play score and crash rate with the gap, and each baseline partner's column; every value
+    the mean over the evaluated seeds with its bootstrap interval."""
+    if not summaries:
+        return "No cross-play on this board yet (`python -m ind_sb3.crossplay leaderboards/<board>.csv ALGO`)."
+    baselines = sorted({key.removeprefix("with_") for s in summaries for key in s["score"] if key.startswith("with_")})
+    columns = ["self_play", "cross_play", "gap", *(f"with_{b}" for b in baselines)]
+    header = ["algo", "rules", "seeds", "eval seed x episodes"]
+    for metric in ("score", "crash_rate"):
+        header += [f"{metric.replace('_', ' ')}: {c.replace('_', ' ').replace('with ', 'beside ')}" for c in columns]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for summary in summaries:
+        cells = [
+            md_escape(summary["algo"]),
+            md_escape(summary.get("rules") or "none"),
+            str(len(summary["seeds"])),
+            f"{summary['eval_seed']} x {summary['episodes']}",
+        ]
+        for metric, digits in (("score", 1), ("crash_rate", 3)):
+            for column in columns:
+                value = summary[metric].get(column)
+                cells.append(
+                    "" if value is None else f"{value[0]:.{digits}f} [{value[1]:.{digits}f}, {value[2]:.{digits}f}]"
+                )
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)

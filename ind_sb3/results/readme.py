@@ -18,6 +18,8 @@ A generated block sits between two markers::
   with ``<board>_agents.png`` from the run folders (they are not in git); without that file the block is left
   as it is;
 * ``figures``: the board's figures (``leaderboards/<board>_*.png``) that exist;
+* ``crossplay``: the cross-play summaries of the board's learner rows (``leaderboards/crossplay/<board>__<algo>.yaml``,
+  written by ``python -m ind_sb3.crossplay``; not those of another ``--episodes``), with their heat maps;
 * ``headline``, with ``*`` for the board (``<!-- board:*:headline -->``): one table of every experiment board,
   each board's best learner against its best baseline, boards in the order the README first shows them.
 
@@ -36,10 +38,12 @@ from pathlib import Path
 from typing import Final
 
 import pandas as pd
+import yaml
 
 from ind_sb3.results.board_io import read_leaderboard
 from ind_sb3.results.markdown import (
     budgets_markdown,
+    crossplay_markdown,
     headline_markdown,
     improvement_markdown,
     metrics_markdown,
@@ -168,6 +172,23 @@ def _agents(board: Path) -> str | None:
     return agents_markdown(pd.read_csv(table, keep_default_na=False, na_values=[""]))
 
 
+def crossplay_files(board: Path) -> list[Path]:
+    """The cross-play summaries of a board's rows at the default evaluation episodes, by name."""
+    folder = board.parent / "crossplay"
+    return [p for p in sorted(folder.glob(f"{board.stem}__*.yaml")) if "__eval" not in p.stem]
+
+
+def _crossplay(board: Path, readme_dir: Path) -> str:
+    files = crossplay_files(board)
+    summaries = [yaml.safe_load(path.read_text()) for path in files]
+    figures = [
+        f"![cross-play {s['algo']}]({path.with_suffix('.png').resolve().relative_to(readme_dir.resolve()).as_posix()})"
+        for s, path in zip(summaries, files, strict=True)
+        if path.with_suffix(".png").is_file()
+    ]
+    return "\n\n".join([crossplay_markdown(summaries), *figures])
+
+
 #: The kinds of block, and whether each takes a metric (``board:NAME:ranking:crash_rate``).
 BLOCK_KINDS: Final[dict[str, bool]] = {
     "ranking": True,
@@ -177,6 +198,7 @@ BLOCK_KINDS: Final[dict[str, bool]] = {
     "runs": False,
     "agents": False,
     "figures": False,
+    "crossplay": False,
     "headline": False,
 }
 
@@ -223,6 +245,7 @@ def render_block(
         "runs": lambda: runs_markdown(_board(board)),
         "agents": lambda: _agents(board),
         "figures": lambda: _figures(board, readme_dir),
+        "crossplay": lambda: _crossplay(board, readme_dir),
         "headline": lambda: headline_markdown(
             [(path.stem, _board(path)) for path in _experiment_boards(board, board_order)], reps, seed
         ),
