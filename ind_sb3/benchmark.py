@@ -17,8 +17,7 @@ for the experiment YAML's own budget and is evaluated on the default 100 episode
 ``<leaderboards>/<experiment>__ep<N>__eval<M>.csv`` (``ts<N>`` for a timesteps budget; only the parts that differ),
 so that a quick check never lands in the experiment's committed board; ``--leaderboard FILE`` names the board
 instead. A rerun skips the cells whose row is already on their board (same experiment, method, seed, training
-budget, evaluation episodes and config hash: :func:`ind_sb3.results.schema.row_identity`), so an interrupted
-benchmark resumes where it stopped.
+budget, evaluation episodes and config hash), so an interrupted benchmark resumes where it stopped.
 
 Learner cells also write a held-out learning curve, ``evaluations.csv`` in their run folder
 (:mod:`ind_sb3.learners.heldout`): about ten evaluations per run by default (``--eval-every K`` shared episodes,

@@ -157,8 +157,9 @@ def rules_cell(method: str, env: Mapping[str, Any]) -> str:
     :returns: The cell.
     """
     from ind_sb3.envs.scenarios import rules_label
+    from ind_sb3.results.schema import SELF_DRIVING_BASELINES
 
-    if method in BASELINES and getattr(BASELINES[method](0), "drives_itself", False):
+    if method in SELF_DRIVING_BASELINES:
         return ""
     return rules_label(env)
 

@@ -294,3 +294,11 @@ def test_a_run_is_evaluated_behind_test_time_shields_into_a_folder_of_their_own(
         assert message in err and err.count("\n") == 1, err
     assert main(["--baseline", "idle", "--set", "env.headway_shield=3"]) == 2
     assert "--set is for run folders" in capsys.readouterr().err
+
+
+def test_the_boards_self_driving_baselines_are_the_policies_that_drive_themselves():
+    from ind_sb3.evaluation.policies import BASELINES
+    from ind_sb3.results.schema import SELF_DRIVING_BASELINES
+
+    drives = {name for name, make in BASELINES.items() if getattr(make(0), "drives_itself", False)}
+    assert drives == SELF_DRIVING_BASELINES == {"idm"}
