@@ -17,8 +17,9 @@ its partner seeds), and the **cross-play gap**, self-play minus cross-play per e
 agents lean on partners that learned beside them. ``--partners idm`` (or another baseline) adds a column: each
 seed's agents, one at a time, among that baseline's vehicles in the other controlled slots (mixed autonomy).
 
-Run folders: the row's ``run_dir`` (as given, then relative to the project root), or ``--runs`` (each checked to
-be the row's: same experiment, board name, seed, road and rules). Every evaluation lands in the evaluated run's
+Run folders: the row's ``run_dir`` (as given, then relative to the project root), else the zoo's
+(``zoo/<board>/<algo>/s<seed>``, ``python -m ind_sb3.zoo``), or ``--runs`` (each checked to be the row's: same
+experiment, board name, seed, road and rules). Every evaluation lands in the evaluated run's
 folder (``eval/seed<s>__ep<n>__partners-...``), and an evaluation found there is read, not run again, so a killed
 cross-play resumes where it stopped. Writes ``crossplay/<board stem>__<algo>.csv`` (one row per cell), ``.yaml``
 (the summary) and ``.png`` (the heat map) in the board's folder (or at ``--out PREFIX``), ``__eval<M>`` added for
@@ -39,72 +40,20 @@ import yaml
 
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError
-from ind_sb3.envs.scenarios import road_hash, rules_label
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES
 from ind_sb3.evaluation.partners import evaluate_with_partners, parse_partners, partners_tag
 from ind_sb3.evaluation.policies import BASELINES
 from ind_sb3.evaluation.runs import evaluate_run_dir, evaluation_dir, load_run
 from ind_sb3.results.board_io import read_leaderboard
-from ind_sb3.results.run_files import run_file, runs_root
 from ind_sb3.results.run_folder import atomic_write_text
 from ind_sb3.results.schema import BOOTSTRAP_REPS, LeaderboardError
 from ind_sb3.results.stats import bootstrap_ci, mean
+from ind_sb3.zoo import row_runs
 
 #: The metrics of a cross-play table (the mixed team's joint values).
 CROSSPLAY_METRICS = ("score", "crash_rate", "success_rate")
 
 __all__ = ["CROSSPLAY_METRICS", "crossplay_summary", "main", "run_crossplay"]
-
-
-def _board_name(run: Path) -> tuple[str, int, str, str, str]:
-    """A run folder's (experiment, seed, board name, road hash, rules)."""
-    exp, policy = load_run(run)
-    name = f"{policy.name}-{exp.tag}" if exp.tag else policy.name
-    return exp.name, exp.seed, name, road_hash(exp.env_id, exp.env), rules_label(exp.env)
-
-
-def row_runs(board: pd.DataFrame, algo: str, runs: Sequence[str] | None = None) -> dict[int, Path]:
-    """Seed -> run folder of the board row ``algo``: the rows' ``run_dir``, or ``runs`` checked against the rows.
-
-    :raises ConfigError: for an algo not on the board, rows of several roads, a seed without a folder, or a
-        ``--runs`` folder that is not one of the row's runs
-    """
-    rows = board[board["algo"] == algo]
-    if rows.empty:
-        learners = sorted(set(board.loc[board["train_episodes"] > 0, "algo"]))
-        raise ConfigError(f"{algo!r} is not on {board.attrs.get('source')}; its learners: {', '.join(learners)}")
-    roads = rows[["experiment", "rules", "road_hash"]].drop_duplicates()
-    if len(roads) > 1:
-        raise ConfigError(f"{algo!r} has rows of {len(roads)} roads or rules sets on the board; cross-play needs one")
-    experiment, rules, road = roads.iloc[0]
-    seeds = sorted(int(s) for s in rows["seed"])
-    found: dict[int, Path] = {}
-    if runs:
-        for text in runs:
-            folder = Path(text)
-            got = _board_name(folder)
-            if got[0] != experiment or got[2] != algo or got[1] not in seeds or got[3] != road or got[4] != rules:
-                raise ConfigError(
-                    f"--runs: {folder} is {got[2]} seed {got[1]} of {got[0]} (road {got[3]}, rules "
-                    f"{got[4] or 'none'}), not one of the row's runs ({algo}, seeds {', '.join(map(str, seeds))}, "
-                    f"road {road})"
-                )
-            found[got[1]] = folder
-    else:
-        root = runs_root(board)
-        for _, row in rows.iterrows():
-            config = run_file(row["run_dir"], root, "config.yaml")
-            if config is not None and (config.parent / "models").is_dir():
-                found[int(row["seed"])] = config.parent
-        missing = [s for s in seeds if s not in found]
-        if missing:
-            raise ConfigError(
-                f"no run folder on this machine for {algo} seed(s) {', '.join(map(str, missing))} (their run_dir "
-                "is not here); give --runs RUN_DIR ..., or retrain them with python -m ind_sb3.benchmark"
-            )
-    if len(found) < 2:
-        raise ConfigError(f"cross-play needs at least 2 seeds of {algo}; found {len(found)}")
-    return dict(sorted(found.items()))
 
 
 def _cached(folder: Path) -> dict[str, Any] | None:

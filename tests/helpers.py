@@ -252,3 +252,30 @@ def cell_task_pids(out: Path, pattern: str = "*") -> dict[Path, int]:
         if is_cell_task(pid):
             found[folder] = pid
     return found
+
+
+# ---- a board with run folders ---------------------------------------------------------------------------------
+
+
+def tiny_board(root: Path, seeds: tuple[int, ...] = (0, 1, 2)) -> Path:
+    """A benchmark board with one learner row, ``idqn`` (2 agents, one training episode, 2 evaluation
+    episodes), of ``seeds``, and their run folders under ``root``; returns the board's CSV."""
+    import yaml
+
+    from ind_sb3.benchmark import main as benchmark_main
+
+    config = root / "tiny.yaml"
+    config.write_text(
+        yaml.safe_dump(
+            {
+                "name": "tiny",
+                "env": {"vehicles_count": 5, "duration": 4, "controlled_vehicles": 2},
+                "algo": "dqn",
+                "episodes": 1,
+            }
+        )
+    )
+    args = ["--config", str(config), "--algos", "idqn", "--seeds", *map(str, seeds), "--eval-episodes", "2"]
+    args += ["--workers", "1", "--out", str(root / "runs"), "--leaderboards", str(root / "lb"), "--no-progress"]
+    assert benchmark_main([*args, "--eval-every", "0"]) == 0
+    return root / "lb" / "tiny__eval2.csv"

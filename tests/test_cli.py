@@ -14,7 +14,7 @@ import pytest
 import torch
 import yaml
 
-from ind_sb3 import benchmark, crossplay, evaluate, leaderboard, replay, reproduce, run, tune
+from ind_sb3 import benchmark, crossplay, evaluate, leaderboard, replay, reproduce, run, tune, zoo
 from ind_sb3.cli import ArgumentParser, plain_text
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError
 from ind_sb3.evaluation.runs import evaluation_dir
@@ -30,6 +30,7 @@ MAINS: dict[str, Callable[[list[str]], int]] = {
     "replay": replay.main,
     "reproduce": reproduce.main,
     "tune": tune.main,
+    "zoo": zoo.main,
 }
 
 

@@ -12,12 +12,13 @@ import pytest
 import yaml
 
 from ind_sb3 import crossplay
-from ind_sb3.benchmark import main as benchmark_main
 from ind_sb3.evaluate import main as evaluate_main
 from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds
 from ind_sb3.evaluation.partners import evaluate_with_partners, parse_partners, partners_tag
 from ind_sb3.evaluation.runs import evaluate_run_dir, evaluation_env, load_run
 from ind_sb3.run import main as run_main
+
+from .helpers import tiny_board
 
 RECORD_COLUMNS = ["episode", "agent", "algo", "score", "length", "crashed", "mean_speed", "distance", "seed"]
 EPISODES, SEED = 3, 7
@@ -197,24 +198,7 @@ def test_partner_tags_tell_folders_of_one_name_apart(tmp_path):
 
 @pytest.fixture(scope="module")
 def board(tmp_path_factory):
-    """A benchmark board with one learner row of three seeds (tiny budget) and their run folders."""
-    root = tmp_path_factory.mktemp("board")
-    config = root / "tiny.yaml"
-    config.write_text(
-        yaml.safe_dump(
-            {
-                "name": "tiny",
-                "env": {"vehicles_count": 5, "duration": 4, "controlled_vehicles": 2},
-                "algo": "dqn",
-                "episodes": 1,
-            }
-        )
-    )
-    args = ["--config", str(config), "--algos", "idqn", "--seeds", "0", "1", "2", "--eval-episodes", "2"]
-    args += ["--workers", "1", "--out", str(root / "runs"), "--leaderboards", str(root / "lb"), "--no-progress"]
-    args += ["--eval-every", "0"]
-    assert benchmark_main(args) == 0
-    return root / "lb" / "tiny__eval2.csv"
+    return tiny_board(tmp_path_factory.mktemp("board"))
 
 
 def test_crossplay_matrix_diagonal_is_self_play_and_the_summary_holds(board, capsys):

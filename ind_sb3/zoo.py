@@ -1,0 +1,311 @@
+"""``python -m ind_sb3.zoo``: trained agents of board rows, committed with a model card, ready to evaluate.
+
+Examples::
+
+    python -m ind_sb3.zoo list                                         # what the zoo holds
+    python -m ind_sb3.zoo add leaderboards/merge.csv idqn --runs runs/benchmark/merge/merge__idqn__s*
+    python -m ind_sb3.evaluate zoo/merge/idqn/s0 --episodes 10 --video    # watch a zoo agent drive
+    python -m ind_sb3.crossplay leaderboards/merge.csv idqn               # uses the zoo's runs when needed
+
+``add`` copies the run folders of a board row's seeds into ``zoo/<board>/<algo>/s<seed>/`` (the files an
+evaluation needs: ``config.yaml``, ``models/``, ``summary.yaml``, ``versions.yaml``, ``command.txt``, the held-out
+curve ``evaluations.csv`` and the row's own evaluation ``eval/seed<s>__ep<n>/``) and writes the row's model card,
+``zoo/<board>/<algo>/README.md``: what was trained on which road, the hyperparameters, every seed's board numbers,
+the package versions, and the commands that evaluate, reproduce and cross-play it. A run is taken only if it is
+the row's run: the same experiment, board name, seed, road and rules, and its own evaluation of the row's scenes
+gives the row's score to the board's digits. A zoo folder is a run folder: ``evaluate``, ``replay`` and
+``crossplay`` take it as they take any other. From Python, :func:`load_zoo` gives a zoo run's experiment and
+models. Existing zoo entries are kept unless ``--force``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import yaml
+
+from ind_sb3.cli import ArgumentParser
+from ind_sb3.config import ConfigError, ExperimentConfig
+from ind_sb3.envs.scenarios import road_hash, rules_label
+from ind_sb3.evaluation.runs import evaluation_dir, load_run
+from ind_sb3.results.board_io import read_leaderboard
+from ind_sb3.results.run_files import run_file, runs_root
+from ind_sb3.results.run_folder import atomic_write_text
+from ind_sb3.results.schema import LeaderboardError
+
+__all__ = ["ZOO_DIR", "add_to_zoo", "load_zoo", "main", "model_card", "row_runs", "zoo_runs"]
+
+#: The zoo of the project: ``zoo/<board>/<algo>/s<seed>/``.
+ZOO_DIR = Path(__file__).resolve().parents[1] / "zoo"
+
+#: What a zoo run keeps of its run folder (the rest, training logs and checkpoints, stays behind).
+KEPT = ("config.yaml", "summary.yaml", "versions.yaml", "command.txt", "evaluations.csv", "models")
+
+
+def zoo_runs(board: str, algo: str, zoo: Path = ZOO_DIR) -> dict[int, Path]:
+    """Seed -> zoo run folder of a board row (``board`` the board's stem); empty when the zoo has none."""
+    folder = zoo / board / algo
+    found = {}
+    for run in sorted(folder.glob("s*")):
+        if run.is_dir() and run.name[1:].isdigit() and (run / "models").is_dir():
+            found[int(run.name[1:])] = run
+    return found
+
+
+def load_zoo(board: str, algo: str, seed: int, zoo: Path = ZOO_DIR) -> tuple[ExperimentConfig, dict[str, Any]]:
+    """A zoo run's experiment and its SB3 models (agent -> model), e.g. ``load_zoo("merge", "idqn", 0)``.
+
+    :raises ConfigError: when the zoo has no such run, naming what it has
+    """
+    runs = zoo_runs(board, algo, zoo)
+    if seed not in runs:
+        have = ", ".join(f"{b}/{a}" for b, a in _entries(zoo)) or "nothing"
+        raise ConfigError(f"the zoo has no {board}/{algo} seed {seed} (it has {have}; python -m ind_sb3.zoo list)")
+    exp, policy = load_run(runs[seed])
+    return exp, dict(getattr(policy, "models", {}))
+
+
+def _entries(zoo: Path) -> list[tuple[str, str]]:
+    return sorted(
+        (p.parent.name, p.name) for p in zoo.glob("*/*") if p.is_dir() and zoo_runs(p.parent.name, p.name, zoo)
+    )
+
+
+def _board_name(run: Path) -> tuple[str, int, str, str, str]:
+    """A run folder's (experiment, seed, board name, road hash, rules)."""
+    exp, policy = load_run(run)
+    name = f"{policy.name}-{exp.tag}" if exp.tag else policy.name
+    return exp.name, exp.seed, name, road_hash(exp.env_id, exp.env), rules_label(exp.env)
+
+
+def row_runs(
+    board: pd.DataFrame, algo: str, runs: Sequence[str] | None = None, minimum: int = 2, zoo: Path | None = None
+) -> dict[int, Path]:
+    """Seed -> run folder of the board row ``algo``: ``runs`` checked against the rows, else each row's
+    ``run_dir`` where it is on this machine, else the zoo's run of that seed.
+
+    :param minimum: the fewest seeds accepted
+    :raises ConfigError: for an algo not on the board, rows of several roads, a seed without a folder, a ``--runs``
+        folder that is not one of the row's runs, or fewer than ``minimum`` seeds
+    """
+    rows = board[board["algo"] == algo]
+    if rows.empty:
+        learners = sorted(set(board.loc[board["train_episodes"] > 0, "algo"]))
+        raise ConfigError(f"{algo!r} is not on {board.attrs.get('source')}; its learners: {', '.join(learners)}")
+    roads = rows[["experiment", "rules", "road_hash"]].drop_duplicates()
+    if len(roads) > 1:
+        raise ConfigError(f"{algo!r} has rows of {len(roads)} roads or rules sets on the board; cross-play needs one")
+    experiment, rules, road = roads.iloc[0]
+    seeds = sorted(int(s) for s in rows["seed"])
+    found: dict[int, Path] = {}
+    if runs:
+        for text in runs:
+            folder = Path(text)
+            got = _board_name(folder)
+            if got[0] != experiment or got[2] != algo or got[1] not in seeds or got[3] != road or got[4] != rules:
+                raise ConfigError(
+                    f"--runs: {folder} is {got[2]} seed {got[1]} of {got[0]} (road {got[3]}, rules "
+                    f"{got[4] or 'none'}), not one of the row's runs ({algo}, seeds {', '.join(map(str, seeds))}, "
+                    f"road {road})"
+                )
+            found[got[1]] = folder
+    else:
+        root = runs_root(board)
+        source = board.attrs.get("source")
+        zoo_found = zoo_runs(Path(source).stem, algo, zoo or ZOO_DIR) if source else {}
+        for _, row in rows.iterrows():
+            config = run_file(row["run_dir"], root, "config.yaml")
+            if config is not None and (config.parent / "models").is_dir():
+                found[int(row["seed"])] = config.parent
+            elif int(row["seed"]) in zoo_found:
+                found[int(row["seed"])] = zoo_found[int(row["seed"])]
+        missing = [s for s in seeds if s not in found]
+        if missing:
+            raise ConfigError(
+                f"no run folder on this machine for {algo} seed(s) {', '.join(map(str, missing))} (their run_dir "
+                "is not here and the zoo has none); give --runs RUN_DIR ..., or retrain them with "
+                "python -m ind_sb3.benchmark"
+            )
+    if len(found) < minimum:
+        raise ConfigError(f"this needs at least {minimum} seeds of {algo}; found {len(found)}")
+    return dict(sorted(found.items()))
+
+
+def _check_is_the_rows_run(run: Path, row: Mapping[str, Any]) -> None:
+    """Refuse a run whose own evaluation of the row's scenes does not give the row's score."""
+    summary = evaluation_dir(run, int(row["seed"]), int(row["eval_episodes"])) / "eval_summary.yaml"
+    if not summary.is_file():
+        raise ConfigError(
+            f"{run} has no evaluation of the row's scenes ({summary.relative_to(run)}); not the row's run folder"
+        )
+    score = float(yaml.safe_load(summary.read_text())["summary"]["joint"]["score"])
+    if round(score, 6) != round(float(row["score"]), 6):
+        raise ConfigError(
+            f"{run} scores {score:.6f} on the row's scenes, the board's row {float(row['score']):.6f}: "
+            "not the row's run (another code version or config?)"
+        )
+
+
+def _copy_run(run: Path, target: Path, row: Mapping[str, Any]) -> None:
+    staging = target.with_name(target.name + ".partial")
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    for name in KEPT:
+        source = run / name
+        if source.is_dir():
+            shutil.copytree(source, staging / name)
+        elif source.is_file():
+            shutil.copy2(source, staging / name)
+    own = evaluation_dir(run, int(row["seed"]), int(row["eval_episodes"]))
+    shutil.copytree(own, evaluation_dir(staging, int(row["seed"]), int(row["eval_episodes"])))
+    shutil.rmtree(target, ignore_errors=True)
+    staging.rename(target)  # a killed copy leaves a .partial folder, never a half zoo run
+
+
+def _yaml_block(data: Any) -> str:
+    return "```yaml\n" + yaml.safe_dump(data, sort_keys=False).rstrip() + "\n```"
+
+
+def model_card(board: Path, algo: str, rows: pd.DataFrame, runs: Mapping[int, Path]) -> str:
+    """The model card of a zoo row: road, hyperparameters, every seed's numbers, versions, commands."""
+    first = runs[min(runs)]
+    config = yaml.safe_load((first / "config.yaml").read_text())
+    versions = (first / "versions.yaml").read_text().strip() if (first / "versions.yaml").is_file() else ""
+    row = rows.iloc[0]
+    rel = f"zoo/{board.stem}/{algo}"
+    lines = [
+        f"# {algo} on the {board.stem} board",
+        "",
+        f"Trained agents of the board row `{algo}` of `leaderboards/{board.name}` (experiment `{row['experiment']}`, "
+        f"rules: {row['rules'] or 'none'}, road hash `{row['road_hash']}`, training budget {row['train_budget']}), "
+        f"one folder per seed: `{rel}/s<seed>/`, each a run folder (`config.yaml`, `models/agent_<i>.zip` or the "
+        "shared model, the held-out curve and the row's own evaluation).",
+        "",
+        "## Use",
+        "",
+        "```bash",
+        f"python -m ind_sb3.evaluate {rel}/s{min(runs)} --episodes 10 --video      # watch it drive (eval.mp4)",
+        f"python -m ind_sb3.evaluate {rel}/s{min(runs)} --partners idm --agents agent_0  # among IDM/MOBIL",
+        f"python -m ind_sb3.crossplay leaderboards/{board.name} {algo}            # seeds beside each other",
+        f"python -m ind_sb3.reproduce leaderboards/{board.name} {algo} --seed {min(runs)}  # train it again",
+        "```",
+        "",
+        "```python",
+        "from ind_sb3.zoo import load_zoo",
+        "",
+        f'exp, models = load_zoo("{board.stem}", "{algo}", {min(runs)})  # models["agent_0"] is an SB3 model',
+        "```",
+        "",
+        "## The board's numbers per seed",
+        "",
+        f"Held-out evaluation, {int(row['eval_episodes'])} episodes per seed on the scenes of its evaluation seed "
+        "(the seed's own), as on the board:",
+        "",
+        "| seed | score | crash rate | success rate | training episodes | env steps | git commit |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for _, r in rows.sort_values("seed").iterrows():
+        if int(r["seed"]) in runs:
+            lines.append(
+                f"| {int(r['seed'])} | {r['score']:.2f} | {r['crash_rate']:.3f} | {r['success_rate']:.3f} | "
+                f"{int(r['train_episodes'])} | {int(r['train_env_steps'])} | `{str(r['git_commit'])[:10]}` |"
+            )
+    lines += [
+        "",
+        "The ranking with intervals over seeds and the baselines beside it: `python -m ind_sb3.leaderboard "
+        f"leaderboards/{board.name}`.",
+        "",
+        "## Algorithm and hyperparameters",
+        "",
+        _yaml_block(
+            {
+                "algo": config.get("algo"),
+                **({"shared": config["shared"]} if "shared" in config else {}),
+                "hyperparams": config.get("hyperparams", {}),
+                "extractor": config.get("extractor", {}),
+                "episodes": config.get("episodes"),
+                "timesteps": config.get("timesteps"),
+            }
+        ),
+        "",
+        "## Road",
+        "",
+        _yaml_block({"env_id": config.get("env_id"), "env": config.get("env", {})}),
+        "",
+        "## Versions",
+        "",
+        "```yaml\n" + versions + "\n```",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def add_to_zoo(
+    board_path: Path, algo: str, runs: Sequence[str], zoo: Path = ZOO_DIR, force: bool = False
+) -> list[Path]:
+    """Copy the row's run folders into the zoo and write its model card; returns the zoo runs written.
+
+    :raises ConfigError: for a run that is not the row's, or zoo runs that exist (without ``force``)
+    """
+    board = read_leaderboard(board_path)
+    found = row_runs(board, algo, runs, minimum=1)
+    rows = board[board["algo"] == algo]
+    for seed, run in found.items():
+        _check_is_the_rows_run(run, rows[rows["seed"] == seed].iloc[-1])
+    folder = zoo / board_path.stem / algo
+    existing = [str(folder / f"s{seed}") for seed in found if (folder / f"s{seed}").exists()]
+    if existing and not force:
+        raise ConfigError(f"the zoo already holds {', '.join(existing)}; give --force to replace them")
+    written = []
+    for seed, run in found.items():
+        _copy_run(run, folder / f"s{seed}", rows[rows["seed"] == seed].iloc[-1])
+        written.append(folder / f"s{seed}")
+    every = zoo_runs(board_path.stem, algo, zoo)
+    atomic_write_text(folder / "README.md", model_card(board_path, algo, rows, every))
+    return written
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = ArgumentParser(prog="python -m ind_sb3.zoo", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    listing = commands.add_parser("list", help="the zoo's rows and seeds")
+    listing.add_argument("--zoo", default=str(ZOO_DIR), help="the zoo folder")
+    add = commands.add_parser("add", help="copy a board row's run folders into the zoo, with its model card")
+    add.add_argument("board", metavar="BOARD", help="a leaderboard CSV, e.g. leaderboards/merge.csv")
+    add.add_argument("algo", metavar="ALGO", help="a learner row's algo on it, e.g. idqn")
+    add.add_argument("--runs", nargs="+", required=True, metavar="RUN_DIR", help="the row's run folders")
+    add.add_argument("--zoo", default=str(ZOO_DIR), help="the zoo folder")
+    add.add_argument("--force", action="store_true", help="replace zoo runs that exist")
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    zoo = Path(args.zoo)
+    try:
+        if args.command == "add":
+            written = add_to_zoo(Path(args.board), args.algo, args.runs, zoo, args.force)
+            print(
+                "wrote: " + ", ".join(map(str, written)) + f", {zoo / Path(args.board).stem / args.algo / 'README.md'}"
+            )
+            return 0
+    except (ConfigError, LeaderboardError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    entries = _entries(zoo)
+    if not entries:
+        print(f"the zoo ({zoo}) is empty")
+        return 0
+    print("| board | algo | seeds | model card |\n|---|---|---|---|")
+    for board, algo in entries:
+        seeds = ", ".join(map(str, zoo_runs(board, algo, zoo)))
+        print(f"| {board} | {algo} | {seeds} | {zoo / board / algo / 'README.md'} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
