@@ -48,7 +48,7 @@ def agent_specs(exp: ExperimentConfig) -> list[dict[str, Any]]:
                 "agent": f"agent_{i}",
                 "algo": algo,
                 "seed": exp.seed + i,
-                "policy": "MlpPolicy",
+                "policy": ALGORITHMS[algo].policy,
                 "kwargs": kwargs,
             }
         )

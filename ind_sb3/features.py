@@ -25,8 +25,8 @@ class KinematicsCNN(BaseFeaturesExtractor):
 
     Abi Hana, "Multi-Agent Reinforcement Learning Benchmark on Highway Environment for Autonomous Driving":
     64 feature maps with a 2x2 kernel over the V x F Kinematics matrix, then a 64-unit ReLU layer. The Q-value head
-    (DQN), the quantile head (QR-DQN) or the policy and value heads (PPO) are the library's own linear heads on top
-    (``net_arch=[]``).
+    (DQN), the quantile head (QR-DQN) or the policy and value heads (PPO, A2C, TRPO) are the library's own linear
+    heads on top (``net_arch=[]``); RecurrentPPO puts its LSTMs (actor and critic) between the CNN and those heads.
 
     :param observation_space: a ``(vehicles, features)`` Box
     :param n_filters: number of convolution feature maps (the paper: 64)

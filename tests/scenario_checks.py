@@ -197,9 +197,9 @@ class ScenarioContract:
             assert result.progress.episodes >= 3  # episodes ended and the env was reset
 
             stock_env = gymnasium.make(self.env_id, config=stock_single_agent_config(exp.env))
-            algo_class = LIBRARY_CLASSES[algo]
+            algo_class, policy = LIBRARY_CLASSES[algo]
             stock = algo_class(
-                "MlpPolicy", stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo])
+                policy, stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo])
             )
             stock.learn(total_timesteps=timesteps)
             assert ours.num_timesteps == stock.num_timesteps, algo

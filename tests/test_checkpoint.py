@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import torch
@@ -20,12 +21,16 @@ from ind_sb3.learners.checkpoint import RESUME_HASH, latest_checkpoint, read_run
 from ind_sb3.learners.training import train
 
 # DQN and QR-DQN with train_freq 3 (a checkpoint falls inside their collection phase) and an episode-unit
-# train_freq, PPO with 32-step rollouts (a checkpoint falls inside a partly filled rollout buffer).
+# train_freq, PPO, TRPO and RecurrentPPO with 32-step rollouts and A2C with 8-step ones (a checkpoint falls
+# inside a partly filled rollout buffer).
 OFF_POLICY = {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500, "train_freq": 3}
 HYPERPARAMS = {
     "dqn": OFF_POLICY,
     "ppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2},
     "qrdqn": {**OFF_POLICY, "policy_kwargs": {"n_quantiles": 7}},
+    "a2c": {"n_steps": 8},
+    "trpo": {"n_steps": 32, "batch_size": 16},
+    "recurrentppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2, "policy_kwargs": {"lstm_hidden_size": 8}},
 }
 ENV = {"controlled_vehicles": 3, "vehicles_count": 6, "vehicles_density": 2, "duration": 10}
 
@@ -62,8 +67,15 @@ EPISODE_TRAIN_FREQ = {"train_freq": [1, "episode"], "gradient_steps": -1}
         ("dqn,ppo,dqn", {**HYPERPARAMS, "dqn": {**HYPERPARAMS["dqn"], **EPISODE_TRAIN_FREQ}}),
         ("qrdqn,ppo,qrdqn", HYPERPARAMS),
         ("qrdqn,dqn,qrdqn", {**HYPERPARAMS, "qrdqn": {**HYPERPARAMS["qrdqn"], **EPISODE_TRAIN_FREQ}}),
+        ("a2c,trpo,recurrentppo", HYPERPARAMS),
     ],
-    ids=["step-train-freq", "episode-train-freq", "qrdqn-step-train-freq", "qrdqn-episode-train-freq"],
+    ids=[
+        "step-train-freq",
+        "episode-train-freq",
+        "qrdqn-step-train-freq",
+        "qrdqn-episode-train-freq",
+        "a2c-trpo-recurrentppo",
+    ],
 )
 def test_resumed_run_equals_uninterrupted_run(tmp_path, algo, hyperparams):
     """Interrupted after episode 4, resumed from the checkpoint at episode 3: same weights, counters, schedules."""
@@ -97,6 +109,39 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, algo, hyperparams):
         assert same_weights(other, model), agent
     tail = [r.__dict__ for r in uninterrupted.records if r.episode >= 3]
     assert [r.__dict__ for r in resumed.records] == tail
+
+
+def test_a_recurrent_rollout_resumed_from_a_checkpoint_keeps_its_lstm_states(tmp_path):
+    """RecurrentPPO checkpointed inside its last rollout: the resumed rollout buffer holds the uninterrupted one's
+    observations and LSTM states (loading a model zeroes its LSTM states; the checkpoint restores them)."""
+    torch.set_num_threads(1)
+    hyperparams = {"recurrentppo": {**HYPERPARAMS["recurrentppo"], "n_steps": 24}}
+    uninterrupted = train(experiment("recurrentppo", hyperparams=hyperparams))
+
+    def stop_after_seven(records, progress):
+        if progress.episodes == 7:
+            raise _Kill
+
+    train(
+        experiment("recurrentppo", hyperparams=hyperparams),
+        on_episode=stop_after_seven,
+        checkpoint_dir=tmp_path,
+        checkpoint_every=6,
+    )
+    checkpoint = latest_checkpoint(tmp_path)
+    assert checkpoint is not None and checkpoint.name == "episode_000006"
+    at_checkpoint = yaml.safe_load((checkpoint / "manifest.yaml").read_text())["agent_timesteps"]
+    resumed = train(experiment("recurrentppo", hyperparams=hyperparams), resume_from=checkpoint)
+    for agent, model in uninterrupted.models.items():
+        buffer, other = model.rollout_buffer, resumed.models[agent].rollout_buffer
+        filled = buffer.pos
+        # The checkpoint fell inside the last rollout, after its first step: the states it restored are in it.
+        assert model.num_timesteps - filled < at_checkpoint[agent] < model.num_timesteps
+        assert other.pos == filled and model._n_updates > 0
+        for name in ("observations", "episode_starts", "hidden_states_pi", "cell_states_pi", "hidden_states_vf"):
+            assert np.array_equal(getattr(buffer, name)[:filled], getattr(other, name)[:filled]), (agent, name)
+        assert np.abs(buffer.hidden_states_pi[:filled]).sum() > 0  # the LSTM states are not all zeros
+        assert same_weights(resumed.models[agent], model)
 
 
 def test_checkpoints_do_not_change_the_run(tmp_path):

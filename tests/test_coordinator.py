@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import gymnasium
 import numpy as np
 import pandas as pd
 import pytest
 import torch
-from sb3_contrib import QRDQN
-from stable_baselines3 import DQN, PPO
+from sb3_contrib import QRDQN, TRPO, RecurrentPPO
+from stable_baselines3 import A2C, DQN, PPO
 
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.agents import model_kwargs
@@ -23,9 +24,20 @@ FAST_HYPERPARAMS = {
     "dqn": {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500},
     "ppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2},
     "qrdqn": {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500},
+    "a2c": {"n_steps": 8},
+    "trpo": {"n_steps": 32, "batch_size": 16},
+    "recurrentppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2, "policy_kwargs": {"lstm_hidden_size": 8}},
 }
-#: The library classes the one-agent runs are checked against, written out rather than taken from the registry.
-LIBRARY_CLASSES = {"dqn": DQN, "ppo": PPO, "qrdqn": QRDQN}
+#: The library classes (and policies) the one-agent runs are checked against, written out rather than taken from
+#: the registry.
+LIBRARY_CLASSES = {
+    "dqn": (DQN, "MlpPolicy"),
+    "ppo": (PPO, "MlpPolicy"),
+    "qrdqn": (QRDQN, "MlpPolicy"),
+    "a2c": (A2C, "MlpPolicy"),
+    "trpo": (TRPO, "MlpPolicy"),
+    "recurrentppo": (RecurrentPPO, "MlpLstmPolicy"),
+}
 ONE_AGENT_ENV = {"controlled_vehicles": 1, "vehicles_count": 5, "vehicles_density": 2, "duration": 10}
 
 
@@ -40,7 +52,10 @@ def state_dicts_equal(a: torch.nn.Module, b: torch.nn.Module) -> bool:
     return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
 
 
-@pytest.mark.parametrize(("algo", "timesteps"), [("dqn", 100), ("ppo", 70), ("qrdqn", 100)])
+@pytest.mark.parametrize(
+    ("algo", "timesteps"),
+    [("dqn", 100), ("ppo", 70), ("qrdqn", 100), ("a2c", 70), ("trpo", 70), ("recurrentppo", 70)],
+)
 def test_one_agent_run_is_sb3_learn_on_stock_highway_env(algo, timesteps):
     """The coordinator with one agent computes exactly what SB3's own learn() computes on stock highway-env."""
     exp = experiment(algo, ONE_AGENT_ENV, timesteps=timesteps)
@@ -49,21 +64,19 @@ def test_one_agent_run_is_sb3_learn_on_stock_highway_env(algo, timesteps):
     assert result.progress.episodes >= 3  # episodes ended (crashes or time limit) and the env was reset
 
     stock_env = gymnasium.make("highway-v0", config=stock_single_agent_config(exp.env))
-    algo_class = LIBRARY_CLASSES[algo]
-    stock = algo_class(
-        "MlpPolicy", stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo])
-    )
+    algo_class, policy = LIBRARY_CLASSES[algo]
+    stock = algo_class(policy, stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo]))
     stock.learn(total_timesteps=timesteps)
 
     assert ours.num_timesteps == stock.num_timesteps
-    if algo == "ppo":
+    if algo in ("ppo", "trpo", "recurrentppo"):
         assert ours.num_timesteps == 96  # finishes its current 32-step rollout past 70
+    if algo == "a2c":
+        assert ours.num_timesteps == 72  # finishes its current 8-step rollout past 70
     assert ours._n_updates == stock._n_updates > 0
     assert state_dicts_equal(ours.policy, stock.policy)
     # Something was learned: the weights moved away from their initialisation.
-    fresh = algo_class(
-        "MlpPolicy", stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo])
-    )
+    fresh = algo_class(policy, stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo]))
     assert not state_dicts_equal(ours.policy, fresh.policy)
 
 
@@ -134,6 +147,44 @@ def test_timestep_budget_is_per_model():
     result = train(experiment("ppo,dqn", {**env, "controlled_vehicles": 2}, timesteps=40))
     assert result.models["agent_0"].num_timesteps == 64  # PPO finishes its 32-step rollout
     assert result.models["agent_1"].num_timesteps == 40
+
+
+def test_a_recurrent_model_past_its_budget_drives_on_with_its_lstm_state(monkeypatch):
+    """RecurrentPPO done with its timesteps drives on from the LSTM state its rollout reached (not from zeros),
+    carries the state from step to step and starts from zeros at each new episode."""
+    calls: list[tuple[Any, np.ndarray, Any]] = []
+    predict = RecurrentPPO.predict
+
+    def recording(self, observation, state=None, episode_start=None, deterministic=False):
+        action, new_state = predict(self, observation, state, episode_start, deterministic)
+        calls.append((state, np.array(episode_start), new_state))
+        return action, new_state
+
+    monkeypatch.setattr(RecurrentPPO, "predict", recording)
+    hyperparams = {**FAST_HYPERPARAMS, "recurrentppo": {**FAST_HYPERPARAMS["recurrentppo"], "n_steps": 8}}
+    exp = load_experiment(
+        base={
+            "name": "t",
+            "env": {"vehicles_count": 6, "vehicles_density": 1, "duration": 10, "controlled_vehicles": 2},
+            "algo": "recurrentppo,ppo",
+            "seed": 3,
+            "hyperparams": hyperparams,
+            "timesteps": 9,
+        }
+    )
+    result = train(exp)
+    recurrent = result.models["agent_0"]
+    assert recurrent.num_timesteps == 16 and result.models["agent_1"].num_timesteps == 32
+    assert len(calls) >= 10  # it drove on while PPO finished its 32-step rollout
+    first_state, first_start, _ = calls[0]
+    assert all(np.array_equal(a, b.numpy()) for a, b in zip(first_state, recurrent._last_lstm_states.pi, strict=True))
+    assert np.array_equal(first_start, recurrent._last_episode_starts)
+    assert np.abs(first_state[0]).sum() > 0
+    for (_, _, previous), (state, start, _) in itertools.pairwise(calls):
+        if start[0]:  # a new episode: from zeros
+            assert state is None
+        else:
+            assert state is previous
 
 
 def test_models_log_through_sb3_logger(tmp_path):

@@ -1,4 +1,4 @@
-"""The paper's CNN extractor: shapes, use inside the DQN, PPO and QR-DQN policies, save and load."""
+"""The paper's CNN extractor: shapes, use inside every registered algorithm's policy, save and load."""
 
 from __future__ import annotations
 
@@ -89,3 +89,41 @@ def test_qrdqn_quantile_head_and_its_target_copy(tmp_path):
     expected, _ = qrdqn.predict(obs, deterministic=True)
     got, _ = loaded.predict(obs, deterministic=True)
     assert np.array_equal(expected, got)
+
+
+@pytest.mark.parametrize("algo", ["a2c", "trpo"])
+def test_a2c_and_trpo_policy_and_value_heads_on_one_cnn(algo, tmp_path):
+    obs = np.random.default_rng(2).normal(size=(3, 5, 6)).astype(np.float32)
+    model = build_model(algo, AgentVecEnv(OBS, ACT), seed=0)
+    assert isinstance(model.policy.features_extractor, KinematicsCNN)
+    # net_arch=[]: the linear heads sit directly on the 64 ReLU units.
+    assert model.policy.action_net.in_features == 64 and model.policy.action_net.out_features == 5
+    assert model.policy.value_net.in_features == 64
+    assert model.policy.predict_values(torch.as_tensor(obs)).shape == (3, 1)
+    path = tmp_path / f"{algo}.zip"
+    model.save(path)
+    loaded = type(model).load(path, device="cpu")
+    assert isinstance(loaded.policy.features_extractor, KinematicsCNN)
+    assert np.array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+
+
+def test_recurrentppo_lstm_between_the_cnn_and_the_heads(tmp_path):
+    obs = np.random.default_rng(3).normal(size=(3, 5, 6)).astype(np.float32)
+    model = build_model("recurrentppo", AgentVecEnv(OBS, ACT), seed=0)
+    policy = model.policy
+    assert isinstance(policy.features_extractor, KinematicsCNN)
+    # recurrentppo.yml's lstm_hidden_size 64 over the CNN's 64 features, a critic LSTM of its own, linear heads.
+    for lstm in (policy.lstm_actor, policy.lstm_critic):
+        assert lstm.input_size == 64 and lstm.hidden_size == 64 and lstm.num_layers == 1
+    assert policy.action_net.in_features == 64 and policy.value_net.in_features == 64
+    # The state carries across steps: the same observation after another one gives another state.
+    first, state = model.predict(obs[:1], episode_start=np.array([True]), deterministic=True)
+    _, again = model.predict(obs[:1], state=state, episode_start=np.array([False]), deterministic=True)
+    assert state[0].shape == (1, 1, 64) and not np.array_equal(state[0], again[0])
+
+    path = tmp_path / "recurrentppo.zip"
+    model.save(path)
+    loaded = type(model).load(path, device="cpu")
+    assert isinstance(loaded.policy.features_extractor, KinematicsCNN)
+    got, got_state = loaded.predict(obs[:1], episode_start=np.array([True]), deterministic=True)
+    assert np.array_equal(first, got) and np.array_equal(state[0], got_state[0])

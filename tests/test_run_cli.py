@@ -162,6 +162,39 @@ def test_qrdqn_mixed_with_dqn_trains_and_evaluates(tmp_path):
     assert len(evaluated) == 6 and set(evaluated["algo"]) == {"qrdqn", "dqn"}
 
 
+#: Small rollouts for the on-policy learners, so that each one updates within three tiny episodes.
+TINY_ON_POLICY = {
+    "a2c": ["--set", "a2c.n_steps=4"],
+    "trpo": ["--set", "trpo.n_steps=8", "--set", "trpo.batch_size=8"],
+    "recurrentppo": ["--set", "recurrentppo.n_steps=8", "--set", "recurrentppo.batch_size=8"],
+    "ppo": ["--set", "ppo.n_steps=8", "--set", "ppo.batch_size=8"],
+}
+
+
+@pytest.mark.parametrize("algos", ["a2c,dqn,trpo", "recurrentppo,ppo,dqn"])
+def test_a2c_trpo_and_recurrentppo_mixed_with_others_train_and_evaluate(tmp_path, algos):
+    from ind_sb3.learners.algorithms import ALGORITHMS
+
+    names = algos.split(",")
+    tiny = [arg for algo in dict.fromkeys(names) for arg in TINY_ON_POLICY.get(algo, [])]
+    assert main(["--algo", algos, "--episodes", "3", "--out", str(tmp_path), *TINY, *tiny]) == 0
+    folder = run_folder(tmp_path)
+    assert folder.name.startswith(f"default__{algos.replace(',', '-')}__s0__")
+    config = yaml.safe_load((folder / "config.yaml").read_text())
+    for i, algo in enumerate(names):
+        spec = config["agents"][i]
+        assert spec["algo"] == algo and spec["policy"] == ALGORITHMS[algo].policy
+        assert spec["kwargs"]["policy_kwargs"]["features_extractor_class"] == "ind_sb3.features.KinematicsCNN"
+        model = ALGORITHMS[algo].sb3_class.load(folder / "models" / f"agent_{i}.zip", device="cpu")
+        assert type(model) is ALGORITHMS[algo].sb3_class and model._n_updates > 0, algo
+    assert list(pd.read_csv(folder / "episodes.csv").groupby("agent")["algo"].first()) == names
+    from ind_sb3.evaluate import main as evaluate_main
+
+    assert evaluate_main([str(folder), "--episodes", "2"]) == 0
+    evaluated = pd.read_csv(folder / "eval" / "seed0__ep2" / "eval.csv")
+    assert len(evaluated) == 6 and set(evaluated["algo"]) == set(names)
+
+
 def test_rerun_from_config_yaml_reproduces_episodes(tmp_path):
     first, second = tmp_path / "a", tmp_path / "b"
     assert main(["--episodes", "2", "--out", str(first), *TINY]) == 0
@@ -188,7 +221,7 @@ def test_timesteps_budget(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--algo", "sac"], "unknown algorithm 'sac'; accepted: dqn, ppo"),
+        (["--algo", "evolution"], "unknown algorithm 'evolution'; accepted: dqn, ppo, qrdqn, a2c, trpo, recurrentppo"),
         (["--algo", "dqm"], "unknown algorithm 'dqm' (did you mean 'dqn'?)"),
         (["--agents", "0"], "--agents must be an integer >= 1, got 0"),
         (["--episodes", "-3"], "episodes must be an integer >= 1, got -3"),
@@ -212,6 +245,30 @@ def test_timesteps_budget(tmp_path):
         (
             ["--algo", "qrdqn", "--set", "qrdqn.policy_kwargs.n_quantiles=0"],
             "invalid hyperparameter qrdqn.policy_kwargs.n_quantiles=0: an integer >= 1",
+        ),
+        (["--algo", "a2c", "--set", "a2c.batch_size=8"], "unknown a2c hyperparameter 'batch_size'"),
+        (["--algo", "a2c", "--set", "a2c.n_steps=0"], "invalid hyperparameter a2c.n_steps=0: must be in [1, inf]"),
+        (
+            ["--algo", "trpo", "--set", "trpo.target_kl=0"],
+            "invalid hyperparameter trpo.target_kl=0: must be in (0, inf]",
+        ),
+        (
+            ["--algo", "trpo", "--set", "trpo.n_steps=1"],
+            "trpo.n_steps=1: TRPO normalises the advantages over each rollout of n_steps x 1 env = 1 step, which "
+            "needs at least 2; give trpo.n_steps >= 2 (or trpo.normalize_advantage=false)",
+        ),
+        (
+            ["--algo", "recurrentppo", "--set", "recurrentppo.batch_size=1"],
+            "recurrentppo.batch_size=1: RecurrentPPO normalises the advantages over each minibatch",
+        ),
+        (
+            ["--algo", "recurrentppo", "--set", "recurrentppo.lstm_hidden_size=8"],
+            "unknown recurrentppo hyperparameter 'lstm_hidden_size' (a keyword of recurrentppo's policy: set "
+            "recurrentppo.policy_kwargs.lstm_hidden_size)",
+        ),
+        (
+            ["--algo", "recurrentppo", "--set", "recurrentppo.policy_kwargs.lstm_hidden_size=0"],
+            "invalid hyperparameter recurrentppo.policy_kwargs.lstm_hidden_size=0: an integer >= 1",
         ),
         (["--set", "dqn.gamma=1.5"], "invalid hyperparameter dqn.gamma=1.5: must be in (0, 1]"),
         (["--set", "extractor.n_filters=0"], "extractor.n_filters must be an integer >= 1"),

@@ -23,6 +23,9 @@ TINY_HYPERPARAMS: dict[str, dict[str, Any]] = {
     "dqn": {"learning_starts": 10},
     "ppo": {"n_steps": 16, "batch_size": 8, "n_epochs": 2},
     "qrdqn": {"learning_starts": 10},
+    "a2c": {"n_steps": 4},
+    "trpo": {"n_steps": 8, "batch_size": 8},
+    "recurrentppo": {"n_steps": 8, "batch_size": 8, "n_epochs": 2, "policy_kwargs": {"lstm_hidden_size": 8}},
 }
 #: The env's own step, unpatched: the replays below must not log themselves.
 ENV_STEP = HighwayMultiAgentEnv.step
@@ -162,7 +165,7 @@ def test_records_are_the_envs_own_rewards_and_first_reset_uses_the_run_seed(acti
     assert logged == pytest.approx(scores, abs=1e-4)
 
 
-@pytest.mark.parametrize("algo", ["dqn", "ppo", "qrdqn"])
+@pytest.mark.parametrize("algo", ["dqn", "ppo", "qrdqn", "a2c", "trpo", "recurrentppo"])
 def test_episode_budget_stops_on_the_last_episodes_final_step(algo: str) -> None:
     exp = experiment(episodes=3)
     calls: list[list[EpisodeRecord]] = []
@@ -297,5 +300,35 @@ def test_run_folder_loads_and_evaluates(tmp_path: Any) -> None:
 
 
 def test_unknown_algorithm_is_a_config_error() -> None:
-    with pytest.raises(ConfigError, match=r"unknown algorithm 'a2c'.*accepted: dqn, ppo"):
-        train_shared(experiment(), "a2c")
+    with pytest.raises(ConfigError, match=r"unknown algorithm 'sarsa'.*accepted: dqn, ppo, qrdqn, a2c, trpo"):
+        train_shared(experiment(), "sarsa")
+
+
+def test_a_shared_recurrent_model_keeps_one_lstm_state_per_agent(tmp_path: Any) -> None:
+    """ps-recurrentppo: SuperSuit's slots are RecurrentPPO's envs (one LSTM state each), and the evaluation carries
+    one state per agent through each episode."""
+    exp = experiment(episodes=3)
+    result = train_shared(exp, "recurrentppo", folder=RunFolder(tmp_path, "ps-recurrentppo-run"))
+    model = result.models["agent_0"]
+    assert model._n_updates > 0 and model._last_lstm_states.pi[0].shape == (1, exp.n_agents, 8)
+    _, policy = load_run(tmp_path / "ps-recurrentppo-run")
+    assert policy.name == "ps-recurrentppo"
+    env = HighwayMultiAgentEnv(exp.env_id, exp.env)
+    observations, _ = env.reset(seed=0)
+    policy.reset(env)
+    carried: dict[str, Any] = policy._states  # type: ignore[attr-defined]
+    states: dict[str, Any] = {agent: None for agent in observations}
+    for step in range(3):
+        actions = policy.act(env, observations)
+        for agent, obs in observations.items():  # what the one shared model computes for each agent on its own
+            expected, states[agent] = policy.models[agent].predict(  # type: ignore[attr-defined]
+                obs[None], state=states[agent], episode_start=np.array([step == 0]), deterministic=True
+            )
+            assert actions[agent] == int(expected[0])
+            assert all(np.array_equal(a, b) for a, b in zip(carried[agent], states[agent], strict=True))
+        observations, *_ = env.step(actions)
+    assert len({states[a][0].tobytes() for a in states}) == len(states)  # each agent its own state
+    env.reset(seed=1)
+    policy.reset(env)  # a new episode starts from zeros
+    assert policy._states == {}  # type: ignore[attr-defined]
+    env.close()

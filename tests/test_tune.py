@@ -373,6 +373,24 @@ def test_bad_input_is_one_error_line(tiny, capsys, argv, message):
     assert not tiny["storage"].exists()  # rejected before any storage was opened
 
 
+@pytest.mark.parametrize("algo", ["a2c", "trpo", "recurrentppo"])
+def test_a_study_of_a2c_trpo_or_recurrentppo_runs_its_real_space_and_exports(paths, algo, capsys):
+    """``tune --algo <name>`` with the registry's own search space: the default point first, a sampled trial,
+    and an export that trains as is."""
+    assert tune.main(tune_args(paths, "--trials", "2", algo=algo)) == 0
+    study = load(paths, f"tiny-{algo}")
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 2
+    assert study.trials[0].params == ALGORITHMS[algo].default_point
+    defaults = dict(DEFAULT_HYPERPARAMS[algo])
+    if defaults.get("ent_coef") == 0.0:  # off the log scale: the default point holds its floor
+        defaults["ent_coef"] = spaces.ENT_COEF_FLOOR
+    assert study.trials[0].user_attrs["hyperparams"] == defaults and study.trials[0].user_attrs["defaults"] is True
+    assert study.trials[1].params != study.trials[0].params
+    assert "raise --episodes" in capsys.readouterr().err  # the 4-episode budget is short of the sampled rollouts
+    exp = load_experiment(paths["export"])
+    assert exp.algo == [algo, algo] and exp.hyperparams == {algo: study.best_trial.user_attrs["hyperparams"]}
+
+
 @pytest.mark.parametrize("algo", sorted(ALGORITHMS))
 def test_search_spaces_only_produce_valid_hyperparameters(algo):
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
@@ -381,10 +399,10 @@ def test_search_spaces_only_produce_valid_hyperparameters(algo):
         hyperparams, extractor = ALGORITHMS[algo].space(trial)
         validate_hyperparams(algo, hyperparams)
         assert set(extractor) == {"n_filters", "features_dim"}
-        if algo == "ppo":
+        if ALGORITHMS[algo].on_policy and "batch_size" in hyperparams:  # minibatches tile the rollout
             assert hyperparams["batch_size"] <= hyperparams["n_steps"]
             assert hyperparams["n_steps"] % hyperparams["batch_size"] == 0
-        if algo == "dqn":
+        if "gradient_steps" in hyperparams:
             assert 1 <= hyperparams["gradient_steps"] <= hyperparams["train_freq"]
         assert 0.7 <= hyperparams["gamma"] <= 0.999
         study.tell(trial, 0.0)
@@ -408,8 +426,9 @@ def test_default_point_gives_the_default_hyperparameters(algo):
     hyperparams, extractor = ALGORITHMS[algo].space(trial)
     assert sorted(trial.asked) == sorted(ALGORITHMS[algo].default_point)  # every raw value used, none missing
     expected = dict(DEFAULT_HYPERPARAMS[algo])
-    if algo == "ppo":
-        assert hyperparams.pop("ent_coef") == pytest.approx(0.0, abs=1e-8)
+    # An entropy coefficient of 0 (PPO, A2C, RecurrentPPO) is off its log scale: the point holds the scale's floor.
+    if expected.get("ent_coef") == 0.0:
+        assert hyperparams.pop("ent_coef") == spaces.ENT_COEF_FLOOR == ALGORITHMS[algo].default_point["ent_coef"]
         expected.pop("ent_coef")
     assert {k: hyperparams[k] for k in expected} == expected
     assert set(hyperparams) == set(expected)

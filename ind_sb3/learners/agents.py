@@ -44,12 +44,22 @@ _RANGES: dict[str, tuple[float, float, bool, bool]] = {
     "vf_coef": (0, float("inf"), True, True),
     "max_grad_norm": (0, float("inf"), False, True),
     "stats_window_size": (1, float("inf"), True, True),
+    "rms_prop_eps": (0, float("inf"), False, True),
+    "target_kl": (0, float("inf"), False, True),
+    "n_critic_updates": (1, float("inf"), True, True),
+    "cg_max_steps": (1, float("inf"), True, True),
+    "cg_damping": (0, float("inf"), False, True),
+    "line_search_shrinking_factor": (0, 1, False, False),
+    "line_search_max_iter": (1, float("inf"), True, True),
+    "sub_sampling_factor": (1, float("inf"), True, True),
 }
 
 
 # Policy keywords whose range the policy does not check itself: (lowest value, what is expected).
 _POLICY_RANGES: dict[str, tuple[int, str]] = {
     "n_quantiles": (1, "an integer >= 1 (quantiles of each action's return)"),
+    "lstm_hidden_size": (1, "an integer >= 1 (units of the policy's LSTM)"),
+    "n_lstm_layers": (1, "an integer >= 1 (stacked LSTM layers)"),
 }
 
 
@@ -95,8 +105,9 @@ def _check_type(algo: str, key: str, value: Any, default: Any) -> None:
 
 
 def policy_keywords(algo: str) -> set[str]:
-    """The keywords of ``algo``'s ``MlpPolicy`` (what ``policy_kwargs`` may hold, e.g. QR-DQN's ``n_quantiles``)."""
-    policy_class = ALGORITHMS[algo].sb3_class.policy_aliases["MlpPolicy"]
+    """The keywords of ``algo``'s policy (what ``policy_kwargs`` may hold, e.g. QR-DQN's ``n_quantiles``)."""
+    algorithm = ALGORITHMS[algo]
+    policy_class = algorithm.sb3_class.policy_aliases[algorithm.policy]
     return set(inspect.signature(policy_class.__init__).parameters) - {"self", "observation_space", "action_space"}
 
 
@@ -168,6 +179,8 @@ def model_kwargs(
         "n_steps",
         "n_epochs",
         "target_update_interval",
+        "n_critic_updates",
+        "cg_max_steps",
     ):
         if key in kwargs:
             kwargs[key] = int(kwargs[key])
@@ -199,7 +212,8 @@ def build_model(
     """
     kwargs = model_kwargs(algo, hyperparams, extractor, scenario)
     try:
-        return ALGORITHMS[algo].sb3_class("MlpPolicy", env, seed=seed, verbose=verbose, device="cpu", **kwargs)
+        algorithm = ALGORITHMS[algo]
+        return algorithm.sb3_class(algorithm.policy, env, seed=seed, verbose=verbose, device="cpu", **kwargs)
     except ConfigError:  # the extractor's own message names its key
         raise
     except (AssertionError, ValueError, TypeError) as exc:

@@ -8,7 +8,7 @@ Layout (inside a run folder)::
         episode_000120/
             manifest.yaml        episodes, env steps, each model's num_timesteps (for people)
             state.pkl            the coordinator's snapshot: pending steps, terminal transitions, RNG states,
-                                 on-policy rollout buffers (PPO's)
+                                 on-policy rollout buffers (RecurrentPPO's with their LSTM states)
             models/agent_<i>.zip SB3 models (weights, optimiser, counters, schedules)
             replay/agent_<i>.pkl off-policy replay buffers (SB3's own save_replay_buffer)
 

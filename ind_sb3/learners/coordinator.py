@@ -16,8 +16,9 @@ each other across cores made one-agent training about 20% slower than SB3's own 
 
 Checkpoints: at a shared-episode boundary every model is suspended inside ``step_wait`` of its last step, with
 SB3's loop state in the locals of its ``collect_rollouts`` frame (steps collected since the last gradient step,
-the sampled action, PPO's value and log-probability). :meth:`Coordinator.learn` hands a :class:`Snapshot` of
-that state to its ``checkpoint`` callback, and resumes from one: each restored model re-enters its own
+the sampled action, an on-policy model's value and log-probability, RecurrentPPO's LSTM states).
+:meth:`Coordinator.learn` hands a :class:`Snapshot` of that state to its ``checkpoint`` callback, and resumes
+from one: each restored model re-enters its own
 ``learn(reset_num_timesteps=False)``, replays its pending action instead of sampling it again, finishes the
 interrupted rollout (DQN's ``train_freq`` phase, PPO's partly filled rollout buffer) and continues, so a resumed
 run computes what the uninterrupted one does.
@@ -29,6 +30,7 @@ names inside SB3's ``collect_rollouts``.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import random
 import time
@@ -164,6 +166,11 @@ class PendingStep:
     """On-policy: the value estimate computed with the action (a tensor)."""
     log_probs: Any = None
     """On-policy: the action's log-probability (a tensor)."""
+    lstm_states: Any = None
+    """Recurrent on-policy (RecurrentPPO): the LSTM states computed with the action (``RNNStates``)."""
+    last_lstm_states: Any = None
+    """Recurrent on-policy: ``model._last_lstm_states``, the states before the step (the rollout buffer stores
+    them with it); loading a model resets them to zeros."""
     total_timesteps: int = 0
     """``model._total_timesteps`` (the episode budget re-projects it; ``_setup_learn`` would reset it)."""
 
@@ -192,6 +199,7 @@ def pending_step(runner: greenlet, model: BaseAlgorithm) -> PendingStep:
             total_timesteps=total,
         )
     if isinstance(model, OnPolicyAlgorithm):
+        recurrent = "lstm_states" in loop  # RecurrentPPO's own collect_rollouts
         return PendingStep(
             kind="on_policy",
             actions=np.array(loop["actions"]),
@@ -199,6 +207,8 @@ def pending_step(runner: greenlet, model: BaseAlgorithm) -> PendingStep:
             values=loop["values"].clone(),
             log_probs=loop["log_probs"].clone(),
             total_timesteps=total,
+            lstm_states=copy.deepcopy(loop["lstm_states"]) if recurrent else None,
+            last_lstm_states=copy.deepcopy(getattr(model, "_last_lstm_states", None)) if recurrent else None,
         )
     raise TypeError(f"cannot checkpoint a {type(model).__name__}: neither on- nor off-policy")
 
@@ -240,13 +250,16 @@ def _resume_at(model: BaseAlgorithm, pending: PendingStep) -> None:
 
     policy: Any = model.policy
 
-    def replay_forward(*args: Any, **kwargs: Any) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def replay_forward(*args: Any, **kwargs: Any) -> tuple[Any, ...]:
         del policy.forward
-        return torch.as_tensor(pending.actions), pending.values, pending.log_probs
+        replayed = (torch.as_tensor(pending.actions), pending.values, pending.log_probs)
+        return replayed if pending.lstm_states is None else (*replayed, pending.lstm_states)
 
     def first_on_policy_rollout(env: VecEnv, callback: Any, rollout_buffer: Any, n_rollout_steps: int) -> bool:
         del patched.collect_rollouts
         model._total_timesteps = pending.total_timesteps
+        if pending.last_lstm_states is not None:
+            patched._last_lstm_states = pending.last_lstm_states
 
         def keep_collected_steps() -> None:  # instead of the reset at the rollout's start
             del rollout_buffer.reset
@@ -256,6 +269,20 @@ def _resume_at(model: BaseAlgorithm, pending: PendingStep) -> None:
         return original(env, callback, rollout_buffer, n_rollout_steps - pending.collected_steps)
 
     patched.collect_rollouts = first_on_policy_rollout
+
+
+def _rollout_state(model: BaseAlgorithm) -> tuple[Any, np.ndarray]:
+    """The policy state and episode-start flag with which a model's ``predict`` continues its own rollout.
+
+    For a recurrent policy (RecurrentPPO) its actor's LSTM state and the episode start flag of the observation it
+    last received, so that a model whose ``learn()`` has ended drives on exactly as its policy would have; SB3's
+    other policies keep no state (None).
+    """
+    lstm_states = getattr(model, "_last_lstm_states", None)
+    starts = np.asarray(getattr(model, "_last_episode_starts", np.zeros(1)), dtype=bool).reshape(1)
+    if lstm_states is None:
+        return None, starts
+    return tuple(state.cpu().numpy() for state in lstm_states.pi), starts
 
 
 @dataclasses.dataclass
@@ -573,13 +600,20 @@ class Coordinator:
                 obs, _ = env.reset()  # the env's generator was restored to the boundary's state
                 replies = {a: (obs[a][None], *resume.replies[a]) for a in resume.replies}
             episode_start = time.perf_counter()
+            driving_on: dict[str, tuple[Any, np.ndarray]] = {}  # policy state and episode start of each
             while True:
                 actions = {}
                 for agent in env.agents:
                     worker = workers[agent]
                     action = worker.exchange(replies[agent]) if worker.learning else None
                     if action is None:  # this model's learn() has ended: it drives on without learning
-                        action_array, _ = worker.model.predict(obs[agent][None], deterministic=True)
+                        if agent not in driving_on:
+                            driving_on[agent] = _rollout_state(worker.model)
+                        state, starts = driving_on[agent]
+                        action_array, state = worker.model.predict(
+                            obs[agent][None], state=state, episode_start=starts, deterministic=True
+                        )
+                        driving_on[agent] = (state, np.zeros(1, dtype=bool))
                         action = int(np.asarray(action_array).reshape(-1)[0])
                     actions[agent] = action
                 if not any(w.learning for w in workers.values()):
@@ -625,6 +659,7 @@ class Coordinator:
                 obs, _ = env.reset()
                 tracker.reset()
                 episode_start = time.perf_counter()
+                driving_on = {a: (None, np.ones(1, dtype=bool)) for a in driving_on}
                 for agent in env.agents:
                     replies[agent] = (obs[agent][None], *replies[agent][1:])
         finally:

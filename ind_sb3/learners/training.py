@@ -21,7 +21,7 @@ from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.experiment import experiment_record
 from ind_sb3.features import EXTRACTOR_DEFAULTS, KinematicsCNN
-from ind_sb3.learners.agents import build_model, model_kwargs
+from ind_sb3.learners.agents import accepted_hyperparams, build_model, model_kwargs
 from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.learners.checkpoint import (
     RESUME_HASH,
@@ -123,18 +123,21 @@ def _check_extractor_fits(exp: ExperimentConfig, observation_space: spaces.Box) 
 def _check_algo_fits(algo: str, exp: ExperimentConfig, n_envs: int) -> None:
     """The constructor checks SB3 makes (and one it makes only inside ``learn()``), with the key that fails."""
     kwargs = model_kwargs(algo, exp.hyperparams.get(algo), exp.extractor, scenario_name(exp.env_id))
-    if algo == "ppo" and kwargs.get("normalize_advantage", True):
-        n_steps, batch_size = kwargs["n_steps"], kwargs["batch_size"]
+    algorithm, library = ALGORITHMS[algo], accepted_hyperparams(algo)
+    if algorithm.on_policy and kwargs.get("normalize_advantage", library.get("normalize_advantage")):
+        name = algorithm.sb3_class.__name__
+        n_steps = kwargs.get("n_steps", library["n_steps"])
         if n_steps * n_envs < 2:
             raise ConfigError(
-                f"ppo.n_steps={n_steps}: PPO normalises the advantages over each rollout of n_steps x {n_envs} "
+                f"{algo}.n_steps={n_steps}: {name} normalises the advantages over each rollout of n_steps x {n_envs} "
                 f"env{'s' if n_envs > 1 else ''} = {n_steps * n_envs} step, which needs at least 2; give "
-                "ppo.n_steps >= 2 (or ppo.normalize_advantage=false)"
+                f"{algo}.n_steps >= 2 (or {algo}.normalize_advantage=false)"
             )
-        if batch_size < 2:
+        batch_size = kwargs.get("batch_size", library.get("batch_size"))
+        if algorithm.minibatch_advantages and batch_size is not None and batch_size < 2:
             raise ConfigError(
-                f"ppo.batch_size={batch_size}: PPO normalises the advantages over each minibatch, which needs "
-                "at least 2 samples; give ppo.batch_size >= 2 (or ppo.normalize_advantage=false)"
+                f"{algo}.batch_size={batch_size}: {name} normalises the advantages over each minibatch, which "
+                f"needs at least 2 samples; give {algo}.batch_size >= 2 (or {algo}.normalize_advantage=false)"
             )
     train_freq = kwargs.get("train_freq")
     if n_envs > 1 and isinstance(train_freq, tuple) and train_freq[1] == "episode":

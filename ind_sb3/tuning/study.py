@@ -234,18 +234,15 @@ def first_update_range(algo: str, scenario: str | None = None) -> tuple[str, int
     """The hyperparameter that sets how many env steps a model takes before its first gradient step, and the
     smallest and largest value the study's search space samples for it (with ind_sb3's defaults for what the
     space leaves alone): ``learning_starts`` for off-policy algorithms (DQN, QR-DQN), ``n_steps`` (the rollout)
-    for on-policy ones (PPO). None for an algorithm that has neither.
+    for on-policy ones (PPO, A2C, TRPO, RecurrentPPO). None for an algorithm that has neither.
     """
-    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
-
-    from ind_sb3.learners.agents import resolved_hyperparams
+    from ind_sb3.learners.agents import accepted_hyperparams, resolved_hyperparams
 
     algorithm = ALGORITHMS[algo]
-    if issubclass(algorithm.sb3_class, OffPolicyAlgorithm):
-        key = "learning_starts"
-    elif issubclass(algorithm.sb3_class, OnPolicyAlgorithm):
+    if algorithm.on_policy:
         key = "n_steps"
+    elif "learning_starts" in accepted_hyperparams(algo):
+        key = "learning_starts"
     else:
         return None
     values = [

@@ -20,9 +20,11 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from sb3_contrib import QRDQN
-from stable_baselines3 import DQN, PPO
+from sb3_contrib import QRDQN, TRPO, RecurrentPPO
+from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+from stable_baselines3 import A2C, DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from ind_sb3.learners.algorithms import spaces
 
@@ -50,6 +52,21 @@ class Algorithm:
     """Optuna search space: samples raw values, returns ``(SB3 kwargs, extractor kwargs)``."""
     default_point: Mapping[str, Any]
     """The space's raw values that give :meth:`defaults` and the paper's CNN (a new study's first trial)."""
+    policy: str = "MlpPolicy"
+    """The policy alias the class is built with (RecurrentPPO's LSTM policy is ``MlpLstmPolicy``)."""
+    minibatch_advantages: bool = False
+    """Whether the policy loss normalises the advantages over each minibatch of ``batch_size`` (PPO's clipped
+    loss), rather than over the whole rollout (A2C, TRPO) or not at all."""
+
+    @property
+    def on_policy(self) -> bool:
+        """Whether the algorithm learns from rollouts of ``n_steps`` (SB3's ``OnPolicyAlgorithm``), not a replay."""
+        return issubclass(self.sb3_class, OnPolicyAlgorithm)
+
+    @property
+    def recurrent(self) -> bool:
+        """Whether its policy keeps a hidden state across steps (an LSTM), which acting must carry and reset."""
+        return issubclass(self.sb3_class.policy_aliases[self.policy], RecurrentActorCriticPolicy)
 
     @property
     def independent_method(self) -> str:
@@ -70,8 +87,18 @@ class Algorithm:
 #: name -> algorithm.
 ALGORITHMS: dict[str, Algorithm] = {
     "dqn": Algorithm("dqn", DQN, spaces.sample_dqn, spaces.DQN_DEFAULT_POINT),
-    "ppo": Algorithm("ppo", PPO, spaces.sample_ppo, spaces.PPO_DEFAULT_POINT),
+    "ppo": Algorithm("ppo", PPO, spaces.sample_ppo, spaces.PPO_DEFAULT_POINT, minibatch_advantages=True),
     "qrdqn": Algorithm("qrdqn", QRDQN, spaces.sample_qrdqn, spaces.QRDQN_DEFAULT_POINT),
+    "a2c": Algorithm("a2c", A2C, spaces.sample_a2c, spaces.A2C_DEFAULT_POINT),
+    "trpo": Algorithm("trpo", TRPO, spaces.sample_trpo, spaces.TRPO_DEFAULT_POINT),
+    "recurrentppo": Algorithm(
+        "recurrentppo",
+        RecurrentPPO,
+        spaces.sample_recurrentppo,
+        spaces.RECURRENTPPO_DEFAULT_POINT,
+        policy="MlpLstmPolicy",
+        minibatch_advantages=True,
+    ),
 }
 
 

@@ -59,6 +59,18 @@ def _gamma(trial: Suggester) -> float:
     return round(1.0 - trial.suggest_float("one_minus_gamma", 1e-3, 0.3, log=True), 6)
 
 
+#: The floor of the log-scale entropy coefficient, where a default point puts a default of 0.
+ENT_COEF_FLOOR = 1e-8
+
+
+def _gae_lambda(trial: Suggester) -> float:
+    return round(1.0 - trial.suggest_float("one_minus_gae_lambda", 1e-3, 0.2, log=True), 6)
+
+
+def _ent_coef(trial: Suggester) -> float:
+    return trial.suggest_float("ent_coef", ENT_COEF_FLOOR, 0.1, log=True)
+
+
 def _extractor(trial: Suggester) -> dict[str, Any]:
     return {
         "n_filters": 2 ** trial.suggest_int("n_filters_pow", 4, 7),  # 16 .. 128 (the paper: 64)
@@ -119,9 +131,69 @@ def sample_ppo(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
         "batch_size": min(2 ** trial.suggest_int("batch_size_pow", 4, 8), n_steps),  # 16 .. 256
         "n_epochs": trial.suggest_categorical("n_epochs", [1, 5, 10, 20]),
         "gamma": _gamma(trial),
-        "gae_lambda": round(1.0 - trial.suggest_float("one_minus_gae_lambda", 1e-3, 0.2, log=True), 6),
+        "gae_lambda": _gae_lambda(trial),
         "clip_range": trial.suggest_float("clip_range", 0.1, 0.4),
-        "ent_coef": trial.suggest_float("ent_coef", 1e-8, 0.1, log=True),
+        "ent_coef": _ent_coef(trial),
+    }
+    return hyperparams, _extractor(trial)
+
+
+def sample_recurrentppo(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
+    """RecurrentPPO: PPO's space (:func:`sample_ppo`) plus the LSTM's width, as rl-zoo's ``sample_ppo_lstm_params``.
+
+    RecurrentPPO's ``batch_size`` counts steps (split into sequences at episode starts), so PPO's clamp to the
+    rollout applies unchanged.
+
+    :param trial: the trial that samples
+    :return: ``(RecurrentPPO kwargs, extractor kwargs)``
+    """
+    hyperparams, extractor = sample_ppo(trial)
+    # rl-zoo's choices (commented out in its sampler); a policy keyword, so it goes through policy_kwargs.
+    lstm_hidden_size = trial.suggest_categorical("lstm_hidden_size", [16, 32, 64, 128, 256, 512])
+    hyperparams["policy_kwargs"] = {"lstm_hidden_size": lstm_hidden_size}
+    return hyperparams, extractor
+
+
+def sample_a2c(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A2C: learning rate, rollout length, horizon, GAE, entropy, gradient clipping, CNN width.
+
+    rl-zoo's ``sample_a2c_params``: its names, and its ranges of learning rate, entropy coefficient and gradient
+    clipping; the horizon and GAE ranges of :func:`sample_ppo` (highway's short episodes); rollouts from 8 steps
+    (rl-zoo's 32 and up are per env, over 8 to 16 envs, where each model here steps one).
+
+    :param trial: the trial that samples
+    :return: ``(A2C kwargs, extractor kwargs)``
+    """
+    hyperparams = {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 2e-3, log=True),
+        "n_steps": 2 ** trial.suggest_int("n_steps_pow", 3, 11),  # 8 .. 2048
+        "gamma": _gamma(trial),
+        "gae_lambda": _gae_lambda(trial),
+        "ent_coef": _ent_coef(trial),
+        "max_grad_norm": trial.suggest_float("max_grad_norm", 0.3, 2.0),
+    }
+    return hyperparams, _extractor(trial)
+
+
+def sample_trpo(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
+    """TRPO: critic learning rate, rollout and critic minibatch sizes, horizon, GAE, KL bound, conjugate-gradient
+    and critic steps, CNN width (rl-zoo's ``sample_trpo_params``: its names and choices, ``cg_max_steps`` with
+    sb3-contrib's default 15 among them, and ind_sb3's log-scale horizon).
+
+    :param trial: the trial that samples
+    :return: ``(TRPO kwargs, extractor kwargs)``
+    """
+    n_steps = 2 ** trial.suggest_int("n_steps_pow", 3, 11)  # 8 .. 2048
+    hyperparams = {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-2, log=True),
+        "n_steps": n_steps,
+        # The critic's minibatches; clamped to the rollout as in rl-zoo (both powers of two: they tile it).
+        "batch_size": min(2 ** trial.suggest_int("batch_size_pow", 3, 9), n_steps),  # 8 .. 512
+        "gamma": _gamma(trial),
+        "gae_lambda": trial.suggest_categorical("gae_lambda", [0.8, 0.9, 0.92, 0.95, 0.98, 0.99, 1.0]),
+        "target_kl": trial.suggest_categorical("target_kl", [0.1, 0.05, 0.03, 0.02, 0.01, 0.005, 0.001]),
+        "n_critic_updates": trial.suggest_categorical("n_critic_updates", [5, 10, 20, 25, 30]),
+        "cg_max_steps": trial.suggest_categorical("cg_max_steps", [5, 10, 15, 20, 25, 30]),
     }
     return hyperparams, _extractor(trial)
 
@@ -131,7 +203,8 @@ _WIDTHS = {"n_filters_pow": 6, "features_dim_pow": 6}  # the paper's 64 maps and
 # The raw values under which each space gives ind_sb3's defaults (the ``default`` section of each ``<algo>.yml``,
 # the paper's CNN). A new study runs this point as its first trial (``optuna.Study.enqueue_trial``), so its best
 # trial is never worse than the defaults on the study's own objective, and the trials table shows what tuning
-# gained. PPO's ``ent_coef`` 0 is outside the log scale; its point has the scale's floor, 1e-8.
+# gained. An ``ent_coef`` default of 0 (PPO, A2C, RecurrentPPO) is outside the log scale; its point has the
+# scale's floor, :data:`ENT_COEF_FLOOR`.
 
 #: DQN's defaults in :func:`sample_dqn`'s raw values.
 DQN_DEFAULT_POINT: dict[str, Any] = {
@@ -160,6 +233,33 @@ PPO_DEFAULT_POINT: dict[str, Any] = {
     "one_minus_gamma": 0.2,
     "one_minus_gae_lambda": 0.05,
     "clip_range": 0.2,
-    "ent_coef": 1e-8,
+    "ent_coef": ENT_COEF_FLOOR,
+    **_WIDTHS,
+}
+
+#: RecurrentPPO's defaults (recurrentppo.yml) in :func:`sample_recurrentppo`'s raw values.
+RECURRENTPPO_DEFAULT_POINT: dict[str, Any] = {**PPO_DEFAULT_POINT, "batch_size_pow": 7, "lstm_hidden_size": 64}
+
+#: A2C's defaults (a2c.yml) in :func:`sample_a2c`'s raw values.
+A2C_DEFAULT_POINT: dict[str, Any] = {
+    "learning_rate": 7e-4,
+    "n_steps_pow": 6,
+    "one_minus_gamma": 0.2,
+    "one_minus_gae_lambda": 0.05,
+    "ent_coef": ENT_COEF_FLOOR,
+    "max_grad_norm": 0.5,
+    **_WIDTHS,
+}
+
+#: TRPO's defaults (trpo.yml) in :func:`sample_trpo`'s raw values.
+TRPO_DEFAULT_POINT: dict[str, Any] = {
+    "learning_rate": 5e-4,
+    "n_steps_pow": 9,
+    "batch_size_pow": 6,
+    "one_minus_gamma": 0.2,
+    "gae_lambda": 0.95,
+    "target_kl": 0.01,
+    "n_critic_updates": 10,
+    "cg_max_steps": 15,
     **_WIDTHS,
 }
