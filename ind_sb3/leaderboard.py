@@ -12,9 +12,10 @@ baseline, and writes ``<stem>_intervals.png`` (``<stem>_intervals_<metric>.png``
 (they are not in git) the curve plot is skipped, and an existing one is left alone. So do the held-out learning
 curves ``<stem>_heldout.png`` and the per-agent table, ``<stem>_agents.png`` and ``<stem>_agents.csv``
 (:mod:`ind_sb3.results.run_results`). ``--migrate`` rewrites a board of an older format in the current one
-(:mod:`ind_sb3.results.schema`). ``--readme`` rewrites the README's generated tables from the boards in the
-``leaderboards/`` folder beside it (:mod:`ind_sb3.results.readme`); with ``--check`` it changes nothing and exits
-with 1 when the README is not up to date.
+(:mod:`ind_sb3.results.schema`). ``--readme`` rewrites the generated tables of the README and of the
+documentation pages in ``docs/`` beside it (the board pages ``docs/boards/<board>.md``) from the boards in the
+``leaderboards/`` folder there (:mod:`ind_sb3.results.readme`); with ``--check`` it changes nothing and exits with 1
+when a page is not up to date.
 
 Relative ``run_dir`` values are looked up as given (relative to the working directory) and, if no
 ``episodes.csv`` is there, relative to the leaderboard file's parent's parent, which is the project
@@ -128,13 +129,14 @@ def _build_parser() -> ArgumentParser:
         prog="python -m ind_sb3.leaderboard",
         description="Rank the runs of a leaderboard CSV by IQM with stratified-bootstrap CIs and plot them: "
         "one ranking per training budget (baselines, which do not train, in each). With --readme, rewrite the "
-        "README's generated tables from the boards instead.",
+        "generated tables of README.md and of the documentation pages (docs/) from the boards instead.",
         epilog="""Examples:
 
     python -m ind_sb3.leaderboard leaderboards/paper.csv                  # rankings, intervals, plots
     python -m ind_sb3.leaderboard leaderboards/paper.csv --metric crash_rate --runs
     python -m ind_sb3.leaderboard leaderboards/paper.csv --migrate        # an older board in the current format
-    python -m ind_sb3.leaderboard --readme --check                        # is README.md up to date?
+    python -m ind_sb3.leaderboard --readme                                # README.md and docs/ tables
+    python -m ind_sb3.leaderboard --readme --check                        # are they up to date?
 """,
     )
     parser.add_argument(
@@ -175,39 +177,53 @@ def _build_parser() -> ArgumentParser:
         nargs="?",
         const=Path("README.md"),
         default=None,
-        help="rewrite the generated tables of this README (default: README.md) from the boards in the "
-        "leaderboards/ folder beside it, adding a section for a board without one",
+        help="rewrite the generated tables of this README (default: README.md) and of the pages of the docs/ "
+        "folder beside it from the boards in the leaderboards/ folder there, adding a page docs/boards/<board>.md "
+        "for a board without one",
     )
     parser.add_argument(
-        "--check", action="store_true", help="with --readme: change nothing, exit 1 if the README is not up to date"
+        "--check", action="store_true", help="with --readme: change nothing, exit 1 if a page is not up to date"
     )
     return parser
 
 
 def _readme(readme: Path, check: bool, reps: int, seed: int) -> int:
-    """Rewrite (or with ``check``, compare) the README's generated blocks.
+    """Rewrite (or with ``check``, compare) the generated blocks of the README and of the documentation pages.
 
     :returns: 0 when written or up to date, 1 when ``check`` finds a difference.
     :raises LeaderboardError: If the README or a board it names cannot be read.
     """
-    from ind_sb3.results.readme import update
+    from ind_sb3.results.readme import update_pages
 
     if not readme.is_file():
         raise LeaderboardError(f"{readme}: no such file; expected the README to rewrite (--readme PATH)")
-    text, changed, kept = update(readme, readme.parent / "leaderboards", reps, seed)
-    for label in kept:
-        print(f"{label}: kept as it is (its data, e.g. <board>_agents.csv, is not here)", file=sys.stderr)
+    pages = update_pages(readme, readme.parent / "leaderboards", reps, seed)
+    for page in pages:
+        for label in page.kept:
+            print(
+                f"{page.path}: {label}: kept as it is (its data, e.g. <board>_agents.csv, is not here)", file=sys.stderr
+            )
+    stale = [page for page in pages if page.changed]
     if check:
-        if changed:
-            print(f"{readme} is not up to date: {', '.join(changed)}; run python -m ind_sb3.leaderboard --readme")
-            return 1
-        print(f"{readme} is up to date")
-        return 0
-    if changed:
-        from ind_sb3.results.run_folder import atomic_write_text
+        for page in stale:
+            print(
+                f"{page.path} is not up to date: {', '.join(page.changed)}; run python -m ind_sb3.leaderboard --readme"
+            )
+        if not stale:
+            print(f"{readme} and {len(pages) - 1} documentation page(s) are up to date")
+        return 1 if stale else 0
+    from ind_sb3.results.run_folder import atomic_write_text
 
-        atomic_write_text(readme, text)
-    print(f"{readme}: {len(changed)} block(s) rewritten" + (f" ({', '.join(changed)})" if changed else ""))
+    for page in pages:
+        if page.changed:
+            page.path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(page.path, page.text)
+        print(
+            f"{page.path}: {len(page.changed)} block(s) rewritten"
+            + (f" ({', '.join(page.changed)})" if page.changed else "")
+        )
+        if any(label.startswith("page:") for label in page.changed):
+            print(f"{page.path}: a new board's page; add it to the nav of mkdocs.yml")
     return 0
 
 

@@ -678,19 +678,24 @@ def test_committed_boards_stay_valid_and_keep_their_rankings() -> None:
 
 
 def test_the_readme_tables_are_the_committed_boards() -> None:
-    """Every generated block of the README (rankings, probability of improvement, metrics, per-run tables, figures)
-    is what ``python -m ind_sb3.leaderboard --readme`` makes of the committed boards: no stale copies."""
-    from ind_sb3.results.readme import find_blocks, update
+    """Every generated block of the README and of the documentation pages (rankings, probability of improvement,
+    metrics, per-run tables, figures, cross-play) is what ``python -m ind_sb3.leaderboard --readme`` makes of the
+    committed boards: no stale copies."""
+    from ind_sb3.results.readme import find_blocks, update_pages
 
-    readme = PROJECT_ROOT / "README.md"
-    _, changed, kept = update(readme, PROJECT_ROOT / "leaderboards")
-    assert not changed, f"README blocks differ from the boards: {changed}; run python -m ind_sb3.leaderboard --readme"
-    blocks = find_blocks(readme.read_text())
-    for name in ("paper", "light_traffic"):
-        kinds = {block.kind for block in blocks if block.board == name}
-        assert {"ranking", "improvement", "metrics", "runs", "figures"} <= kinds, name
+    pages = update_pages(PROJECT_ROOT / "README.md", PROJECT_ROOT / "leaderboards")
+    stale = {str(page.path.relative_to(PROJECT_ROOT)): page.changed for page in pages if page.changed}
+    assert not stale, f"generated blocks differ from the boards: {stale}; run python -m ind_sb3.leaderboard --readme"
+    by_page = {page.path.relative_to(PROJECT_ROOT).as_posix(): find_blocks(page.text) for page in pages}
+    assert [block.label for block in by_page["README.md"]] == ["board:*:headline"]
+    boards = [path.stem for path in (PROJECT_ROOT / "leaderboards").glob("*.csv")]
+    experiment_boards = [name for name in boards if "__" not in name and not name.endswith("_agents")]
+    assert {"paper", "light_traffic", "intersection", "merge", "roundabout", "racetrack"} <= set(experiment_boards)
+    for name in experiment_boards:  # one page per board, with every kind of table
+        kinds = {block.kind for block in by_page[f"docs/boards/{name}.md"] if block.board == name}
+        assert {"ranking", "improvement", "metrics", "runs", "figures", "crossplay"} <= kinds, name
     # Only the per-agent tables, drawn from run folders that are not in git, may stand without their data here.
-    assert {label.split(":")[2] for label in kept} <= {"agents"}
+    assert {label.split(":")[2] for page in pages for label in page.kept} <= {"agents"}
 
 
 def test_row_identity_of_a_row_read_back_equals_the_written_one(tmp_path: Path) -> None:

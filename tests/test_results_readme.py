@@ -171,3 +171,43 @@ def test_the_headline_block_puts_each_boards_best_learner_beside_its_best_baseli
         assert main(["--readme", str(readme)]) == 2
         err = capsys.readouterr().err
         assert "headline block is over every board" in err and err.count("\n") == 1
+
+
+def test_the_documentation_pages_are_rewritten_too_and_a_new_board_gets_a_page(tmp_path: Path, capsys) -> None:
+    """``--readme`` rewrites the blocks of README.md and of every page under docs/, orders the headline by the
+    README and then the navigation of mkdocs.yml, links figures through docs/leaderboards, and writes a page
+    docs/boards/<board>.md for a board that no page shows yet."""
+    readme = _project(tmp_path, "# x\n\n<!-- board:*:headline -->\n<!-- /board -->\n")
+    boards = tmp_path / "leaderboards"
+    _fill(boards / "zeta.csv")
+    _fill(boards / "alpha.csv")
+    _fill(boards / "beta.csv")
+    (boards / "zeta_intervals.png").write_bytes(b"png")
+    (tmp_path / "docs" / "boards").mkdir(parents=True)
+    (tmp_path / "docs" / "leaderboards").symlink_to("../leaderboards")
+    page = tmp_path / "docs" / "boards" / "zeta.md"
+    page.write_text(
+        "# zeta\n\n<!-- board:zeta:ranking:score -->\nstale\n<!-- /board -->\n\n"
+        "<!-- board:zeta:figures -->\n<!-- /board -->\n"
+    )
+    (tmp_path / "docs" / "boards" / "alpha.md").write_text(
+        "# alpha\n\n<!-- board:alpha:ranking:score -->\n<!-- /board -->\n"
+    )
+    (tmp_path / "mkdocs.yml").write_text(
+        "nav:\n  - Home: index.md\n  - Boards:\n      - zeta: boards/zeta.md\n      - alpha: boards/alpha.md\n"
+    )
+    assert main(["--readme", str(readme), "--check"]) == 1
+    out = capsys.readouterr().out
+    assert f"{page} is not up to date: board:zeta:ranking:score" in out and "page:beta" in out
+    assert main(["--readme", str(readme)]) == 0
+    text = page.read_text()
+    assert "stale" not in text and to_markdown(summarize(read_leaderboard(boards / "zeta.csv"))) in text
+    assert "![intervals](../leaderboards/zeta_intervals.png)" in text  # through docs/leaderboards
+    new = (tmp_path / "docs" / "boards" / "beta.md").read_text()
+    assert new.startswith("# beta (`experiments/beta.yaml`)") and "<!-- board:beta:crossplay -->" in new
+    body = readme.read_text().split("\n")
+    start = body.index("<!-- board:*:headline -->")
+    assert [line.split("|")[1].strip() for line in body[start + 3 : start + 6]] == ["zeta", "alpha", "beta"]
+    assert main(["--readme", str(readme), "--check"]) == 0
+    page.write_text(page.read_text().replace("<!-- board:zeta:figures -->\n", "<!-- board:zeta:figures -->\nold\n"))
+    assert main(["--readme", str(readme), "--check"]) == 1  # a stale docs page alone fails the check

@@ -1,6 +1,8 @@
-"""The README's tables of the leaderboards, generated from the board CSVs so that they never drift from them.
+"""The generated tables of the README and of the documentation pages, written from the board CSVs so that they
+never drift from them.
 
-A generated block sits between two markers::
+A generated block sits between two markers, in README.md or in any page of ``docs/`` (the board pages
+``docs/boards/<board>.md``)::
 
     <!-- board:paper:ranking:score -->
     | rank | algo | ... |
@@ -21,16 +23,20 @@ A generated block sits between two markers::
 * ``crossplay``: the cross-play summaries of the board's learner rows (``leaderboards/crossplay/<board>__<algo>.yaml``,
   written by ``python -m ind_sb3.crossplay``; not those of another ``--episodes``), with their heat maps;
 * ``headline``, with ``*`` for the board (``<!-- board:*:headline -->``): one table of every experiment board,
-  each board's best learner against its best baseline, boards in the order the README first shows them.
+  each board's best learner against its best baseline, boards in the order the pages first show them (the README,
+  then the documentation in its navigation's order, :func:`documentation_pages`).
 
 Rankings use the command's defaults (:data:`~ind_sb3.results.schema.BOOTSTRAP_REPS` bootstrap replicates, seed 0),
-so a block equals what the command prints. ``python -m ind_sb3.leaderboard --readme`` rewrites every block and adds
-a section from :data:`SECTION_TEMPLATE` for each experiment board (``leaderboards/<name>.csv``, no ``__`` in the
-name) that has no block yet, e.g. a new scenario's; ``--check`` only says whether the README is up to date.
+so a block equals what the command prints. ``python -m ind_sb3.leaderboard --readme`` rewrites every block of every
+page (:func:`update_pages`) and, for each experiment board (``leaderboards/<name>.csv``, no ``__`` in the name)
+that no page has a block of yet, e.g. a new scenario's, writes its page ``docs/boards/<name>.md`` from
+:data:`SECTION_TEMPLATE` (a section of the README where there is no ``docs/boards/``); ``--check`` only says
+whether the pages are up to date.
 """
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -59,11 +65,14 @@ __all__ = [
     "EVERY_BOARD",
     "SECTION_TEMPLATE",
     "Block",
+    "PageUpdate",
     "agents_table_path",
     "budget_boards",
+    "documentation_pages",
     "find_blocks",
     "render_block",
     "update",
+    "update_pages",
 ]
 
 _BLOCK: Final[re.Pattern[str]] = re.compile(
@@ -71,14 +80,17 @@ _BLOCK: Final[re.Pattern[str]] = re.compile(
     re.DOTALL,
 )
 
-#: The README section of a board that has no block yet; ``{name}`` is the board's stem.
-SECTION_TEMPLATE: Final[str] = """### {name} (`experiments/{name}.yaml`)
+#: The page (or README section) of a board that has no block yet; ``{name}`` is the board's stem, ``{heading}``
+#: the heading's ``#`` marks.
+SECTION_TEMPLATE: Final[str] = """{heading} {name} (`experiments/{name}.yaml`)
 
 ```bash
 python -m ind_sb3.benchmark --config experiments/{name}.yaml --algos random idle slower idm idqn ippo --seeds 0 1 2 3 4
 python -m ind_sb3.leaderboard leaderboards/{name}.csv
-python -m ind_sb3.leaderboard --readme   # these tables
+python -m ind_sb3.leaderboard --readme
 ```
+
+`python -m ind_sb3.leaderboard --readme` writes the tables below from the board.
 
 Joint score (per episode, the mean over the agents of each agent's summed reward), IQM over seeds with 95%
 stratified-bootstrap intervals:
@@ -107,6 +119,11 @@ Per learner run:
 <!-- /board -->
 
 <!-- board:{name}:figures -->
+<!-- /board -->
+
+Cross-play (`python -m ind_sb3.crossplay leaderboards/{name}.csv ALGO`):
+
+<!-- board:{name}:crossplay -->
 <!-- /board -->
 """
 
@@ -154,12 +171,29 @@ def agents_table_path(board: Path) -> Path:
     return board.with_name(f"{board.stem}_agents.csv")
 
 
+def _boards_seen_from(page_dir: Path, boards: Path) -> Path:
+    """The boards' folder as a page's links reach it: the nearest ``<folder>/<boards' name>`` at or above the
+    page's folder that is the boards' folder (``docs/leaderboards`` links to ``leaderboards/``, so that the
+    documentation site holds the figures), else the folder itself."""
+    for folder in (page_dir, *page_dir.resolve().parents):
+        seen = folder / boards.name
+        if seen.exists() and seen.resolve() == boards.resolve():
+            return seen
+    return boards
+
+
+def _link(path: Path, boards: Path, page_dir: Path) -> str:
+    """A link from a page's folder to a file under the boards' folder."""
+    seen = _boards_seen_from(page_dir, boards) / path.resolve().relative_to(boards.resolve())
+    return Path(os.path.relpath(seen.absolute(), page_dir.absolute())).as_posix()
+
+
 def _figures(board: Path, readme_dir: Path) -> str | None:
     lines = []
     for label, suffix in _FIGURES:
         figure = board.with_name(board.stem + suffix)
         if figure.is_file():
-            lines.append(f"![{label}]({figure.resolve().relative_to(readme_dir.resolve()).as_posix()})")
+            lines.append(f"![{label}]({_link(figure, board.parent, readme_dir)})")
     return "\n".join(lines)
 
 
@@ -182,7 +216,7 @@ def _crossplay(board: Path, readme_dir: Path) -> str:
     files = crossplay_files(board)
     summaries = [yaml.safe_load(path.read_text()) for path in files]
     figures = [
-        f"![cross-play {s['algo']}]({path.with_suffix('.png').resolve().relative_to(readme_dir.resolve()).as_posix()})"
+        f"![cross-play {s['algo']}]({_link(path.with_suffix('.png'), board.parent, readme_dir)})"
         for s, path in zip(summaries, files, strict=True)
         if path.with_suffix(".png").is_file()
     ]
@@ -297,16 +331,18 @@ def _experiment_boards(boards: Path, first: Sequence[str] = ()) -> list[Path]:
     ]
 
 
-def _with_sections(text: str, boards: Path) -> tuple[str, list[str]]:
-    """``text`` with a section from :data:`SECTION_TEMPLATE` for every experiment board without a block.
+def _with_sections(text: str, boards: Path, present: set[str] | None = None) -> tuple[str, list[str]]:
+    """``text`` with a section from :data:`SECTION_TEMPLATE` for every experiment board without a block (in
+    ``text``, or among ``present`` when given).
 
     Sections go before the first ``## `` heading after ``## Leaderboards`` (at the end without one).
     """
-    present = {block.board for block in find_blocks(text)}
+    if present is None:
+        present = {block.board for block in find_blocks(text)}
     new = [board.stem for board in _experiment_boards(boards) if board.stem not in present]
     if not new:
         return text, []
-    sections = "".join(SECTION_TEMPLATE.format(name=name) + "\n" for name in new)
+    sections = "".join(SECTION_TEMPLATE.format(name=name, heading="###") + "\n" for name in new)
     heading = text.find("\n## Leaderboards")
     after = text.find("\n## ", heading + 1) if heading >= 0 else -1
     at = after + 1 if after >= 0 else len(text)
@@ -315,9 +351,9 @@ def _with_sections(text: str, boards: Path) -> tuple[str, list[str]]:
 
 
 def update(readme: Path, boards: Path, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> tuple[str, list[str], list[str]]:
-    """The README with every generated block rewritten from its board, and new boards' sections added.
+    """One page with every generated block rewritten from its board, and new boards' sections added.
 
-    :param readme: The README file.
+    :param readme: The page (README.md, or any markdown file).
     :param boards: The folder of the board CSVs (``leaderboards/``).
     :param reps: Bootstrap replicates of the rankings.
     :param seed: Bootstrap seed.
@@ -325,19 +361,106 @@ def update(readme: Path, boards: Path, reps: int = BOOTSTRAP_REPS, seed: int = 0
         and the blocks kept as they are (their data is not here).
     :raises LeaderboardError: If a block names a board that does not exist or is malformed.
     """
-    text = readme.read_text(encoding="utf-8")
-    text, added = _with_sections(text, boards)
-    changed = [f"section:{name}" for name in added]
+    text, added = _with_sections(readme.read_text(encoding="utf-8"), boards)
+    order = [block.board for block in find_blocks(text) if block.board != EVERY_BOARD]
+    text, changed, kept = _render_blocks(text, readme.parent, boards, reps, seed, order)
+    return text, [f"section:{name}" for name in added] + changed, kept
+
+
+@dataclass(frozen=True)
+class PageUpdate:
+    """A page that :func:`update_pages` rewrote, or found up to date."""
+
+    path: Path
+    text: str
+    """The page with its blocks rewritten."""
+    changed: list[str]
+    """Labels of the blocks that changed (``page:<board>`` for a new board's page)."""
+    kept: list[str]
+    """Blocks kept as they are (their data is not here)."""
+
+
+#: Where the board pages live, below the README's folder.
+BOARD_PAGES: Final[Path] = Path("docs") / "boards"
+
+
+def documentation_pages(readme: Path) -> list[Path]:
+    """The pages that may hold generated blocks: the README, then the markdown pages of ``docs/`` beside it in
+    the order of ``mkdocs.yml``'s navigation, then those the navigation leaves out, by name.
+
+    :param readme: The README; ``docs/`` and ``mkdocs.yml`` are looked for in its folder.
+    :returns: The pages that exist.
+    """
+    docs = readme.parent / "docs"
+    pages = sorted(path for path in docs.rglob("*.md") if path.is_file()) if docs.is_dir() else []
+    nav: list[str] = []
+    config = readme.parent / "mkdocs.yml"
+    if config.is_file():
+
+        def walk(item: object) -> None:
+            if isinstance(item, str) and item.endswith(".md"):
+                nav.append(item)
+            elif isinstance(item, dict):
+                for value in item.values():
+                    walk(value)
+            elif isinstance(item, list):
+                for value in item:
+                    walk(value)
+
+        walk(yaml.safe_load(config.read_text(encoding="utf-8")).get("nav", []))
+    rank = {name: index for index, name in enumerate(nav)}
+    pages.sort(key=lambda path: (rank.get(path.relative_to(docs).as_posix(), len(rank)), path))
+    return [readme, *pages]
+
+
+def update_pages(readme: Path, boards: Path, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> list[PageUpdate]:
+    """Every page's generated blocks rewritten from the boards (:func:`documentation_pages`), and a page
+    ``docs/boards/<name>.md`` from :data:`SECTION_TEMPLATE` for each experiment board no page has a block of (a
+    README section instead where the README's folder has no ``docs/boards/``).
+
+    :param readme: The README.
+    :param boards: The folder of the board CSVs (``leaderboards/``).
+    :param reps: Bootstrap replicates of the rankings.
+    :param seed: Bootstrap seed.
+    :returns: The pages that hold blocks, README first, each with its new text and what changed.
+    :raises LeaderboardError: If a block names a board that does not exist or is malformed.
+    """
+    texts = {page: page.read_text(encoding="utf-8") for page in documentation_pages(readme)}
+    present = {block.board for text in texts.values() for block in find_blocks(text)}
+    added: dict[Path, list[str]] = {}
+    board_pages = readme.parent / BOARD_PAGES
+    if board_pages.is_dir():
+        for board in _experiment_boards(boards):
+            if board.stem not in present:
+                page = board_pages / f"{board.stem}.md"
+                texts[page] = SECTION_TEMPLATE.format(name=board.stem, heading="#")
+                added[page] = [f"page:{board.stem}"]
+    else:
+        texts[readme], new = _with_sections(texts[readme], boards, present)
+        added[readme] = [f"section:{name}" for name in new]
+    order = [block.board for text in texts.values() for block in find_blocks(text) if block.board != EVERY_BOARD]
+    updates = []
+    for page, text in texts.items():
+        if not find_blocks(text):
+            continue
+        text, changed, kept = _render_blocks(text, page.parent, boards, reps, seed, order)
+        updates.append(PageUpdate(page, text, added.get(page, []) + changed, kept))
+    return updates
+
+
+def _render_blocks(
+    text: str, page_dir: Path, boards: Path, reps: int, seed: int, order: Sequence[str]
+) -> tuple[str, list[str], list[str]]:
+    """``text`` with every block rewritten, the labels of those that changed, and those kept as they are."""
+    changed: list[str] = []
     kept: list[str] = []
     pieces: list[str] = []
     position = 0
-    blocks = find_blocks(text)
-    order = [block.board for block in blocks if block.board != EVERY_BOARD]
-    for block in blocks:
+    for block in find_blocks(text):
         board = boards if block.board == EVERY_BOARD else boards / f"{block.board}.csv"
         if not board.exists():
             raise LeaderboardError(f"README block {block.label}: no board {board}; expected a leaderboard CSV there")
-        body = render_block(block, board, readme.parent, reps, seed, order)
+        body = render_block(block, board, page_dir, reps, seed, order)
         old = text[block.start : block.end]
         if body is None:
             kept.append(block.label)

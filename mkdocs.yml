@@ -1,0 +1,58 @@
+# The documentation site: python -m mkdocs build --strict (into site/), or python -m mkdocs serve to browse it.
+# The board pages (docs/boards/) hold blocks that python -m ind_sb3.leaderboard --readme rewrites from the boards;
+# docs/leaderboards links to the repository's leaderboards/ folder, so that the pages show the boards' figures.
+site_name: ind_sb3
+site_description: Independent Stable-Baselines3 learners, one per vehicle, on highway-env
+docs_dir: docs
+site_dir: site
+theme:
+  name: readthedocs
+  navigation_depth: 3
+markdown_extensions:
+  - toc:
+      permalink: true
+  - tables
+  - fenced_code
+  - admonition
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+nav:
+  - Home: index.md
+  - Getting started:
+      - Installation and tests: install.md
+      - Commands and Python API: commands.md
+      - Training: training.md
+  - Runs:
+      - The run folder: run-folder.md
+      - Resume after a kill: resume.md
+  - The environment:
+      - Scenarios: scenarios.md
+      - Semantics: semantics.md
+  - Evaluating:
+      - Evaluation, replay and baselines: evaluation.md
+      - Cross-play and mixed autonomy: crossplay.md
+  - Benchmarks:
+      - Benchmarks and leaderboards: benchmarks.md
+      - Rules behind a row: rules.md
+      - Reproducing a row: reproduce.md
+      - Board files and generated tables: board-files.md
+  - Boards:
+      - All boards: boards/index.md
+      - Paper setup: boards/paper.md
+      - Light traffic: boards/light_traffic.md
+      - Intersection: boards/intersection.md
+      - Merge: boards/merge.md
+      - Roundabout: boards/roundabout.md
+      - Racetrack: boards/racetrack.md
+  - Tuning:
+      - Tuning with Optuna: tuning.md
+      - Many machines (Ray): ray.md
+  - Performance: performance.md
+  - Developing:
+      - Layout: layout.md
+      - Adding a metric: adding-a-metric.md
+      - Adding a scenario: adding-a-scenario.md
+      - Adding an algorithm: adding-an-algorithm.md
