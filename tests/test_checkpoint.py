@@ -233,8 +233,16 @@ def _model_weights(run_dir: Path, agent: str) -> dict:
     return model.policy.state_dict()
 
 
-# QR-DQN's in-process resume is checked above; its command-line round trip takes as long as DQN's (minutes).
-@pytest.mark.parametrize("algo", ["dqn,ppo,dqn", pytest.param("qrdqn,ppo,qrdqn", marks=pytest.mark.slow)])
+# QR-DQN's, A2C's, TRPO's and RecurrentPPO's in-process resumes are checked above; their command-line round trips
+# take as long as DQN's (minutes).
+@pytest.mark.parametrize(
+    "algo",
+    [
+        "dqn,ppo,dqn",
+        pytest.param("qrdqn,ppo,qrdqn", marks=pytest.mark.slow),
+        pytest.param("a2c,trpo,recurrentppo", marks=pytest.mark.slow),
+    ],
+)
 @pytest.mark.expensive  # real runs in subprocesses; the in-process resume above is the fast check
 def test_kill9_after_a_checkpoint_then_resume_gives_the_uninterrupted_run(tmp_path, algo):
     config = _config(tmp_path, algo)
