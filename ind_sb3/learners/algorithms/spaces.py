@@ -63,6 +63,12 @@ def _gamma(trial: Suggester) -> float:
 ENT_COEF_FLOOR = 1e-8
 
 
+def _minibatch(trial: Suggester, n_steps: int, low_pow: int, high_pow: int) -> int:
+    # A power of two clamped to the rollout of n_steps (itself a power of two; one env collects n_steps transitions
+    # per update): the minibatches tile the rollout exactly.
+    return min(2 ** trial.suggest_int("batch_size_pow", low_pow, high_pow), n_steps)
+
+
 def _gae_lambda(trial: Suggester) -> float:
     return round(1.0 - trial.suggest_float("one_minus_gae_lambda", 1e-3, 0.2, log=True), 6)
 
@@ -128,7 +134,7 @@ def sample_ppo(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
     hyperparams = {
         "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
         "n_steps": n_steps,
-        "batch_size": min(2 ** trial.suggest_int("batch_size_pow", 4, 8), n_steps),  # 16 .. 256
+        "batch_size": _minibatch(trial, n_steps, 4, 8),  # 16 .. 256
         "n_epochs": trial.suggest_categorical("n_epochs", [1, 5, 10, 20]),
         "gamma": _gamma(trial),
         "gae_lambda": _gae_lambda(trial),
@@ -187,8 +193,7 @@ def sample_trpo(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
     hyperparams = {
         "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-2, log=True),
         "n_steps": n_steps,
-        # The critic's minibatches; clamped to the rollout as in rl-zoo (both powers of two: they tile it).
-        "batch_size": min(2 ** trial.suggest_int("batch_size_pow", 3, 9), n_steps),  # 8 .. 512
+        "batch_size": _minibatch(trial, n_steps, 3, 9),  # the critic's, 8 .. 512 (clamped as in rl-zoo)
         "gamma": _gamma(trial),
         "gae_lambda": trial.suggest_categorical("gae_lambda", [0.8, 0.9, 0.92, 0.95, 0.98, 0.99, 1.0]),
         "target_kl": trial.suggest_categorical("target_kl", [0.1, 0.05, 0.03, 0.02, 0.01, 0.005, 0.001]),
