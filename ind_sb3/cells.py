@@ -137,26 +137,26 @@ RULES_OFF_SUFFIX = "-rules-off"
 
 def rules_off(env: Mapping[str, Any]) -> dict[str, Any]:
     """Test-time overrides that switch off every rule an env config turns on (each key back to its default of
-    :data:`ind_sb3.envs.scenarios.IND_SB3_ENV_KEYS`), for ``evaluate_run_dir(..., shields=...)``.
+    :data:`ind_sb3.envs.rules.IND_SB3_ENV_KEYS`), for ``evaluate_run_dir(..., shields=...)``.
 
     :param env: The full env config of a run.
     :returns: ``{key: default}`` for each rules key that is on; empty when none is.
     """
-    from ind_sb3.envs.scenarios import IND_SB3_ENV_KEYS
+    from ind_sb3.envs.rules import IND_SB3_ENV_KEYS
 
     return {key: default for key, default in IND_SB3_ENV_KEYS.items() if env.get(key, default) != default}
 
 
 def rules_cell(method: str, env: Mapping[str, Any]) -> str:
     """A board row's ``rules`` cell: the rules its env config puts between the method's policies and the road
-    (:func:`ind_sb3.envs.scenarios.rules_label`), empty for a baseline whose vehicles drive themselves (IDM/MOBIL:
+    (:func:`ind_sb3.envs.rules.rules_label`), empty for a baseline whose vehicles drive themselves (IDM/MOBIL:
     the rules stand aside, so its row is the road's without rules).
 
     :param method: The method or board algo name (a baseline's board name is its own).
     :param env: The full env config of the row's run.
     :returns: The cell.
     """
-    from ind_sb3.envs.scenarios import rules_label
+    from ind_sb3.envs.rules import rules_label
     from ind_sb3.results.schema import SELF_DRIVING_BASELINES
 
     if method in SELF_DRIVING_BASELINES:

@@ -40,7 +40,7 @@ import pandas as pd
 
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError
-from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, evaluate_policy, evaluation_seeds
 from ind_sb3.evaluation.policies import BASELINES, ModelPolicy, Policy
 from ind_sb3.evaluation.replay import (
@@ -167,7 +167,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             algos = {f"agent_{i}": algo for i, algo in enumerate(exp.algo)}
         probe = make_policy()
         driver = probe.name if getattr(probe, "drives_itself", False) else None
-        env = HighwayMultiAgentEnv(exp.env_id, exp.env, render_mode="rgb_array" if args.video else None)
+        env = build_env(exp.env_id, exp.env, render_mode="rgb_array" if args.video else None)
         if args.all:
             return _replay_all(make_policy, env, folder, seed, args.within, algos, driver, args.force)
         if args.episode is not None:

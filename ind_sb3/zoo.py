@@ -31,7 +31,8 @@ import yaml
 
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, ExperimentConfig
-from ind_sb3.envs.scenarios import road_hash, rules_label
+from ind_sb3.envs.rules import rules_label
+from ind_sb3.envs.scenarios import road_hash
 from ind_sb3.evaluation.runs import evaluation_dir, load_run
 from ind_sb3.results.board_io import read_leaderboard
 from ind_sb3.results.run_files import run_file, runs_root

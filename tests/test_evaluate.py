@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 from ind_sb3.envs.multi_agent import make_env
+from ind_sb3.envs.rules import RulesWrapper
 from ind_sb3.evaluate import main
 from ind_sb3.evaluation import runs
 from ind_sb3.evaluation.loop import EVAL_SEED_BASE, evaluate_policy, evaluation_seeds, summarize_episodes
@@ -265,18 +266,20 @@ def test_a_run_is_evaluated_behind_test_time_shields_into_a_folder_of_their_own(
     (run_dir,) = tmp_path.iterdir()
     assert main([str(run_dir), "--episodes", "2"]) == 0
     plain = (run_dir / "eval" / "seed0__ep2" / "eval.csv").read_bytes()
-    configs = []
+    configs, built = [], []
+    build_env = runs.build_env
 
-    class Recording(runs.HighwayMultiAgentEnv):
-        def __init__(self, env_id, config, **kwargs):
-            configs.append(dict(config))
-            super().__init__(env_id, config, **kwargs)
+    def recording(env_id, config, *args, **kwargs):
+        configs.append(dict(config))
+        built.append(build_env(env_id, config, *args, **kwargs))
+        return built[-1]
 
-    monkeypatch.setattr(runs, "HighwayMultiAgentEnv", Recording)
+    monkeypatch.setattr(runs, "build_env", recording)
     shields = ["--set", "env.lane_change_shield=true", "--set", "env.headway_shield=3"]
     assert main([str(run_dir), "--episodes", "2", *shields]) == 0
     (config,) = configs
     assert config["lane_change_shield"] is True and config["headway_shield"] == 3
+    assert isinstance(built[0], RulesWrapper) and built[0].rules.headway.ttc == 3 and built[0].rules.lane_change
     assert "headway_shield" not in yaml.safe_load((run_dir / "config.yaml").read_text())["env"]  # the run's own
     folder = run_dir / "eval" / "seed0__ep2__headway_shield-3__lane_change_shield-true"
     assert len(pd.read_csv(folder / "eval.csv")) == 6

@@ -8,13 +8,8 @@ from pathlib import Path
 import pytest
 
 from ind_sb3.config import ConfigError
-from ind_sb3.envs.multi_agent import (
-    SAFE_LANE_CHANGE_GAP,
-    headway_is_safe,
-    highway_config,
-    make_env,
-    speed_heading_for,
-)
+from ind_sb3.envs.multi_agent import highway_config, make_env
+from ind_sb3.envs.rules import SAFE_LANE_CHANGE_GAP, headway_is_safe, speed_heading_for
 from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.experiment import load_experiment
 

@@ -8,13 +8,8 @@ from pathlib import Path
 import pytest
 
 from ind_sb3.config import ConfigError
-from ind_sb3.envs.multi_agent import (
-    SAFE_LANE_CHANGE_GAP,
-    SAFE_LANE_CHANGE_TTC,
-    highway_config,
-    lane_change_is_safe,
-    make_env,
-)
+from ind_sb3.envs.multi_agent import highway_config, make_env
+from ind_sb3.envs.rules import SAFE_LANE_CHANGE_GAP, SAFE_LANE_CHANGE_TTC, lane_change_is_safe
 from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.experiment import experiment_record, load_experiment
 from ind_sb3.results.run_folder import config_hash

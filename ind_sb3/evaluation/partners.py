@@ -34,7 +34,8 @@ import pandas as pd
 
 from ind_sb3.config import ConfigError, ExperimentConfig, closest
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
-from ind_sb3.envs.scenarios import road_hash, rules_label
+from ind_sb3.envs.rules import rules_label
+from ind_sb3.envs.scenarios import road_hash
 from ind_sb3.evaluation.loop import (
     DEFAULT_EVAL_EPISODES,
     EvalResult,

@@ -23,15 +23,9 @@ import numpy as np
 import pandas as pd
 
 from ind_sb3.config import ConfigError
-from ind_sb3.envs.multi_agent import (
-    SAFE_LANE_CHANGE_GAP,
-    SAFE_LANE_CHANGE_TTC,
-    HighwayMultiAgentEnv,
-    gap_is_unsafe,
-    lane_neighbours,
-    road_object_kind,
-    side_lane_index,
-)
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, road_object_kind
+from ind_sb3.envs.road import lane_neighbours, side_lane_index
+from ind_sb3.envs.rules import SAFE_LANE_CHANGE_GAP, SAFE_LANE_CHANGE_TTC, gap_is_unsafe
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, EVAL_SEED_STRIDE, evaluate_policy, evaluation_seeds
 from ind_sb3.evaluation.policies import Policy
 from ind_sb3.results.metrics import EpisodeRecord
@@ -78,8 +72,8 @@ TRACE_COLUMNS = (
 
 def vehicle_situation(core: Any, vehicle: Any) -> dict[str, Any]:
     """What :data:`TRACE_COLUMNS` records of one vehicle's surroundings: lane, speeds, front and rear neighbours
-    (:func:`ind_sb3.envs.multi_agent.lane_neighbours`: gaps and closing speeds along its lane), and the gaps and
-    closing speeds in the lanes beside it (:func:`ind_sb3.envs.multi_agent.side_lane_index`)."""
+    (:func:`ind_sb3.envs.road.lane_neighbours`: gaps and closing speeds along its lane), and the gaps and
+    closing speeds in the lanes beside it (:func:`ind_sb3.envs.road.side_lane_index`)."""
     lane_index = vehicle.lane_index
     front, rear = lane_neighbours(core, vehicle)
     row: dict[str, Any] = {

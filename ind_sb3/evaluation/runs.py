@@ -17,8 +17,9 @@ import pandas as pd
 import yaml
 
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, parse_override
-from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
-from ind_sb3.envs.scenarios import IND_SB3_ENV_KEYS, validate_env_config
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
+from ind_sb3.envs.rules import IND_SB3_ENV_KEYS
+from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.evaluation.loop import (
     DEFAULT_EVAL_EPISODES,
     EvalResult,
@@ -115,7 +116,7 @@ def evaluation_dir(
 
 def shield_overrides(overrides: Sequence[str]) -> dict[str, Any]:
     """``evaluate --set env.<key>=<value>`` overrides as ``{key: value}``: ind_sb3's shield keys only
-    (:data:`ind_sb3.envs.scenarios.IND_SB3_ENV_KEYS`), so a trained policy can be evaluated behind rules it did not
+    (:data:`ind_sb3.envs.rules.IND_SB3_ENV_KEYS`), so a trained policy can be evaluated behind rules it did not
     train with on the same scenes; the traffic and everything else stay the run's.
 
     :raises ConfigError: for another key, naming the accepted ones
@@ -185,9 +186,7 @@ def evaluation_env(
     """The env a run's models are evaluated in, and its config: the run's, with test-time rule overrides
     (:func:`shield_overrides`) validated against it."""
     config = validate_env_config(exp.env_id, {**exp.env, **shields}) if shields else dict(exp.env)
-    env = HighwayMultiAgentEnv(
-        exp.env_id, config, render_mode="rgb_array" if video else None, fast_observation=fast_observation
-    )
+    env = build_env(exp.env_id, config, render_mode="rgb_array" if video else None, fast_observation=fast_observation)
     return env, config
 
 
@@ -251,7 +250,7 @@ def evaluate_baseline(
     """Evaluate a baseline policy (no training) on the experiment's env."""
     check_baseline(name, exp.env_id)
     seed = exp.seed if seed is None else seed
-    env = HighwayMultiAgentEnv(
+    env = build_env(
         exp.env_id,
         exp.env,
         render_mode="rgb_array" if video_path else None,

@@ -16,7 +16,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
 from ind_sb3.config import ExperimentConfig
-from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
 from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds
 from ind_sb3.evaluation.policies import ModelPolicy
 from ind_sb3.learners.checkpoint import default_checkpoint_every
@@ -84,7 +84,7 @@ class HeldOutCurve:
         :param algos: agent -> algorithm name, for the rows
         :param episodes_done: shared episodes already trained (a run resumed from a checkpoint)
         """
-        self._env = HighwayMultiAgentEnv(self.exp.env_id, self.exp.env, fast_observation=self.fast_observation)
+        self._env = build_env(self.exp.env_id, self.exp.env, fast_observation=self.fast_observation)
         self._policy = ModelPolicy(models, "curve")
         self._algos = dict(algos)
         if episodes_done == 0:

@@ -58,7 +58,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from ind_sb3.config import ConfigError, ExperimentConfig, closest
-from ind_sb3.envs.multi_agent import AgentID, HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.envs.multi_agent import AgentID, HighwayMultiAgentEnv, build_env, max_episode_steps
 from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.experiment import experiment_record
 from ind_sb3.learners.agents import build_model, resolved_hyperparams
@@ -204,7 +204,7 @@ def make_shared_vec_env(
     """
     import supersuit
 
-    env = HighwayMultiAgentEnv(env_id, env_config, fast_observation=fast_observation)
+    env = build_env(env_id, env_config, fast_observation=fast_observation)
     vec = supersuit.pettingzoo_env_to_vec_env_v1(supersuit.black_death_v3(EpisodeRecorder(env, algo, training_reward)))
     with warnings.catch_warnings():
         # SB3's VecEnv asks SuperSuit's ConcatVecEnv for render_mode, which it lacks; None is right here.

@@ -17,7 +17,7 @@ from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.vec_env import VecEnv
 
 from ind_sb3.config import ConfigError, ExperimentConfig, load_yaml
-from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env, max_episode_steps
 from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.experiment import experiment_record
 from ind_sb3.features import EXTRACTOR_DEFAULTS, KinematicsCNN
@@ -162,7 +162,7 @@ def check_buildable(exp: ExperimentConfig, shared: bool = False, fast_observatio
     import torch as th
 
     try:
-        env = HighwayMultiAgentEnv(exp.env_id, exp.env, fast_observation=fast_observation)
+        env = build_env(exp.env_id, exp.env, fast_observation=fast_observation)
         try:
             env.reset(seed=exp.seed)
             agent = env.possible_agents[0]
@@ -256,7 +256,7 @@ def train(
     :param resume_from: a checkpoint folder to continue from (the run computes what the uninterrupted one does)
     :param curve: held-out evaluations at its points (the training is the same with or without them)
     """
-    env = HighwayMultiAgentEnv(exp.env_id, exp.env, fast_observation=fast_observation)
+    env = build_env(exp.env_id, exp.env, fast_observation=fast_observation)
     run_hash = config_hash(experiment_record(exp))
     try:
         algos = dict(zip(env.possible_agents, exp.algo, strict=True))

@@ -15,7 +15,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import Logger
 
 from ind_sb3.config import ExperimentConfig
-from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
 from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds, summarize_episodes
 from ind_sb3.evaluation.policies import ModelPolicy
@@ -133,8 +133,8 @@ def train_and_evaluate(
     :param progress: counters updated in place, so a caller still has them when training stops early
     :raises Diverged: when training produced non-finite values
     """
-    env = HighwayMultiAgentEnv(exp.env_id, exp.env)
-    eval_env = HighwayMultiAgentEnv(exp.env_id, exp.env)
+    env = build_env(exp.env_id, exp.env)
+    eval_env = build_env(exp.env_id, exp.env)
     progress = progress if progress is not None else Progress()
     try:
         models = build_agent_models(exp, env, params)

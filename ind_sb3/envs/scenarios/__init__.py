@@ -15,6 +15,7 @@ from typing import Any
 import yaml
 
 from ind_sb3.config import ConfigError, check_keys, closest, deep_merge
+from ind_sb3.envs.rules import IND_SB3_ENV_KEYS, check_rule_keys, rules_label
 from ind_sb3.envs.scenarios.base import Scenario
 from ind_sb3.envs.scenarios.highway import HighwayScenario
 from ind_sb3.envs.scenarios.intersection import IntersectionScenario
@@ -93,53 +94,6 @@ def _merge_typed(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str
     return deep_merge(base, update)
 
 
-#: ind_sb3's own env keys (highway-env has no such key), with their defaults. A full config holds one only when it
-#: is given, so the configs (and config hashes) written before a key existed stay as they were.
-#:
-#: ``lane_change_shield``: with DiscreteMetaAction, a lane change into an unsafe gap is driven as IDLE
-#: (:func:`ind_sb3.envs.multi_agent.lane_change_is_safe`), in training and evaluation alike.
-#: ``lane_change_shield_merges``: with ``lane_change_shield``, its rule also reads the lane beyond the new one, whose
-#: cars may merge into it in the same step.
-#: ``headway_shield``: a time to collision [s] (0: off); with DiscreteMetaAction, an action that keeps an agent
-#: nearer the car ahead than that is driven as SLOWER (:func:`ind_sb3.envs.multi_agent.headway_is_safe`).
-#: ``headway_shield_anticipate``: with ``headway_shield``, its rule reads the closing speed at the speed the action
-#: heads for (FASTER's next target speed; :func:`ind_sb3.envs.multi_agent.speed_heading_for`), not the one now.
-#: ``headway_shield_stop``: with ``headway_shield``, a SLOWER that leaves the car ahead too near brakes to that car's
-#: speed where it is below SLOWER's (down to a stop behind a wreck; ``HighwayMultiAgentEnv._brake_to_the_car_ahead``).
-IND_SB3_ENV_KEYS: dict[str, Any] = {
-    "lane_change_shield": False,
-    "lane_change_shield_merges": False,
-    "headway_shield": 0.0,
-    "headway_shield_anticipate": False,
-    "headway_shield_stop": False,
-}
-
-
-def rules_label(config: Mapping[str, Any]) -> str:
-    """The rules an env config puts between the policies and the road, as a board row's ``rules`` cell.
-
-    One part per rule that is on, in the order the step applies them: ``lane_change`` (``lane_change_shield``),
-    ``merges`` (``lane_change_shield_merges``), ``headway<T>`` (``headway_shield: T``), ``anticipate``
-    (``headway_shield_anticipate``), ``stop`` (``headway_shield_stop``), joined with ``+``; empty when none is on.
-
-    :param config: An env config (full or partial).
-    :returns: E.g. ``lane_change+headway3+anticipate``, or ``""``.
-    """
-    parts = []
-    if config.get("lane_change_shield", False):
-        parts.append("lane_change")
-    if config.get("lane_change_shield_merges", False):
-        parts.append("merges")
-    headway = float(config.get("headway_shield", 0.0) or 0.0)
-    if headway > 0:
-        parts.append(f"headway{headway:g}")
-    if config.get("headway_shield_anticipate", False):
-        parts.append("anticipate")
-    if config.get("headway_shield_stop", False):
-        parts.append("stop")
-    return "+".join(parts)
-
-
 def road_hash(env_id: str, config: Mapping[str, Any]) -> str:
     """A short hash of the road a policy is evaluated on: the env id and the full env config without what only
     changes what the agents see (``observation``) and without the rules (:data:`IND_SB3_ENV_KEYS`, shown apart by
@@ -216,32 +170,7 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     duration = merged.get("duration")
     if not isinstance(duration, int | float) or isinstance(duration, bool) or duration < 1:
         raise ConfigError(f"duration must be a number >= 1, got {duration!r}")
-    shield = merged.get("lane_change_shield", False)
-    if not isinstance(shield, bool):
-        raise ConfigError(f"lane_change_shield must be true or false, got {shield!r}")
-    if shield and act_type != "DiscreteMetaAction":
-        raise ConfigError(
-            f"lane_change_shield needs action.type 'DiscreteMetaAction' (its lane changes), got {act_type!r}"
-        )
-    merges = merged.get("lane_change_shield_merges", False)
-    if not isinstance(merges, bool):
-        raise ConfigError(f"lane_change_shield_merges must be true or false, got {merges!r}")
-    if merges and not shield:
-        raise ConfigError("lane_change_shield_merges needs lane_change_shield: true")
-    headway = merged.get("headway_shield", 0.0)
-    if not isinstance(headway, int | float) or isinstance(headway, bool) or not headway >= 0:
-        raise ConfigError(f"headway_shield must be a time to collision in seconds >= 0 (0: off), got {headway!r}")
-    if headway and (act_type != "DiscreteMetaAction" or not act_cfg.get("longitudinal", True)):
-        raise ConfigError(
-            "headway_shield needs action.type 'DiscreteMetaAction' with its SLOWER action (longitudinal), got "
-            f"{act_type!r}" + ("" if act_cfg.get("longitudinal", True) else " with longitudinal: false")
-        )
-    for key in ("headway_shield_anticipate", "headway_shield_stop"):
-        value = merged.get(key, False)
-        if not isinstance(value, bool):
-            raise ConfigError(f"{key} must be true or false, got {value!r}")
-        if value and not headway:
-            raise ConfigError(f"{key} needs headway_shield (a time to collision in seconds > 0)")
+    check_rule_keys(merged, str(act_type), act_cfg)
     for key, default in IND_SB3_ENV_KEYS.items():
         if merged.get(key, default) == default:
             merged.pop(key, None)  # as if not given: the same config as before the key existed
