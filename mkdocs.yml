@@ -39,6 +39,7 @@ nav:
       - Rules behind a row: rules.md
       - Reproducing a row: reproduce.md
       - Board files and generated tables: board-files.md
+      - Zoo of trained agents, marl-eval export: zoo.md
   - Boards:
       - All boards: boards/index.md
       - Paper setup: boards/paper.md

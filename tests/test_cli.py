@@ -14,7 +14,7 @@ import pytest
 import torch
 import yaml
 
-from ind_sb3 import benchmark, crossplay, evaluate, leaderboard, replay, reproduce, run, tune, zoo
+from ind_sb3 import benchmark, crossplay, evaluate, export, leaderboard, replay, reproduce, run, tune, zoo
 from ind_sb3.cli import ArgumentParser, plain_text
 from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError
 from ind_sb3.evaluation.runs import evaluation_dir
@@ -26,6 +26,7 @@ MAINS: dict[str, Callable[[list[str]], int]] = {
     "evaluate": evaluate.main,
     "benchmark": benchmark.main,
     "crossplay": crossplay.main,
+    "export": export.main,
     "leaderboard": leaderboard.main,
     "replay": replay.main,
     "reproduce": reproduce.main,
