@@ -1,4 +1,5 @@
-"""The public API the README documents: every ``ind_sb3.X`` and ``from ind_sb3 import X`` in it resolves."""
+"""The public API the README and the documentation pages document: every ``ind_sb3.X`` and ``from ind_sb3 import X``
+in them resolves."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import pytest
 import ind_sb3
 
 ROOT = Path(__file__).resolve().parent.parent
-DOCS = [ROOT / "README.md", ROOT / "tuning" / "README.md"]
+DOCS = [ROOT / "README.md", ROOT / "tuning" / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 
 
 def documented_paths() -> set[str]:
@@ -29,9 +30,9 @@ def documented_paths() -> set[str]:
 
 
 def package_exports_in_readme() -> set[str]:
-    text = " ".join((ROOT / "README.md").read_text().split())
-    match = re.search(r"the package exports (.*?)\)", text)
-    assert match, "the README lists the package's exports ('the package exports `make_env`, ...')"
+    text = " ".join((ROOT / "docs" / "commands.md").read_text().split())
+    match = re.search(r"The package exports (.*?):", text)
+    assert match, "docs/commands.md lists the package's exports ('The package exports `make_env`, ...:')"
     return set(re.findall(r"`(\w+)`", match.group(1)))
 
 
