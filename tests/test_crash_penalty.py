@@ -13,8 +13,8 @@ import pytest
 
 from ind_sb3.config import ConfigError
 from ind_sb3.envs.multi_agent import make_env, time_to_collision
+from ind_sb3.envs.shaping import TrainingReward
 from ind_sb3.experiment import experiment_record, load_experiment
-from ind_sb3.learners.coordinator import TrainingReward
 from ind_sb3.learners.shared import train_shared
 from ind_sb3.learners.training import train
 from ind_sb3.results.run_folder import config_hash
@@ -155,3 +155,32 @@ def test_the_committed_paper_close_call_experiment_is_the_tuned_one_plus_its_pen
     tuned = load_experiment(root / "tuned" / "paper_dqn.yaml")
     assert (shaped.ttc_penalty, shaped.ttc_threshold, shaped.tag) == (1.0, 4.0, "tuned-ttc")
     assert dataclasses.replace(shaped, ttc_penalty=0.0, ttc_threshold=2.0, tag=tuned.tag) == tuned
+
+
+def test_the_shaping_layer_adds_the_training_reward_and_keeps_the_envs_signals() -> None:
+    from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
+    from ind_sb3.envs.scenarios import validate_env_config
+    from ind_sb3.envs.shaping import TRAINING_REWARD, TrainingRewardWrapper, build_training_env
+
+    config = validate_env_config("highway-v0", {"vehicles_count": 15, "vehicles_density": 2, "duration": 10})
+    shaping = TrainingReward(crash_penalty=2.0, ttc_penalty=0.5, ttc_threshold=3.0)
+    shaped, plain = build_training_env("highway-v0", config, shaping), build_env("highway-v0", config)
+    assert (
+        isinstance(shaped, TrainingRewardWrapper)
+        and type(build_training_env("highway-v0", config, TrainingReward())) is HighwayMultiAgentEnv
+    )
+    rng = np.random.default_rng(0)
+    differs = 0
+    for seed in (0, 1):
+        shaped.reset(seed=seed)
+        plain.reset(seed=seed)
+        while plain.agents:
+            actions = {a: int(rng.integers(5)) for a in plain.agents}
+            _, rewards, _, _, infos = shaped.step(actions)
+            _, plain_rewards, _, _, plain_infos = plain.step(actions)
+            assert rewards == plain_rewards
+            for agent, info in infos.items():
+                assert {k: v for k, v in info.items() if k != TRAINING_REWARD} == plain_infos[agent]
+                assert info[TRAINING_REWARD] == shaping(plain, agent, plain_rewards[agent], plain_infos[agent])
+                differs += info[TRAINING_REWARD] != rewards[agent]
+    assert differs > 0

@@ -47,8 +47,8 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.type_aliases import RolloutReturn, TrainFreq, TrainFrequencyUnit
 from stable_baselines3.common.vec_env import VecEnv
 
-from ind_sb3.config import ExperimentConfig
-from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, max_episode_steps, time_to_collision
+from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, max_episode_steps
+from ind_sb3.envs.shaping import TRAINING_REWARD, training_reward
 from ind_sb3.results.metrics import EpisodeRecord, EpisodeTracker
 
 
@@ -478,38 +478,6 @@ EpisodeCallback = Callable[[list[EpisodeRecord], Progress], None]
 CheckpointCallback = Callable[[Snapshot], None]
 
 
-@dataclasses.dataclass(frozen=True)
-class TrainingReward:
-    """The reward a model learns from: the env's, minus the experiment's training-only penalties.
-
-    The env's normalised reward barely marks a crash (on highway-v0 the crash step still earns its speed term,
-    and the lost remainder of the episode is all that is lost): ``crash_penalty`` gives every crash a cost of its
-    own, late in an episode too. ``ttc_penalty`` charges close calls: on any other step that ends with the
-    agent's time to collision with the vehicle or object ahead of or behind it in its lane
-    (:func:`~ind_sb3.envs.multi_agent.time_to_collision`) below ``ttc_threshold`` seconds, ``ttc_penalty * (1 -
-    ttc / ttc_threshold)``. Episode records, scores and boards always use the env's own reward.
-    """
-
-    crash_penalty: float = 0.0
-    ttc_penalty: float = 0.0
-    ttc_threshold: float = 2.0
-
-    @classmethod
-    def of(cls, exp: ExperimentConfig) -> TrainingReward:
-        return cls(exp.crash_penalty, exp.ttc_penalty, exp.ttc_threshold)
-
-    def __call__(self, env: HighwayMultiAgentEnv, agent: str, reward: float, info: Mapping[str, Any]) -> float:
-        """``agent``'s training reward for the step ``env`` just took (``reward`` and ``info`` its env's)."""
-        if info.get("crashed"):
-            return reward - self.crash_penalty if self.crash_penalty else reward
-        if self.ttc_penalty:
-            vehicle = env.core.controlled_vehicles[env.possible_agents.index(agent)]
-            ttc = time_to_collision(env.core, vehicle)
-            if ttc < self.ttc_threshold:
-                return reward - self.ttc_penalty * (1.0 - ttc / self.ttc_threshold)
-        return reward
-
-
 class Coordinator:
     """Trains one SB3 model per agent on one shared :class:`~ind_sb3.envs.multi_agent.HighwayMultiAgentEnv`.
 
@@ -519,8 +487,10 @@ class Coordinator:
     :param seed: the run seed, used for the shared env's first reset; later resets continue the env's own RNG
     :param algos: algorithm name per agent, for the episode records
     :param callbacks: optional SB3 callback per agent, passed to its ``learn()``
-    :param training_reward: the reward each model learns from (default: the env's); episode records keep the
-        env's reward
+
+    Each model learns from its agent's training reward where a shaping layer put one in the step's info
+    (:class:`ind_sb3.envs.shaping.TrainingRewardWrapper`), else from the env's reward; episode records keep the
+    env's reward.
     """
 
     def __init__(
@@ -530,7 +500,6 @@ class Coordinator:
         seed: int,
         algos: Mapping[str, str] | None = None,
         callbacks: Mapping[str, Any] | None = None,
-        training_reward: TrainingReward | None = None,
     ) -> None:
         missing = set(env.possible_agents) - set(models)
         if missing:
@@ -540,7 +509,6 @@ class Coordinator:
         self.seed = seed
         self.algos = dict(algos or {a: type(m).__name__.lower() for a, m in self.models.items()})
         self.callbacks = dict(callbacks or {})
-        self.training_reward = training_reward or TrainingReward()
 
     def learn(
         self,
@@ -623,7 +591,8 @@ class Coordinator:
                 finished = {record.agent: record for record in tracker.step(rewards, terminations, truncations, infos)}
                 for agent, reward in rewards.items():
                     progress.agent_steps[agent] += 1
-                    info = dict(infos[agent])
+                    learned = training_reward(reward, infos[agent])
+                    info = {key: value for key, value in infos[agent].items() if key != TRAINING_REWARD}
                     done = terminations[agent] or truncations[agent]
                     info["TimeLimit.truncated"] = truncations[agent] and not terminations[agent]
                     if done:
@@ -636,7 +605,7 @@ class Coordinator:
                         }
                     replies[agent] = (
                         obs[agent][None],
-                        np.array([self.training_reward(env, agent, reward, infos[agent])], dtype=np.float32),
+                        np.array([learned], dtype=np.float32),
                         np.array([done]),
                         [info],
                     )

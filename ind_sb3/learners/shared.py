@@ -58,12 +58,13 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from ind_sb3.config import ConfigError, ExperimentConfig, closest
-from ind_sb3.envs.multi_agent import AgentID, HighwayMultiAgentEnv, build_env, max_episode_steps
+from ind_sb3.envs.multi_agent import AgentID, HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.envs.scenarios import scenario_name
+from ind_sb3.envs.shaping import TRAINING_REWARD, TrainingReward, build_training_env, training_reward
 from ind_sb3.experiment import experiment_record
 from ind_sb3.learners.agents import build_model, resolved_hyperparams
 from ind_sb3.learners.algorithms import ALGORITHMS
-from ind_sb3.learners.coordinator import EpisodeCallback, Progress, TrainingReward, TrainResult
+from ind_sb3.learners.coordinator import EpisodeCallback, Progress, TrainResult
 from ind_sb3.learners.heldout import HeldOutCurve
 from ind_sb3.results.metrics import EpisodeRecord, EpisodeTracker
 from ind_sb3.results.run_folder import RunFolder, config_hash
@@ -85,12 +86,13 @@ class EpisodeRecorder(BaseParallelWrapper):
 
     :param env: the multi-agent highway env
     :param algo: algorithm name written in the records
-    :param training_reward: the reward the model learns from (default: the env's); the records keep the env's
+
+    The model learns from each agent's training reward where a shaping layer put one in the step's info
+    (:class:`ind_sb3.envs.shaping.TrainingRewardWrapper`); the records keep the env's reward.
     """
 
-    def __init__(self, env: HighwayMultiAgentEnv, algo: str, training_reward: TrainingReward | None = None) -> None:
+    def __init__(self, env: HighwayMultiAgentEnv, algo: str) -> None:
         super().__init__(env)
-        self.training_reward = training_reward or TrainingReward()
         self.tracker = EpisodeTracker(env.possible_agents, dict.fromkeys(env.possible_agents, algo))
         self.next_seed: int | None = None
         """Seed for the next reset that gets none (SB3's ``VecEnv.seed`` semantics); used once."""
@@ -123,8 +125,8 @@ class EpisodeRecorder(BaseParallelWrapper):
         for agent in self.possible_agents:
             self.progress.agent_steps[agent] += 1
         self.tracker.step(rewards, terminations, truncations, infos)
-        rewards = {agent: self.training_reward(self.env, agent, r, infos[agent]) for agent, r in rewards.items()}
-        infos = {agent: dict(info) for agent, info in infos.items()}
+        rewards = {agent: training_reward(r, infos[agent]) for agent, r in rewards.items()}
+        infos = {agent: {k: v for k, v in info.items() if k != TRAINING_REWARD} for agent, info in infos.items()}
         for agent in rewards:
             if terminations[agent]:
                 infos[agent][AGENT_END] = "terminated"
@@ -199,13 +201,13 @@ def make_shared_vec_env(
     :param env_config: full env config (:func:`ind_sb3.config.validate_env_config`)
     :param algo: algorithm name for the episode records
     :param fast_observation: use the vectorised Kinematics observation (identical values)
-    :param training_reward: see :class:`EpisodeRecorder`
+    :param training_reward: the training-only penalties (:mod:`ind_sb3.envs.shaping`; default none)
     :return: the VecEnv and the live recorder inside it (records, progress, next reset seed)
     """
     import supersuit
 
-    env = build_env(env_id, env_config, fast_observation=fast_observation)
-    vec = supersuit.pettingzoo_env_to_vec_env_v1(supersuit.black_death_v3(EpisodeRecorder(env, algo, training_reward)))
+    env = build_training_env(env_id, env_config, training_reward or TrainingReward(), fast_observation)
+    vec = supersuit.pettingzoo_env_to_vec_env_v1(supersuit.black_death_v3(EpisodeRecorder(env, algo)))
     with warnings.catch_warnings():
         # SB3's VecEnv asks SuperSuit's ConcatVecEnv for render_mode, which it lacks; None is right here.
         warnings.filterwarnings("ignore", message=".*render_mode.*")

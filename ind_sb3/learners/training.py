@@ -19,6 +19,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from ind_sb3.config import ConfigError, ExperimentConfig, load_yaml
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env, max_episode_steps
 from ind_sb3.envs.scenarios import scenario_name
+from ind_sb3.envs.shaping import TrainingReward, build_training_env
 from ind_sb3.experiment import experiment_record
 from ind_sb3.features import EXTRACTOR_DEFAULTS, KinematicsCNN
 from ind_sb3.learners.agents import accepted_hyperparams, build_model, model_kwargs
@@ -38,7 +39,6 @@ from ind_sb3.learners.coordinator import (
     EpisodeCallback,
     Progress,
     Snapshot,
-    TrainingReward,
     TrainResult,
     restore_random_state,
 )
@@ -256,7 +256,7 @@ def train(
     :param resume_from: a checkpoint folder to continue from (the run computes what the uninterrupted one does)
     :param curve: held-out evaluations at its points (the training is the same with or without them)
     """
-    env = build_env(exp.env_id, exp.env, fast_observation=fast_observation)
+    env = build_training_env(exp.env_id, exp.env, TrainingReward.of(exp), fast_observation=fast_observation)
     run_hash = config_hash(experiment_record(exp))
     try:
         algos = dict(zip(env.possible_agents, exp.algo, strict=True))
@@ -287,7 +287,7 @@ def train(
             assert checkpoint_dir is not None
             write_checkpoint(checkpoint_dir, snapshot, run_hash)
 
-        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos, training_reward=TrainingReward.of(exp))
+        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos)
         last = Progress()
         try:
             last = coordinator.learn(

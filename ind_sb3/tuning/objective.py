@@ -17,12 +17,13 @@ from stable_baselines3.common.logger import Logger
 from ind_sb3.config import ExperimentConfig
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
 from ind_sb3.envs.scenarios import scenario_name
+from ind_sb3.envs.shaping import TrainingReward, build_training_env
 from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds, summarize_episodes
 from ind_sb3.evaluation.policies import ModelPolicy
 from ind_sb3.features import EXTRACTOR_DEFAULTS, validate_extractor_kwargs
 from ind_sb3.learners.agents import build_model, resolved_hyperparams, validate_hyperparams
 from ind_sb3.learners.algorithms import ALGORITHMS, spaces
-from ind_sb3.learners.coordinator import AgentVecEnv, Coordinator, Progress, TrainingReward
+from ind_sb3.learners.coordinator import AgentVecEnv, Coordinator, Progress
 from ind_sb3.results.metrics import METRICS
 from ind_sb3.tuning.settings import BUDGET_STATES, TuneSettings, per_trial_budget
 from ind_sb3.tuning.study import evaluation_points, worker_id
@@ -133,7 +134,7 @@ def train_and_evaluate(
     :param progress: counters updated in place, so a caller still has them when training stops early
     :raises Diverged: when training produced non-finite values
     """
-    env = build_env(exp.env_id, exp.env)
+    env = build_training_env(exp.env_id, exp.env, TrainingReward.of(exp))
     eval_env = build_env(exp.env_id, exp.env)
     progress = progress if progress is not None else Progress()
     try:
@@ -154,7 +155,7 @@ def train_and_evaluate(
                 del pending[: len(passed)]
                 evaluate(passed[-1])
 
-        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos, training_reward=TrainingReward.of(exp))
+        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos)
         try:
             coordinator.learn(episodes=exp.episodes, timesteps=exp.timesteps, on_episode=on_episode, progress=progress)
         except (ValueError, RuntimeError, FloatingPointError) as exc:
