@@ -25,10 +25,10 @@ from ind_sb3.config import (
     load_yaml,
     parse_override,
 )
-from ind_sb3.envs.scenarios import scenario_name, validate_env_config
+from ind_sb3.envs.scenarios import action_space_kind, scenario_name, validate_env_config
 from ind_sb3.features import validate_extractor_kwargs
 from ind_sb3.learners.agents import model_kwargs, validate_hyperparams
-from ind_sb3.learners.algorithms import ALGORITHMS
+from ind_sb3.learners.algorithms import ALGORITHMS, algorithms_for, check_action_space
 
 __all__ = ["agent_specs", "apply_override", "build_experiment", "experiment_record", "load_experiment"]
 
@@ -106,7 +106,9 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
     exp.env = validate_env_config(exp.env_id, env)
     n_agents = exp.env["controlled_vehicles"]
 
-    algo = data.get("algo", exp.algo)
+    # Without an algo, the first registered algorithm that takes the experiment's actions (DQN for discrete ones).
+    kind = action_space_kind(exp.env)
+    algo = data.get("algo", algorithms_for(kind)[:1])
     names = [a.strip().lower() for a in algo.split(",")] if isinstance(algo, str) else [str(a).lower() for a in algo]
     for name in names:
         if name not in ALGORITHMS:
@@ -115,6 +117,8 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
                 + ", ".join(ALGORITHMS)
                 + " (one name, or a comma list with one per agent)"
             )
+    for name in dict.fromkeys(names):
+        check_action_space(name, kind, f"{exp.env_id}'s action.type {exp.env['action']['type']!r}")
     if len(names) == 1:
         names = names * n_agents
     if len(names) != n_agents:

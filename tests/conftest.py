@@ -32,6 +32,7 @@ EXPENSIVE = frozenset(
         "test_cli.py::test_binary_config_has_no_traceback_from_the_command_line",
         "test_collisions.py::test_dense_traffic_trajectories_are_bit_identical_through_the_batch",
         "test_collisions.py::test_stock_fallback_is_bit_identical",
+        "test_continuous.py::test_mixed_continuous_learners_train_and_their_records_evaluate",
         "test_coordinator.py::test_one_agent_run_is_sb3_learn_on_stock_highway_env[dqn-100]",
         "test_coordinator.py::test_one_agent_run_is_sb3_learn_on_stock_highway_env[qrdqn-100]",
         "test_coordinator.py::test_one_agent_run_is_sb3_learn_on_stock_highway_env[recurrentppo-70]",

@@ -1,10 +1,11 @@
 """Helpers shared by several test modules (fixtures live in conftest.py): the repository's root, bitwise
-comparisons of two simulations, scripted vehicle placement, processes started together, and the process ids of
-a benchmark's own Ray cell tasks."""
+comparisons of two simulations, scripted vehicle placement, processes started together, the process ids of
+a benchmark's own Ray cell tasks, and a training run interrupted and resumed from its checkpoint."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -13,8 +14,12 @@ import pandas as pd
 
 from ind_sb3 import tune
 from ind_sb3.benchmark import CELL_TASK_PID, ray_scratch_root
+from ind_sb3.config import ExperimentConfig
 from ind_sb3.envs import fast_sim
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.learners.checkpoint import latest_checkpoint
+from ind_sb3.learners.coordinator import TrainResult
+from ind_sb3.learners.training import train
 from ind_sb3.tuning.settings import TuneSettings
 from ind_sb3.tuning.storage import open_storage
 from ind_sb3.tuning.study import create_or_load_study
@@ -279,3 +284,25 @@ def tiny_board(root: Path, seeds: tuple[int, ...] = (0, 1, 2)) -> Path:
     args += ["--workers", "1", "--out", str(root / "runs"), "--leaderboards", str(root / "lb"), "--no-progress"]
     assert benchmark_main([*args, "--eval-every", "0"]) == 0
     return root / "lb" / "tiny__eval2.csv"
+
+
+# ---- a run interrupted and resumed --------------------------------------------------------------------------
+
+
+class Kill(KeyboardInterrupt):
+    """Ends a training run from its episode callback, as Ctrl-C would."""
+
+
+def resumed_after_interrupt(experiment: Callable[[], ExperimentConfig], checkpoint_dir: Path) -> TrainResult:
+    """Train ``experiment()`` with a checkpoint every 3 shared episodes, interrupted after episode 4, then resume a
+    new run of it from the checkpoint at episode 3; return the resumed run's result."""
+
+    def stop_after_four(records: Any, progress: Any) -> None:
+        if progress.episodes == 4:
+            raise Kill
+
+    first = train(experiment(), on_episode=stop_after_four, checkpoint_dir=checkpoint_dir, checkpoint_every=3)
+    assert first.interrupted
+    checkpoint = latest_checkpoint(checkpoint_dir)
+    assert checkpoint is not None and checkpoint.name == "episode_000003"
+    return train(experiment(), resume_from=checkpoint)

@@ -20,6 +20,8 @@ from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.learners.checkpoint import RESUME_HASH, latest_checkpoint, read_run_record, write_run_record
 from ind_sb3.learners.training import train
 
+from .helpers import resumed_after_interrupt
+
 # DQN and QR-DQN with train_freq 3 (a checkpoint falls inside their collection phase) and an episode-unit
 # train_freq, PPO, TRPO and RecurrentPPO with 32-step rollouts and A2C with 8-step ones (a checkpoint falls
 # inside a partly filled rollout buffer).
@@ -81,21 +83,7 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, algo, hyperparams):
     """Interrupted after episode 4, resumed from the checkpoint at episode 3: same weights, counters, schedules."""
     torch.set_num_threads(1)
     uninterrupted = train(experiment(algo, hyperparams=hyperparams))
-
-    def stop_after_four(records, progress):
-        if progress.episodes == 4:
-            raise _Kill
-
-    first = train(
-        experiment(algo, hyperparams=hyperparams),
-        on_episode=stop_after_four,
-        checkpoint_dir=tmp_path,
-        checkpoint_every=3,
-    )
-    assert first.interrupted
-    checkpoint = latest_checkpoint(tmp_path)
-    assert checkpoint is not None and checkpoint.name == "episode_000003"
-    resumed = train(experiment(algo, hyperparams=hyperparams), resume_from=checkpoint)
+    resumed = resumed_after_interrupt(lambda: experiment(algo, hyperparams=hyperparams), tmp_path)
 
     assert resumed.progress.episodes == uninterrupted.progress.episodes == 8
     assert resumed.progress.env_steps == uninterrupted.progress.env_steps

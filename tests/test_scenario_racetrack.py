@@ -17,7 +17,7 @@ from ind_sb3.evaluation.policies import IDMPolicy
 from ind_sb3.evaluation.runs import evaluate_baseline
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.agents import model_kwargs
-from ind_sb3.learners.algorithms import independent_methods, shared_methods
+from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_methods
 from ind_sb3.learners.training import train
 
 from .conftest import PROJECT_ROOT, check_scenario_env, compare_with_stock, stock_single_agent_config
@@ -181,15 +181,19 @@ def test_only_the_listed_baselines_apply(tmp_path, capsys):
     assert "baseline 'idle' does not apply to racetrack-v0" in err and err.count("\n") == 1
     with pytest.raises(ConfigError, match="method slower: baseline 'slower' does not apply"):
         plan(build_parser().parse_args(["--config", str(config), "--algos", "random", "slower"]))
-    # By default the benchmark runs the scenario's own baselines.
+    # By default the benchmark runs the scenario's own baselines, and every registered learner of discrete actions.
     methods = {cell.method for cell in plan(build_parser().parse_args(["--config", str(config), "--seeds", "0"]))}
-    assert methods == {*independent_methods(), *shared_methods(), "random", "idm"}  # every registered learner
+    discrete = [name for name, algo in ALGORITHMS.items() if algo.discrete]
+    learners = {m for m, algo in {**independent_methods(), **shared_methods()}.items() if algo in discrete}
+    assert methods == {*learners, "random", "idm"}
+    assert {"idqn", "ps-qrdqn", "ippo"} <= methods and not methods & {"isac", "ps-td3", "iddpg"}
 
 
 @pytest.mark.parametrize(
     ("config", "message"),
     [
-        ({"action": {"type": "ContinuousAction"}}, "action.type must be 'DiscreteAction' on racetrack-v0"),
+        ({"action": {"type": "OccupancyGrid"}}, "action.type must be 'DiscreteAction' or 'ContinuousAction' on"),
+        ({"action": {"type": "ContinuousAction"}}, "dqn takes discrete actions, but racetrack-v0's action.type"),
         ({"action": {"type": "DiscreteMetaAction"}}, "DiscreteAction is highway-env's quantised ContinuousAction"),
         ({"action": {"actions_per_axis": 4}}, "action.actions_per_axis must be an odd integer >= 3"),
         ({"observation": {"type": "OccupancyGrid"}}, "observation.type must be 'Kinematics'"),

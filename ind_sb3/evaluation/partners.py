@@ -215,7 +215,7 @@ def _pass_policy(
         algos[slot] = run.exp.algo[int(agent.removeprefix("agent_"))]
         drivers[slot] = f"{partner.run_dir}:{agent}"
     for name, names in baselines.items():
-        check_baseline(name, exp.env_id)
+        check_baseline(name, exp.env_id, exp.env)
         baseline = IDMPolicy(names) if name == "idm" else BASELINES[name](seed)
         policies.update(dict.fromkeys(names, baseline))
     ordered = {agent: policies[agent] for agent in env.possible_agents}

@@ -1,8 +1,10 @@
 """The policies an evaluation drives: each agent's own SB3 model, and the baselines (:data:`BASELINES`).
 
 A baseline is one entry in :data:`BASELINES` (name -> factory of a seeded policy); each scenario lists the ones
-that apply to it (:attr:`ind_sb3.envs.scenarios.base.Scenario.baselines`), and :func:`check_baseline` refuses
-the others in one line.
+that apply to it (:attr:`ind_sb3.envs.scenarios.base.Scenario.baselines`, without the meta-action ones,
+:data:`META_ACTION_BASELINES`, where the action type has no meta-actions: :func:`applicable_baselines`), and
+:func:`check_baseline` refuses the others in one line. Actions are ints for discrete action spaces and arrays for
+continuous (Box) ones.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from gymnasium import spaces
 
 from ind_sb3.config import ConfigError, closest
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.learners.coordinator import env_action
 
 
 class Policy(Protocol):
@@ -24,11 +27,12 @@ class Policy(Protocol):
 
     def reset(self, env: HighwayMultiAgentEnv) -> None: ...
 
-    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]: ...
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, Any]: ...
 
 
 class ModelPolicy:
-    """Each agent's own SB3 model, acting deterministically (greedy Q for DQN, the policy's mode for PPO).
+    """Each agent's own SB3 model, acting deterministically (greedy Q for DQN, the policy's mode for PPO, the
+    actor's action for SAC, TD3 and DDPG): an int on a discrete action space, an array on a continuous one.
 
     A recurrent policy (RecurrentPPO's LSTM) carries its state per agent from step to step, from zeros at each
     reset; SB3's other policies return no state, and act as before.
@@ -45,14 +49,15 @@ class ModelPolicy:
     def reset(self, env: HighwayMultiAgentEnv) -> None:
         self._states = {}
 
-    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, Any]:
         actions = {}
         for agent, obs in observations.items():
+            model = self.models[agent]
             episode_start = np.array([agent not in self._states])
-            action, self._states[agent] = self.models[agent].predict(
+            action, self._states[agent] = model.predict(
                 obs[None], state=self._states.get(agent), episode_start=episode_start, deterministic=True
             )
-            actions[agent] = int(np.asarray(action).reshape(-1)[0])
+            actions[agent] = env_action(model.action_space, action)
         return actions
 
 
@@ -72,7 +77,8 @@ class ConstantPolicy:
 
 
 class RandomPolicy:
-    """Uniformly random discrete actions from a seeded generator."""
+    """Uniformly random actions from a seeded generator: a discrete action, or a point of the continuous action
+    Box (uniform on each dimension between its bounds)."""
 
     name = "random"
 
@@ -82,8 +88,10 @@ class RandomPolicy:
     def reset(self, env: HighwayMultiAgentEnv) -> None:
         pass
 
-    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+    def act(self, env: HighwayMultiAgentEnv, observations: Mapping[str, np.ndarray]) -> dict[str, Any]:
         space = env.action_space(env.possible_agents[0])
+        if isinstance(space, spaces.Box):
+            return {agent: self.rng.uniform(space.low, space.high).astype(space.dtype) for agent in observations}
         assert isinstance(space, spaces.Discrete)
         n_actions = int(space.n)
         return {agent: int(self.rng.integers(n_actions)) for agent in observations}
@@ -154,9 +162,27 @@ BASELINES: dict[str, Callable[[int], Policy]] = {
 }
 
 
-def check_baseline(name: str, env_id: str) -> None:
-    """Refuse an unknown baseline, or one the env id's scenario does not list (say, ``idle`` on racetrack-v0).
+#: The baselines that drive a meta-action (:class:`ConstantPolicy`): none applies to an action type without
+#: meta-actions (``ContinuousAction``, racetrack's ``DiscreteAction``).
+META_ACTION_BASELINES = ("idle", "slower")
 
+
+def applicable_baselines(env_id: str, env_config: Mapping[str, Any] | None = None) -> tuple[str, ...]:
+    """The baselines the env id's scenario lists, without :data:`META_ACTION_BASELINES` when the env config's
+    action type is not ``DiscreteMetaAction``."""
+    from ind_sb3.envs.scenarios import scenario_class
+
+    baselines = scenario_class(env_id).baselines
+    if env_config is None or env_config["action"]["type"] == "DiscreteMetaAction":
+        return baselines
+    return tuple(b for b in baselines if b not in META_ACTION_BASELINES)
+
+
+def check_baseline(name: str, env_id: str, env_config: Mapping[str, Any] | None = None) -> None:
+    """Refuse an unknown baseline, one the env id's scenario does not list (say, ``idle`` on racetrack-v0), or a
+    meta-action baseline on an action type without meta-actions (``idle`` with highway's ``ContinuousAction``).
+
+    :param env_config: the full env config whose action type applies (None: the scenario's list only)
     :raises ConfigError: naming the baselines accepted there
     """
     from ind_sb3.envs.scenarios import scenario_class
@@ -168,4 +194,11 @@ def check_baseline(name: str, env_id: str) -> None:
         raise ConfigError(
             f"baseline {name!r} does not apply to {env_id} (the {scenario.name} scenario); accepted there: "
             + ", ".join(scenario.baselines)
+        )
+    accepted = applicable_baselines(env_id, env_config)
+    if name not in accepted:
+        assert env_config is not None
+        raise ConfigError(
+            f"baseline {name!r} drives a meta-action, and {env_id}'s action.type {env_config['action']['type']!r} "
+            "has none; accepted there: " + ", ".join(accepted)
         )

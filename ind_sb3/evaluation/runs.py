@@ -80,7 +80,7 @@ def baseline_experiment(config: str | None, name: str) -> ExperimentConfig:
     :raises ConfigError: for an unreadable config, or a baseline unknown or not applying to its scenario
     """
     exp = load_experiment(config) if config else load_experiment(base=DEFAULT_EXPERIMENT)
-    check_baseline(name, exp.env_id)
+    check_baseline(name, exp.env_id, exp.env)
     return exp
 
 
@@ -248,7 +248,7 @@ def evaluate_baseline(
     fast_observation: bool = True,
 ) -> tuple[EvalResult, dict[str, Any]]:
     """Evaluate a baseline policy (no training) on the experiment's env."""
-    check_baseline(name, exp.env_id)
+    check_baseline(name, exp.env_id, exp.env)
     seed = exp.seed if seed is None else seed
     env = build_env(
         exp.env_id,

@@ -10,7 +10,10 @@ import inspect
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.vec_env import VecEnv
 
 from ind_sb3.config import ConfigError, ExperimentConfig, closest
@@ -52,7 +55,20 @@ _RANGES: dict[str, tuple[float, float, bool, bool]] = {
     "line_search_shrinking_factor": (0, 1, False, False),
     "line_search_max_iter": (1, float("inf"), True, True),
     "sub_sampling_factor": (1, float("inf"), True, True),
+    "noise_std": (0, float("inf"), True, True),
+    "policy_delay": (1, float("inf"), True, True),
+    "target_policy_noise": (0, float("inf"), True, True),
+    "target_noise_clip": (0, float("inf"), True, True),
 }
+
+#: TD3's and DDPG's exploration noise as data, rl-zoo's way (``noise_type``, ``noise_std``): the noise class per
+#: ``noise_type`` (null: none), built with one ``noise_std`` per action dimension by :func:`sb3_kwargs`. SB3's own
+#: ``action_noise`` takes an object, which no YAML file holds.
+NOISE_TYPES: dict[str, type[NormalActionNoise] | type[OrnsteinUhlenbeckActionNoise]] = {
+    "normal": NormalActionNoise,
+    "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise,
+}
+_NOISE_KEYS: dict[str, Any] = {"noise_type": None, "noise_std": 0.0}
 
 
 # Policy keywords whose range the policy does not check itself: (lowest value, what is expected).
@@ -66,7 +82,11 @@ _POLICY_RANGES: dict[str, tuple[int, str]] = {
 def accepted_hyperparams(algo: str) -> dict[str, Any]:
     """The constructor kwargs a user may set for ``algo``, with SB3's defaults."""
     signature = inspect.signature(ALGORITHMS[algo].sb3_class.__init__)
-    return {name: p.default for name, p in signature.parameters.items() if name not in _RESERVED}
+    accepted = {name: p.default for name, p in signature.parameters.items() if name not in _RESERVED}
+    if "action_noise" in accepted:  # as data: noise_type and noise_std (NOISE_TYPES)
+        del accepted["action_noise"]
+        accepted.update(_NOISE_KEYS)
+    return accepted
 
 
 def _check_type(algo: str, key: str, value: Any, default: Any) -> None:
@@ -81,6 +101,12 @@ def _check_type(algo: str, key: str, value: Any, default: Any) -> None:
         )
         if not ok:
             raise ConfigError(f"invalid hyperparameter {where}={value!r}: an integer >= 1 or [n, 'step'|'episode']")
+        return
+    if key == "noise_type":
+        if value is not None and value not in NOISE_TYPES:
+            raise ConfigError(
+                f"invalid hyperparameter {where}={value!r}: one of {', '.join(NOISE_TYPES)}, or null (no noise)"
+            )
         return
     if key == "gradient_steps":
         if isinstance(value, bool) or not isinstance(value, int) or (value < 1 and value != -1):
@@ -181,6 +207,7 @@ def model_kwargs(
         "target_update_interval",
         "n_critic_updates",
         "cg_max_steps",
+        "policy_delay",
     ):
         if key in kwargs:
             kwargs[key] = int(kwargs[key])
@@ -188,6 +215,21 @@ def model_kwargs(
         kwargs["train_freq"] = tuple(kwargs["train_freq"])
     user_policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
     kwargs["policy_kwargs"] = {**policy_kwargs(extractor), **user_policy_kwargs}
+    return kwargs
+
+
+def sb3_kwargs(kwargs: Mapping[str, Any], action_space: spaces.Space) -> dict[str, Any]:
+    """:func:`model_kwargs` as the SB3 constructor takes them: ``noise_type`` and ``noise_std`` become SB3's
+    ``action_noise`` (zero mean, ``noise_std`` on every dimension of the Box ``action_space``; none without a
+    ``noise_type``).
+    """
+    kwargs = dict(kwargs)
+    noise_type, noise_std = kwargs.pop("noise_type", None), kwargs.pop("noise_std", 0.0)
+    if noise_type is not None and isinstance(action_space, spaces.Box):  # (on other spaces SB3 refuses the algorithm)
+        n_actions = int(np.prod(action_space.shape))
+        kwargs["action_noise"] = NOISE_TYPES[noise_type](
+            mean=np.zeros(n_actions), sigma=float(noise_std) * np.ones(n_actions)
+        )
     return kwargs
 
 
@@ -210,7 +252,7 @@ def build_model(
     :param scenario: the scenario whose section of the algorithm's defaults applies (None: the ``default`` one)
     :raises ConfigError: when SB3 itself rejects the hyperparameters, or the extractor does not fit the observation
     """
-    kwargs = model_kwargs(algo, hyperparams, extractor, scenario)
+    kwargs = sb3_kwargs(model_kwargs(algo, hyperparams, extractor, scenario), env.action_space)
     try:
         algorithm = ALGORITHMS[algo]
         return algorithm.sb3_class(algorithm.policy, env, seed=seed, verbose=verbose, device="cpu", **kwargs)

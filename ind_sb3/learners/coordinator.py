@@ -271,6 +271,25 @@ def _resume_at(model: BaseAlgorithm, pending: PendingStep) -> None:
     patched.collect_rollouts = first_on_policy_rollout
 
 
+def env_action(space: spaces.Space, actions: Any) -> Any:
+    """One agent's action from what its model hands a one-env VecEnv: an int (Discrete), else an array of the
+    action space's shape (Box)."""
+    if isinstance(space, spaces.Discrete):
+        return int(np.asarray(actions).reshape(-1)[0])
+    return np.asarray(actions).reshape(space.shape)
+
+
+def _sent_action(model: BaseAlgorithm, pending: PendingStep) -> np.ndarray:
+    """What the model sent to the env for its pending step: an on-policy model keeps its raw Gaussian sample and
+    sends it clipped to a Box action space (as SB3's ``collect_rollouts`` does); the rest send what they keep."""
+    space = model.action_space
+    if pending.kind != "on_policy" or not isinstance(space, spaces.Box):
+        return pending.actions
+    if model.policy.squash_output:
+        return model.policy.unscale_action(pending.actions)
+    return np.clip(pending.actions, space.low, space.high)
+
+
 def _rollout_state(model: BaseAlgorithm) -> tuple[Any, np.ndarray]:
     """The policy state and episode-start flag with which a model's ``predict`` continues its own rollout.
 
@@ -416,7 +435,7 @@ class _Worker:
             self._expect(self._resume(), "reset")
             return
         actions = self._expect(self._resume(), "step")
-        if actions is None or not np.array_equal(np.asarray(actions), self.resume.actions):
+        if actions is None or not np.array_equal(np.asarray(actions), _sent_action(self.model, self.resume)):
             raise RuntimeError(f"{self.agent}: the restored model did not replay its pending action")
 
     def _expect(self, request: tuple[str, Any], kind: str) -> Any:
@@ -432,10 +451,10 @@ class _Worker:
             raise RuntimeError(f"{self.agent}: SB3 asked for {got!r} where the coordinator expected {kind!r}")
         return payload
 
-    def exchange(self, reply: Any) -> int | None:
+    def exchange(self, reply: Any) -> Any:
         """Answer the model's pending request; return its next action, or None when its ``learn()`` has ended."""
         actions = self._expect(self._resume(reply), "step")
-        return None if actions is None else int(np.asarray(actions).reshape(-1)[0])
+        return None if actions is None else env_action(self.model.action_space, actions)
 
     def pending(self) -> PendingStep:
         """The model's suspended step (it is waiting for that step's result)."""
@@ -582,7 +601,7 @@ class Coordinator:
                             obs[agent][None], state=state, episode_start=starts, deterministic=True
                         )
                         driving_on[agent] = (state, np.zeros(1, dtype=bool))
-                        action = int(np.asarray(action_array).reshape(-1)[0])
+                        action = env_action(worker.model.action_space, action_array)
                     actions[agent] = action
                 if not any(w.learning for w in workers.values()):
                     break

@@ -24,8 +24,10 @@ from ind_sb3.envs.scenarios.racetrack import RacetrackScenario
 from ind_sb3.envs.scenarios.roundabout import RoundaboutScenario
 
 __all__ = [
+    "ACTION_SPACE_KINDS",
     "SCENARIOS",
     "Scenario",
+    "action_space_kind",
     "env_ids",
     "road_hash",
     "rules_label",
@@ -39,6 +41,21 @@ SCENARIOS: dict[str, type[Scenario]] = {
     cls.name: cls
     for cls in (HighwayScenario, IntersectionScenario, MergeScenario, RoundaboutScenario, RacetrackScenario)
 }
+
+
+#: The per-agent action types of highway-env a scenario may take -> the kind of action space each gives the learners
+#: (``discrete``: gymnasium ``Discrete``, ``continuous``: ``Box``; the kinds of
+#: :data:`ind_sb3.learners.algorithms.ACTION_SPACES`).
+ACTION_SPACE_KINDS: dict[str, str] = {
+    "DiscreteMetaAction": "discrete",
+    "DiscreteAction": "discrete",
+    "ContinuousAction": "continuous",
+}
+
+
+def action_space_kind(config: Mapping[str, Any]) -> str:
+    """``discrete`` or ``continuous``: the kind of action space a full env config gives every agent."""
+    return ACTION_SPACE_KINDS[str(config["action"]["type"])]
 
 
 def env_ids() -> tuple[str, ...]:
@@ -131,8 +148,19 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     # A scenario may add keys its highway-env class lacks (merge-v0 has no ``duration``).
     check_keys(config, {**env_cls.default_config(), **scenario.default_config, **IND_SB3_ENV_KEYS}, f"{env_id} config")
     # The id's own per-agent observation/action defaults apply only while their type is kept (racetrack's
-    # OccupancyGrid options are no Kinematics options).
-    merged = _merge_typed(_merge_typed(env_cls.default_config(), scenario.default_config), config)
+    # OccupancyGrid options are no Kinematics options); a type the scenario replaced but the config asks for again
+    # gets the id's own options back (racetrack's ContinuousAction steers only, as highway-env's racetrack does).
+    stock = env_cls.default_config()
+    base = _merge_typed(stock, scenario.default_config)
+    for key in ("observation", "action"):
+        asked = config.get(key)
+        if (
+            isinstance(asked, Mapping)
+            and asked.get("type", base[key].get("type")) != base[key].get("type")
+            and asked.get("type") == stock[key].get("type")
+        ):
+            base[key] = dict(stock[key])
+    merged = _merge_typed(base, config)
     obs_cfg, act_cfg = merged["observation"], merged["action"]
     if not isinstance(obs_cfg, Mapping) or obs_cfg.get("type") != "Kinematics":
         raise ConfigError(

@@ -147,8 +147,12 @@ class Scenario:
         """What the scenario's own ``step`` does after the simulation, observation and reward (default: nothing)."""
 
     def idle_action(self) -> Any:
-        """The action given to agents that are done (their vehicles stay in the simulation)."""
-        return self.core.action_type.agents_action_types[0].actions_indexes["IDLE"]
+        """The action given to agents that are done (their vehicles stay in the simulation): the IDLE meta-action,
+        or on ``ContinuousAction`` zero throttle and steering."""
+        action_type = self.core.action_type.agents_action_types[0]
+        if not hasattr(action_type, "actions_indexes"):
+            return np.zeros(action_type.space().shape, dtype=np.float32)
+        return action_type.actions_indexes["IDLE"]
 
     # ---- per-agent signals -----------------------------------------------------------------------------------
 
@@ -190,13 +194,35 @@ class Scenario:
     # ---- baselines -------------------------------------------------------------------------------------------
 
     def top_speed(self) -> float:
-        """The discrete meta-actions' top speed (on highway, the reward's full speed)."""
-        return float(np.max(self.core.action_type.agents_action_types[0].target_speeds))
+        """The discrete meta-actions' top speed (on highway, the reward's full speed); with actions that have no
+        target speeds (``ContinuousAction``), the top of the reward's ``reward_speed_range``."""
+        action_type = self.core.action_type.agents_action_types[0]
+        if not hasattr(action_type, "target_speeds"):
+            return float(max(self.core.config["reward_speed_range"]))
+        return float(np.max(action_type.target_speeds))
 
     def rule_based_vehicle(self, vehicle: Any) -> Any:
-        """highway-env's IDM/MOBIL driver in ``vehicle``'s state, at the meta-actions' top speed."""
+        """highway-env's IDM/MOBIL driver in ``vehicle``'s state, at the meta-actions' top speed (a
+        ``ContinuousAction`` vehicle, which has no target lane, gets its current lane as the target)."""
         from highway_env.vehicle.behavior import IDMVehicle
 
+        if not hasattr(vehicle, "target_lane_index"):
+            return lane_following_idm(vehicle, self.top_speed())
         idm = IDMVehicle.create_from(vehicle)
         idm.target_speed = self.top_speed()
         return idm
+
+
+def lane_following_idm(vehicle: Any, target_speed: float) -> Any:
+    """highway-env's IDM/MOBIL driver in ``vehicle``'s state (position, heading, speed), heading for its current lane
+    at ``target_speed``."""
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    return IDMVehicle(
+        vehicle.road,
+        vehicle.position,
+        heading=vehicle.heading,
+        speed=vehicle.speed,
+        target_lane_index=vehicle.lane_index,
+        target_speed=target_speed,
+    )

@@ -5,6 +5,12 @@ agent gets ``HighwayEnv._reward`` / ``_is_terminated`` with its own vehicle in t
 default), so each agent gets exactly the formula (coefficients, normalisation, on-road factor) vehicle 0 gets.
 An agent is done when it crashes (or leaves the road with ``offroad_terminal``); success is driving uncrashed
 to the time limit.
+
+Actions: the paper's ``DiscreteMetaAction``, or highway-env's ``ContinuousAction`` (throttle and steering by
+default; ``longitudinal`` / ``lateral`` switch either off) for continuous learners. highway's reward has no
+action term, so each agent's reward is its own vehicle's whatever the action type; with ``ContinuousAction`` the
+right-lane term reads the lane the vehicle is in (highway-env's, for a vehicle with no target lane), and the
+IDM baseline drives at the top of ``reward_speed_range`` (30 m/s, the meta-actions' top speed).
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ class HighwayScenario(Scenario):
     name = "highway"
     env_ids = ("highway-v0", "highway-fast-v0")
     default_config: ClassVar[dict[str, Any]] = DEFAULT_CONFIG
+    action_types = ("DiscreteMetaAction", "ContinuousAction")
 
     @classmethod
     def validate(cls, config: dict[str, Any]) -> None:

@@ -4,15 +4,17 @@ highway-env's ``RacetrackEnv`` spawns N controlled vehicles but computes reward 
 and its action term is the norm of the *joint* action. Here each agent gets highway-env's formula for its own
 vehicle and its own action:
 
-* **actions**: ``DiscreteAction``, highway-env's quantised ``ContinuousAction`` (steering only by default, like
-  the stock racetrack; the speed stays at the lane's 10 m/s): DQN needs a discrete action set, and ind_sb3's
-  learners, baselines and evaluation take discrete actions, so both DQN and PPO train on it; the stock
-  ``ContinuousAction`` is not supported. The number of values per axis is odd, so that straight ahead (and,
-  with ``longitudinal``, constant speed) is one of them;
+* **actions**: ``DiscreteAction`` by default, highway-env's quantised ``ContinuousAction`` (steering only, like
+  the stock racetrack; the speed stays at the lane's 10 m/s), which DQN, QR-DQN and every other discrete learner
+  take; the number of values per axis is odd, so that straight ahead (and, with ``longitudinal``, constant speed)
+  is one of them. Or highway-env's own default, ``ContinuousAction``, for SAC, TD3, DDPG and the actor-critic
+  on-policy learners: given without options it keeps the stock racetrack's (``longitudinal: false``, steering
+  over +-45 degrees); ``longitudinal: true`` adds the throttle;
 * **reward**: ``RacetrackEnv._reward`` with the agent's vehicle as the ego (lane centering, collision,
   on-road factor, the lmap to [0, 1]) and ``action_reward`` times the norm of the agent's own *continuous*
-  action (the value its discrete index stands for; a rule-based driver's is its applied steering on the same
-  [-1, 1] scale), where the stock env would take the norm of the joint action, or of a discrete index;
+  action (the value its discrete index stands for, or the continuous action it gave, as the stock env takes it,
+  unclipped; a rule-based driver's is its applied steering on the same [-1, 1] scale), where the stock env would
+  take the norm of the joint action, or of a discrete index;
 * **termination**: a crash, or leaving the road (``terminate_off_road``, on by default). An agent that left the
   road is out of the race: its vehicle is taken off the track after that step (it would otherwise drive on
   straight across the infield at full speed). A crashed vehicle stays, braking to a stop;
@@ -21,8 +23,9 @@ vehicle and its own action:
   into a random lane whatever its length (often past the end of a short one, off the road) and with no
   distance to the other vehicles, are drawn again, uniformly on a random lane, until they are on the road and
   20 m (highway-env's own distance against early collisions) from every vehicle already placed;
-* **baselines**: random and idm (highway-env's IDM/MOBIL driver following the lanes at the agents' speed).
-  The idle and slower meta-actions do not exist for ``DiscreteAction``.
+* **baselines**: random (uniform over the discrete actions, or in the continuous action box) and idm
+  (highway-env's IDM/MOBIL driver following the lanes at the agents' speed). The idle and slower meta-actions do
+  not exist for ``DiscreteAction`` or ``ContinuousAction``.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from highway_env import utils
 from highway_env.vehicle.behavior import IDMVehicle
 
 from ind_sb3.config import ConfigError
-from ind_sb3.envs.scenarios.base import Scenario
+from ind_sb3.envs.scenarios.base import Scenario, lane_following_idm
 
 #: Distance from every placed vehicle an agent spawns at [m], highway-env's own for the racetrack's traffic.
 SPAWN_CLEARANCE = 20.0
@@ -64,10 +67,10 @@ class RacetrackScenario(Scenario):
     name = "racetrack"
     env_ids = ("racetrack-v0",)
     default_config: ClassVar[dict[str, Any]] = DEFAULT_CONFIG
-    action_types = ("DiscreteAction",)
+    action_types = ("DiscreteAction", "ContinuousAction")
     action_note = (
-        "DiscreteAction is highway-env's quantised ContinuousAction (ind_sb3's learners and baselines take "
-        "discrete actions)"
+        "DiscreteAction is highway-env's quantised ContinuousAction, for discrete learners; the racetrack has "
+        "no meta-actions"
     )
     baselines = ("random", "idm")
     success = "still on the track, uncrashed, at the time limit"
@@ -75,7 +78,9 @@ class RacetrackScenario(Scenario):
     @classmethod
     def validate(cls, config: dict[str, Any]) -> None:
         per_axis = config["action"].get("actions_per_axis", 3)
-        if isinstance(per_axis, bool) or not isinstance(per_axis, int) or per_axis < 3 or per_axis % 2 == 0:
+        if config["action"]["type"] == "DiscreteAction" and (
+            isinstance(per_axis, bool) or not isinstance(per_axis, int) or per_axis < 3 or per_axis % 2 == 0
+        ):
             raise ConfigError(
                 "action.actions_per_axis must be an odd integer >= 3 (so that straight ahead is an action), "
                 f"got {per_axis!r}"
@@ -126,8 +131,10 @@ class RacetrackScenario(Scenario):
             ]
 
     def idle_action(self) -> Any:
-        """Straight ahead (and constant speed): the middle value on every axis."""
+        """Straight ahead (and constant speed): the middle value on every axis (0 on ``ContinuousAction``'s)."""
         action_type = self.core.action_type.agents_action_types[0]
+        if not hasattr(action_type, "actions_per_axis"):
+            return super().idle_action()
         per_axis = action_type.actions_per_axis
         middle = (per_axis - 1) // 2
         # DiscreteAction's index runs over itertools.product of the axes, the last axis fastest.
@@ -157,11 +164,4 @@ class RacetrackScenario(Scenario):
 
     def rule_based_vehicle(self, vehicle: Any) -> Any:
         """highway-env's IDM/MOBIL driver in ``vehicle``'s state, following the lanes at its current speed."""
-        return IDMVehicle(
-            vehicle.road,
-            vehicle.position,
-            heading=vehicle.heading,
-            speed=vehicle.speed,
-            target_lane_index=vehicle.lane_index,
-            target_speed=vehicle.speed,
-        )
+        return lane_following_idm(vehicle, vehicle.speed)

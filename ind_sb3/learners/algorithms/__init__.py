@@ -4,7 +4,8 @@ An entry holds the SB3 class, the default hyperparameters (``<name>.yml`` beside
 section and optional per-scenario sections, as rl-baselines3-zoo's ``hyperparams/<algo>.yml``), the Optuna search
 space and the raw point of the defaults in it (:mod:`ind_sb3.learners.algorithms.spaces`), and the method names its
 learners get on the boards: ``i<name>`` for independent learners (one model per agent), ``ps-<name>`` for
-parameter sharing (one model for all agents).
+parameter sharing (one model for all agents), and the action spaces it takes (:data:`ACTION_SPACES`: DQN and QR-DQN
+discrete ones, SAC, TD3 and DDPG continuous ones, the actor-critic on-policy algorithms both).
 
 Adding an SB3 algorithm is one entry in :data:`ALGORITHMS`, its ``<name>.yml`` and its search space; the
 coordinator drives any SB3 algorithm through its own ``learn()``, and the run, benchmark, evaluate and tune
@@ -22,15 +23,29 @@ from typing import Any
 import yaml
 from sb3_contrib import QRDQN, TRPO, RecurrentPPO
 from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
-from stable_baselines3 import A2C, DQN, PPO
+from stable_baselines3 import A2C, DDPG, DQN, PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
+from ind_sb3.config import ConfigError
 from ind_sb3.learners.algorithms import spaces
 
-__all__ = ["ALGORITHMS", "Algorithm", "independent_methods", "learner_method", "shared_methods"]
+__all__ = [
+    "ACTION_SPACES",
+    "ALGORITHMS",
+    "Algorithm",
+    "algorithms_for",
+    "check_action_space",
+    "independent_methods",
+    "learner_method",
+    "shared_methods",
+]
 
 _HERE = Path(__file__).resolve().parent
+
+#: The kinds of action space an algorithm may take: ``discrete`` (gymnasium ``Discrete``: highway-env's
+#: ``DiscreteMetaAction``, ``DiscreteAction``) and ``continuous`` (``Box``: ``ContinuousAction``).
+ACTION_SPACES = ("discrete", "continuous")
 
 
 @functools.cache
@@ -57,6 +72,8 @@ class Algorithm:
     minibatch_advantages: bool = False
     """Whether the policy loss normalises the advantages over each minibatch of ``batch_size`` (PPO's clipped
     loss), rather than over the whole rollout (A2C, TRPO) or not at all."""
+    action_spaces: tuple[str, ...] = ("discrete",)
+    """The kinds of action space (:data:`ACTION_SPACES`) the library's class takes."""
 
     @property
     def on_policy(self) -> bool:
@@ -67,6 +84,16 @@ class Algorithm:
     def recurrent(self) -> bool:
         """Whether its policy keeps a hidden state across steps (an LSTM), which acting must carry and reset."""
         return issubclass(self.sb3_class.policy_aliases[self.policy], RecurrentActorCriticPolicy)
+
+    @property
+    def discrete(self) -> bool:
+        """Whether it takes discrete actions (``DiscreteMetaAction``, ``DiscreteAction``)."""
+        return "discrete" in self.action_spaces
+
+    @property
+    def continuous(self) -> bool:
+        """Whether it takes continuous actions (``ContinuousAction``)."""
+        return "continuous" in self.action_spaces
 
     @property
     def independent_method(self) -> str:
@@ -84,13 +111,18 @@ class Algorithm:
         return {**data["default"], **(data.get(scenario or "") or {})}
 
 
+_BOTH = ("discrete", "continuous")
+_CONTINUOUS = ("continuous",)
+
 #: name -> algorithm.
 ALGORITHMS: dict[str, Algorithm] = {
     "dqn": Algorithm("dqn", DQN, spaces.sample_dqn, spaces.DQN_DEFAULT_POINT),
-    "ppo": Algorithm("ppo", PPO, spaces.sample_ppo, spaces.PPO_DEFAULT_POINT, minibatch_advantages=True),
+    "ppo": Algorithm(
+        "ppo", PPO, spaces.sample_ppo, spaces.PPO_DEFAULT_POINT, minibatch_advantages=True, action_spaces=_BOTH
+    ),
     "qrdqn": Algorithm("qrdqn", QRDQN, spaces.sample_qrdqn, spaces.QRDQN_DEFAULT_POINT),
-    "a2c": Algorithm("a2c", A2C, spaces.sample_a2c, spaces.A2C_DEFAULT_POINT),
-    "trpo": Algorithm("trpo", TRPO, spaces.sample_trpo, spaces.TRPO_DEFAULT_POINT),
+    "a2c": Algorithm("a2c", A2C, spaces.sample_a2c, spaces.A2C_DEFAULT_POINT, action_spaces=_BOTH),
+    "trpo": Algorithm("trpo", TRPO, spaces.sample_trpo, spaces.TRPO_DEFAULT_POINT, action_spaces=_BOTH),
     "recurrentppo": Algorithm(
         "recurrentppo",
         RecurrentPPO,
@@ -98,8 +130,33 @@ ALGORITHMS: dict[str, Algorithm] = {
         spaces.RECURRENTPPO_DEFAULT_POINT,
         policy="MlpLstmPolicy",
         minibatch_advantages=True,
+        action_spaces=_BOTH,
     ),
+    "sac": Algorithm("sac", SAC, spaces.sample_sac, spaces.SAC_DEFAULT_POINT, action_spaces=_CONTINUOUS),
+    "td3": Algorithm("td3", TD3, spaces.sample_td3, spaces.TD3_DEFAULT_POINT, action_spaces=_CONTINUOUS),
+    "ddpg": Algorithm("ddpg", DDPG, spaces.sample_ddpg, spaces.DDPG_DEFAULT_POINT, action_spaces=_CONTINUOUS),
 }
+
+
+def algorithms_for(action_space: str) -> list[str]:
+    """The registered algorithms that take ``action_space`` (a kind of :data:`ACTION_SPACES`), in registry order."""
+    return [name for name, algo in ALGORITHMS.items() if action_space in algo.action_spaces]
+
+
+def check_action_space(algo: str, action_space: str, where: str) -> None:
+    """Refuse an algorithm that does not take the experiment's kind of action space, in one line.
+
+    :param algo: a key of :data:`ALGORITHMS`
+    :param action_space: ``discrete`` or ``continuous`` (:func:`ind_sb3.envs.scenarios.action_space_kind`)
+    :param where: what sets the actions, for the message (e.g. ``racetrack-v0's action.type 'ContinuousAction'``)
+    :raises ConfigError: naming the kinds the algorithm takes and the algorithms that take this one
+    """
+    takes = ALGORITHMS[algo].action_spaces
+    if action_space not in takes:
+        raise ConfigError(
+            f"{algo} takes {' and '.join(takes)} actions, but {where} gives {action_space} ones; accepted there: "
+            + ", ".join(algorithms_for(action_space))
+        )
 
 
 def independent_methods() -> dict[str, str]:

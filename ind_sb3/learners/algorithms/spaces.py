@@ -203,6 +203,69 @@ def sample_trpo(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
     return hyperparams, _extractor(trial)
 
 
+#: rl-zoo's ``net_arch`` choices for SAC, TD3 and DDPG: the hidden layers of the actor and of each critic, over
+#: the CNN's features (and, for a critic, the action).
+OFF_POLICY_NET_ARCHS: dict[str, list[int]] = {"small": [64, 64], "medium": [256, 256], "big": [400, 300]}
+
+
+def _continuous_off_policy(trial: Suggester) -> dict[str, Any]:
+    # What rl-zoo's sample_sac_params, sample_td3_params and sample_ddpg_params share: its names, its choices of
+    # tau, train_freq (with gradient_steps = train_freq) and net_arch, and the learning-rate range up to 2e-3 (rl-zoo
+    # goes to 1); ind_sb3's log-scale horizon, and DQN's replay-buffer, warm-up and batch choices (budgets of
+    # thousands of steps per model, where rl-zoo's 10,000 to 20,000 warm-up steps would be the whole run).
+    train_freq = trial.suggest_categorical("train_freq", [1, 4, 8, 16, 32, 64, 128, 256, 512])
+    net_arch = trial.suggest_categorical("net_arch", list(OFF_POLICY_NET_ARCHS))
+    return {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 2e-3, log=True),
+        "gamma": _gamma(trial),
+        "batch_size": 2 ** trial.suggest_int("batch_size_pow", 4, 8),  # 16 .. 256
+        "buffer_size": trial.suggest_categorical("buffer_size", [5_000, 15_000, 50_000, 100_000]),
+        "learning_starts": trial.suggest_categorical("learning_starts", [50, 200, 500, 1000, 2000]),
+        "tau": trial.suggest_categorical("tau", [0.001, 0.005, 0.01, 0.02, 0.05, 0.08]),
+        "train_freq": train_freq,
+        "gradient_steps": train_freq,
+        "policy_kwargs": {"net_arch": list(OFF_POLICY_NET_ARCHS[net_arch])},
+    }
+
+
+def sample_sac(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
+    """SAC: learning rate, horizon, batch, replay buffer, warm-up, Polyak coefficient, replay ratio, head widths, CNN
+    width; the entropy coefficient and its target stay SB3's ``auto`` (learned), as in rl-zoo's
+    ``sample_sac_params``. rl-zoo's ``log_std_init`` is left out: it only acts with gSDE, which ind_sb3 does not use.
+
+    :param trial: the trial that samples
+    :return: ``(SAC kwargs, extractor kwargs)``
+    """
+    return _continuous_off_policy(trial), _extractor(trial)
+
+
+def _action_noise(trial: Suggester) -> dict[str, Any]:
+    # rl-zoo's choices; ind_sb3's agents.action_noise builds SB3's noise object from them.
+    return {
+        "noise_type": trial.suggest_categorical("noise_type", ["ornstein-uhlenbeck", "normal", None]),
+        "noise_std": trial.suggest_float("noise_std", 0.0, 1.0),
+    }
+
+
+def sample_td3(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
+    """TD3: :func:`sample_sac`'s space plus the exploration noise (rl-zoo's ``sample_td3_params``: ``noise_type``
+    and ``noise_std``); TD3's target smoothing and policy delay stay SB3's.
+
+    :param trial: the trial that samples
+    :return: ``(TD3 kwargs, extractor kwargs)``
+    """
+    return {**_continuous_off_policy(trial), **_action_noise(trial)}, _extractor(trial)
+
+
+def sample_ddpg(trial: Suggester) -> tuple[dict[str, Any], dict[str, Any]]:
+    """DDPG: TD3's space (rl-zoo's ``sample_ddpg_params`` is the same as its ``sample_td3_params``).
+
+    :param trial: the trial that samples
+    :return: ``(DDPG kwargs, extractor kwargs)``
+    """
+    return sample_td3(trial)
+
+
 _WIDTHS = {"n_filters_pow": 6, "features_dim_pow": 6}  # the paper's 64 maps and 64 units
 
 # The raw values under which each space gives ind_sb3's defaults (the ``default`` section of each ``<algo>.yml``,
@@ -268,3 +331,29 @@ TRPO_DEFAULT_POINT: dict[str, Any] = {
     "cg_max_steps": 15,
     **_WIDTHS,
 }
+
+_OFF_POLICY_CONTINUOUS_POINT: dict[str, Any] = {
+    "train_freq": 1,
+    "learning_rate": 3e-4,
+    "one_minus_gamma": 0.2,
+    "batch_size_pow": 6,
+    "buffer_size": 15_000,
+    "learning_starts": 200,
+    "tau": 0.005,
+    "net_arch": "small",
+    **_WIDTHS,
+}
+
+#: SAC's defaults (sac.yml) in :func:`sample_sac`'s raw values.
+SAC_DEFAULT_POINT: dict[str, Any] = dict(_OFF_POLICY_CONTINUOUS_POINT)
+
+#: TD3's defaults (td3.yml) in :func:`sample_td3`'s raw values.
+TD3_DEFAULT_POINT: dict[str, Any] = {
+    **_OFF_POLICY_CONTINUOUS_POINT,
+    "learning_rate": 1e-3,
+    "noise_type": "normal",
+    "noise_std": 0.1,
+}
+
+#: DDPG's defaults (ddpg.yml) in :func:`sample_ddpg`'s raw values.
+DDPG_DEFAULT_POINT: dict[str, Any] = dict(TD3_DEFAULT_POINT)
