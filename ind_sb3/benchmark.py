@@ -52,7 +52,7 @@ from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, ExperimentConfig, load_yaml
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES
 from ind_sb3.experiment import load_experiment
-from ind_sb3.learners.algorithms import independent_methods, shared_methods
+from ind_sb3.learners.algorithms import algorithms_for, independent_methods, shared_methods
 from ind_sb3.learners.heldout import CURVE_EVAL_SEED, DEFAULT_CURVE_EPISODES
 from ind_sb3.results.metrics import METRICS
 
@@ -464,8 +464,8 @@ def plan(args: argparse.Namespace) -> list[Cell]:
         for method in args.algos:
             parse_method(method)
     args.seeds = list(dict.fromkeys(args.seeds))
-    from ind_sb3.envs.scenarios import scenario_class
-    from ind_sb3.evaluation.policies import check_baseline
+    from ind_sb3.envs.scenarios import action_space_kind
+    from ind_sb3.evaluation.policies import applicable_baselines, check_baseline
     from ind_sb3.learners.training import check_buildable
 
     cells = []
@@ -473,13 +473,18 @@ def plan(args: argparse.Namespace) -> list[Cell]:
         base = load_experiment(base={**load_yaml(config_path), "episodes": 1, "timesteps": None})
         name = str(base.name)
         methods = args.algos
-        if methods is None:
-            methods = [*independent_methods(), *shared_methods(), *scenario_class(base.env_id).baselines]
+        if methods is None:  # every learner that takes the experiment's actions, every baseline that applies
+            fitting = algorithms_for(action_space_kind(base.env))
+            methods = [
+                *(m for m, algo in independent_methods().items() if algo in fitting),
+                *(m for m, algo in shared_methods().items() if algo in fitting),
+                *applicable_baselines(base.env_id, base.env),
+            ]
         for method in methods:
             kind, _ = parse_method(method)
             if kind == "baseline":
                 try:
-                    check_baseline(method, base.env_id)
+                    check_baseline(method, base.env_id, base.env)
                 except ConfigError as exc:
                     raise ConfigError(f"{config_path}, method {method}: {exc}") from None
             for seed in args.seeds:
