@@ -1,51 +1,9 @@
-# Paper setup, experiments/paper_ttc.yaml (the tuned paper set plus the training-only close-call penalty) with the
-# two shields of experiments/light_traffic_shields.yaml: env.lane_change_shield drives a lane change into an unsafe
-# gap as IDLE, env.headway_shield: 3 drives an action that leaves less than 3 s to meet the car ahead as SLOWER
-# (README: Semantics), in training and in evaluation. The policy is learned; the shields are rules it did not
-# learn, so its board rows carry their own name. On one training run (seed 100, not a board seed), evaluated on the
-# tuning scenes (evaluation seed 999, 100 episodes): 22.68 with a crash rate of 0.407 (0.297 at spawn), against
-# paper_ttc.yaml's 19.03 and 0.510 (0.303) and IDM/MOBIL's 23.53 and 0.320 (0.317) on the same scenes.
+# Paper setup, experiments/paper_ttc.yaml behind the lane-change and headway rules of
+# experiments/light_traffic_shields.yaml (docs: Rules behind a row), in training and evaluation.
 # Benchmark: python -m ind_sb3.benchmark --config experiments/paper_shields.yaml --algos idqn
-# (leaderboard name idqn-tuned-ttc-shields, on the paper board).
-name: paper
-env_id: highway-v0
+# (board name idqn-tuned-ttc-shields on leaderboards/paper.csv; results: docs/boards/paper.md).
+base: paper_ttc.yaml
 env:
   lane_change_shield: true
   headway_shield: 3.0
-  controlled_vehicles: 3
-  vehicles_count: 10
-  vehicles_density: 5
-  observation:
-    type: Kinematics
-    features:
-    - presence
-    - x
-    - y
-    - vx
-    - vy
-    - cos_h
-  action:
-    type: DiscreteMetaAction
-algo: dqn
-episodes: 1000
-seed: 0
-hyperparams:
-  dqn:
-    learning_rate: 0.0006062979199196592
-    buffer_size: 50000
-    learning_starts: 200
-    batch_size: 32
-    gamma: 0.733105
-    train_freq: 4
-    gradient_steps: 4
-    target_update_interval: 50
-    exploration_fraction: 0.4664983712634485
-    exploration_final_eps: 0.04190564815973599
-extractor:
-  n_filters: 32
-  kernel_size: 2
-  features_dim: 128
-  negative_slope: 0.01
-ttc_penalty: 1.0
-ttc_threshold: 4.0
 tag: tuned-ttc-shields

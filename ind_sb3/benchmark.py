@@ -37,6 +37,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from ind_sb3.cells import (
     RULES_OFF_SUFFIX,
     Cell,
@@ -270,6 +272,12 @@ def _write_returned_folder(out: Path, relative: str, files: dict[str, bytes]) ->
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(path, data)
     return folder
+
+
+def resolved_text(config_path: str) -> str:
+    """An experiment YAML as one self-contained text, its ``base:`` chain merged in: what a Ray task on another
+    machine, without the project's experiments/ folder, reads."""
+    return yaml.safe_dump(load_yaml(config_path), sort_keys=False)
 
 
 def cell_run_dir(cell: Cell, exp: ExperimentConfig, out: Path, algo_name: str) -> Path:
@@ -591,7 +599,7 @@ def _run_all(todo: list[Cell], args: argparse.Namespace) -> int:
 
         out = str(Path(args.out).resolve())  # resolved here: the tasks' scratch folders are named after it
         jobs = [
-            (dataclasses.replace(cell, config_text=Path(cell.config_path).read_text()), out, args.shared_fs)
+            (dataclasses.replace(cell, config_text=resolved_text(cell.config_path)), out, args.shared_fs)
             for cell in todo
         ]
         run_on_cluster(jobs, _cell_task, done, cpus_per_job=args.cpus_per_cell, max_retries=args.max_retries)

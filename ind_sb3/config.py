@@ -127,9 +127,34 @@ DEFAULT_EXPERIMENT: dict[str, Any] = {
 }
 
 
-def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML mapping; any read or parse problem becomes one :class:`ConfigError` line."""
+#: The key of an experiment YAML that names the YAML it varies (a path relative to its own folder).
+BASE_KEY = "base"
+
+
+def load_yaml(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """Read a YAML mapping; any read or parse problem becomes one :class:`ConfigError` line.
+
+    A mapping with a ``base:`` key (:data:`BASE_KEY`; a path relative to the file's folder) is the base's mapping
+    (read the same way, so bases chain) with this file's keys merged over it (:func:`deep_merge`: nested mappings
+    key by key), so a variant of an experiment holds only what it changes. A cycle of bases is refused in one line.
+    """
     path = Path(path)
+    data = _read_yaml(path)
+    if BASE_KEY not in data:
+        return data
+    base = data.pop(BASE_KEY)
+    if not isinstance(base, str) or not base.strip():
+        raise ConfigError(f"{BASE_KEY}: in {str(path)!r} must be the path of the YAML it varies, got {base!r}")
+    base_path = (path.parent / base).resolve()
+    chain = (*_chain, path.resolve())
+    if base_path in chain:
+        cycle = " -> ".join(str(p) for p in (*chain[chain.index(base_path) :], base_path))
+        raise ConfigError(f"{BASE_KEY}: in {str(path)!r} makes a cycle of bases: {cycle}")
+    return deep_merge(load_yaml(base_path, chain), data)
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    """One YAML file's mapping, with one-line errors."""
     try:
         text = path.read_text()
     except OSError as exc:

@@ -15,6 +15,8 @@ from ind_sb3.benchmark import main as benchmark_main
 from ind_sb3.reproduce import main
 from ind_sb3.results.board_io import read_leaderboard
 
+from .helpers import PROJECT_ROOT
+
 TINY = {
     "name": "tiny",
     "env": {"vehicles_count": 5, "duration": 5, "controlled_vehicles": 2},
@@ -151,3 +153,42 @@ def test_an_algo_and_seed_of_several_cells_asks_for_the_config_hash(project: Pat
     assert f"config hash {real}" in capsys.readouterr().out
     assert main([str(board), "idqn", "--seed", "1", "--dry-run", "--config-hash", "cafe"]) == 2
     assert "with config hash cafe" in capsys.readouterr().err
+
+
+def test_experiment_variants_hold_only_what_they_change(tmp_path: Path) -> None:
+    """``base:`` chains resolve to the full experiment (nested keys merged one by one); cycles and bad values are
+    one line; a committed variant resolves to the same config hash as its full text would."""
+    import yaml
+
+    from ind_sb3.config import ConfigError, load_yaml
+    from ind_sb3.experiment import experiment_record, load_experiment
+    from ind_sb3.results.run_folder import config_hash
+
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "root.yaml").write_text(yaml.safe_dump({"name": "x", "episodes": 3, "env": {"duration": 5}}))
+    (tmp_path / "sub" / "mid.yaml").write_text("base: ../root.yaml\nenv:\n  vehicles_count: 7\n")
+    (tmp_path / "leaf.yaml").write_text("base: sub/mid.yaml\nepisodes: 4\n")
+    assert load_yaml(tmp_path / "leaf.yaml") == {
+        "name": "x",
+        "episodes": 4,
+        "env": {"duration": 5, "vehicles_count": 7},
+    }
+    (tmp_path / "a.yaml").write_text("base: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("base: a.yaml\nepisodes: 2\n")
+    with pytest.raises(ConfigError, match="makes a cycle of bases") as cycle:
+        load_yaml(tmp_path / "a.yaml")
+    assert "\n" not in str(cycle.value)
+    (tmp_path / "bad.yaml").write_text("base: 3\n")
+    with pytest.raises(ConfigError, match="must be the path of the YAML it varies"):
+        load_yaml(tmp_path / "bad.yaml")
+    (tmp_path / "gone.yaml").write_text("base: nowhere.yaml\n")
+    with pytest.raises(ConfigError, match="cannot read config file"):
+        load_yaml(tmp_path / "gone.yaml")
+    # a committed variant: its resolved data, written out in full, is the same experiment
+    variant = PROJECT_ROOT / "experiments" / "light_traffic_shields_merges.yaml"
+    assert "base:" in variant.read_text() and len(variant.read_text().splitlines()) < 15
+    full = tmp_path / "full.yaml"
+    full.write_text(yaml.safe_dump(load_yaml(variant)))
+    assert config_hash(experiment_record(load_experiment(variant))) == config_hash(
+        experiment_record(load_experiment(full))
+    )
