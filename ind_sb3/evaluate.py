@@ -56,6 +56,7 @@ from ind_sb3.evaluation.runs import (
     shield_overrides,
     write_evaluation,
 )
+from ind_sb3.extras import require
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -131,6 +132,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if (args.run_dir is None) == (args.baseline is None):
             raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
         shields = shield_overrides(args.overrides)
+        if args.video:
+            require("video")
         if args.agents and args.partners is None:
             raise ConfigError("--agents chooses the evaluated agents of a --partners evaluation; give --partners")
         if args.baseline is not None:

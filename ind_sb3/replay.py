@@ -53,6 +53,7 @@ from ind_sb3.evaluation.replay import (
     replay_evaluation,
 )
 from ind_sb3.evaluation.runs import baseline_experiment, baseline_folder, check_new_files, load_run
+from ind_sb3.extras import require
 from ind_sb3.results.run_folder import atomic_write_text
 
 SHOWN = {
@@ -151,6 +152,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
         if args.all and (args.video or args.agent):
             raise ConfigError("--all sorts the crashes of every agent in many episodes: without --video or --agent")
+        if args.video:
+            require("video")
         if args.all and args.within < 1:
             raise ConfigError(f"--within must be an integer >= 1, got {args.within}")
         if args.baseline is not None:

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from ind_sb3.config import ConfigError
+from ind_sb3.extras import require
 
 Job = TypeVar("Job")
 
@@ -64,10 +65,9 @@ def connect(address: str | None) -> str:
     :raises ConfigError: Ray not installed, a bad or unreachable address, a missing token, or a driver whose Ray
         or Python version differs from the cluster's, each in one line
     """
-    try:
-        import ray
-    except ImportError:
-        raise ConfigError('--ray needs Ray: pip install -c constraints.txt -e ".[ray]"') from None
+    require("ray")
+    import ray
+
     address = resolve_address(address)
     _check_reachable(address)
     if ray.is_initialized():

@@ -18,6 +18,7 @@ import optuna
 from optuna.storages import BaseStorage, RetryHeartbeatStaleTrialCallback
 
 from ind_sb3.config import ConfigError
+from ind_sb3.extras import require
 from ind_sb3.tuning.settings import TuneSettings
 
 #: URL schemes of Optuna's RDB storage that ind_sb3 accepts (a ``+driver`` suffix is allowed).
@@ -161,6 +162,8 @@ def open_storage(settings: TuneSettings) -> BaseStorage:
             raise ConfigError(f"cannot open journal storage {str(path)!r}: {exc.strerror or exc}") from None
     url = rdb_url(settings.storage)
     shown = shown_url(settings.storage)
+    if url.startswith("postgresql"):
+        require("postgres")
 
     def first_line(exc: BaseException) -> str:
         cause = exc.orig if isinstance(exc, sqlalchemy.exc.DBAPIError) and exc.orig is not None else exc
