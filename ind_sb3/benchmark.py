@@ -125,13 +125,13 @@ def run_cell(cell: Cell, out: str, leaderboards: str, leaderboard: str | None = 
 
 
 def cell_rows(cell: Cell, out: str) -> list[dict[str, Any]]:
-    """Every leaderboard row of one cell: its own (:func:`train_and_evaluate`), and for learners that trained and
+    """Every leaderboard row of one cell: its own (:func:`cell_row`), and for learners that trained and
     were evaluated behind rules, the same models evaluated with the rules switched off on the same scenes
     (algo ``<name>-rules-off``, ``rules`` empty: the learned part alone, ranked with the baselines without rules).
 
     Runs in a worker process (or a Ray task); the driver appends the rows.
     """
-    row = train_and_evaluate(cell, out)
+    row = cell_row(cell, out)
     kind, _ = parse_method(cell.method)
     if kind == "baseline" or not row["rules"]:
         return [row]
@@ -154,8 +154,9 @@ def cell_rows(cell: Cell, out: str) -> list[dict[str, Any]]:
     return [row, off]
 
 
-def train_and_evaluate(cell: Cell, out: str) -> dict[str, Any]:
-    """Train (learners) and evaluate one cell into its run folder under ``out``; return its leaderboard row.
+def cell_row(cell: Cell, out: str) -> dict[str, Any]:
+    """One cell's own leaderboard row: a learner trained (or resumed, or reused when finished) into its run folder
+    under ``out`` and evaluated there, or a baseline evaluated into its folder.
 
     Runs in a worker process (or a Ray task); the driver appends the row.
     """

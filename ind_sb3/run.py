@@ -254,12 +254,10 @@ def run_folder_files(run_dir: Path, written: Sequence[Path]) -> list[Path]:
     return files
 
 
-def _resume_message(run_dir: Any, shared: bool) -> str:
+def _resume_message(run_dir: Any) -> str:
     from ind_sb3.learners.checkpoint import latest_checkpoint
 
     checkpoint = latest_checkpoint(run_dir)
-    if shared:
-        return "resuming: parameter-sharing runs write no checkpoints, so training restarts from episode 0"
     if checkpoint is None:
         return "resuming: no checkpoint was written yet, so training restarts from episode 0"
     return f"resuming from {checkpoint} (the episodes after it are trained again)"
@@ -357,7 +355,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
         file=sys.stderr,
     )
     if args.resume is not None:
-        print(_resume_message(folder.path, shared), file=sys.stderr)
+        print(_resume_message(folder.path), file=sys.stderr)
     bar = _ProgressBar(exp, enabled=not args.no_progress)
     start = time.perf_counter()
     try:

@@ -293,16 +293,21 @@ class Kill(KeyboardInterrupt):
     """Ends a training run from its episode callback, as Ctrl-C would."""
 
 
-def resumed_after_interrupt(experiment: Callable[[], ExperimentConfig], checkpoint_dir: Path) -> TrainResult:
-    """Train ``experiment()`` with a checkpoint every 3 shared episodes, interrupted after episode 4, then resume a
-    new run of it from the checkpoint at episode 3; return the resumed run's result."""
+def resumed_after_interrupt(
+    experiment: Callable[[], ExperimentConfig], checkpoint_dir: Path, shared: bool = False
+) -> TrainResult:
+    """Train ``experiment()`` (with ``shared``: one model for all agents) with a checkpoint every 3 shared episodes,
+    interrupted after episode 4, then resume a new run of it from the checkpoint at episode 3; return the resumed
+    run's result."""
 
     def stop_after_four(records: Any, progress: Any) -> None:
         if progress.episodes == 4:
             raise Kill
 
-    first = train(experiment(), on_episode=stop_after_four, checkpoint_dir=checkpoint_dir, checkpoint_every=3)
+    first = train(
+        experiment(), on_episode=stop_after_four, checkpoint_dir=checkpoint_dir, checkpoint_every=3, shared=shared
+    )
     assert first.interrupted
     checkpoint = latest_checkpoint(checkpoint_dir)
     assert checkpoint is not None and checkpoint.name == "episode_000003"
-    return train(experiment(), resume_from=checkpoint)
+    return train(experiment(), resume_from=checkpoint, shared=shared)

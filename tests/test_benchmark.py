@@ -225,14 +225,14 @@ def test_a_cell_task_records_its_process_id_in_its_scratch_folder_while_it_runs(
     cell = dataclasses.replace(_cell(tiny_experiment, "idle", eval_episodes=2), config_text=tiny_experiment.read_text())
     out = tmp_path / "runs"
     seen: list[int] = []
-    real = benchmark.train_and_evaluate
+    real = benchmark.cell_row
 
     def spying(cell: Cell, work: str) -> dict:
         seen.append(int((ray_scratch_dir(cell, out) / CELL_TASK_PID).read_text()))
         assert Path(work) == ray_scratch_dir(cell, out)  # no shared filesystem: the cell runs in its scratch folder
         return real(cell, work)
 
-    monkeypatch.setattr(benchmark, "train_and_evaluate", spying)
+    monkeypatch.setattr(benchmark, "cell_row", spying)
     (row,), relative, files = benchmark._cell_task((cell, str(out), False))
     assert seen == [os.getpid()] and row["algo"] == "idle"
     assert Path(row["run_dir"]) == ray_scratch_dir(cell, out) / relative and files  # returned to the driver

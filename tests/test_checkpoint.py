@@ -99,6 +99,31 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, algo, hyperparams):
     assert [r.__dict__ for r in resumed.records] == tail
 
 
+@pytest.mark.parametrize("algo", ["dqn", "ppo", "qrdqn", "a2c", "recurrentppo"])
+def test_a_resumed_parameter_sharing_run_equals_the_uninterrupted_one(tmp_path, algo):
+    """One model for all agents on SuperSuit's VecEnv: interrupted after episode 4, resumed from the checkpoint at
+    episode 3 (inside DQN's train_freq phase, inside a partly filled rollout), it ends with the same weights,
+    counters, buffers and episodes."""
+    torch.set_num_threads(1)
+    uninterrupted = train(experiment(algo), shared=True)
+    resumed = resumed_after_interrupt(lambda: experiment(algo), tmp_path, shared=True)
+
+    assert resumed.progress.episodes == uninterrupted.progress.episodes == 8
+    assert resumed.progress.env_steps == uninterrupted.progress.env_steps
+    assert resumed.progress.agent_steps == uninterrupted.progress.agent_steps
+    model, other = uninterrupted.models["agent_0"], resumed.models["agent_0"]
+    assert all(m is other for m in resumed.models.values())
+    assert other.num_timesteps == model.num_timesteps
+    assert other._n_updates == model._n_updates > 0
+    assert getattr(other, "exploration_rate", None) == getattr(model, "exploration_rate", None)
+    assert same_weights(other, model)
+    if hasattr(model, "replay_buffer"):
+        assert other.replay_buffer.pos == model.replay_buffer.pos
+        assert np.array_equal(other.replay_buffer.rewards, model.replay_buffer.rewards)
+    tail = [r.__dict__ for r in uninterrupted.records if r.episode >= 3]
+    assert [r.__dict__ for r in resumed.records] == tail
+
+
 def test_a_recurrent_rollout_resumed_from_a_checkpoint_keeps_its_lstm_states(tmp_path):
     """RecurrentPPO checkpointed inside its last rollout: the resumed rollout buffer holds the uninterrupted one's
     observations and LSTM states (loading a model zeroes its LSTM states; the checkpoint restores them)."""
@@ -215,34 +240,39 @@ def _wait_for_checkpoint(out: Path, process: subprocess.Popen, at_least: int, ti
     raise AssertionError("no checkpoint appeared")
 
 
-def _model_weights(run_dir: Path, agent: str) -> dict:
-    algo = {spec["agent"]: spec["algo"] for spec in yaml.safe_load((run_dir / "config.yaml").read_text())["agents"]}
-    model = ALGORITHMS[algo[agent]].sb3_class.load(run_dir / "models" / f"{agent}.zip", device="cpu")
+def _model_weights(run_dir: Path, name: str) -> dict:
+    """The saved weights of an agent's model, or of the shared model (``name`` ``shared``)."""
+    config = yaml.safe_load((run_dir / "config.yaml").read_text())
+    algo = {spec["agent"]: spec["algo"] for spec in config["agents"]}.get(name, config["algo"][0])
+    model = ALGORITHMS[algo].sb3_class.load(run_dir / "models" / f"{name}.zip", device="cpu")
     return model.policy.state_dict()
 
 
 # QR-DQN's, A2C's, TRPO's and RecurrentPPO's in-process resumes are checked above; their command-line round trips
-# take as long as DQN's (minutes).
+# take as long as DQN's (minutes). ps-dqn is one DQN shared by the agents (--shared).
 @pytest.mark.parametrize(
     "algo",
     [
         "dqn,ppo,dqn",
+        "ps-dqn",
         pytest.param("qrdqn,ppo,qrdqn", marks=pytest.mark.slow),
         pytest.param("a2c,trpo,recurrentppo", marks=pytest.mark.slow),
     ],
 )
 @pytest.mark.expensive  # real runs in subprocesses; the in-process resume above is the fast check
 def test_kill9_after_a_checkpoint_then_resume_gives_the_uninterrupted_run(tmp_path, algo):
-    config = _config(tmp_path, algo)
+    shared = algo.startswith("ps-")
+    config = _config(tmp_path, algo.removeprefix("ps-"))
+    flags = ("--shared",) if shared else ()
     reference = _run(
-        "--config", str(config), "--out", str(tmp_path / "reference"), "--checkpoint-every", "0", cwd=tmp_path
+        "--config", str(config), *flags, "--out", str(tmp_path / "reference"), "--checkpoint-every", "0", cwd=tmp_path
     )
     assert reference.returncode == 0, reference.stderr
     reference_dir = _only_run_folder(tmp_path / "reference")
     assert not (reference_dir / "checkpoints" / "latest").exists()  # --checkpoint-every 0 writes none
 
     out = tmp_path / "killed"
-    process = _start("--config", str(config), "--out", str(out), "--checkpoint-every", "4", cwd=tmp_path)
+    process = _start("--config", str(config), *flags, "--out", str(out), "--checkpoint-every", "4", cwd=tmp_path)
     run_dir = _wait_for_checkpoint(out, process, at_least=4)
     time.sleep(0.3)  # let it write some rows past the checkpoint, which the resume must drop
     process.send_signal(signal.SIGKILL)
@@ -259,9 +289,9 @@ def test_kill9_after_a_checkpoint_then_resume_gives_the_uninterrupted_run(tmp_pa
     assert not episodes.duplicated(["episode", "agent"]).any()
     # The resumed run is the uninterrupted one: same rows, same final weights.
     pd.testing.assert_frame_equal(episodes, pd.read_csv(reference_dir / "episodes.csv"))
-    for agent in ("agent_0", "agent_1", "agent_2"):
-        ours, theirs = _model_weights(run_dir, agent), _model_weights(reference_dir, agent)
-        assert all(torch.equal(ours[k], theirs[k]) for k in theirs), agent
+    for name in ("shared",) if shared else ("agent_0", "agent_1", "agent_2"):
+        ours, theirs = _model_weights(run_dir, name), _model_weights(reference_dir, name)
+        assert all(torch.equal(ours[k], theirs[k]) for k in theirs), name
     summary = yaml.safe_load((run_dir / "summary.yaml").read_text())
     reference_summary = yaml.safe_load((reference_dir / "summary.yaml").read_text())
     assert summary["episodes"] == 10 and summary["interrupted"] is False

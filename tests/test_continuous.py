@@ -26,7 +26,6 @@ from ind_sb3.evaluation.runs import evaluate_baseline
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.agents import build_model, model_kwargs, sb3_kwargs
 from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_methods
-from ind_sb3.learners.shared import train_shared
 from ind_sb3.learners.training import _SpacesVecEnv, train
 from ind_sb3.replay import main as replay_main
 from ind_sb3.run import main as run_main
@@ -412,7 +411,7 @@ def test_parameter_sharing_with_continuous_actions(algo):
             "hyperparams": {algo: hyperparams[algo]},
         }
     )
-    result = train_shared(exp, algo)
+    result = train(exp, shared=True)
     model = result.models["agent_0"]
     assert all(m is model for m in result.models.values()) and isinstance(model.action_space, spaces.Box)
     assert result.progress.episodes == 3 and len(result.records) == 9

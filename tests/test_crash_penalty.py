@@ -15,7 +15,6 @@ from ind_sb3.config import ConfigError
 from ind_sb3.envs.multi_agent import make_env, time_to_collision
 from ind_sb3.envs.shaping import TrainingReward
 from ind_sb3.experiment import experiment_record, load_experiment
-from ind_sb3.learners.shared import train_shared
 from ind_sb3.learners.training import train
 from ind_sb3.results.run_folder import config_hash
 
@@ -57,7 +56,7 @@ def stored(model: Any) -> tuple[np.ndarray, np.ndarray]:
 def test_models_learn_from_the_penalised_reward_and_records_keep_the_envs(shared: bool) -> None:
     def run(penalty: float) -> Any:
         exp = experiment(crash_penalty=penalty)
-        return train_shared(exp, "dqn") if shared else train(exp)
+        return train(exp, shared=shared)
 
     plain, penalised = run(0.0), run(PENALTY)
     assert penalised.records == plain.records  # same driving, same scores: the env's reward
@@ -76,7 +75,7 @@ def test_models_learn_from_the_penalised_reward_and_records_keep_the_envs(shared
 def test_models_learn_from_the_close_call_penalty_and_records_keep_the_envs(shared: bool) -> None:
     def run(**penalty: float) -> Any:
         exp = experiment(**penalty)
-        return train_shared(exp, "dqn") if shared else train(exp)
+        return train(exp, shared=shared)
 
     plain, penalised = run(), run(ttc_penalty=0.5, ttc_threshold=3.0)
     assert penalised.records == plain.records  # same driving, same scores: the env's reward

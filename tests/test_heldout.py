@@ -15,7 +15,6 @@ from ind_sb3.evaluation.runs import load_run
 from ind_sb3.experiment import experiment_record, load_experiment
 from ind_sb3.learners.checkpoint import latest_checkpoint, read_run_record
 from ind_sb3.learners.heldout import CURVE_EVAL_SEED, HeldOutCurve, default_eval_every
-from ind_sb3.learners.shared import train_shared
 from ind_sb3.learners.training import train, train_into
 from ind_sb3.results.metrics import EVALUATION_COLUMNS, EpisodeRecord
 from ind_sb3.results.run_folder import RunFolder
@@ -54,7 +53,7 @@ def test_evaluations_do_not_change_independent_training() -> None:
     plain = train(experiment(episodes=6))
     rows = Rows()
     exp = experiment(episodes=6)
-    evaluated = train(exp, curve=HeldOutCurve(exp, every=2, sink=rows, episodes=3))
+    evaluated = train(exp, evaluations=HeldOutCurve(exp, every=2, sink=rows, episodes=3))
 
     assert [r.__dict__ for r in evaluated.records] == [r.__dict__ for r in plain.records]
     for agent, model in plain.models.items():
@@ -69,10 +68,10 @@ def test_evaluations_do_not_change_independent_training() -> None:
 
 @pytest.mark.parametrize("algo", ["dqn", "ppo"])
 def test_evaluations_do_not_change_parameter_sharing_training(algo: str) -> None:
-    plain = train_shared(experiment(episodes=5), algo)
+    plain = train(experiment(algo=algo, episodes=5), shared=True)
     rows = Rows()
-    exp = experiment(episodes=5)
-    evaluated = train_shared(exp, algo, curve=HeldOutCurve(exp, every=2, sink=rows, episodes=2))
+    exp = experiment(algo=algo, episodes=5)
+    evaluated = train(exp, shared=True, evaluations=HeldOutCurve(exp, every=2, sink=rows, episodes=2))
     assert evaluated.records == plain.records
     assert same_weights(evaluated.models["agent_0"], plain.models["agent_0"])
     assert rows.points() == [0, 2, 4, 5]

@@ -10,11 +10,12 @@ import pandas as pd
 import pytest
 import yaml
 
-from ind_sb3.config import ConfigError, ExperimentConfig
+from ind_sb3.config import ExperimentConfig
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.evaluation.runs import evaluate_run_dir, load_run
 from ind_sb3.experiment import load_experiment
-from ind_sb3.learners.shared import AGENT_END, make_shared_vec_env, train_shared
+from ind_sb3.learners.shared import AGENT_END, make_shared_vec_env
+from ind_sb3.learners.training import train, train_into
 from ind_sb3.results.metrics import EpisodeRecord
 from ind_sb3.results.run_folder import RunFolder
 
@@ -130,6 +131,7 @@ def test_one_model_chooses_every_agents_action(action_log: list[dict[str, int]])
     # observation. A linear convolution (slope 1) makes the untrained argmax depend on the observation, so that
     # agents driving together disagree and an action routed to the wrong agent is caught.
     exp = experiment(
+        algo="dqn",
         extractor={"negative_slope": 1.0},
         hyperparams={
             "dqn": {
@@ -140,7 +142,7 @@ def test_one_model_chooses_every_agents_action(action_log: list[dict[str, int]])
             }
         },
     )
-    result = train_shared(exp, "dqn")
+    result = train(exp, shared=True)
     model = result.models["agent_0"]
     assert all(m is model for m in result.models.values())
     vec_env = model.get_env()
@@ -150,8 +152,8 @@ def test_one_model_chooses_every_agents_action(action_log: list[dict[str, int]])
 
 
 def test_records_are_the_envs_own_rewards_and_first_reset_uses_the_run_seed(action_log: list[dict[str, int]]) -> None:
-    exp = experiment()
-    result = train_shared(exp, "ppo")
+    exp = experiment(algo="ppo")
+    result = train(exp, shared=True)
     expected = replay(exp, action_log)
     assert sort_rows(as_rows(result.records)) == sort_rows(expected)
     # An agent that crashed early must not be charged the shared episode's length (black death's zero steps).
@@ -167,9 +169,9 @@ def test_records_are_the_envs_own_rewards_and_first_reset_uses_the_run_seed(acti
 
 @pytest.mark.parametrize("algo", ["dqn", "ppo", "qrdqn", "a2c", "trpo", "recurrentppo"])
 def test_episode_budget_stops_on_the_last_episodes_final_step(algo: str) -> None:
-    exp = experiment(episodes=3)
+    exp = experiment(algo=algo, episodes=3)
     calls: list[list[EpisodeRecord]] = []
-    result = train_shared(exp, algo, on_episode=lambda records, progress: calls.append(list(records)))
+    result = train(exp, shared=True, on_episode=lambda records, progress: calls.append(list(records)))
     assert result.progress.episodes == 3
     assert [len(c) for c in calls] == [exp.n_agents] * 3
     assert [r for c in calls for r in c] == result.records
@@ -182,8 +184,8 @@ def test_episode_budget_stops_on_the_last_episodes_final_step(algo: str) -> None
 
 
 def test_timestep_budget_counts_steps_per_agent() -> None:
-    exp = experiment(episodes=None, timesteps=8)
-    result = train_shared(exp, "dqn")
+    exp = experiment(algo="dqn", episodes=None, timesteps=8)
+    result = train(exp, shared=True)
     assert result.progress.env_steps == 8
     assert result.models["agent_0"].num_timesteps == 8 * exp.n_agents
 
@@ -232,8 +234,8 @@ def test_agent_ends_are_dones_and_only_time_limit_ends_are_truncated() -> None:
 
 
 def test_dqn_replay_buffer_bootstraps_time_limit_ends_only() -> None:
-    exp = experiment(episodes=4)
-    result = train_shared(exp, "dqn")
+    exp = experiment(algo="dqn", episodes=4)
+    result = train(exp, shared=True)
     model: Any = result.models["agent_0"]
     buffer = model.replay_buffer
     dones, timeouts = buffer.dones[: buffer.pos].astype(bool), buffer.timeouts[: buffer.pos].astype(bool)
@@ -250,18 +252,18 @@ def test_dqn_replay_buffer_bootstraps_time_limit_ends_only() -> None:
 
 
 def test_same_seed_same_run_other_seed_other_run() -> None:
-    first, second = train_shared(experiment(), "dqn"), train_shared(experiment(), "dqn")
+    first, second = train(experiment(algo="dqn"), shared=True), train(experiment(algo="dqn"), shared=True)
     assert first.records == second.records
     a, b = parameters(first.models["agent_0"]), parameters(second.models["agent_0"])
     assert all(np.array_equal(a[name], b[name]) for name in a)
-    other = train_shared(experiment(seed=4), "dqn")
+    other = train(experiment(algo="dqn", seed=4), shared=True)
     assert other.records != first.records
 
 
 def test_run_folder_loads_and_evaluates(tmp_path: Any) -> None:
-    exp = experiment(episodes=2)
+    exp = experiment(algo="ppo", episodes=2)
     folder = RunFolder(tmp_path, "ps-ppo-run")
-    result = train_shared(exp, "ppo", folder=folder)
+    result, _ = train_into(folder, exp, [], shared=True)
     path = folder.path
     for name in (
         "config.yaml",
@@ -299,16 +301,11 @@ def test_run_folder_loads_and_evaluates(tmp_path: Any) -> None:
     assert (path / "eval" / f"seed{exp.seed}__ep3" / "eval.csv").is_file()
 
 
-def test_unknown_algorithm_is_a_config_error() -> None:
-    with pytest.raises(ConfigError, match=r"unknown algorithm 'sarsa'.*accepted: dqn, ppo, qrdqn, a2c, trpo"):
-        train_shared(experiment(), "sarsa")
-
-
 def test_a_shared_recurrent_model_keeps_one_lstm_state_per_agent(tmp_path: Any) -> None:
     """ps-recurrentppo: SuperSuit's slots are RecurrentPPO's envs (one LSTM state each), and the evaluation carries
     one state per agent through each episode."""
-    exp = experiment(episodes=3)
-    result = train_shared(exp, "recurrentppo", folder=RunFolder(tmp_path, "ps-recurrentppo-run"))
+    exp = experiment(algo="recurrentppo", episodes=3)
+    result, _ = train_into(RunFolder(tmp_path, "ps-recurrentppo-run"), exp, [], shared=True)
     model = result.models["agent_0"]
     assert model._n_updates > 0 and model._last_lstm_states.pi[0].shape == (1, exp.n_agents, 8)
     _, policy = load_run(tmp_path / "ps-recurrentppo-run")

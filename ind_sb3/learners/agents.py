@@ -7,12 +7,14 @@ The algorithms themselves (SB3 class, defaults, search space, board names) are r
 from __future__ import annotations
 
 import inspect
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -262,3 +264,22 @@ def build_model(
         raise ConfigError(
             f"invalid {algo} hyperparameters: {str(exc).strip().splitlines()[0] if str(exc) else exc!r}"
         ) from None
+
+
+def set_logger(model: BaseAlgorithm, log_dir: Callable[[str], Any] | None, name: str) -> None:
+    """Give a model its SB3 logger: CSV and TensorBoard in ``log_dir(name)``, or nothing when ``log_dir`` is None.
+
+    A resumed run's folder already holds a ``progress.csv``, which SB3's CSV logger would truncate: it is kept as
+    ``progress.part<k>.csv``.
+    """
+    if log_dir is None:
+        model.set_logger(Logger(folder=None, output_formats=[]))
+        return
+    folder = Path(log_dir(name))
+    progress_csv = folder / "progress.csv"
+    if progress_csv.exists():
+        part = 1
+        while (folder / f"progress.part{part}.csv").exists():
+            part += 1
+        progress_csv.rename(folder / f"progress.part{part}.csv")
+    model.set_logger(configure(str(folder), ["csv", "tensorboard"]))

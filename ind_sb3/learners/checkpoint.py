@@ -9,13 +9,15 @@ Layout (inside a run folder)::
             manifest.yaml        episodes, env steps, each model's num_timesteps (for people)
             state.pkl            the coordinator's snapshot: pending steps, terminal transitions, RNG states,
                                  on-policy rollout buffers (RecurrentPPO's with their LSTM states)
-            models/agent_<i>.zip SB3 models (weights, optimiser, counters, schedules)
+            models/agent_<i>.zip SB3 models (weights, optimiser, counters, schedules); models/shared.zip for a
+                                 parameter-sharing run (ind_sb3.learners.shared.SharedLearners)
             replay/agent_<i>.pkl off-policy replay buffers (SB3's own save_replay_buffer)
 
 A checkpoint is written into a hidden temporary folder that is renamed into place once complete, then
 ``latest`` is replaced atomically and older checkpoints are removed: a kill at any moment leaves the previous
 checkpoint usable. Restoring one (:func:`load_checkpoint`) and continuing with
-:meth:`ind_sb3.learners.coordinator.Coordinator.learn` computes what the uninterrupted run computes.
+:meth:`ind_sb3.learners.coordinator.Coordinator.learn` (or the shared model's ``learn()``) computes what the
+uninterrupted run computes.
 """
 
 from __future__ import annotations

@@ -33,8 +33,10 @@ from __future__ import annotations
 import copy
 import dataclasses
 import random
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -175,9 +177,8 @@ class PendingStep:
     """``model._total_timesteps`` (the episode budget re-projects it; ``_setup_learn`` would reset it)."""
 
 
-def _collect_rollouts_locals(runner: greenlet, model: BaseAlgorithm) -> dict[str, Any]:
-    """The locals of ``model.collect_rollouts`` in a greenlet suspended inside it."""
-    frame = runner.gr_frame
+def _collect_rollouts_locals(frame: FrameType | None, model: BaseAlgorithm) -> dict[str, Any]:
+    """The locals of ``model.collect_rollouts`` in the call stack that ``frame`` is the top of."""
     while frame is not None:
         if frame.f_code.co_name == "collect_rollouts" and frame.f_locals.get("self") is model:
             return dict(frame.f_locals)
@@ -186,8 +187,17 @@ def _collect_rollouts_locals(runner: greenlet, model: BaseAlgorithm) -> dict[str
 
 
 def pending_step(runner: greenlet, model: BaseAlgorithm) -> PendingStep:
-    """Capture a suspended model's position in SB3's training loop."""
-    loop = _collect_rollouts_locals(runner, model)
+    """Capture a suspended model's position in SB3's training loop (its ``learn()`` runs in ``runner``)."""
+    return _pending_step(_collect_rollouts_locals(runner.gr_frame, model), model)
+
+
+def pending_step_in_progress(model: BaseAlgorithm) -> PendingStep:
+    """Capture the position in SB3's training loop of a model whose ``collect_rollouts`` is below the caller in
+    the current call stack (called from inside its env's ``step_wait``, as the parameter-sharing checkpoint is)."""
+    return _pending_step(_collect_rollouts_locals(sys._getframe(1), model), model)
+
+
+def _pending_step(loop: Mapping[str, Any], model: BaseAlgorithm) -> PendingStep:
     total = int(model._total_timesteps)
     if isinstance(model, OffPolicyAlgorithm):
         return PendingStep(
@@ -213,7 +223,7 @@ def pending_step(runner: greenlet, model: BaseAlgorithm) -> PendingStep:
     raise TypeError(f"cannot checkpoint a {type(model).__name__}: neither on- nor off-policy")
 
 
-def _resume_at(model: BaseAlgorithm, pending: PendingStep) -> None:
+def resume_at(model: BaseAlgorithm, pending: PendingStep) -> None:
     """Make the next ``learn(reset_num_timesteps=False)`` continue the interrupted step and rollout.
 
     Its first ``collect_rollouts`` replays the pending action (no sampling, so the RNGs stay where the checkpoint
@@ -279,7 +289,7 @@ def env_action(space: spaces.Space, actions: Any) -> Any:
     return np.asarray(actions).reshape(space.shape)
 
 
-def _sent_action(model: BaseAlgorithm, pending: PendingStep) -> np.ndarray:
+def sent_action(model: BaseAlgorithm, pending: PendingStep) -> np.ndarray:
     """What the model sent to the env for its pending step: an on-policy model keeps its raw Gaussian sample and
     sends it clipped to a Box action space (as SB3's ``collect_rollouts`` does); the rest send what they keep."""
     space = model.action_space
@@ -328,12 +338,22 @@ def capture_random_state(env: HighwayMultiAgentEnv, models: Mapping[str, BaseAlg
 
 
 def restore_random_state(state: RandomState, env: HighwayMultiAgentEnv, models: Mapping[str, BaseAlgorithm]) -> None:
-    random.setstate(state.python)
-    np.random.set_state(state.numpy)
-    torch.set_rng_state(state.torch)
+    restore_env_random_state(state, env)
+    restore_model_random_state(state, models)
+
+
+def restore_env_random_state(state: RandomState, env: HighwayMultiAgentEnv) -> None:
+    """The shared env's generator only (the traffic of the episodes still to come)."""
     generator = np.random.Generator(np.random.PCG64())
     generator.bit_generator.state = state.env
     env.core.np_random = generator
+
+
+def restore_model_random_state(state: RandomState, models: Mapping[str, BaseAlgorithm]) -> None:
+    """Python's, NumPy's and torch's global generators and each model's action-space generator."""
+    random.setstate(state.python)
+    np.random.set_state(state.numpy)
+    torch.set_rng_state(state.torch)
     for agent, model in models.items():
         model.action_space.np_random.bit_generator.state = state.action_spaces[agent]
 
@@ -404,7 +424,7 @@ class _Worker:
                 self.model.learn(total_timesteps=self.total_timesteps, callback=self.callback)
             else:
                 # _setup_learn adds num_timesteps to the total: the loop bound stays the original run's.
-                _resume_at(self.model, self.resume)
+                resume_at(self.model, self.resume)
                 self.model.learn(
                     total_timesteps=self.total_timesteps - self.model.num_timesteps,
                     callback=self.callback,
@@ -435,7 +455,7 @@ class _Worker:
             self._expect(self._resume(), "reset")
             return
         actions = self._expect(self._resume(), "step")
-        if actions is None or not np.array_equal(np.asarray(actions), _sent_action(self.model, self.resume)):
+        if actions is None or not np.array_equal(np.asarray(actions), sent_action(self.model, self.resume)):
             raise RuntimeError(f"{self.agent}: the restored model did not replay its pending action")
 
     def _expect(self, request: tuple[str, Any], kind: str) -> Any:

@@ -4,10 +4,11 @@ At 0 shared episodes (the untrained models), after every ``every``-th shared epi
 the current models act deterministically (:class:`ind_sb3.evaluation.policies.ModelPolicy`) for one episode on each
 of a fixed set of scenes, in an env of their own: ``evaluation_seeds(CURVE_EVAL_SEED, episodes)``. The rows go to
 the run folder's ``evaluations.csv`` (:meth:`ind_sb3.results.run_folder.RunFolder.append_evaluations`); the
-leaderboard draws sample-efficiency curves from them (the protocol of marl-eval and BenchMARL). Training is
-unchanged by these evaluations: they run at a shared-episode boundary (in the coordinator's ``on_episode`` callback,
-or the parameter-sharing recorder's), while every model's ``learn()`` waits for its next step; a deterministic
-``predict`` draws from no random generator, and the evaluation env has its own.
+leaderboard draws sample-efficiency curves from them (the protocol of marl-eval and BenchMARL). The curve is an
+evaluation schedule of :func:`ind_sb3.learners.training.train` (:class:`~ind_sb3.learners.training.EvaluationSchedule`,
+as a tuning trial's pruning evaluations are). Training is unchanged by these evaluations: they run at a
+shared-episode boundary, while every model's ``learn()`` waits for its next step; a deterministic ``predict`` draws
+from no random generator, and the evaluation env has its own.
 """
 
 from __future__ import annotations

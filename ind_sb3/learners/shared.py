@@ -10,6 +10,7 @@ SB3 ``VecEnv`` with one slot per agent, and a single model learns from all of th
     concat_vec_envs_v1(..., base_class="stable_baselines3")
     VecMonitor                      rollout/ep_rew_mean: each agent's score over the shared episode
     AgentEndVecEnv                  per-agent dones, TimeLimit.truncated, terminal_observation, seeding
+    EpisodeBoundaryVecEnv           checkpoints at shared-episode boundaries, a resumed run's pending step
 
 Behaviour of the standard route that the baseline keeps: our agents leave ``env.agents`` when they crash, and
 SuperSuit's vector conversion needs a fixed agent set, so with ``black_death`` a finished agent keeps its slot
@@ -39,35 +40,52 @@ The hyperparameters are the independent learners' literally, which gives them ot
 model fed by ``n_agents`` slots: PPO's ``n_steps`` is per slot (a rollout holds ``n_steps * n_agents``
 transitions), DQN's ``buffer_size`` and ``learning_starts`` count transitions of all agents, and ``train_freq``
 counts vec steps (one gradient step per ``n_agents`` transitions with the defaults).
+
+Checkpoints and ``--resume`` are those of the independent learners (:mod:`ind_sb3.learners.checkpoint`), taken
+where SB3 receives the step that ended a shared episode (:class:`SharedLearners`): a resumed run equals the
+uninterrupted one bit for bit. Every layer of the stack but the env and the recorder is stateless between
+episodes (SuperSuit's wrappers build fresh arrays each step; VecMonitor's running sums are zero after the
+shared episode's end), so rebuilding the stack and redoing the boundary's reset restores all of it.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import time
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
-from ind_sb3.config import ConfigError, ExperimentConfig, closest
+from ind_sb3.config import ConfigError, ExperimentConfig
 from ind_sb3.envs.multi_agent import AgentID, HighwayMultiAgentEnv, max_episode_steps
 from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.envs.shaping import TRAINING_REWARD, TrainingReward, build_training_env, training_reward
 from ind_sb3.experiment import experiment_record
-from ind_sb3.learners.agents import build_model, resolved_hyperparams
+from ind_sb3.learners.agents import build_model, resolved_hyperparams, set_logger
 from ind_sb3.learners.algorithms import ALGORITHMS
-from ind_sb3.learners.coordinator import EpisodeCallback, Progress, TrainResult
-from ind_sb3.learners.heldout import HeldOutCurve
+from ind_sb3.learners.checkpoint import load_checkpoint
+from ind_sb3.learners.coordinator import (
+    CheckpointCallback,
+    EpisodeCallback,
+    Progress,
+    Snapshot,
+    capture_random_state,
+    pending_step_in_progress,
+    restore_env_random_state,
+    restore_model_random_state,
+    resume_at,
+    sent_action,
+)
 from ind_sb3.results.metrics import EpisodeRecord, EpisodeTracker
-from ind_sb3.results.run_folder import RunFolder, config_hash
 
 #: Name of the shared model in a run folder (``models/shared.zip``, ``logs/shared/``).
 SHARED_MODEL = "shared"
@@ -100,6 +118,8 @@ class EpisodeRecorder(BaseParallelWrapper):
         """Records of every finished shared episode, in order."""
         self.progress = Progress(agent_steps=dict.fromkeys(env.possible_agents, 0))
         self.on_episode: EpisodeCallback | None = None
+        self.generator_before_reset: dict[str, Any] = {}
+        """The env generator's state before the latest unseeded reset (the traffic of the episode it started)."""
 
     @property
     def agents(self) -> list[AgentID]:
@@ -114,6 +134,8 @@ class EpisodeRecorder(BaseParallelWrapper):
     ) -> tuple[dict[AgentID, np.ndarray], dict[AgentID, dict]]:
         if seed is None:
             seed, self.next_seed = self.next_seed, None
+        if seed is None:  # what a checkpoint taken at this boundary restores to redo this reset
+            self.generator_before_reset = self.env.core.np_random.bit_generator.state
         observations, infos = self.env.reset(seed=seed, options=options)
         self.tracker.reset()
         return observations, infos
@@ -266,125 +288,185 @@ def shared_config(exp: ExperimentConfig, algo: str) -> dict[str, Any]:
     return data
 
 
-def _check_algo(algo: str) -> str:
-    name = str(algo).strip().lower()
-    if name not in ALGORITHMS:
-        raise ConfigError(
-            f"unknown algorithm {algo!r} for parameter sharing{closest(name, ALGORITHMS)}; accepted: "
-            + ", ".join(ALGORITHMS)
-        )
-    return name
+class EpisodeBoundaryVecEnv(VecEnvWrapper):
+    """The outermost layer: where SB3 sees a shared-episode boundary, and where a checkpoint is taken and resumed.
+
+    After the vec step whose shared episode ended (SuperSuit has already reset the env for the next one) and
+    before SB3 receives that step's result, it calls :attr:`on_boundary` with the result: the model is then inside
+    its ``collect_rollouts``, waiting for this step, as an independent learner is at a checkpoint. A resumed run's
+    first step is served from the checkpoint instead (:meth:`replay`): the model replays its pending action and
+    gets the result it was waiting for, without stepping the env.
+
+    :param venv: the parameter-sharing VecEnv (:class:`AgentEndVecEnv`)
+    :param recorder: the live :class:`EpisodeRecorder` inside it, which counts the shared episodes
+    """
+
+    def __init__(self, venv: VecEnv, recorder: EpisodeRecorder) -> None:
+        super().__init__(venv)
+        self.recorder = recorder
+        self.on_boundary: Callable[[VecEnvStepReturn], None] | None = None
+        self._replay: tuple[np.ndarray, VecEnvStepReturn] | None = None
+
+    def replay(self, actions: np.ndarray, step_return: VecEnvStepReturn) -> None:
+        """Serve the next step, which must send ``actions``, with ``step_return`` (a checkpoint's pending step)."""
+        self._replay = (np.asarray(actions), step_return)
+
+    def reset(self) -> VecEnvObs:
+        return self.venv.reset()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        if self._replay is None:
+            self.venv.step_async(actions)
+        elif not np.array_equal(np.asarray(actions), self._replay[0]):
+            raise RuntimeError("the restored shared model did not replay its pending action")
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._replay is not None:
+            step_return, self._replay = self._replay[1], None
+            return step_return
+        episodes = self.recorder.progress.episodes
+        step_return = self.venv.step_wait()
+        if self.on_boundary is not None and self.recorder.progress.episodes > episodes:
+            self.on_boundary(step_return)
+        return step_return
 
 
-def train_shared(
-    exp: ExperimentConfig,
-    algo: str,
-    folder: RunFolder | None = None,
-    on_episode: EpisodeCallback | None = None,
-    fast_observation: bool = True,
-    command: Sequence[str] = (),
-    curve: HeldOutCurve | None = None,
-) -> TrainResult:
-    """Train one SB3 model shared by every agent (``ps-<algo>``: ps-dqn, ps-ppo, ...) on the experiment's env.
+class SharedLearners:
+    """One SB3 model shared by every agent (``ps-<algo>``: ps-dqn, ps-ppo, ...), trained by SB3's own ``learn()`` on
+    SuperSuit's VecEnv; what :func:`ind_sb3.learners.training.train` drives with ``shared=True``.
 
     The model is built like an independent learner's (:func:`ind_sb3.learners.agents.build_model`: same extractor and
-    hyperparameters) with the run seed, and the shared env's first reset uses the run seed; later resets continue
-    the env's own RNG, as for the independent learners.
+    hyperparameters, ``exp.algo[0]``'s) with the run seed, and the shared env's first reset uses the run seed; later
+    resets continue the env's own RNG, as for the independent learners.
 
-    :param exp: a validated experiment (its ``algo`` list is ignored: ``algo`` drives every agent)
-    :param algo: a key of :data:`~ind_sb3.learners.algorithms.ALGORITHMS`
-    :param folder: run folder to write (config, command, versions, episodes.csv, SB3 logs, ``models/shared.zip``,
-        summary, learning curve), or None to write nothing
-    :param on_episode: called with each finished shared episode's records and the progress counters
+    Checkpoints are taken at shared-episode boundaries by :class:`EpisodeBoundaryVecEnv`, with what an independent
+    learner's hold (:class:`~ind_sb3.learners.coordinator.Snapshot`): the model with its replay or rollout buffer,
+    where its ``learn()`` stands (read from its ``collect_rollouts`` below in the call stack), the result of the
+    step it waits for, the episode counters and every random generator, the env's as it was before SuperSuit's
+    reset into the next episode. A resume rebuilds the SuperSuit stack, redoes that reset from the restored
+    generator (the same first observations, checked) and continues the model's ``learn()`` from its pending step.
+
+    :param exp: a validated experiment (``exp.algo[0]`` drives every agent)
     :param fast_observation: use the vectorised Kinematics observation (identical values)
-    :param command: the command line that reruns the run, recorded in ``command.txt``
-    :param curve: held-out evaluations of the shared model at its points (the training is the same without them)
-    :return: every agent mapped to the one shared model, the progress and the training records
-    :raises ConfigError: on an unknown algorithm, a missing budget, or hyperparameters SB3 rejects
     """
-    algo = _check_algo(algo)
-    if (exp.episodes is None) == (exp.timesteps is None):
-        raise ConfigError("give exactly one training budget: episodes (shared episodes) or timesteps (per agent)")
-    n_agents = exp.n_agents
-    if exp.episodes is not None:
-        total_timesteps = exp.episodes * max_episode_steps(exp.env) * n_agents
-    else:
-        assert exp.timesteps is not None
-        total_timesteps = exp.timesteps * n_agents
-    config = shared_config(exp, algo)
-    if folder is not None:
-        folder.write_start(config, command)
 
-    vec_env, recorder = make_shared_vec_env(
-        exp.env_id, exp.env, algo, fast_observation=fast_observation, training_reward=TrainingReward.of(exp)
-    )
-    try:
+    def __init__(self, exp: ExperimentConfig, fast_observation: bool = True) -> None:
+        if (exp.episodes is None) == (exp.timesteps is None):
+            raise ConfigError("give exactly one training budget: episodes (shared episodes) or timesteps (per agent)")
+        self.exp = exp
+        self.algo = exp.algo[0]
+        vec_env, self.recorder = make_shared_vec_env(
+            exp.env_id, exp.env, self.algo, fast_observation=fast_observation, training_reward=TrainingReward.of(exp)
+        )
+        self.vec_env = EpisodeBoundaryVecEnv(vec_env, self.recorder)
+        agents = self.recorder.possible_agents
+        self.algos = dict.fromkeys(agents, self.algo)
+        self.models: dict[str, BaseAlgorithm] = {}
+        """Every agent mapped to the one shared model."""
+
+    @property
+    def model(self) -> BaseAlgorithm:
+        return self.models[self.recorder.possible_agents[0]]
+
+    def build(self, log_dir: Callable[[str], Any] | None = None) -> None:
+        exp = self.exp
         # Seeds Python, NumPy, torch and the action space, and (through AgentEndVecEnv.seed) the first reset.
         model = build_model(
-            algo,
-            vec_env,
+            self.algo,
+            self.vec_env,
             seed=exp.seed,
-            hyperparams=exp.hyperparams.get(algo),
+            hyperparams=exp.hyperparams.get(self.algo),
             extractor=exp.extractor,
             scenario=scenario_name(exp.env_id),
         )
-        if folder is None:
-            model.set_logger(Logger(folder=None, output_formats=[]))
+        set_logger(model, log_dir, SHARED_MODEL)
+        self.models = dict.fromkeys(self.recorder.possible_agents, model)
+
+    def restore(self, checkpoint: Path, log_dir: Callable[[str], Any] | None = None) -> Snapshot:
+        """Load a checkpoint's model and state and bring the env to the boundary it was taken at."""
+        classes = {self.algo: ALGORITHMS[self.algo].sb3_class}
+        envs, algos = {SHARED_MODEL: self.vec_env}, {SHARED_MODEL: self.algo}
+        with warnings.catch_warnings():  # SB3 asks the VecEnv for render_mode again (see make_shared_vec_env)
+            warnings.filterwarnings("ignore", message=".*render_mode.*")
+            snapshot = load_checkpoint(checkpoint, classes, envs, algos).snapshot
+        model = snapshot.models[SHARED_MODEL]
+        set_logger(model, log_dir, SHARED_MODEL)
+        self.models = dict.fromkeys(self.recorder.possible_agents, model)
+        # Loading reseeded the model's env (SB3's set_random_seed), which would seed the next reset: the run's
+        # seeded first reset is long past.
+        self.recorder.next_seed = None
+        self.recorder.tracker = EpisodeTracker(self.recorder.possible_agents, self.algos, snapshot.episodes)
+        restore_env_random_state(snapshot.random_state, self.recorder.env)
+        step_return = snapshot.replies[SHARED_MODEL]
+        if not np.array_equal(np.asarray(self.vec_env.reset()), step_return[0]):
+            raise RuntimeError(f"{checkpoint}: the env's reset does not give the first observations it saved")
+        restore_model_random_state(snapshot.random_state, {SHARED_MODEL: model})
+        self.vec_env.replay(sent_action(model, snapshot.pending[SHARED_MODEL]), step_return)
+        return snapshot
+
+    def learn(
+        self,
+        on_episode: EpisodeCallback,
+        progress: Progress,
+        checkpoint: CheckpointCallback | None = None,
+        checkpoint_every: int | None = None,
+        resume: Snapshot | None = None,
+    ) -> Progress:
+        """Train the shared model until the budget is spent (see the module docstring), calling ``on_episode``
+        after every shared episode and ``checkpoint`` after every ``checkpoint_every``-th (never the last)."""
+        exp, model, recorder = self.exp, self.model, self.recorder
+        if exp.episodes is not None:
+            total = exp.episodes * max_episode_steps(exp.env) * exp.n_agents
         else:
-            model.set_logger(configure(str(folder.log_dir(SHARED_MODEL)), ["csv", "tensorboard"]))
-
-        if curve is not None:
-            agents = recorder.possible_agents
-            curve.start(dict.fromkeys(agents, model), dict.fromkeys(agents, algo))
-
-        def finished(records: list[EpisodeRecord], progress: Progress) -> None:
-            if folder is not None:
-                folder.append_episodes(records)
-            if curve is not None:
-                curve.on_episode(progress)
-            if on_episode is not None:
-                on_episode(records, progress)
-
+            assert exp.timesteps is not None
+            total = exp.timesteps * exp.n_agents
+        progress.episodes = resume.episodes if resume is not None else 0
+        progress.env_steps = progress.start_env_steps = resume.env_steps if resume is not None else 0
+        agents = recorder.possible_agents
+        progress.agent_steps = dict(resume.agent_steps) if resume is not None else dict.fromkeys(agents, 0)
+        progress.wall_time_before = resume.wall_time_s if resume is not None else 0.0
         # Attached to the live recorder: SuperSuit's pickled copy would have copied the callback's closure.
-        recorder.on_episode = finished
+        recorder.progress = progress
+        recorder.on_episode = on_episode
+        if checkpoint is not None:
+            if checkpoint_every is None or checkpoint_every < 1:
+                raise ValueError("a checkpoint callback needs checkpoint_every >= 1")
+            self.vec_env.on_boundary = lambda step: self._at_boundary(step, checkpoint, checkpoint_every)
         callback = SharedEpisodeBudget(recorder, exp.episodes) if exp.episodes is not None else None
-        interrupted = False
-        recorder.progress.start_time = start = time.perf_counter()
-        try:
-            model.learn(total_timesteps=total_timesteps, callback=callback)
-            if curve is not None:
-                curve.finish(recorder.progress)
-        except KeyboardInterrupt:
-            interrupted = True
-        wall = time.perf_counter() - start
-    finally:
-        vec_env.close()
-        if curve is not None:
-            curve.close()
+        progress.start_time = time.perf_counter()
+        if resume is None:
+            model.learn(total_timesteps=total, callback=callback)
+        else:
+            resume_at(model, resume.pending[SHARED_MODEL])
+            model.learn(total_timesteps=total - model.num_timesteps, callback=callback, reset_num_timesteps=False)
+        return progress
 
-    progress = recorder.progress
-    result = TrainResult(
-        models=dict.fromkeys(recorder.possible_agents, model),
-        progress=progress,
-        records=list(recorder.records),
-        interrupted=interrupted,
-    )
-    if folder is not None:
-        _write_results(folder, exp, algo, config, result, model, wall)
-    return result
+    def _at_boundary(self, step_return: VecEnvStepReturn, checkpoint: CheckpointCallback, every: int) -> None:
+        progress = self.recorder.progress
+        if progress.episodes % every != 0 or (self.exp.episodes is not None and progress.episodes >= self.exp.episodes):
+            return  # not a checkpoint, or the budget's last episode (learn() ends on this step)
+        model = self.model
+        random_state = capture_random_state(self.recorder.env, {SHARED_MODEL: model})
+        random_state.env = self.recorder.generator_before_reset
+        checkpoint(
+            Snapshot(
+                episodes=progress.episodes,
+                env_steps=progress.env_steps,
+                agent_steps=dict(progress.agent_steps),
+                learning={SHARED_MODEL: True},
+                pending={SHARED_MODEL: pending_step_in_progress(model)},
+                replies={SHARED_MODEL: copy.deepcopy(step_return)},
+                random_state=random_state,
+                wall_time_s=progress.wall_time,
+                models={SHARED_MODEL: model},
+            )
+        )
+
+    def close(self) -> None:
+        self.vec_env.close()
 
 
-def _write_results(
-    folder: RunFolder,
-    exp: ExperimentConfig,
-    algo: str,
-    config: Mapping[str, Any],
-    result: TrainResult,
-    model: BaseAlgorithm,
-    wall: float,
-) -> None:
-    method = ALGORITHMS[algo].shared_method
-    title = f"{exp.name}: {method}, one model for {exp.n_agents} agents, {exp.env_id}, seed {exp.seed}"
-    folder.write_results(
-        result, wall, title, {"experiment": exp.name, "policy": method, "config_hash": config_hash(config)}
-    )
+def shared_title(exp: ExperimentConfig) -> str:
+    """The learning curve's title of a parameter-sharing run."""
+    method = ALGORITHMS[exp.algo[0]].shared_method
+    return f"{exp.name}: {method}, one model for {exp.n_agents} agents, {exp.env_id}, seed {exp.seed}"

@@ -7,13 +7,12 @@ import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import yaml
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.vec_env import VecEnv
 
 from ind_sb3.config import ConfigError, ExperimentConfig, load_yaml
@@ -22,7 +21,7 @@ from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.envs.shaping import TrainingReward, build_training_env
 from ind_sb3.experiment import experiment_record
 from ind_sb3.features import EXTRACTOR_DEFAULTS, KinematicsCNN
-from ind_sb3.learners.agents import accepted_hyperparams, build_model, model_kwargs
+from ind_sb3.learners.agents import accepted_hyperparams, build_model, model_kwargs, set_logger
 from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.learners.checkpoint import (
     RESUME_HASH,
@@ -35,6 +34,7 @@ from ind_sb3.learners.checkpoint import (
 )
 from ind_sb3.learners.coordinator import (
     AgentVecEnv,
+    CheckpointCallback,
     Coordinator,
     EpisodeCallback,
     Progress,
@@ -43,7 +43,7 @@ from ind_sb3.learners.coordinator import (
     restore_random_state,
 )
 from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES, HeldOutCurve
-from ind_sb3.learners.shared import shared_config, train_shared
+from ind_sb3.learners.shared import SharedLearners, shared_config, shared_title
 from ind_sb3.results.metrics import EpisodeRecord
 from ind_sb3.results.run_folder import RunFolder, config_hash, finished_summary
 
@@ -198,41 +198,116 @@ def check_buildable(exp: ExperimentConfig, shared: bool = False, fast_observatio
                 raise ConfigError(f"invalid {algo} hyperparameters: {_first_line(exc)}") from None
 
 
+AgentParams = tuple[Mapping[str, Any], Mapping[str, Any]]
+"""One agent's SB3 hyperparameters and extractor kwargs (a tuning trial's, which may differ per agent)."""
+
+
 def build_models(
-    exp: ExperimentConfig, env: HighwayMultiAgentEnv, log_dir: Callable[[str], Any] | None = None
+    exp: ExperimentConfig,
+    env: HighwayMultiAgentEnv,
+    log_dir: Callable[[str], Any] | None = None,
+    params: Mapping[str, AgentParams] | None = None,
 ) -> dict[str, BaseAlgorithm]:
     """One SB3 model per agent, agent i seeded with ``exp.seed + i``, built in agent order.
 
     :param log_dir: agent name -> folder for its SB3 logger (CSV and TensorBoard); None logs nothing
+    :param params: agent -> its own hyperparameters and extractor kwargs, instead of the experiment's per algorithm
     """
     models = {}
     for i, (agent, algo) in enumerate(zip(env.possible_agents, exp.algo, strict=True)):
         vec_env = AgentVecEnv(env.observation_space(agent), env.action_space(agent))
+        hyperparams, extractor = params[agent] if params is not None else (exp.hyperparams.get(algo), exp.extractor)
         model = build_model(
             algo,
             vec_env,
             seed=exp.seed + i,
-            hyperparams=exp.hyperparams.get(algo),
-            extractor=exp.extractor,
+            hyperparams=hyperparams,
+            extractor=extractor,
             scenario=scenario_name(exp.env_id),
         )
-        _set_logger(model, log_dir, agent)
+        set_logger(model, log_dir, agent)
         models[agent] = model
     return models
 
 
-def _set_logger(model: BaseAlgorithm, log_dir: Callable[[str], Any] | None, agent: str) -> None:
-    if log_dir is None:
-        model.set_logger(Logger(folder=None, output_formats=[]))
-        return
-    folder = Path(log_dir(agent))
-    progress_csv = folder / "progress.csv"
-    if progress_csv.exists():  # a resumed run: SB3's CSV logger truncates, so keep the earlier segment aside
-        part = 1
-        while (folder / f"progress.part{part}.csv").exists():
-            part += 1
-        progress_csv.rename(folder / f"progress.part{part}.csv")
-    model.set_logger(configure(str(folder), ["csv", "tensorboard"]))
+class EvaluationSchedule(Protocol):
+    """Evaluations during training, at shared-episode boundaries and after the last step: the held-out learning
+    curve (:class:`ind_sb3.learners.heldout.HeldOutCurve`) and a tuning trial's pruning evaluations
+    (:class:`ind_sb3.tuning.objective.TrialEvaluations`).
+
+    At a boundary every model's ``learn()`` waits for its next step, so the models can act (deterministically, in
+    an env of the schedule's own) without changing the training. An exception raised by a hook (a pruned trial)
+    ends training and propagates from :func:`train`.
+    """
+
+    def start(self, models: Mapping[str, Any], algos: Mapping[str, str], episodes_done: int = 0) -> None:
+        """Before the first step: agent -> the model training it (one object for all with parameter sharing),
+        agent -> algorithm name, and the shared episodes already trained (a resumed run)."""
+
+    def on_episode(self, progress: Progress) -> None:
+        """After every shared episode (before the caller's ``on_episode``)."""
+
+    def finish(self, progress: Progress) -> None:
+        """After training, with the final models (not after Ctrl-C)."""
+
+    def close(self) -> None:
+        """Always, last."""
+
+
+class IndependentLearners:
+    """One model per agent on the experiment's shared env, stepped round-robin by the
+    :class:`~ind_sb3.learners.coordinator.Coordinator`; what :func:`train` drives without ``shared``, with the
+    methods of :class:`~ind_sb3.learners.shared.SharedLearners` (``build`` or ``restore``, ``learn``, ``close``).
+
+    :param exp: a validated experiment
+    :param fast_observation: use the vectorised Kinematics observation (identical values)
+    :param params: agent -> its own hyperparameters (see :func:`build_models`)
+    """
+
+    def __init__(
+        self, exp: ExperimentConfig, fast_observation: bool = True, params: Mapping[str, AgentParams] | None = None
+    ) -> None:
+        self.exp = exp
+        self.params = params
+        self.env = build_training_env(exp.env_id, exp.env, TrainingReward.of(exp), fast_observation=fast_observation)
+        self.algos = dict(zip(self.env.possible_agents, exp.algo, strict=True))
+        self.models: dict[str, BaseAlgorithm] = {}
+
+    def build(self, log_dir: Callable[[str], Any] | None) -> None:
+        self.models = build_models(self.exp, self.env, log_dir, self.params)
+
+    def restore(self, checkpoint: Path, log_dir: Callable[[str], Any] | None) -> Snapshot:
+        env = self.env
+        agent_envs = {a: AgentVecEnv(env.observation_space(a), env.action_space(a)) for a in env.possible_agents}
+        classes = {name: algorithm.sb3_class for name, algorithm in ALGORITHMS.items()}
+        snapshot = load_checkpoint(checkpoint, classes, agent_envs, self.algos).snapshot
+        self.models = dict(snapshot.models)
+        for agent, model in self.models.items():
+            set_logger(model, log_dir, agent)
+        restore_random_state(snapshot.random_state, env, self.models)
+        return snapshot
+
+    def learn(
+        self,
+        on_episode: EpisodeCallback,
+        progress: Progress,
+        checkpoint: CheckpointCallback | None,
+        checkpoint_every: int | None,
+        resume: Snapshot | None,
+    ) -> Progress:
+        coordinator = Coordinator(self.env, self.models, seed=self.exp.seed, algos=self.algos)
+        return coordinator.learn(
+            episodes=self.exp.episodes,
+            timesteps=self.exp.timesteps,
+            on_episode=on_episode,
+            progress=progress,
+            checkpoint=checkpoint,
+            checkpoint_every=checkpoint_every,
+            resume=resume,
+        )
+
+    def close(self) -> None:
+        self.env.close()
 
 
 def train(
@@ -243,71 +318,65 @@ def train(
     checkpoint_dir: Path | None = None,
     checkpoint_every: int | None = None,
     resume_from: Path | None = None,
-    curve: HeldOutCurve | None = None,
+    evaluations: EvaluationSchedule | None = None,
+    shared: bool = False,
+    params: Mapping[str, AgentParams] | None = None,
+    progress: Progress | None = None,
 ) -> TrainResult:
-    """Train one model per agent on the experiment's shared env.
+    """Train the experiment's learners: one model per agent, or with ``shared`` one model for all of them.
+
+    The one training path of ind_sb3: runs (:func:`train_into`), benchmark cells and tuning trials
+    (:mod:`ind_sb3.tuning.objective`) all train here, independent or parameter-sharing, with or without checkpoints
+    and evaluations.
 
     :param exp: a validated experiment
-    :param log_dir: agent name -> SB3 log folder, or None
-    :param on_episode: called with each finished shared episode's records (after the curve's evaluation)
+    :param log_dir: agent name (``shared`` for the shared model) -> SB3 log folder, or None
+    :param on_episode: called with each finished shared episode's records (after the evaluations' hook)
     :param fast_observation: use the vectorised Kinematics observation (identical values)
     :param checkpoint_dir: the run folder to write checkpoints into (see :mod:`ind_sb3.learners.checkpoint`), or None
     :param checkpoint_every: shared episodes between checkpoints
     :param resume_from: a checkpoint folder to continue from (the run computes what the uninterrupted one does)
-    :param curve: held-out evaluations at its points (the training is the same with or without them)
+    :param evaluations: evaluations during training (the training is the same with or without them)
+    :param shared: one model for every agent (parameter sharing, ``exp.algo[0]``: :class:`SharedLearners`)
+    :param params: agent -> its own hyperparameters and extractor kwargs (independent learners; a tuning trial's)
+    :param progress: counters updated in place, so a caller still has them when an exception ends training
     """
-    env = build_training_env(exp.env_id, exp.env, TrainingReward.of(exp), fast_observation=fast_observation)
-    run_hash = config_hash(experiment_record(exp))
+    learners: IndependentLearners | SharedLearners = (
+        SharedLearners(exp, fast_observation) if shared else IndependentLearners(exp, fast_observation, params)
+    )
+    run_hash = config_hash(shared_config(exp, exp.algo[0]) if shared else experiment_record(exp))
+    progress = progress if progress is not None else Progress()
+    records: list[EpisodeRecord] = []
     try:
-        algos = dict(zip(env.possible_agents, exp.algo, strict=True))
-        resume = None
-        if resume_from is None:
-            models = build_models(exp, env, log_dir)
-        else:
-            agent_envs = {a: AgentVecEnv(env.observation_space(a), env.action_space(a)) for a in env.possible_agents}
-            classes = {name: algorithm.sb3_class for name, algorithm in ALGORITHMS.items()}
-            restored = load_checkpoint(resume_from, classes, agent_envs, algos)
-            resume = restored.snapshot
-            models = dict(resume.models)
-            for agent, model in models.items():
-                _set_logger(model, log_dir, agent)
-            restore_random_state(resume.random_state, env, models)
-        records: list[EpisodeRecord] = []
-        if curve is not None:
-            curve.start(models, algos, resume.episodes if resume is not None else 0)
+        resume = learners.restore(resume_from, log_dir) if resume_from is not None else None
+        if resume is None:
+            learners.build(log_dir)
+        if evaluations is not None:
+            evaluations.start(learners.models, learners.algos, resume.episodes if resume is not None else 0)
 
-        def collect(episode_records: list[EpisodeRecord], progress: Progress) -> None:
+        def collect(episode_records: list[EpisodeRecord], current: Progress) -> None:
             records.extend(episode_records)
-            if curve is not None:
-                curve.on_episode(progress)
+            if evaluations is not None:
+                evaluations.on_episode(current)
             if on_episode is not None:
-                on_episode(episode_records, progress)
+                on_episode(episode_records, current)
 
         def save(snapshot: Snapshot) -> None:
             assert checkpoint_dir is not None
             write_checkpoint(checkpoint_dir, snapshot, run_hash)
 
-        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos)
-        last = Progress()
+        checkpointing = checkpoint_dir is not None and bool(checkpoint_every)
         try:
-            last = coordinator.learn(
-                episodes=exp.episodes,
-                timesteps=exp.timesteps,
-                on_episode=collect,
-                progress=last,
-                checkpoint=save if checkpoint_dir is not None and checkpoint_every else None,
-                checkpoint_every=checkpoint_every,
-                resume=resume,
-            )
-            if curve is not None:
-                curve.finish(last)
+            learners.learn(collect, progress, save if checkpointing else None, checkpoint_every, resume)
+            if evaluations is not None:
+                evaluations.finish(progress)
         except KeyboardInterrupt:
-            return TrainResult(models=models, progress=last, records=records, interrupted=True)
+            return TrainResult(models=learners.models, progress=progress, records=records, interrupted=True)
     finally:
-        env.close()
-        if curve is not None:
-            curve.close()
-    return TrainResult(models=models, progress=last, records=records)
+        learners.close()
+        if evaluations is not None:
+            evaluations.close()
+    return TrainResult(models=learners.models, progress=progress, records=records)
 
 
 def resume_hash(config: Mapping[str, Any]) -> str:
@@ -337,8 +406,7 @@ def train_into(
         (:func:`ind_sb3.results.run_folder.run_command`)
     :param shared: one model shared by all agents (parameter sharing, ``exp.algo[0]``) instead of one per agent
     :param on_episode: called after each shared episode's rows are written
-    :param checkpoint_every: shared episodes between checkpoints (None: about every 10% of the budget; 0: none);
-        parameter-sharing runs write none
+    :param checkpoint_every: shared episodes between checkpoints (None: about every 10% of the budget; 0: none)
     :param resume: continue the run from its latest checkpoint (from the start when it has none yet); the caller
         has checked with :func:`check_resumable` that the folder is an unfinished run of ``exp``
     :param eval_every: shared episodes between held-out evaluations into ``evaluations.csv``
@@ -350,8 +418,7 @@ def train_into(
     """
 
     def record(records: list[EpisodeRecord], progress: Progress) -> None:
-        if not shared:  # the shared trainer appends its own rows
-            folder.append_episodes(records)
+        folder.append_episodes(records)
         if on_episode is not None:
             on_episode(records, progress)
 
@@ -365,30 +432,17 @@ def train_into(
     curve = None
     if eval_every > 0:
         curve = HeldOutCurve(exp, eval_every, folder, curve_episodes, fast_observation, done=evaluated)
-    # What a resume must match (the config hash), the budget, and the curve's settings a resume continues with.
-    record_settings = {
-        "episodes": exp.episodes,
-        "timesteps": exp.timesteps,
-        "eval_every": eval_every,
-        "curve_episodes": curve_episodes,
-    }
-    if shared:
-        if not resume:
-            write_run_record(folder.path, resume_hash(shared_config(exp, exp.algo[0])), record_settings)
-        result = train_shared(
-            exp,
-            exp.algo[0],
-            folder=folder,
-            on_episode=record,
-            command=command,
-            fast_observation=fast_observation,
-            curve=curve,
-        )
-        plot = folder.path / "learning_curve.png"
-        return result, [*sorted(folder.path.glob("models/*.zip")), *([plot] if plot.exists() else [])]
+    config = shared_config(exp, exp.algo[0]) if shared else experiment_record(exp)
     if not resume:
-        folder.write_start(experiment_record(exp), command)
-        write_run_record(folder.path, resume_hash(experiment_record(exp)), record_settings)
+        folder.write_start(config, command)
+        # What a resume must match (the config hash), the budget, and the curve's settings a resume continues with.
+        record_settings = {
+            "episodes": exp.episodes,
+            "timesteps": exp.timesteps,
+            "eval_every": eval_every,
+            "curve_episodes": curve_episodes,
+        }
+        write_run_record(folder.path, resume_hash(config), record_settings)
     if checkpoint_every is None:
         checkpoint_every = default_checkpoint_every(exp.episodes, exp.timesteps, max_episode_steps(exp.env))
     result = train(
@@ -399,11 +453,17 @@ def train_into(
         checkpoint_dir=folder.path if checkpoint_every > 0 else None,
         checkpoint_every=checkpoint_every or None,
         resume_from=checkpoint,
-        curve=curve,
+        evaluations=curve,
+        shared=shared,
     )
     result.records = [*earlier, *result.records]
-    title = f"{exp.name}: {exp.n_agents} agents ({','.join(exp.algo)}), {exp.env_id}, seed {exp.seed}"
-    summary: dict[str, Any] = {"experiment": exp.name, "config_hash": config_hash(experiment_record(exp))}
+    if shared:
+        title = shared_title(exp)
+        summary: dict[str, Any] = {"experiment": exp.name, "policy": ALGORITHMS[exp.algo[0]].shared_method}
+    else:
+        title = f"{exp.name}: {exp.n_agents} agents ({','.join(exp.algo)}), {exp.env_id}, seed {exp.seed}"
+        summary = {"experiment": exp.name}
+    summary["config_hash"] = config_hash(config)
     if resume:
         summary["resumed_from_episode"] = resumed_from
     wall = result.progress.wall_time_before + time.perf_counter() - start
@@ -436,7 +496,7 @@ def check_resumable(run_dir: str | Path) -> tuple[dict[str, Any], bool]:
     config = load_yaml(path / "config.yaml")
     shared = bool(config.get("shared"))
     record = read_run_record(path)
-    if record is None and not shared:
+    if record is None and not shared:  # parameter-sharing runs of earlier versions had no record: they restart
         raise ConfigError(
             f"--resume {str(run_dir)!r}: the run has no checkpoint record (written by an ind_sb3 without "
             "checkpoints); rerun it"

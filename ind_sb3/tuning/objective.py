@@ -1,4 +1,5 @@
-"""One trial: sample its hyperparameters, build one model per agent, train with evaluations, report them to the
+"""One trial: sample its hyperparameters, train one model per agent through the one training path
+(:func:`ind_sb3.learners.training.train`) with the trial's evaluation schedule, report the evaluations to the
 pruner; diverged training (NaN or infinite values) prunes the trial.
 """
 
@@ -12,24 +13,24 @@ from typing import Any
 
 import optuna
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.logger import Logger
 
 from ind_sb3.config import ExperimentConfig
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
 from ind_sb3.envs.scenarios import scenario_name
-from ind_sb3.envs.shaping import TrainingReward, build_training_env
 from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds, summarize_episodes
 from ind_sb3.evaluation.policies import ModelPolicy
 from ind_sb3.features import EXTRACTOR_DEFAULTS, validate_extractor_kwargs
-from ind_sb3.learners.agents import build_model, resolved_hyperparams, validate_hyperparams
+from ind_sb3.learners.agents import resolved_hyperparams, validate_hyperparams
 from ind_sb3.learners.algorithms import ALGORITHMS, spaces
-from ind_sb3.learners.coordinator import AgentVecEnv, Coordinator, Progress
+from ind_sb3.learners.coordinator import Progress
+from ind_sb3.learners.training import train
 from ind_sb3.results.metrics import METRICS
 from ind_sb3.tuning.settings import BUDGET_STATES, TuneSettings, per_trial_budget
 from ind_sb3.tuning.study import evaluation_points, worker_id
 
 AgentParams = tuple[dict[str, Any], dict[str, Any]]
-"""One agent's full SB3 kwargs (ind_sb3's defaults with the sampled values) and extractor kwargs."""
+"""One agent's full SB3 kwargs (ind_sb3's defaults with the sampled values) and extractor kwargs
+(:data:`ind_sb3.learners.training.AgentParams`)."""
 
 
 def sample_agent_params(
@@ -86,32 +87,60 @@ def evaluate_models(
 EvaluationCallback = Callable[[int, dict[str, dict[str, float]]], None]
 
 
-def build_agent_models(
-    exp: ExperimentConfig, env: HighwayMultiAgentEnv, params: Mapping[str, AgentParams]
-) -> dict[str, BaseAlgorithm]:
-    """One model per agent with its own hyperparameters (agent i seeded with ``exp.seed + i``), no logging.
+class TrialEvaluations:
+    """A trial's evaluation schedule (an :class:`ind_sb3.learners.training.EvaluationSchedule`): the models'
+    deterministic evaluation on the tuning scenes at each of ``points``, handed to ``on_evaluation``.
 
-    :func:`ind_sb3.learners.training.build_models` takes one set per algorithm from the experiment; ``--per-agent``
-    needs one per agent.
+    An intermediate point is evaluated at the first shared-episode boundary at or past it (long episodes can pass
+    several points at once: one evaluation, at the latest of them); the last point after training.
+    ``on_evaluation(step, summary)`` may raise (to prune): training then stops and the exception propagates.
+
+    :param exp: the experiment (its env, and its budget: points count shared episodes, or timesteps per model)
+    :param points: training progress at each evaluation
+    :param seeds: evaluation env seeds
+    :param on_evaluation: called with the point and :func:`evaluate_models`'s summary
     """
-    models = {}
-    for i, (agent, algo) in enumerate(zip(env.possible_agents, exp.algo, strict=True)):
-        hyperparams, extractor = params[agent]
-        vec_env = AgentVecEnv(env.observation_space(agent), env.action_space(agent))
-        model = build_model(
-            algo,
-            vec_env,
-            seed=exp.seed + i,
-            hyperparams=hyperparams,
-            extractor=extractor,
-            scenario=scenario_name(exp.env_id),
-        )
-        model.set_logger(Logger(folder=None, output_formats=[]))
-        models[agent] = model
-    return models
+
+    def __init__(
+        self, exp: ExperimentConfig, points: Sequence[int], seeds: Sequence[int], on_evaluation: EvaluationCallback
+    ) -> None:
+        self.exp = exp
+        self.pending = list(points[:-1])
+        self.last = points[-1]
+        self.seeds = seeds
+        self.on_evaluation = on_evaluation
+        self._env: HighwayMultiAgentEnv | None = None
+        self._models: Mapping[str, BaseAlgorithm] = {}
+        self._algos: dict[str, str] = {}
+        self._policy: ModelPolicy | None = None
+
+    def start(self, models: Mapping[str, Any], algos: Mapping[str, str], episodes_done: int = 0) -> None:
+        self._env = build_env(self.exp.env_id, self.exp.env)
+        self._models, self._algos = models, dict(algos)
+        self._policy = ModelPolicy(models, "-".join(sorted(set(self.exp.algo))))
+
+    def on_episode(self, progress: Progress) -> None:
+        done = progress.episodes if self.exp.episodes is not None else min(progress.agent_steps.values())
+        passed = [point for point in self.pending if done >= point]
+        if passed:
+            del self.pending[: len(passed)]
+            self._evaluate(passed[-1])
+
+    def finish(self, progress: Progress) -> None:
+        self._evaluate(self.last)
+
+    def close(self) -> None:
+        if self._env is not None:
+            self._env.close()
+            self._env = None
+
+    def _evaluate(self, step: int) -> None:
+        assert self._env is not None and self._policy is not None, "TrialEvaluations.start() binds the models first"
+        _check_finite(self._models)
+        self.on_evaluation(step, evaluate_models(self._policy, self._env, self.seeds, self._algos))
 
 
-def train_and_evaluate(
+def train_trial(
     exp: ExperimentConfig,
     params: Mapping[str, AgentParams],
     points: Sequence[int],
@@ -119,12 +148,8 @@ def train_and_evaluate(
     on_evaluation: EvaluationCallback,
     progress: Progress | None = None,
 ) -> Progress:
-    """Train one model per agent on the experiment, evaluating them at ``points`` of the budget.
-
-    Intermediate evaluations run in the coordinator's ``on_episode`` callback: every model's ``learn()`` is then
-    suspended waiting for the coordinator, so ``predict`` is safe; they use a separate env, so the training
-    episodes are untouched. The last evaluation runs after training. ``on_evaluation(step, summary)`` may
-    raise (to prune): the coordinator then stops every model's ``learn()`` and the exception propagates.
+    """Train one trial's models (one per agent, :func:`ind_sb3.learners.training.train`), evaluating them at
+    ``points`` of the budget (:class:`TrialEvaluations`).
 
     :param exp: the experiment (its budget, seed and env; ``exp.algo`` per agent)
     :param params: each agent's hyperparameters
@@ -134,38 +159,13 @@ def train_and_evaluate(
     :param progress: counters updated in place, so a caller still has them when training stops early
     :raises Diverged: when training produced non-finite values
     """
-    env = build_training_env(exp.env_id, exp.env, TrainingReward.of(exp))
-    eval_env = build_env(exp.env_id, exp.env)
     progress = progress if progress is not None else Progress()
     try:
-        models = build_agent_models(exp, env, params)
-        algos = dict(zip(env.possible_agents, exp.algo, strict=True))
-        policy = ModelPolicy(models, "-".join(sorted(set(exp.algo))))
-        pending = list(points[:-1])
-
-        def evaluate(step: int) -> None:
-            _check_finite(models)
-            on_evaluation(step, evaluate_models(policy, eval_env, seeds, algos))
-
-        def on_episode(records: Any, current: Progress) -> None:
-            done = current.episodes if exp.episodes is not None else min(current.agent_steps.values())
-            passed = [point for point in pending if done >= point]
-            if passed:
-                # Long episodes can pass several points at once: one evaluation, at the latest of them.
-                del pending[: len(passed)]
-                evaluate(passed[-1])
-
-        coordinator = Coordinator(env, models, seed=exp.seed, algos=algos)
-        try:
-            coordinator.learn(episodes=exp.episodes, timesteps=exp.timesteps, on_episode=on_episode, progress=progress)
-        except (ValueError, RuntimeError, FloatingPointError) as exc:
-            if _is_divergence(exc):
-                raise Diverged(str(exc).strip().splitlines()[0]) from exc
-            raise
-        evaluate(points[-1])
-    finally:
-        env.close()
-        eval_env.close()
+        train(exp, evaluations=TrialEvaluations(exp, points, seeds, on_evaluation), params=params, progress=progress)
+    except (ValueError, RuntimeError, FloatingPointError) as exc:
+        if _is_divergence(exc):
+            raise Diverged(str(exc).strip().splitlines()[0]) from exc
+        raise
     return progress
 
 
@@ -229,7 +229,7 @@ class Objective:
         progress = Progress()
         start = time.perf_counter()
         try:
-            train_and_evaluate(exp, params, points, seeds, report, progress)
+            train_trial(exp, params, points, seeds, report, progress)
         except Diverged as exc:
             trial.set_user_attr("pruned_reason", f"diverged: {exc}")
             raise optuna.TrialPruned(f"diverged: {exc}") from None
