@@ -108,7 +108,8 @@ def _board_reason(cell: Cell, explicit: bool) -> str:
     return "; ".join(reasons) + f": not the board of {cell.config_path}; --leaderboard FILE chooses the board"
 
 
-def _versions() -> str:
+def versions_cell() -> str:
+    """A board row's ``versions`` cell: Python, the packages and the CPU, ``name=version`` joined with ``;``."""
     from ind_sb3.results.run_folder import package_versions
 
     return ";".join(f"{k}={v}" for k, v in package_versions().items())
@@ -198,7 +199,7 @@ def cell_row(cell: Cell, out: str) -> dict[str, Any]:
         **{k: round(float(joint[k]), 6) for k in (*METRICS, "score_std")},
         "wall_time_s": round(time.perf_counter() - start + max(earlier_wall, 0.0), 2),
         "steps_per_s": steps_per_s,
-        "versions": _versions(),
+        "versions": versions_cell(),
         "git_commit": git_commit(),
         "run_dir": str(folder.path),
         "finished_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),

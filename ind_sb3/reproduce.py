@@ -175,6 +175,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     return _reproduce(cell, row, out)
 
 
+def cpu_note(versions: str) -> str:
+    """What a differing learner row may owe to the CPU: the row's (from its ``versions`` cell) against this
+    machine's, or that the row does not say (rows written before the cell recorded it)."""
+    from ind_sb3.results.run_folder import cpu_label
+
+    here = cpu_label()
+    recorded = dict(part.split("=", 1) for part in versions.split(";") if "=" in part).get("cpu")
+    if recorded is None:
+        return (
+            f"the row does not record its CPU (this one: {here}); a learner's weights and scores are bit-identical "
+            "only on the same kind of CPU, baselines' on any"
+        )
+    if recorded != here:
+        return (
+            f"the row was made on {recorded}, this is {here}: a learner's weights and scores are bit-identical only on "
+            "the same kind of CPU, baselines' on any"
+        )
+    return ""
+
+
 def _reproduce(cell: Cell, row: Mapping[str, Any], out: Path) -> int:
     from ind_sb3.benchmark import run_cell
 
@@ -188,6 +208,9 @@ def _reproduce(cell: Cell, row: Mapping[str, Any], out: Path) -> int:
         return 130
     lines, differ = comparison(row, new)
     print("\n".join(lines))
+    note = cpu_note(str(row.get("versions", "")))
+    if note:
+        print(note)
     print(f"\nrun folder: {new['run_dir']}; row: {out / 'reproduced.csv'}")
     if differ:
         print(f"{len(differ)} of the compared cells differ: {', '.join(differ)}")

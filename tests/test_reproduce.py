@@ -192,3 +192,15 @@ def test_experiment_variants_hold_only_what_they_change(tmp_path: Path) -> None:
     assert config_hash(experiment_record(load_experiment(variant))) == config_hash(
         experiment_record(load_experiment(full))
     )
+
+
+def test_rows_record_their_cpu_and_reproduce_says_when_it_differs() -> None:
+    from ind_sb3.benchmark import versions_cell
+    from ind_sb3.reproduce import cpu_note
+    from ind_sb3.results.run_folder import cpu_label
+
+    here = cpu_label()
+    assert f"cpu={here}" in versions_cell().split(";") and ";" not in here and "=" not in here
+    assert cpu_note(versions_cell()) == ""
+    assert "does not record its CPU" in cpu_note("python=3.11.7;torch=2.13.0+cpu")
+    assert "was made on Other CPU/AVX512" in cpu_note("python=3.11.7;cpu=Other CPU/AVX512")

@@ -54,7 +54,8 @@ PACKAGES = (
 
 
 def package_versions() -> dict[str, str]:
-    """Versions of Python and of the packages a result depends on."""
+    """Versions of Python and of the packages a result depends on, and the CPU (:func:`cpu_label`): a learner's
+    floating-point sums, and so its weights and scores, are bit-identical only on the same kind of CPU."""
     from importlib import metadata
 
     versions = {"python": platform.python_version()}
@@ -63,7 +64,25 @@ def package_versions() -> dict[str, str]:
             versions[name] = metadata.version(name.replace("_", "-"))
         except metadata.PackageNotFoundError:
             versions[name] = "not installed"
+    versions["cpu"] = cpu_label()
     return versions
+
+
+def cpu_label() -> str:
+    """The CPU's model name and the instruction set torch's kernels use here (e.g. ``AMD EPYC/AVX2``), without the
+    characters a board's ``versions`` cell separates with."""
+    import torch
+
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    label = f"{model}/{torch.backends.cpu.get_cpu_capability()}"
+    return label.replace(";", " ").replace("=", " ").replace(",", " ")
 
 
 #: What makes a checkout's code differ from its commit: uncommitted changes elsewhere (the boards a benchmark
