@@ -57,6 +57,8 @@ from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.algorithms import algorithms_for, independent_methods, shared_methods
 from ind_sb3.learners.heldout import CURVE_EVAL_SEED, DEFAULT_CURVE_EPISODES
 from ind_sb3.results.metrics import METRICS
+from ind_sb3.results.run_folder import pack_run_folder, unpack_run_folder
+from ind_sb3.results.run_paths import RunPaths, run_folder_name, timestamp
 
 
 def _differences(cell: Cell) -> list[tuple[str, str]]:
@@ -230,7 +232,7 @@ def ray_scratch_dir(cell: Cell, out: str | Path) -> Path:
     import hashlib
 
     identity = hashlib.sha256(f"{cell!r}{cell.config_text}".encode()).hexdigest()[:12]
-    return ray_scratch_root(out) / f"{cell.experiment}__{cell.method}__s{cell.seed}__{identity}"
+    return ray_scratch_root(out) / run_folder_name(cell.experiment, cell.method, cell.seed, identity)
 
 
 def _cell_task(job: tuple[Cell, str, bool]) -> tuple[list[dict[str, Any]], str | None, dict[str, bytes]]:
@@ -254,11 +256,7 @@ def _cell_task(job: tuple[Cell, str, bool]) -> tuple[list[dict[str, Any]], str |
         return rows, None, {}
     rows = cell_rows(cell, str(work))
     folder = Path(rows[0]["run_dir"])
-    files = {
-        str(path.relative_to(folder)): path.read_bytes()
-        for path in sorted(folder.rglob("*"))
-        if path.is_file() and "checkpoints" not in path.relative_to(folder).parts
-    }
+    files = pack_run_folder(folder)
     relative = str(folder.relative_to(work))
     shutil.rmtree(work, ignore_errors=True)
     return rows, relative, files
@@ -266,14 +264,7 @@ def _cell_task(job: tuple[Cell, str, bool]) -> tuple[list[dict[str, Any]], str |
 
 def _write_returned_folder(out: Path, relative: str, files: dict[str, bytes]) -> Path:
     """Write a run folder returned by a Ray task under the driver's ``out``."""
-    from ind_sb3.results.run_folder import atomic_write_bytes
-
-    folder = out / relative
-    for name, data in files.items():
-        path = folder / name
-        path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(path, data)
-    return folder
+    return unpack_run_folder(out / relative, files)
 
 
 def resolved_text(config_path: str) -> str:
@@ -284,7 +275,7 @@ def resolved_text(config_path: str) -> str:
 
 def cell_run_dir(cell: Cell, exp: ExperimentConfig, out: Path, algo_name: str) -> Path:
     """A learner cell's run folder: one fixed path per cell, so that a rerun finds (and resumes) it."""
-    return out / exp.name / f"{exp.name}__{algo_name}__s{cell.seed}__{cell_hash(cell, exp)}"
+    return out / exp.name / run_folder_name(exp.name, algo_name, cell.seed, cell_hash(cell, exp))
 
 
 def _train_cell(
@@ -301,13 +292,13 @@ def _train_cell(
     resume = False
     if path.exists():
         summary = finished_summary(path)
-        if summary is not None and any((path / "models").glob("*.zip")):
+        if summary is not None and any(RunPaths(path).models.glob("*.zip")):
             return RunFolder.reopen(path), (int(summary["episodes"]), int(summary["env_steps"])), summary["wall_time_s"]
         try:
             check_resumable(path)
             resume = True
         except ConfigError:  # not resumable (say, edited by hand): keep it, train in a fresh folder beside it
-            path = path.with_name(path.name + "__" + datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
+            path = path.with_name(path.name + "__" + timestamp())
     folder = RunFolder.reopen(path) if resume else RunFolder.create(path)
     start = time.perf_counter()
     trained = _train_into(folder, exp, kind, cell, resume=resume)

@@ -20,6 +20,7 @@ from ind_sb3.evaluation.policies import BASELINES
 from ind_sb3.experiment import experiment_record, load_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_methods
 from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES
+from ind_sb3.results.hashes import config_hash
 
 __all__ = [
     "RULES_OFF_SUFFIX",
@@ -112,8 +113,6 @@ def cell_algo_name(cell: Cell, exp: ExperimentConfig) -> str:
 
 def cell_hash(cell: Cell, exp: ExperimentConfig) -> str:
     """What makes two cells the same job: env, and for learners the budget and hyperparameters too."""
-    from ind_sb3.results.run_folder import config_hash
-
     kind, _ = parse_method(cell.method)
     if kind == "baseline":
         return config_hash({"env_id": exp.env_id, "env": exp.env})

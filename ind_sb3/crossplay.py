@@ -44,8 +44,8 @@ from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES
 from ind_sb3.evaluation.partners import evaluate_with_partners, parse_partners, partners_tag
 from ind_sb3.evaluation.policies import BASELINES
 from ind_sb3.evaluation.runs import evaluate_run_dir, evaluation_dir, load_run
+from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.board_io import read_leaderboard
-from ind_sb3.results.run_folder import atomic_write_text
 from ind_sb3.results.schema import BOOTSTRAP_REPS, LeaderboardError
 from ind_sb3.results.stats import bootstrap_ci, mean
 from ind_sb3.zoo import row_runs

@@ -22,9 +22,9 @@ from pathlib import Path
 
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError
+from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.board_io import read_leaderboard
 from ind_sb3.results.marl_eval import marl_eval_data
-from ind_sb3.results.run_folder import atomic_write_text
 from ind_sb3.results.schema import LeaderboardError
 
 

@@ -212,7 +212,7 @@ def _readme(readme: Path, check: bool, reps: int, seed: int) -> int:
         if not stale:
             print(f"{readme} and {len(pages) - 1} documentation page(s) are up to date")
         return 1 if stale else 0
-    from ind_sb3.results.run_folder import atomic_write_text
+    from ind_sb3.results.atomic import atomic_write_text
 
     for page in pages:
         if page.changed:

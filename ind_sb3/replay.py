@@ -54,7 +54,8 @@ from ind_sb3.evaluation.replay import (
 )
 from ind_sb3.evaluation.runs import baseline_experiment, baseline_folder, check_new_files, load_run
 from ind_sb3.extras import require
-from ind_sb3.results.run_folder import atomic_write_text
+from ind_sb3.results.atomic import atomic_write_text
+from ind_sb3.results.run_paths import RunPaths
 
 SHOWN = {
     "step": "step",
@@ -225,7 +226,7 @@ def _replay_all(
     force: bool,
 ) -> int:
     """``--all``: trace ``episodes`` episodes of evaluation seed ``seed`` and print their crashes by kind."""
-    out = folder / "replay" / f"seed{seed}__all{episodes}"
+    out = RunPaths(folder).replay(f"seed{seed}__all{episodes}")
     check_new_files(out, ("trace.csv", "crashes.csv"), "a replay of these episodes", force)
     trace = StepTrace(driver)
     result = evaluate_policy(make_policy(), env, evaluation_seeds(seed, episodes), algos, observer=trace)
@@ -263,7 +264,7 @@ def _replay_all(
 
 
 def _replay_dir(folder: Path, seed: int, episode: int) -> Path:
-    return folder / "replay" / f"seed{seed}__episode{episode}"
+    return RunPaths(folder).replay(f"seed{seed}__episode{episode}")
 
 
 def _check_new(out: Path, force: bool) -> None:

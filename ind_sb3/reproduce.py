@@ -19,7 +19,6 @@ A killed reproduction resumes from its checkpoint when run again with the same `
 from __future__ import annotations
 
 import dataclasses
-import datetime
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -31,6 +30,7 @@ from ind_sb3.cells import Cell, row_cell
 from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, closest
 from ind_sb3.results.metrics import METRICS
+from ind_sb3.results.run_paths import run_folder_name
 from ind_sb3.results.schema import LeaderboardError
 
 #: The compared cells of a row: its metrics, rounded as a benchmark writes them.
@@ -162,8 +162,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     cell = dataclasses.replace(cell, eval_every=0)
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    out = Path(args.out or f"runs/reproduce/{board.stem}__{args.algo}__s{args.seed}__{stamp}")
+    out = Path(args.out or Path("runs/reproduce") / run_folder_name(board.stem, args.algo, args.seed))
     print(
         f"row: {board} {row['algo']} seed {args.seed}, {row['train_budget']}, {int(row['eval_episodes'])} evaluation "
         f"episodes, config hash {row['config_hash']}; made at git commit {row.get('git_commit', '?')} with "

@@ -32,6 +32,7 @@ from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.learners.coordinator import Progress
 from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES
 from ind_sb3.results.metrics import EpisodeRecord
+from ind_sb3.results.run_paths import RunPaths
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -235,17 +236,18 @@ def run_folder_files(run_dir: Path, written: Sequence[Path]) -> list[Path]:
     """
     from ind_sb3.learners.checkpoint import latest_checkpoint
 
+    paths = RunPaths(run_dir)
     candidates = [
-        run_dir / "config.yaml",
-        run_dir / "command.txt",
-        run_dir / "versions.yaml",
-        run_dir / "episodes.csv",
-        run_dir / "evaluations.csv",
-        run_dir / "summary.yaml",
+        paths.config,
+        paths.command,
+        paths.versions,
+        paths.episodes,
+        paths.evaluations,
+        paths.summary,
         *written,
-        run_dir / "logs",
+        paths.logs,
         latest_checkpoint(run_dir),
-        run_dir / "checkpoints" / "run.yaml",
+        paths.run_record,
     ]
     files: list[Path] = []
     for path in candidates:

@@ -34,9 +34,9 @@ from ind_sb3.config import ConfigError, ExperimentConfig
 from ind_sb3.envs.rules import rules_label
 from ind_sb3.envs.scenarios import road_hash
 from ind_sb3.evaluation.runs import evaluation_dir, load_run
+from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.board_io import read_leaderboard
 from ind_sb3.results.run_files import run_file, runs_root
-from ind_sb3.results.run_folder import atomic_write_text
 from ind_sb3.results.schema import LeaderboardError
 
 __all__ = ["ZOO_DIR", "add_to_zoo", "load_zoo", "main", "model_card", "row_runs", "zoo_runs"]

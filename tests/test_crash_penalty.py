@@ -16,7 +16,7 @@ from ind_sb3.envs.multi_agent import make_env, time_to_collision
 from ind_sb3.envs.shaping import TrainingReward
 from ind_sb3.experiment import experiment_record, load_experiment
 from ind_sb3.learners.training import train
-from ind_sb3.results.run_folder import config_hash
+from ind_sb3.results.hashes import config_hash
 
 from .helpers import place
 

@@ -162,7 +162,7 @@ def test_experiment_variants_hold_only_what_they_change(tmp_path: Path) -> None:
 
     from ind_sb3.config import ConfigError, load_yaml
     from ind_sb3.experiment import experiment_record, load_experiment
-    from ind_sb3.results.run_folder import config_hash
+    from ind_sb3.results.hashes import config_hash
 
     (tmp_path / "sub").mkdir()
     (tmp_path / "root.yaml").write_text(yaml.safe_dump({"name": "x", "episodes": 3, "env": {"duration": 5}}))

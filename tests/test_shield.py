@@ -12,7 +12,7 @@ from ind_sb3.envs.multi_agent import highway_config, make_env
 from ind_sb3.envs.rules import SAFE_LANE_CHANGE_GAP, SAFE_LANE_CHANGE_TTC, lane_change_is_safe
 from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.experiment import experiment_record, load_experiment
-from ind_sb3.results.run_folder import config_hash
+from ind_sb3.results.hashes import config_hash
 
 from .helpers import IDLE, place, replay_all_dense
 

@@ -31,7 +31,9 @@ from ind_sb3.evaluation.loop import (
 from ind_sb3.evaluation.policies import BASELINES, ModelPolicy, Policy, check_baseline
 from ind_sb3.experiment import build_experiment, load_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS, learner_method
-from ind_sb3.results.run_folder import atomic_write_text, record_row
+from ind_sb3.results.atomic import atomic_write_text
+from ind_sb3.results.run_folder import record_row
+from ind_sb3.results.run_paths import RunPaths
 
 
 def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
@@ -42,7 +44,8 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise ConfigError(f"run folder {str(run_dir)!r} does not exist")
-    config_path = run_dir / "config.yaml"
+    paths = RunPaths(run_dir)
+    config_path = paths.config
     if not config_path.is_file():
         raise ConfigError(
             f"{str(run_dir)!r} is not an ind_sb3 run folder: no config.yaml (expected the folder "
@@ -59,7 +62,7 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
     models: dict[str, Any] = {}
     for i, algo in enumerate(exp.algo):
         agent = f"agent_{i}"
-        path = run_dir / "models" / (f"{shared}.zip" if shared else f"{agent}.zip")
+        path = paths.model(shared or agent)
         if not path.is_file():
             raise ConfigError(
                 f"{str(run_dir)!r} has no saved model {str(path.relative_to(run_dir))!r} (did the training finish?)"
@@ -111,7 +114,7 @@ def evaluation_dir(
         (:func:`ind_sb3.evaluation.partners.partners_tag`)
     """
     extra = "".join(f"__{key}-{str(value).lower()}" for key, value in sorted((shields or {}).items()))
-    return Path(folder) / "eval" / f"seed{seed}__ep{episodes}{extra}{suffix}"
+    return RunPaths(Path(folder)).evaluation(f"seed{seed}__ep{episodes}{extra}{suffix}")
 
 
 def shield_overrides(overrides: Sequence[str]) -> dict[str, Any]:

@@ -388,7 +388,7 @@ class SharedLearners:
         envs, algos = {SHARED_MODEL: self.vec_env}, {SHARED_MODEL: self.algo}
         with warnings.catch_warnings():  # SB3 asks the VecEnv for render_mode again (see make_shared_vec_env)
             warnings.filterwarnings("ignore", message=".*render_mode.*")
-            snapshot = load_checkpoint(checkpoint, classes, envs, algos).snapshot
+            snapshot = load_checkpoint(checkpoint, classes, envs, algos)
         model = snapshot.models[SHARED_MODEL]
         set_logger(model, log_dir, SHARED_MODEL)
         self.models = dict.fromkeys(self.recorder.possible_agents, model)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -44,8 +43,10 @@ from ind_sb3.learners.coordinator import (
 )
 from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES, HeldOutCurve
 from ind_sb3.learners.shared import SharedLearners, shared_config, shared_title
+from ind_sb3.results.hashes import config_hash, resume_hash
 from ind_sb3.results.metrics import EpisodeRecord
-from ind_sb3.results.run_folder import RunFolder, config_hash, finished_summary
+from ind_sb3.results.run_folder import RunFolder, finished_summary
+from ind_sb3.results.run_paths import CheckpointPaths, RunPaths
 
 
 def _first_line(exc: BaseException) -> str:
@@ -280,7 +281,7 @@ class IndependentLearners:
         env = self.env
         agent_envs = {a: AgentVecEnv(env.observation_space(a), env.action_space(a)) for a in env.possible_agents}
         classes = {name: algorithm.sb3_class for name, algorithm in ALGORITHMS.items()}
-        snapshot = load_checkpoint(checkpoint, classes, agent_envs, self.algos).snapshot
+        snapshot = load_checkpoint(checkpoint, classes, agent_envs, self.algos)
         self.models = dict(snapshot.models)
         for agent, model in self.models.items():
             set_logger(model, log_dir, agent)
@@ -344,7 +345,6 @@ def train(
     learners: IndependentLearners | SharedLearners = (
         SharedLearners(exp, fast_observation) if shared else IndependentLearners(exp, fast_observation, params)
     )
-    run_hash = config_hash(shared_config(exp, exp.algo[0]) if shared else experiment_record(exp))
     progress = progress if progress is not None else Progress()
     records: list[EpisodeRecord] = []
     try:
@@ -363,7 +363,7 @@ def train(
 
         def save(snapshot: Snapshot) -> None:
             assert checkpoint_dir is not None
-            write_checkpoint(checkpoint_dir, snapshot, run_hash)
+            write_checkpoint(checkpoint_dir, snapshot)
 
         checkpointing = checkpoint_dir is not None and bool(checkpoint_every)
         try:
@@ -377,12 +377,6 @@ def train(
         if evaluations is not None:
             evaluations.close()
     return TrainResult(models=learners.models, progress=progress, records=records)
-
-
-def resume_hash(config: Mapping[str, Any]) -> str:
-    """A hash of everything in a run's ``config.yaml`` (seed and name included): a resume must match it."""
-    text = yaml.safe_dump(dict(config), sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def train_into(
@@ -474,7 +468,7 @@ def train_into(
 def _checkpoint_episodes(checkpoint: Path | None) -> int:
     if checkpoint is None:
         return 0
-    manifest = yaml.safe_load((checkpoint / "manifest.yaml").read_text())
+    manifest = yaml.safe_load(CheckpointPaths(checkpoint).manifest.read_text())
     return int(manifest["episodes"])
 
 
@@ -485,7 +479,8 @@ def check_resumable(run_dir: str | Path) -> tuple[dict[str, Any], bool]:
     :raises ConfigError: for a folder that is not a run, a finished run, or a run whose ``config.yaml`` was edited
     """
     path = Path(run_dir)
-    if not (path / "config.yaml").is_file():
+    paths = RunPaths(path)
+    if not paths.config.is_file():
         raise ConfigError(f"--resume {str(run_dir)!r}: not a run folder (no config.yaml); give a folder under runs/")
     summary = finished_summary(path)
     if summary is not None:
@@ -493,7 +488,7 @@ def check_resumable(run_dir: str | Path) -> tuple[dict[str, Any], bool]:
             f"--resume {str(run_dir)!r}: the run is finished ({summary.get('episodes')} episodes); "
             "nothing to resume (start a new run instead)"
         )
-    config = load_yaml(path / "config.yaml")
+    config = load_yaml(paths.config)
     shared = bool(config.get("shared"))
     record = read_run_record(path)
     if record is None and not shared:  # parameter-sharing runs of earlier versions had no record: they restart

@@ -1,5 +1,9 @@
 """Results: what runs produce and how they are reported.
 
+* :mod:`~ind_sb3.results.run_paths`: every path inside a run folder, and the folder's name;
+* :mod:`~ind_sb3.results.run_folder`: a training run's folder and its files (:class:`RunFolder`), provenance;
+* :mod:`~ind_sb3.results.atomic`: the one atomic write every file replaced by ind_sb3 goes through;
+* :mod:`~ind_sb3.results.hashes`: the two hashes of an experiment (a setup's identity, what ``--resume`` checks);
 * :mod:`~ind_sb3.results.metrics`: per-agent episode records and the one list of evaluation metrics;
 * :mod:`~ind_sb3.results.stats`: IQM, stratified-bootstrap intervals, probability of improvement (rliable's);
 * :mod:`~ind_sb3.results.schema`: a leaderboard row's columns and identity, the board format's versions and

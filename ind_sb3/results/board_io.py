@@ -11,9 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
-from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -22,6 +20,7 @@ import numpy as np
 import pandas as pd
 from filelock import FileLock
 
+from ind_sb3.results.atomic import atomic_write_bytes
 from ind_sb3.results.schema import (
     LEADERBOARD_COLUMNS,
     NO_TRAINING,
@@ -216,41 +215,15 @@ def _csv_line(values: Sequence[Any]) -> bytes:
     return buf.getvalue().encode("utf-8")
 
 
-def _fsync_dir(directory: Path) -> None:
-    """Make a rename in ``directory`` durable; best effort where directories can't be opened.
-
-    :param directory: Directory whose entry changed.
-    """
-    with suppress(OSError):
-        fd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
 def _atomic_write(target: Path, data: bytes) -> None:
-    """Replace ``target`` with ``data`` so that readers see either the old or the new file, whole.
+    """Replace ``target`` with ``data`` so that readers see either the old or the new file, whole, and the
+    rename is on disk when this returns; the board keeps its permission bits (a new one is readable by others).
 
     :param target: File to replace.
     :param data: Full new content.
     """
     mode = (target.stat().st_mode & 0o777) if target.exists() else 0o644
-    # The temp file must be in the same directory: os.replace is only atomic within one filesystem.
-    # A writer killed before the replace leaves a stray ``.<name>.*.tmp`` here and the target intact.
-    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp_name, mode)  # mkstemp makes 0600 files; keep the leaderboard readable by others
-        os.replace(tmp_name, target)
-    except BaseException:
-        with suppress(FileNotFoundError):
-            os.unlink(tmp_name)
-        raise
-    _fsync_dir(target.parent)
+    atomic_write_bytes(target, data, sync_dir=True, mode=mode)
 
 
 def _current_content(existing: bytes, target: Path, provenance: RowProvenance | None) -> tuple[bytes, int]:

@@ -1,6 +1,6 @@
-"""The run folder: the one place that writes a training run's files.
+"""The run folder: the one place that writes a training run's own files.
 
-Layout::
+Layout (every path is named by :class:`ind_sb3.results.run_paths.RunPaths`)::
 
     <out>/<experiment>__<algos>__s<seed>__<time>/
         config.yaml        the experiment (loadable with --config), with each agent's SB3 kwargs
@@ -12,6 +12,10 @@ Layout::
         models/agent_<i>.zip
         logs/agent_<i>/    SB3 logger output (progress.csv, TensorBoard events)
         learning_curve.png
+        checkpoints/       written by ind_sb3.learners.checkpoint (the snapshot format's owner)
+        eval/, replay/     written by ind_sb3.evaluation.runs and ind_sb3.replay
+
+Every file is replaced through :mod:`ind_sb3.results.atomic` or appended in whole flushed lines.
 """
 
 from __future__ import annotations
@@ -19,8 +23,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
-import datetime
-import hashlib
 import io
 import os
 import platform
@@ -35,8 +37,10 @@ from typing import Any
 
 import yaml
 
-from ind_sb3.config import HASHED_WHEN_SET, ConfigError
+from ind_sb3.config import ConfigError
+from ind_sb3.results.atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ind_sb3.results.metrics import EPISODE_COLUMNS, EVALUATION_COLUMNS, EpisodeRecord
+from ind_sb3.results.run_paths import RunPaths, run_folder_name
 
 PACKAGES = (
     "ind_sb3",
@@ -112,32 +116,6 @@ def git_commit(root: Path | None = None) -> str:
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return commit + ("-dirty" if dirty else "")
-
-
-def config_hash(config: Mapping[str, Any]) -> str:
-    """A short stable hash of an experiment config (seed excluded), to group runs of the same setup."""
-    data = {
-        k: v
-        for k, v in config.items()
-        if k not in ("seed", "agents", "name") and not (k in HASHED_WHEN_SET and v == HASHED_WHEN_SET[k])
-    }
-    text = yaml.safe_dump(data, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:12]
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write a file so that a crash leaves either the old or the new content, never half of it."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as handle:
-        handle.write(data)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """:func:`atomic_write_bytes` for text."""
-    atomic_write_bytes(path, text.encode())
 
 
 @contextlib.contextmanager
@@ -247,11 +225,33 @@ def finished_summary(run_dir: str | Path) -> dict[str, Any] | None:
 
     The one test of "this run is done" that ``run --resume`` and the benchmark's cell reuse both apply.
     """
-    path = Path(run_dir) / "summary.yaml"
+    path = RunPaths(Path(run_dir)).summary
     if not path.exists():
         return None
     summary = yaml.safe_load(path.read_text()) or {}
     return None if summary.get("interrupted", False) else summary
+
+
+def pack_run_folder(path: str | Path) -> dict[str, bytes]:
+    """A run folder's files by their path inside it, without its checkpoints: what a Ray task returns to the driver
+    that has no shared filesystem with it (the checkpoints stay on the worker, for a retry there)."""
+    root = Path(path)
+    checkpoints = RunPaths(root).checkpoints
+    return {
+        str(file.relative_to(root)): file.read_bytes()
+        for file in sorted(root.rglob("*"))
+        if file.is_file() and not file.is_relative_to(checkpoints)
+    }
+
+
+def unpack_run_folder(path: str | Path, files: Mapping[str, bytes]) -> Path:
+    """Write the files of :func:`pack_run_folder` into the run folder ``path``, each atomically; return ``path``."""
+    root = Path(path)
+    for name, data in files.items():
+        target = root / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(target, data)
+    return root
 
 
 class RunFolder:
@@ -281,8 +281,10 @@ class RunFolder:
         else:
             raise ConfigError(f"too many run folders named {name!r} in {str(out)!r}")
         self.path = path
-        (path / "models").mkdir()
-        (path / "logs").mkdir()
+        self.paths = RunPaths(path)
+        """Every path inside the folder."""
+        self.paths.models.mkdir()
+        self.paths.logs.mkdir()
         self._episodes_header = True
         self.save_interrupted = False
         """True when a Ctrl-C arrived during :meth:`write_results`: models and summary written, curve skipped."""
@@ -304,8 +306,9 @@ class RunFolder:
         """An existing run folder, to continue writing it (``--resume``); never creates one."""
         folder = cls.__new__(cls)
         folder.path = Path(path)
-        (folder.path / "models").mkdir(exist_ok=True)
-        (folder.path / "logs").mkdir(exist_ok=True)
+        folder.paths = RunPaths(folder.path)
+        folder.paths.models.mkdir(exist_ok=True)
+        folder.paths.logs.mkdir(exist_ok=True)
         folder._episodes_header = not folder.episodes_csv.exists() or folder.episodes_csv.stat().st_size == 0
         folder.save_interrupted = False
         return folder
@@ -338,32 +341,33 @@ class RunFolder:
 
     @staticmethod
     def stem(experiment: str, algos: list[str], seed: int) -> str:
-        algo = algos[0] if len(set(algos)) == 1 else "-".join(algos)
-        return f"{experiment}__{algo}__s{seed}__{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+        """A new run's folder name, stamped with the current time
+        (:func:`~ind_sb3.results.run_paths.run_folder_name`)."""
+        return run_folder_name(experiment, algos, seed)
 
     def log_dir(self, agent: str) -> Path:
-        return self.path / "logs" / agent
+        return self.paths.log_dir(agent)
 
     def model_path(self, agent: str) -> Path:
-        return self.path / "models" / f"{agent}.zip"
+        return self.paths.model(agent)
 
     @property
     def episodes_csv(self) -> Path:
-        return self.path / "episodes.csv"
+        return self.paths.episodes
 
     @property
     def evaluations_csv(self) -> Path:
-        return self.path / "evaluations.csv"
+        return self.paths.evaluations
 
     def write_start(self, config: Mapping[str, Any], command: Sequence[str]) -> None:
         """Record the run's config, the command that reruns it (``command.txt``) and the versions it ran with.
 
         :param command: the full command line, e.g. :func:`run_command` of the run's arguments
         """
-        atomic_write_text(self.path / "config.yaml", yaml.safe_dump(dict(config), sort_keys=False))
-        atomic_write_text(self.path / "command.txt", shlex.join(command) + "\n")
+        atomic_write_text(self.paths.config, yaml.safe_dump(dict(config), sort_keys=False))
+        atomic_write_text(self.paths.command, shlex.join(command) + "\n")
         versions = {**package_versions(), "git_commit": git_commit()}
-        atomic_write_text(self.path / "versions.yaml", yaml.safe_dump(versions, sort_keys=False))
+        atomic_write_text(self.paths.versions, yaml.safe_dump(versions, sort_keys=False))
 
     def append_episodes(self, records: Iterable[EpisodeRecord]) -> None:
         """Append finished episodes; each call is one write of whole lines, flushed to disk."""
@@ -386,13 +390,12 @@ class RunFolder:
     def save_model(self, agent: str, model: Any) -> Path:
         """Save an SB3 model atomically (a temporary file, then a rename)."""
         path = self.model_path(agent)
-        tmp = path.with_name(f".{agent}.tmp.zip")
-        model.save(tmp)
-        os.replace(tmp, path)
+        with atomic_path(path, suffix=".zip") as tmp:  # SB3 adds .zip to a path without it
+            model.save(tmp)
         return path
 
     def write_summary(self, summary: Mapping[str, Any]) -> None:
-        atomic_write_text(self.path / "summary.yaml", yaml.safe_dump(dict(summary), sort_keys=False))
+        atomic_write_text(self.paths.summary, yaml.safe_dump(dict(summary), sort_keys=False))
 
     def write_results(
         self, result: Any, wall_time_s: float, title: str, summary: Mapping[str, Any] | None = None
@@ -429,11 +432,10 @@ class RunFolder:
             )
         if not result.records:
             return written
-        curve = self.path / "learning_curve.png"
+        curve = self.paths.learning_curve
         if pressed:
             self.save_interrupted = True
         else:
-            tmp = curve.with_name(f".{curve.stem}.tmp{os.getpid()}.png")
             try:
                 import pandas as pd
 
@@ -441,12 +443,11 @@ class RunFolder:
                     plot_learning_curve,  # matplotlib: a slow import, inside the try
                 )
 
-                plot_learning_curve(pd.DataFrame([dataclasses.asdict(r) for r in result.records]), tmp, title)
-                os.replace(tmp, curve)
+                with atomic_path(curve, suffix=".png") as tmp:  # matplotlib picks the format by the extension
+                    plot_learning_curve(pd.DataFrame([dataclasses.asdict(r) for r in result.records]), tmp, title)
                 return [*written, curve]
-            except KeyboardInterrupt:
+            except KeyboardInterrupt:  # the temporary file is removed by atomic_path
                 self.save_interrupted = True
-                tmp.unlink(missing_ok=True)
         print(
             f"Ctrl-C: models and summary.yaml saved, learning curve skipped (episodes.csv has its data): {self.path}",
             file=sys.stderr,

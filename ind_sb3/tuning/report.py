@@ -31,7 +31,7 @@ def write_report(study: optuna.Study, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
     from optuna.visualization.matplotlib import plot_optimization_history, plot_param_importances
 
-    from ind_sb3.results.run_folder import atomic_write_text
+    from ind_sb3.results.atomic import atomic_write_text
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -148,7 +148,7 @@ def export_best(study: optuna.Study, settings: TuneSettings) -> Path | None:
 
     :raises ConfigError: when the file holds another study's export (see :func:`check_export_target`)
     """
-    from ind_sb3.results.run_folder import atomic_write_text
+    from ind_sb3.results.atomic import atomic_write_text
 
     if not study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
         return None

@@ -13,6 +13,7 @@ from optuna.trial import TrialState
 
 from ind_sb3.config import ExperimentConfig
 from ind_sb3.experiment import build_experiment
+from ind_sb3.results.hashes import config_hash
 
 #: The evaluation seed of tuning (see :func:`ind_sb3.evaluation.loop.evaluation_seeds`): its scenes are held out from
 #: training like every evaluation scene, and also differ from the scenes the benchmark evaluates runs on
@@ -87,8 +88,6 @@ class TuneSettings:
 
     def identity(self) -> dict[str, Any]:
         """What must not change when a study is resumed: trials of different setups are not comparable."""
-        from ind_sb3.results.run_folder import config_hash
-
         exp = self.experiment_config()
         return {
             "experiment": exp.name,

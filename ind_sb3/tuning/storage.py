@@ -19,6 +19,7 @@ from optuna.storages import BaseStorage, RetryHeartbeatStaleTrialCallback
 
 from ind_sb3.config import ConfigError
 from ind_sb3.extras import require
+from ind_sb3.results.atomic import atomic_path
 from ind_sb3.tuning.settings import TuneSettings
 
 #: URL schemes of Optuna's RDB storage that ind_sb3 accepts (a ``+driver`` suffix is allowed).
@@ -244,30 +245,20 @@ def copy_to_journal(study_name: str, storage: BaseStorage, source: str, path: Pa
     :raises ConfigError: when the path is not a journal file, is the study's own storage, holds another study,
         or cannot be written
     """
-    import os
-    import tempfile
-
     from optuna.storages.journal import JournalFileBackend, JournalStorage
 
     path = Path(path)
     check_copy_target(study_name, source, path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".log", dir=path.parent)
-        os.close(handle)
-        os.unlink(temporary)  # the journal backend creates its own file
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-                optuna.copy_study(
-                    from_study_name=study_name,
-                    from_storage=storage,
-                    to_storage=JournalStorage(JournalFileBackend(temporary)),
-                )
-            os.replace(temporary, path)
-        finally:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(temporary)
+        # The journal backend creates its own file at the temporary path.
+        with atomic_path(path, suffix=".log") as temporary, warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            optuna.copy_study(
+                from_study_name=study_name,
+                from_storage=storage,
+                to_storage=JournalStorage(JournalFileBackend(str(temporary))),
+            )
     except OSError as exc:
         raise ConfigError(f"cannot write --copy-to {str(path)!r}: {exc.strerror or exc}") from None
     return path
