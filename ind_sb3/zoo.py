@@ -37,6 +37,7 @@ from ind_sb3.evaluation.runs import evaluation_dir, load_run
 from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.board_io import read_leaderboard
 from ind_sb3.results.run_files import run_file, runs_root
+from ind_sb3.results.run_paths import INSIDE, RunPaths
 from ind_sb3.results.schema import LeaderboardError
 
 __all__ = ["ZOO_DIR", "add_to_zoo", "load_zoo", "main", "model_card", "row_runs", "zoo_runs"]
@@ -45,7 +46,9 @@ __all__ = ["ZOO_DIR", "add_to_zoo", "load_zoo", "main", "model_card", "row_runs"
 ZOO_DIR = Path(__file__).resolve().parents[1] / "zoo"
 
 #: What a zoo run keeps of its run folder (the rest, training logs and checkpoints, stays behind).
-KEPT = ("config.yaml", "summary.yaml", "versions.yaml", "command.txt", "evaluations.csv", "models")
+KEPT = tuple(
+    str(p) for p in (INSIDE.config, INSIDE.summary, INSIDE.versions, INSIDE.command, INSIDE.evaluations, INSIDE.models)
+)
 
 
 def zoo_runs(board: str, algo: str, zoo: Path = ZOO_DIR) -> dict[int, Path]:
@@ -53,7 +56,7 @@ def zoo_runs(board: str, algo: str, zoo: Path = ZOO_DIR) -> dict[int, Path]:
     folder = zoo / board / algo
     found = {}
     for run in sorted(folder.glob("s*")):
-        if run.is_dir() and run.name[1:].isdigit() and (run / "models").is_dir():
+        if run.is_dir() and run.name[1:].isdigit() and RunPaths(run).models.is_dir():
             found[int(run.name[1:])] = run
     return found
 
@@ -120,8 +123,8 @@ def row_runs(
         source = board.attrs.get("source")
         zoo_found = zoo_runs(Path(source).stem, algo, zoo or ZOO_DIR) if source else {}
         for _, row in rows.iterrows():
-            config = run_file(row["run_dir"], root, "config.yaml")
-            if config is not None and (config.parent / "models").is_dir():
+            config = run_file(row["run_dir"], root, INSIDE.config)
+            if config is not None and RunPaths(config.parent).models.is_dir():
                 found[int(row["seed"])] = config.parent
             elif int(row["seed"]) in zoo_found:
                 found[int(row["seed"])] = zoo_found[int(row["seed"])]
@@ -175,8 +178,9 @@ def _yaml_block(data: Any) -> str:
 def model_card(board: Path, algo: str, rows: pd.DataFrame, runs: Mapping[int, Path]) -> str:
     """The model card of a zoo row: road, hyperparameters, every seed's numbers, versions, commands."""
     first = runs[min(runs)]
-    config = yaml.safe_load((first / "config.yaml").read_text())
-    versions = (first / "versions.yaml").read_text().strip() if (first / "versions.yaml").is_file() else ""
+    paths = RunPaths(first)
+    config = yaml.safe_load(paths.config.read_text())
+    versions = paths.versions.read_text().strip() if paths.versions.is_file() else ""
     row = rows.iloc[0]
     rel = f"zoo/{board.stem}/{algo}"
     lines = [

@@ -10,7 +10,7 @@ import pytest
 
 from ind_sb3.results.atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ind_sb3.results.run_folder import RunFolder, pack_run_folder, unpack_run_folder
-from ind_sb3.results.run_paths import RunPaths, run_folder_name
+from ind_sb3.results.run_paths import INSIDE, RunPaths, evaluation_setting, run_folder_name
 
 
 def test_run_paths_name_the_documented_layout(tmp_path: Path) -> None:
@@ -34,9 +34,14 @@ def test_run_paths_name_the_documented_layout(tmp_path: Path) -> None:
         paths.checkpoint(4).model("agent_0"): "checkpoints/episode_000004/models/agent_0.zip",
         paths.checkpoint(4).replay_buffer("agent_0"): "checkpoints/episode_000004/replay/agent_0.pkl",
         paths.evaluation("seed999__ep100"): "eval/seed999__ep100",
+        paths.evaluation(
+            evaluation_setting(999, 100, {"b": True, "a": 1}, "__p")
+        ): "eval/seed999__ep100__a-1__b-true__p",
+        paths.evaluation_csv(999, 100): "eval/seed999__ep100/eval.csv",
         paths.replay("seed999__episode3"): "replay/seed999__episode3",
     }
     assert {str(path.relative_to(tmp_path)): name for path, name in named.items()} == {n: n for n in named.values()}
+    assert str(INSIDE.evaluation_csv(3, 50)) == "eval/seed3__ep50/eval.csv" and str(INSIDE.config) == "config.yaml"
 
 
 def test_run_folder_names() -> None:

@@ -33,7 +33,7 @@ from ind_sb3.experiment import build_experiment, load_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS, learner_method
 from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.run_folder import record_row
-from ind_sb3.results.run_paths import RunPaths
+from ind_sb3.results.run_paths import RunPaths, evaluation_setting
 
 
 def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
@@ -113,8 +113,7 @@ def evaluation_dir(
     :param suffix: more settings, e.g. the partners of a cross-play evaluation
         (:func:`ind_sb3.evaluation.partners.partners_tag`)
     """
-    extra = "".join(f"__{key}-{str(value).lower()}" for key, value in sorted((shields or {}).items()))
-    return RunPaths(Path(folder)).evaluation(f"seed{seed}__ep{episodes}{extra}{suffix}")
+    return RunPaths(Path(folder)).evaluation(evaluation_setting(seed, episodes, shields, suffix))
 
 
 def shield_overrides(overrides: Sequence[str]) -> dict[str, Any]:

@@ -26,6 +26,7 @@ from typing import Any
 import pandas as pd
 
 from ind_sb3.results.run_files import run_file, runs_root
+from ind_sb3.results.run_paths import INSIDE
 
 __all__ = ["MARL_EVAL_METRICS", "marl_eval_data"]
 
@@ -47,12 +48,12 @@ def _per_episode(frame: pd.DataFrame) -> dict[str, list[float]]:
 
 def _run(row: pd.Series, root: Path | None) -> dict[str, Any]:
     run: dict[str, Any] = {}
-    curve = run_file(row["run_dir"], root, "evaluations.csv")
+    curve = run_file(row["run_dir"], root, INSIDE.evaluations)
     if curve is not None:
         frame = pd.read_csv(curve)
         for k, (episodes, group) in enumerate(sorted(frame.groupby("train_episodes"), key=lambda g: g[0])):
             run[f"step_{k}"] = {"step_count": int(episodes), **_per_episode(group)}
-    final = run_file(row["run_dir"], root, f"eval/seed{int(row['seed'])}__ep{int(row['eval_episodes'])}/eval.csv")
+    final = run_file(row["run_dir"], root, INSIDE.evaluation_csv(int(row["seed"]), int(row["eval_episodes"])))
     if final is not None:
         run["absolute_metrics"] = _per_episode(pd.read_csv(final))
     else:

@@ -19,6 +19,7 @@ from typing import Any
 import yaml
 
 from ind_sb3.results.run_files import run_file
+from ind_sb3.results.run_paths import INSIDE
 
 
 class BoardProvenance:
@@ -38,7 +39,7 @@ class BoardProvenance:
         :param row: The row's text cells (``train_budget`` included).
         :returns: ``(env_id, env config)`` or ``None``.
         """
-        config_yaml = run_file(row.get("run_dir", ""), self.root, "config.yaml")
+        config_yaml = run_file(row.get("run_dir", ""), self.root, INSIDE.config)
         if config_yaml is not None:
             try:
                 data = yaml.safe_load(config_yaml.read_text(encoding="utf-8"))

@@ -10,15 +10,16 @@ from typing import Any
 
 import pandas as pd
 
+from ind_sb3.results.run_paths import INSIDE
 from ind_sb3.results.schema import LeaderboardError
 
 
-def run_file(run_dir: Any, root: Path | None, relative: str = "episodes.csv") -> Path | None:
+def run_file(run_dir: Any, root: Path | None, relative: str | Path = INSIDE.episodes) -> Path | None:
     """Find a file of a run's folder, trying ``run_dir`` as given, then relative to ``root``.
 
     :param run_dir: Value of the run_dir column (empty or NaN: the run has no folder).
     :param root: Project root for relative paths, if known (see :func:`runs_root`).
-    :param relative: The file's path inside the run folder.
+    :param relative: The file's path inside the run folder (:data:`ind_sb3.results.run_paths.INSIDE`'s).
     :returns: The file, or ``None`` if the run has none (e.g. a baseline without episodes.csv).
     """
     text = "" if pd.isna(run_dir) else str(run_dir)

@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 CHECKPOINTS = "checkpoints"
 _CHECKPOINT_PREFIX = "episode_"
@@ -46,6 +47,13 @@ def run_folder_name(experiment: str, method: str | Sequence[str], seed: int, tag
     if not isinstance(method, str):
         method = method[0] if len(set(method)) == 1 else "-".join(method)
     return f"{experiment}__{method}__s{seed}__{tag if tag is not None else timestamp()}"
+
+
+def evaluation_setting(seed: int, episodes: int, shields: Mapping[str, Any] | None = None, suffix: str = "") -> str:
+    """The name of one evaluation setting's folder under ``eval/``: ``seed<s>__ep<n>``, then ``__<key>-<value>``
+    per test-time shield override (sorted by key), then ``suffix`` (e.g. a cross-play evaluation's partners)."""
+    extra = "".join(f"__{key}-{str(value).lower()}" for key, value in sorted((shields or {}).items()))
+    return f"seed{seed}__ep{episodes}{extra}{suffix}"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -162,10 +170,19 @@ class RunPaths:
         return name.startswith(_CHECKPOINT_PREFIX)
 
     def evaluation(self, setting: str) -> Path:
-        """One evaluation setting's folder, ``eval/<setting>/`` (the setting's name:
-        :func:`ind_sb3.evaluation.runs.evaluation_dir`)."""
+        """One evaluation setting's folder, ``eval/<setting>/`` (the setting's name: :func:`evaluation_setting`)."""
         return self.root / "eval" / setting
+
+    def evaluation_csv(self, seed: int, episodes: int) -> Path:
+        """The ``eval.csv`` of the evaluation a board row reports (its evaluation seed and episodes, no
+        overrides)."""
+        return self.evaluation(evaluation_setting(seed, episodes)) / "eval.csv"
 
     def replay(self, name: str) -> Path:
         """One replay's folder, ``replay/<name>/`` (``seed<s>__episode<e>`` or ``seed<s>__all<n>``)."""
         return self.root / "replay" / name
+
+
+#: The paths inside a run folder relative to it (``INSIDE.config`` is ``config.yaml``): for readers that find a run
+#: folder by a board row's ``run_dir`` (:func:`ind_sb3.results.run_files.run_file`).
+INSIDE = RunPaths(Path())

@@ -27,6 +27,7 @@ from ind_sb3.results.markdown import md_escape, set_heading
 from ind_sb3.results.plots import draw_from_run_folders, group_label, new_figure, save_figure
 from ind_sb3.results.ranking import learner_methods, ranked_methods
 from ind_sb3.results.run_files import read_run_csv, run_file, runs_root
+from ind_sb3.results.run_paths import INSIDE
 from ind_sb3.results.schema import BOOTSTRAP_REPS
 
 _EVALUATION_COLUMNS = ["train_episodes", "episode", "agent", "score", "crashed"]
@@ -72,7 +73,7 @@ def find_heldout_curves(
     for experiment, budget, method, group in learner_methods(df):
         files: list[Path] = []
         for run_dir, seed, algo in zip(group["run_dir"], group["seed"], group["algo"], strict=True):
-            found = run_file(run_dir, root_dir, "evaluations.csv")
+            found = run_file(run_dir, root_dir, INSIDE.evaluations)
             if found is None:
                 missing.append(f"{algo} seed {seed} ({budget})")
             elif found not in files:  # one run evaluated at two sizes is two rows, one curve
@@ -199,11 +200,9 @@ def _final_evaluation(row: pd.Series, root: Path | None) -> Path | None:
     """The ``eval.csv`` of a row's final evaluation: ``RUN_DIR/eval/seed<s>__ep<n>/eval.csv``, or an older run
     folder's own ``eval.csv`` when its scenes are the row's (runs before evaluation folders existed)."""
     from ind_sb3.evaluation.loop import evaluation_seeds
-    from ind_sb3.evaluation.runs import evaluation_dir
 
     seed, episodes = int(row["seed"]), int(row["eval_episodes"])
-    inside = evaluation_dir("", seed, episodes) / "eval.csv"
-    found = run_file(row["run_dir"], root, str(inside))
+    found = run_file(row["run_dir"], root, INSIDE.evaluation_csv(seed, episodes))
     if found is not None:
         return found
     older = run_file(row["run_dir"], root, "eval.csv")
