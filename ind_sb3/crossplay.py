@@ -191,15 +191,10 @@ def plot_matrix(cells: pd.DataFrame, path: Path, title: str) -> Path:
         )
         image = ax.imshow(matrix.to_numpy(dtype=float), cmap=cmap, aspect="auto")
         for (r, c), value in np.ndenumerate(matrix.to_numpy(dtype=float)):
-            ax.text(
-                c,
-                r,
-                f"{value:.2f}" if metric != "score" else f"{value:.1f}",
-                ha="center",
-                va="center",
-                fontsize=7,
-                color="w",
-            )
+            red, green, blue, _ = image.cmap(image.norm(value))
+            ink = "k" if 0.299 * red + 0.587 * green + 0.114 * blue > 0.5 else "w"  # dark text on light cells
+            text = f"{value:.2f}" if metric != "score" else f"{value:.1f}"
+            ax.text(c, r, text, ha="center", va="center", fontsize=7, color=ink)
         ax.set_xticks(range(len(partners)), partners)
         ax.set_yticks(range(len(seeds)), [str(s) for s in seeds])
         ax.set_xlabel("partner seed (or baseline)")
