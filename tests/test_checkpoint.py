@@ -305,13 +305,13 @@ def test_kill9_after_a_checkpoint_then_resume_gives_the_uninterrupted_run(tmp_pa
 
 KILL_DURING_WRITE = """
 import os, signal, sys
-import ind_sb3.learners.checkpoint as checkpoint
+import ind_sb3.results.atomic as atomic  # the one module that renames a written file or folder into place
 real_rename = os.rename
 def rename(src, dst):
     if str(dst).endswith("episode_000004"):
         os.kill(os.getpid(), signal.SIGKILL)  # the checkpoint's files are written, the rename never happens
     real_rename(src, dst)
-checkpoint.os.rename = rename
+atomic.os.rename = rename
 from ind_sb3.run import main
 sys.exit(main(sys.argv[1:]))
 """
