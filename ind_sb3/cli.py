@@ -6,7 +6,7 @@ import argparse
 import re
 from typing import Any, NoReturn
 
-from ind_sb3.config import closest
+from ind_sb3.config import ConfigError, closest
 
 # :data:`x`, :func:`~a.b.x`, ... (the "~" shows the last component only, as Sphinx does)
 _ROLE = re.compile(r":(?:data|func|class|meth|attr|mod|obj|exc|const):`(~?)([^`]+)`")
@@ -72,3 +72,14 @@ class ArgumentParser(argparse.ArgumentParser):
                 f"choose from {match.group(2)}"
             )
         self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+
+
+def check_evaluation_counts(episodes: int | None, seed: int | None) -> None:
+    """The one-line refusals of an evaluation's ``--episodes`` (>= 1) and ``--seed`` (>= 0; ``None``: not given).
+
+    :raises ConfigError: naming the option and what it takes
+    """
+    if episodes is not None and episodes < 1:
+        raise ConfigError(f"--episodes must be an integer >= 1, got {episodes}")
+    if seed is not None and seed < 0:
+        raise ConfigError(f"--seed must be an integer >= 0, got {seed}")

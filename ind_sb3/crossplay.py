@@ -38,7 +38,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from ind_sb3.cli import ArgumentParser
+from ind_sb3.cli import ArgumentParser, check_evaluation_counts
 from ind_sb3.config import ConfigError
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES
 from ind_sb3.evaluation.partners import evaluate_with_partners, parse_partners, partners_tag
@@ -237,10 +237,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:
         return int(exc.code or 0)
     try:
-        if args.episodes < 1:
-            raise ConfigError(f"--episodes must be an integer >= 1, got {args.episodes}")
-        if args.seed is not None and args.seed < 0:
-            raise ConfigError(f"--seed must be an integer >= 0, got {args.seed}")
+        check_evaluation_counts(args.episodes, args.seed)
         unknown = [p for p in args.partners if p not in BASELINES]
         if unknown:
             raise ConfigError(f"--partners takes baselines, got {', '.join(unknown)}; accepted: {', '.join(BASELINES)}")

@@ -41,7 +41,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from ind_sb3.cli import ArgumentParser
+from ind_sb3.cli import ArgumentParser, check_evaluation_counts
 from ind_sb3.config import ConfigError
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, crash_breakdown, crash_markdown, summary_markdown
 from ind_sb3.evaluation.partners import evaluate_with_partners, partners_markdown
@@ -125,10 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:
         return int(exc.code or 0)
     try:
-        if args.episodes < 1:
-            raise ConfigError(f"--episodes must be an integer >= 1, got {args.episodes}")
-        if args.seed is not None and args.seed < 0:
-            raise ConfigError(f"--seed must be an integer >= 0, got {args.seed}")
+        check_evaluation_counts(args.episodes, args.seed)
         if (args.run_dir is None) == (args.baseline is None):
             raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
         shields = shield_overrides(args.overrides)

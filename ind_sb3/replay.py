@@ -38,7 +38,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ind_sb3.cli import ArgumentParser
+from ind_sb3.cli import ArgumentParser, check_evaluation_counts
 from ind_sb3.config import ConfigError
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, evaluate_policy, evaluation_seeds
@@ -145,8 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:
         return int(exc.code or 0)
     try:
-        if args.seed is not None and args.seed < 0:
-            raise ConfigError(f"--seed must be an integer >= 0, got {args.seed}")
+        check_evaluation_counts(None, args.seed)
         if args.last < 0:
             raise ConfigError(f"--last must be an integer >= 0 (0: every decision), got {args.last}")
         if (args.run_dir is None) == (args.baseline is None):
