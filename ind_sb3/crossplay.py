@@ -43,7 +43,7 @@ from ind_sb3.config import ConfigError
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES
 from ind_sb3.evaluation.partners import evaluate_with_partners, parse_partners, partners_tag
 from ind_sb3.evaluation.policies import BASELINES
-from ind_sb3.evaluation.runs import evaluate_run_dir, evaluation_dir, load_run
+from ind_sb3.evaluation.runs import evaluate_run_dir, evaluation_dir, read_run_config
 from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.board_io import read_leaderboard
 from ind_sb3.results.schema import BOOTSTRAP_REPS, LeaderboardError
@@ -74,7 +74,7 @@ def _self_play(run: Path, episodes: int, seed: int) -> tuple[dict[str, Any], Pat
 
 
 def _with_partners(run: Path, spec: str, episodes: int, seed: int) -> tuple[dict[str, Any], Path]:
-    exp, _ = load_run(run)
+    exp, _ = read_run_config(run)  # the agents only: the evaluation loads the models
     agents = [f"agent_{i}" for i in range(len(exp.algo))]
     folder = evaluation_dir(run, seed, episodes, suffix=partners_tag(parse_partners(spec), agents, agents))
     cached = _cached(folder)

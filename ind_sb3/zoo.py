@@ -33,7 +33,7 @@ from ind_sb3.cli import ArgumentParser
 from ind_sb3.config import ConfigError, ExperimentConfig
 from ind_sb3.envs.rules import rules_label
 from ind_sb3.envs.scenarios import road_hash
-from ind_sb3.evaluation.runs import evaluation_dir, load_run
+from ind_sb3.evaluation.runs import evaluation_dir, load_run, read_run_config, run_method
 from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.board_io import read_leaderboard
 from ind_sb3.results.run_files import run_file, runs_root
@@ -82,8 +82,9 @@ def _entries(zoo: Path) -> list[tuple[str, str]]:
 
 def _board_name(run: Path) -> tuple[str, int, str, str, str]:
     """A run folder's (experiment, seed, board name, road hash, rules)."""
-    exp, policy = load_run(run)
-    name = f"{policy.name}-{exp.tag}" if exp.tag else policy.name
+    exp, shared = read_run_config(run)
+    method = run_method(exp, shared)
+    name = f"{method}-{exp.tag}" if exp.tag else method
     return exp.name, exp.seed, name, road_hash(exp.env_id, exp.env), rules_label(exp.env)
 
 

@@ -36,8 +36,9 @@ from ind_sb3.results.run_folder import record_row
 from ind_sb3.results.run_paths import RunPaths, evaluation_setting
 
 
-def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
-    """The experiment and the saved models of a training run folder.
+def read_run_config(run_dir: str | Path) -> tuple[ExperimentConfig, str | None]:
+    """The experiment of a training run folder, without loading its models, and the name of its one shared model
+    (``None`` for one model per agent).
 
     :raises ConfigError: when the folder is missing or is not an ind_sb3 run folder
     """
@@ -58,7 +59,22 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
     if not isinstance(data, dict):
         raise ConfigError(f"{str(config_path)!r} is not an ind_sb3 experiment config")
     shared = data.pop("shared", None)
-    exp = build_experiment({k: v for k, v in data.items() if k != "agents"})
+    return build_experiment({k: v for k, v in data.items() if k != "agents"}), shared
+
+
+def run_method(exp: ExperimentConfig, shared: str | None) -> str:
+    """A run's method name on the boards: ``ps-<algo>`` for a shared model, else the learners' (``idqn``)."""
+    return ALGORITHMS[exp.algo[0]].shared_method if shared else learner_method(exp.algo)
+
+
+def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
+    """The experiment and the saved models of a training run folder.
+
+    :raises ConfigError: when the folder is missing, is not an ind_sb3 run folder, or lacks a model
+    """
+    run_dir = Path(run_dir)
+    exp, shared = read_run_config(run_dir)
+    paths = RunPaths(run_dir)
     models: dict[str, Any] = {}
     for i, algo in enumerate(exp.algo):
         agent = f"agent_{i}"
@@ -73,8 +89,7 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
             raise ConfigError(
                 f"cannot load {str(path)!r} with {ALGORITHMS[algo].sb3_class.__name__}.load: {exc}"
             ) from None
-    name = ALGORITHMS[exp.algo[0]].shared_method if shared else learner_method(exp.algo)
-    return exp, ModelPolicy(models, name)
+    return exp, ModelPolicy(models, run_method(exp, shared))
 
 
 def baseline_experiment(config: str | None, name: str) -> ExperimentConfig:
