@@ -5,6 +5,9 @@ site_name: ind_sb3
 site_description: Independent Stable-Baselines3 learners, one per vehicle, on highway-env
 docs_dir: docs
 site_dir: site
+# docs/_ext/ holds the API reference's Griffe extension, not pages.
+exclude_docs: |
+  /_ext/
 theme:
   name: readthedocs
   navigation_depth: 3
@@ -14,6 +17,31 @@ markdown_extensions:
   - tables
   - fenced_code
   - admonition
+# The API reference (docs/api.md) is generated at build time from the package's docstrings (mkdocstrings, read
+# statically by Griffe: nothing is imported); docs/_ext/rest_docstrings.py turns their reST roles into links.
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: sphinx
+            extensions:
+              - docs/_ext/rest_docstrings.py:RestDocstrings
+            filters: ["!^_"]
+            show_source: false
+            show_if_no_docstring: true
+            show_attribute_values: false
+            members_order: source
+            separate_signature: true
+            show_signature_annotations: true
+            summary:
+              attributes: true
+              classes: true
+              functions: true
+              modules: false
+            heading_level: 2
 validation:
   omitted_files: warn
   absolute_links: warn
@@ -24,6 +52,7 @@ nav:
   - Getting started:
       - Installation and tests: install.md
       - Commands and Python API: commands.md
+      - API reference: api.md
       - Training: training.md
   - Runs:
       - The run folder: run-folder.md

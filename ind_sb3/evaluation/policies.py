@@ -154,6 +154,7 @@ class MixedPolicy:
         return actions
 
 
+#: name -> baseline policy, built from the evaluation seed (``python -m ind_sb3.evaluate --baseline NAME``).
 BASELINES: dict[str, Callable[[int], Policy]] = {
     "random": RandomPolicy,
     "idle": lambda seed: ConstantPolicy("IDLE"),
