@@ -26,6 +26,7 @@ from ind_sb3.evaluation.runs import evaluate_baseline
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.agents import build_model, model_kwargs, sb3_kwargs
 from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_methods
+from ind_sb3.learners.checkpoint import latest_checkpoint
 from ind_sb3.learners.training import _SpacesVecEnv, train
 from ind_sb3.replay import main as replay_main
 from ind_sb3.run import main as run_main
@@ -357,6 +358,72 @@ def test_resumed_continuous_run_equals_uninterrupted_run(tmp_path, one_torch_thr
             assert torch.equal(a["state"][0]["exp_avg_sq"], b["state"][0]["exp_avg_sq"])
     tail = [r.__dict__ for r in uninterrupted.records if r.episode >= 3]
     assert [r.__dict__ for r in resumed.records] == tail
+
+
+#: Racetrack's steering only (three agents) and highway's throttle and steering (two agents), for the on-policy
+#: resume below: PPO's 32-step and A2C's 8-step rollouts are cut by the checkpoint after episode 3.
+ON_POLICY_RESUMES = [
+    ("ppo,a2c,ppo", "racetrack-v0", {**CONTINUOUS, "duration": 6}),
+    ("a2c,ppo", "highway-v0", {**HIGHWAY, "controlled_vehicles": 2}),
+]
+
+
+@pytest.mark.parametrize(("algo", "env_id", "env"), ON_POLICY_RESUMES, ids=["racetrack", "highway"])
+def test_an_interrupted_continuous_on_policy_run_continues_bit_for_bit_with_resume(
+    tmp_path, monkeypatch, algo, env_id, env
+):
+    """PPO and A2C on a Box action space, stopped by Ctrl-C after episode 4 and continued by ``run --resume`` from
+    the checkpoint at episode 3 (inside a rollout: the pending step's raw Gaussian sample and the clipped action it
+    sent): the episode rows, final weights and timesteps of the uninterrupted run."""
+    import ind_sb3.run as run_module
+
+    config = tmp_path / "resume.yaml"
+    data = {
+        "name": "t",
+        "env_id": env_id,
+        "env": env,
+        "algo": algo,
+        "seed": 3,
+        "episodes": 8,
+        "hyperparams": HYPERPARAMS,
+    }
+    config.write_text(yaml.safe_dump(data))
+    args = ["--config", str(config), "--no-progress"]
+    assert run_main([*args, "--out", str(tmp_path / "reference"), "--checkpoint-every", "0"]) == 0
+
+    class CtrlCAfterFour(run_module._ProgressBar):
+        def __call__(self, records, progress):
+            super().__call__(records, progress)
+            if progress.episodes == 4:
+                raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_module, "_ProgressBar", CtrlCAfterFour)
+    assert run_main([*args, "--out", str(tmp_path / "stopped"), "--checkpoint-every", "3"]) == 130
+    monkeypatch.undo()
+    (run_dir,) = (tmp_path / "stopped").iterdir()
+    checkpoint = latest_checkpoint(run_dir)
+    assert checkpoint is not None and checkpoint.name == "episode_000003"
+    at_checkpoint = yaml.safe_load((checkpoint / "manifest.yaml").read_text())["agent_timesteps"]
+    rollouts = {"ppo": HYPERPARAMS["ppo"]["n_steps"], "a2c": HYPERPARAMS["a2c"]["n_steps"]}
+    agent_algos = dict(zip(sorted(at_checkpoint), algo.split(","), strict=True))
+    assert any(steps % rollouts[agent_algos[agent]] for agent, steps in at_checkpoint.items())  # a rollout cut
+
+    assert run_main(["--resume", str(run_dir), "--no-progress"]) == 0
+    (reference_dir,) = (tmp_path / "reference").iterdir()
+    pd.testing.assert_frame_equal(pd.read_csv(run_dir / "episodes.csv"), pd.read_csv(reference_dir / "episodes.csv"))
+    summary, reference = (yaml.safe_load((d / "summary.yaml").read_text()) for d in (run_dir, reference_dir))
+    assert summary["agent_timesteps"] == reference["agent_timesteps"] and summary["interrupted"] is False
+    for agent, name in agent_algos.items():
+        ours, theirs = (
+            LIBRARY_CLASSES[name].load(d / "models" / f"{agent}.zip", device="cpu") for d in (run_dir, reference_dir)
+        )
+        assert isinstance(ours.action_space, spaces.Box)
+        assert ours.num_timesteps == theirs.num_timesteps and ours._n_updates == theirs._n_updates > 0
+        assert state_dicts_equal(ours.policy, theirs.policy), agent
+        a, b = ours.policy.optimizer.state_dict(), theirs.policy.optimizer.state_dict()
+        assert a["state"].keys() == b["state"].keys() and all(
+            torch.equal(a["state"][k][moment], b["state"][k][moment]) for k in a["state"] for moment in a["state"][k]
+        ), agent
 
 
 def test_mixed_continuous_learners_train_and_their_records_evaluate(tmp_path, capsys):
