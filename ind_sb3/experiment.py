@@ -28,7 +28,7 @@ from ind_sb3.config import (
 from ind_sb3.envs.scenarios import action_space_kind, scenario_name, validate_env_config
 from ind_sb3.features import validate_extractor_kwargs
 from ind_sb3.learners.agents import model_kwargs, validate_hyperparams
-from ind_sb3.learners.algorithms import ALGORITHMS, algorithms_for, check_action_space
+from ind_sb3.learners.algorithms import ALGORITHMS, algorithms_for, check_action_space, refuse_unfit
 
 __all__ = ["agent_specs", "apply_override", "build_experiment", "experiment_record", "load_experiment"]
 
@@ -76,6 +76,7 @@ def apply_override(data: dict[str, Any], path: list[str], value: Any) -> None:
         path = ["hyperparams", *path]
         head = "hyperparams"
     if head not in EXPERIMENT_KEYS:
+        refuse_unfit(head)
         accepted = [*EXPERIMENT_KEYS, *ALGORITHMS]
         raise ConfigError(
             f"unknown --set key {'.'.join(path)!r}{closest(head, accepted)}; accepted: env.<key>, "
@@ -112,6 +113,7 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
     names = [a.strip().lower() for a in algo.split(",")] if isinstance(algo, str) else [str(a).lower() for a in algo]
     for name in names:
         if name not in ALGORITHMS:
+            refuse_unfit(name)
             raise ConfigError(
                 f"unknown algorithm {name!r}{closest(name, ALGORITHMS)}; accepted: "
                 + ", ".join(ALGORITHMS)
@@ -146,6 +148,7 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
         raise ConfigError(f"hyperparams must map an algorithm name to SB3 kwargs, got {hyperparams!r}")
     for name, kwargs in hyperparams.items():
         if name not in ALGORITHMS:
+            refuse_unfit(str(name))
             raise ConfigError(
                 f"unknown algorithm {name!r} in hyperparams{closest(str(name), ALGORITHMS)}; "
                 "accepted: " + ", ".join(ALGORITHMS)

@@ -33,11 +33,13 @@ from ind_sb3.learners.algorithms import spaces
 __all__ = [
     "ACTION_SPACES",
     "ALGORITHMS",
+    "UNFIT",
     "Algorithm",
     "algorithms_for",
     "check_action_space",
     "independent_methods",
     "learner_method",
+    "refuse_unfit",
     "shared_methods",
 ]
 
@@ -136,6 +138,34 @@ ALGORITHMS: dict[str, Algorithm] = {
     "td3": Algorithm("td3", TD3, spaces.sample_td3, spaces.TD3_DEFAULT_POINT, action_spaces=_CONTINUOUS),
     "ddpg": Algorithm("ddpg", DDPG, spaces.sample_ddpg, spaces.DDPG_DEFAULT_POINT, action_spaces=_CONTINUOUS),
 }
+
+
+#: Algorithms of Stable-Baselines3 and sb3-contrib that ind_sb3 does not train, by algorithm and parameter-sharing
+#: board name (``ps-<name>``; ``i<name>`` reads its algorithm's): why, and what to use instead, in the one line
+#: that refuses the name (:func:`refuse_unfit`).
+UNFIT: dict[str, str] = {
+    "ars": (
+        "sb3-contrib's ARS resets its env before scoring each perturbed policy, which one agent cannot do to a "
+        "shared road (the other agents' episodes go on), and its policy takes no features extractor (not the "
+        "paper's CNN); use ppo or trpo (on-policy, discrete or continuous actions)"
+    ),
+    "ps-ars": (
+        "sb3-contrib's ARS policy takes no features extractor (not the paper's CNN), and between two steps its "
+        "state (the perturbations, the candidates' returns so far) is in its update loop, not in the "
+        "collect_rollouts a checkpoint resumes; use ps-ppo or ps-trpo"
+    ),
+}
+
+
+def refuse_unfit(name: str) -> None:
+    """Refuse, in one line, a name of :data:`UNFIT` (``ars``, ``ps-ars``) or an independent board name of one
+    (``iars``).
+
+    :raises ConfigError: saying why it is not registered and what to use instead; nothing for other names
+    """
+    reason = UNFIT.get(name) or (UNFIT.get(name[1:]) if name.startswith("i") else None)
+    if reason is not None:
+        raise ConfigError(f"{name} is not registered: {reason}")
 
 
 def algorithms_for(action_space: str) -> list[str]:
