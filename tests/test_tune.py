@@ -373,10 +373,17 @@ def test_bad_input_is_one_error_line(tiny, capsys, argv, message):
     assert not tiny["storage"].exists()  # rejected before any storage was opened
 
 
-@pytest.mark.parametrize("algo", ["a2c", "trpo", "recurrentppo"])
-def test_a_study_of_a2c_trpo_or_recurrentppo_runs_its_real_space_and_exports(paths, algo, capsys):
-    """``tune --algo <name>`` with the registry's own search space: the default point first, a sampled trial,
-    and an export that trains as is."""
+#: Every registered algorithm on every kind of action it takes (``tune --algo <name>`` on each).
+REAL_SPACES = [(name, kind) for name, algo in ALGORITHMS.items() for kind in algo.action_spaces]
+
+
+@pytest.mark.parametrize(("algo", "kind"), REAL_SPACES, ids=[f"{a}-{k}" for a, k in REAL_SPACES])
+def test_a_study_runs_the_registrys_own_space_and_exports(paths, algo, kind, capsys):
+    """``tune --algo <name>`` with the registry's own search space, on discrete or continuous actions: the default
+    point first, a sampled trial, and an export that trains as is."""
+    if kind == "continuous":
+        continuous = {**TINY_EXPERIMENT["env"], "action": {"type": "ContinuousAction"}}
+        paths["config"].write_text(yaml.safe_dump({**TINY_EXPERIMENT, "env": continuous, "algo": algo}))
     assert tune.main(tune_args(paths, "--trials", "2", algo=algo)) == 0
     study = load(paths, f"tiny-{algo}")
     assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 2
@@ -386,9 +393,10 @@ def test_a_study_of_a2c_trpo_or_recurrentppo_runs_its_real_space_and_exports(pat
         defaults["ent_coef"] = spaces.ENT_COEF_FLOOR
     assert study.trials[0].user_attrs["hyperparams"] == defaults and study.trials[0].user_attrs["defaults"] is True
     assert study.trials[1].params != study.trials[0].params
-    assert "raise --episodes" in capsys.readouterr().err  # the 4-episode budget is short of the sampled rollouts
+    assert "raise --episodes" in capsys.readouterr().err  # the 4-episode budget is short of the sampled updates
     exp = load_experiment(paths["export"])
     assert exp.algo == [algo, algo] and exp.hyperparams == {algo: study.best_trial.user_attrs["hyperparams"]}
+    assert exp.env["action"]["type"] == ("ContinuousAction" if kind == "continuous" else "DiscreteMetaAction")
 
 
 @pytest.mark.parametrize("algo", sorted(ALGORITHMS))
