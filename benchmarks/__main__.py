@@ -2,7 +2,8 @@
 
 Each ``benchmarks/bench_*.py`` runs in its own interpreter (so that one's imports, threads and memory do not
 affect the next), in name order; ``--quick`` gives each its short mode. The exit status is non-zero when any
-script failed.
+script failed. Each script writes what it measured to ``benchmarks/results/<script>.yaml``, which
+``python -m ind_sb3.leaderboard --readme`` renders into the performance page (docs/performance.md).
 """
 
 from __future__ import annotations

@@ -7,7 +7,8 @@ single-agent view in a ``gymnasium.Env`` adapter, SB3's ``Monitor`` and ``DummyV
 ``model.learn(T)`` itself. Each side's time covers building the env and the model and learning, after one
 short untimed warm-up run of each side (imports, first allocations). Repetitions are interleaved (order
 alternating); the median throughput ratio ``coordinator / SB3`` (1.0 = no overhead) is printed per
-algorithm, for wall-clock and for process CPU time, with whether both sides ended with the same weights.
+algorithm, for wall-clock and for process CPU time, with whether both sides ended with the same weights, and
+written to ``benchmarks/results/bench_coordinator.yaml`` (:mod:`ind_sb3.results.readme_benchmarks`).
 
 Torch runs with ``--torch-threads`` intra-op threads (default 1) on both sides, as ``python -m ind_sb3.run``
 does: with two OpenMP threads on a busy 2-core machine a gradient step of these tiny networks was measured
@@ -36,6 +37,7 @@ from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.agents import build_model
 from ind_sb3.learners.training import train
+from ind_sb3.results.readme_benchmarks import Measurement, load_average, write_result
 
 #: One learning vehicle among the paper's traffic, short episodes so that resets are part of the measurement.
 ENV: dict[str, Any] = {"controlled_vehicles": 1, "duration": 20}
@@ -101,6 +103,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--torch-threads", type=int, default=1, help="torch intra-op threads, both sides")
     parser.add_argument("--quick", action="store_true", help="1 repetition, smaller budgets")
     args = parser.parse_args(argv)
+    load_at_start = load_average()
     if args.quick:
         args.repeats, args.dqn_steps, args.ppo_steps = 1, 300, 512
     torch.set_num_threads(args.torch_threads)
@@ -109,6 +112,7 @@ def main(argv: list[str] | None = None) -> None:
         "coordinator overhead, one agent, same env, hyperparameters, seeds and T on both sides,"
         f" {args.torch_threads} torch thread(s):"
     )
+    measurements = []
     for algo, steps in (("dqn", args.dqn_steps), ("ppo", args.ppo_steps)):
         times: dict[str, list[Timing]] = {"coordinator": [], "sb3": []}
         models: dict[str, BaseAlgorithm] = {}
@@ -127,14 +131,31 @@ def main(argv: list[str] | None = None) -> None:
             )
             for k, clock in enumerate(("wall", "cpu"))
         }
-        rate = {side: steps / statistics.median(t[0] for t in timings) for side, timings in times.items()}
-        same = "yes" if same_weights(models["coordinator"], models["sb3"]) else "no"
+        rates = {
+            clock: {side: steps / statistics.median(t[k] for t in timings) for side, timings in times.items()}
+            for k, clock in enumerate(("wall", "cpu"))
+        }
+        rate = rates["wall"]
+        same = same_weights(models["coordinator"], models["sb3"])
         print(
             f"  {algo.upper()} T={steps}: train() {rate['coordinator']:5.1f} steps/s,"
             f" SB3 learn() {rate['sb3']:5.1f} steps/s (wall);"
             f" throughput ratio coordinator/SB3 {ratio['wall']:.3f} wall-clock,"
-            f" {ratio['cpu']:.3f} CPU time; same final weights: {same}"
+            f" {ratio['cpu']:.3f} CPU time; same final weights: {'yes' if same else 'no'}"
         )
+        for clock, label in (("wall", "wall-clock"), ("cpu", "CPU time")):
+            measurements.append(
+                Measurement(
+                    f"one-agent {algo.upper()} training, SB3 `learn()` and the coordinator's `train()` on the same"
+                    f" env, {steps} steps ({label})",
+                    reference=rates[clock]["sb3"],
+                    ours=rates[clock]["coordinator"],
+                    unit="steps/s",
+                    ratio=ratio[clock],
+                    same_results=same,
+                )
+            )
+    print(f"wrote {write_result('bench_coordinator', measurements, load_at_start, argv)}")
 
 
 if __name__ == "__main__":

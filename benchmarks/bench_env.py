@@ -19,7 +19,8 @@ multiply-add before the batch), so the gain of the batch shows in the same run. 
 alone are timed on the road states every env step ends in (recorded in the planning pass): highway-env's
 own loops over every pair (``Road.step``'s last lines, copied here) against fast_sim's
 ``_collisions`` with and without the batch, each on its own copy of every state, checking that all
-three leave the same crashed flags and impacts.
+three leave the same crashed flags and impacts. The results go to ``benchmarks/results/bench_env.yaml``
+(:mod:`ind_sb3.results.readme_benchmarks`).
 
 Usage: ``python benchmarks/bench_env.py [--seeds 6] [--repeats 3] [--quick]``
 """
@@ -41,6 +42,7 @@ import numpy as np
 from ind_sb3.envs import fast_sim
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, highway_config, make_env
 from ind_sb3.envs.scenarios import validate_env_config
+from ind_sb3.results.readme_benchmarks import Measurement, load_average, write_result
 
 Plan = list[list[tuple[int, ...]]]
 
@@ -90,8 +92,9 @@ def collision_effects(road: Any) -> list[tuple[bool, bytes | None]]:
     return [(bool(v.crashed), None if v.impact is None else np.asarray(v.impact).tobytes()) for v in road.vehicles]
 
 
-def bench_collisions(roads: list[Any], dt: float, repeats: int) -> None:
-    """Time the collision checks of every recorded road state: stock loops, fast_sim with and without the batch."""
+def bench_collisions(roads: list[Any], dt: float, repeats: int) -> list[Measurement]:
+    """Time the collision checks of every recorded road state: stock loops, fast_sim with and without the batch;
+    print them and return them as measurements."""
     methods: dict[str, Callable[[Any], None]] = {"stock highway-env loops": lambda road: stock_collisions(road, dt)}
 
     def fast(road: Any) -> None:
@@ -129,12 +132,34 @@ def bench_collisions(roads: list[Any], dt: float, repeats: int) -> None:
     for name in names[1:]:
         ratios = [b / t for b, t in zip(base, times[name], strict=True)]
         print(f"  speed-up {name} / stock: {statistics.median(ratios):.2f}x")
+    micros = {name: 1e6 * statistics.median(times[name]) for name in names}
+    measurements = [
+        Measurement(
+            f"collision checks per frame, {len(roads)} recorded paper-setup road states (CPU time)",
+            reference=micros[names[0]],
+            ours=micros[names[1]],
+            unit="us",
+            ratio=statistics.median(b / t for b, t in zip(base, times[names[1]], strict=True)),
+            same_results=same,
+        )
+    ]
     if exact:
         ratios = [a / b for a, b in zip(times[names[2]], times[names[1]], strict=True)]
         print(f"  speed-up of the batched tests over the stock polygon test: {statistics.median(ratios):.2f}x")
+        measurements.append(
+            Measurement(
+                "the same, batched tests over `fast_sim` with highway-env's polygon test",
+                reference=micros[names[2]],
+                ours=micros[names[1]],
+                unit="us",
+                ratio=statistics.median(ratios),
+                same_results=same,
+            )
+        )
     else:
         print("  (fast_sim's probe rejected the batched tests here: it uses the stock polygon test)")
     print(f"  same crashed flags and impacts in all: {'yes' if same else 'NO'}")
+    return measurements
 
 
 def run_stock(env: Any, seeds: list[int], plan: Plan) -> tuple[int, list[np.ndarray]]:
@@ -169,6 +194,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--max-steps", type=int, default=40, help="decision steps per episode at most")
     parser.add_argument("--quick", action="store_true", help="2 seeds, 1 repetition")
     args = parser.parse_args(argv)
+    load_at_start = load_average()
     if args.quick:
         args.seeds, args.repeats = 2, 1
     seeds = list(range(args.seeds))
@@ -207,17 +233,30 @@ def main(argv: list[str] | None = None) -> None:
     for name in names[1:3]:
         ratios = [ours / base for ours, base in zip(rates[name], rates[names[0]], strict=True)]
         print(f"  speed-up {name} / stock: {statistics.median(ratios):.2f}x")
-    ratios = [a / b for a, b in zip(rates[names[1]], rates[names[2]], strict=True)]
-    print(f"  speed-up of the fast simulation alone: {statistics.median(ratios):.2f}x")
+    rate = {name: statistics.median(rates[name]) for name in names}
+
+    def speed_up(what: str, slower: str) -> Measurement:
+        """ind_sb3's env (fast obs + fast sim) against ``slower``, as the median of the per-repetition ratios."""
+        ratio = statistics.median(a / b for a, b in zip(rates[names[1]], rates[slower], strict=True))
+        return Measurement(what, rate[slower], rate[names[1]], "steps/s", ratio, same_results=identical)
+
+    measurements = [
+        speed_up("env steps/s, paper setup, same seeds and actions (CPU time)", names[0]),
+        speed_up("of which the simulation step alone (`fast_sim`; env steps/s without and with it)", names[2]),
+    ]
+    print(f"  speed-up of the fast simulation alone: {measurements[1].ratio:.2f}x")
     if exact:
-        ratios = [a / b for a, b in zip(rates[names[1]], rates[names[3]], strict=True)]
-        ratio = statistics.median(ratios)
-        print(f"  speed-up of the batched collision tests (fast sim with / without them): {ratio:.2f}x")
+        batched = speed_up(
+            "of which `fast_sim`'s batched collision tests (env steps/s without and with them)", names[3]
+        )
+        print(f"  speed-up of the batched collision tests (fast sim with / without them): {batched.ratio:.2f}x")
+        measurements.append(batched)
     print(f"  same final traffic state in all: {'yes' if identical else 'NO'}")
     for env in (stock, fast, obs_only):
         env.close()
     print()
-    bench_collisions(roads, 1 / config["simulation_frequency"], args.repeats)
+    measurements += bench_collisions(roads, 1 / config["simulation_frequency"], args.repeats)
+    print(f"wrote {write_result('bench_env', measurements, load_at_start, argv)}")
 
 
 if __name__ == "__main__":

@@ -9,6 +9,8 @@ The buffers are allocated with ``np.zeros``: the operating system maps their pag
 memory grows with the transitions actually stored, not with the nominal size, until the buffer has been filled
 once (a long run, or saving the buffer, touches all of it).
 
+The result goes to ``benchmarks/results/bench_memory.yaml`` (:mod:`ind_sb3.results.readme_benchmarks`).
+
 Usage: ``python benchmarks/bench_memory.py [--episodes 30] [--quick]``
 """
 
@@ -87,6 +89,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.child:
         child(args.buffer_size, args.episodes, args.seed)
         return
+    from ind_sb3.results.readme_benchmarks import Measurement, load_average, write_result
+
+    load_at_start = load_average()
     if args.quick:
         args.episodes = 8
 
@@ -122,6 +127,26 @@ def main(argv: list[str] | None = None) -> None:
         f"  1M buffers: {extra_nominal:+.0f} MiB allocated, {extra_rss:+.0f} MiB peak RSS in this run"
         " (pages of np.zeros become resident only once written)"
     )
+    sides = {"ours": small, "sb3": large}
+    per_agent = {side: next(iter(run["buffers"].values()))["bytes"] / mib for side, run in sides.items()}
+    peak = {side: run["rss_peak_kib"] / 1024 for side, run in sides.items()}
+    measurements = [
+        Measurement(
+            f"3-agent DQN replay buffers, size {ours_size:,} (ind_sb3) and SB3's default {SB3_DEFAULT_BUFFER:,}",
+            reference=per_agent["sb3"],
+            ours=per_agent["ours"],
+            unit="MiB per agent",
+            ratio=per_agent["sb3"] / per_agent["ours"],
+        ),
+        Measurement(
+            f"peak RSS of a 3-agent DQN run of {args.episodes} episodes with those buffers (untouched pages stay out)",
+            reference=peak["sb3"],
+            ours=peak["ours"],
+            unit="MiB",
+            ratio=peak["sb3"] / peak["ours"],
+        ),
+    ]
+    print(f"wrote {write_result('bench_memory', measurements, load_at_start, argv)}")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 
 Paper setup: highway-v0, 3 controlled vehicles, 10 other vehicles, density 5, features
 [presence, x, y, vx, vy, cos_h], 5 observed vehicles. Both observers are timed side by side on the same
-traffic states, along one random-action trajectory, and their outputs are checked for equality.
+traffic states, along one random-action trajectory, and their outputs are checked for equality. The result
+goes to ``benchmarks/results/bench_observation.yaml`` (:mod:`ind_sb3.results.readme_benchmarks`).
 
 Usage: ``python benchmarks/bench_observation.py [--steps 60] [--repeats 5] [--seed 0]``
 """
@@ -18,6 +19,7 @@ import highway_env  # noqa: F401  (registers the environments)
 import numpy as np
 
 from ind_sb3.envs.observation import KinematicsObserver
+from ind_sb3.results.readme_benchmarks import Measurement, load_average, write_result
 
 OBSERVATION_CONFIG: dict[str, Any] = {
     "type": "Kinematics",
@@ -33,13 +35,14 @@ ENV_CONFIG: dict[str, Any] = {
 }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     """Step the paper env and print the mean observe() time per env step of both implementations."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=60, help="env steps (random actions)")
     parser.add_argument("--repeats", type=int, default=5, help="observe() calls per step and implementation")
     parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    load_at_start = load_average()
 
     env = gym.make("highway-v0", config=ENV_CONFIG)
     env.reset(seed=args.seed)
@@ -72,6 +75,15 @@ def main() -> None:
     print(f"  ind_sb3 KinematicsObserver:       {ours_ms:8.3f} ms")
     print(f"  speed-up: {stock_ms / ours_ms:.1f}x   mismatching observations: {mismatches}")
     env.close()
+    measurement = Measurement(
+        "Kinematics observation, 3 agents, per env step (wall-clock)",
+        stock_ms,
+        ours_ms,
+        "ms",
+        stock_ms / ours_ms,
+        same_results=mismatches == 0,
+    )
+    print(f"wrote {write_result('bench_observation', [measurement], load_at_start, argv)}")
 
 
 if __name__ == "__main__":

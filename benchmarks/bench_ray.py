@@ -7,7 +7,8 @@ time) and 1 CPU (two at a time); every run has its own empty leaderboard, and al
 (placement changes nothing). Overhead: cells that
 cost almost nothing (the ``idle`` baseline, one evaluation episode each) on one local worker vs one Ray CPU; the
 difference per cell is what Ray adds (task submission, pickling the cell and its returned run folder, the
-driver writing it). Needs ``pip install -e ".[ray]"``.
+driver writing it). Needs ``pip install -e ".[ray]"``. The results go to ``benchmarks/results/bench_ray.yaml``
+(:mod:`ind_sb3.results.readme_benchmarks`).
 
 Usage: ``python -m benchmarks.bench_ray [--cells 4] [--episodes 15] [--quick]``
 """
@@ -24,6 +25,7 @@ import yaml
 
 from ind_sb3.benchmark import main as benchmark_main
 from ind_sb3.distributed.ray_cluster import LocalHead
+from ind_sb3.results.readme_benchmarks import Measurement, load_average, write_result
 
 
 def run(
@@ -48,6 +50,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--trivial-cells", type=int, default=8, help="near-free cells for the overhead")
     parser.add_argument("--quick", action="store_true", help="2 cells of 5 episodes, 4 trivial cells")
     args = parser.parse_args(argv)
+    load_at_start = load_average()
     if args.quick:
         args.cells, args.episodes, args.trivial_cells = 2, 5, 4
     matrix = {"episodes": args.episodes, "eval_episodes": 5}
@@ -86,6 +89,33 @@ def main(argv: list[str] | None = None) -> None:
         f"Ray overhead: {args.trivial_cells} near-free cells in {overhead_ray:.1f} s on Ray vs {overhead_local:.1f} s "
         f"on one local worker: {per_cell:+.2f} s per cell (connecting included)"
     )
+    matrix_label = f"{args.cells} IDQN cells of {args.episodes} episodes"
+    measurements = [
+        Measurement(
+            f"benchmark matrix ({matrix_label}), local pool, wall time with 1 worker and 2",
+            reference=walls["pool1"],
+            ours=walls["pool2"],
+            unit="s",
+            ratio=walls["pool1"] / walls["pool2"],
+            same_results=same,
+        ),
+        Measurement(
+            "the same matrix on a local 2-CPU Ray head, 1 cell at a time and 2",
+            reference=walls["ray1"],
+            ours=walls["ray2"],
+            unit="s",
+            ratio=walls["ray1"] / walls["ray2"],
+            same_results=same,
+        ),
+        Measurement(
+            f"{args.trivial_cells} near-free cells, one local worker and one Ray CPU (Ray's overhead)",
+            reference=overhead_local,
+            ours=overhead_ray,
+            unit="s",
+            ratio=overhead_local / overhead_ray,
+        ),
+    ]
+    print(f"wrote {write_result('bench_ray', measurements, load_at_start, argv)}")
 
 
 if __name__ == "__main__":

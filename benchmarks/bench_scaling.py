@@ -3,7 +3,8 @@
 Both runs train and evaluate the same cells (IDQN on the paper setup, a short budget per cell, one seed per
 cell) through ``python -m ind_sb3.benchmark``'s own code path, each into its own empty leaderboard; the
 ratio is wall time with 1 worker over wall time with 2 workers (ideal on a 2-core machine: 2.0). The two
-leaderboards must hold the same scores: workers change the speed, never the results.
+leaderboards must hold the same scores: workers change the speed, never the results. The result goes to
+``benchmarks/results/bench_scaling.yaml`` (:mod:`ind_sb3.results.readme_benchmarks`).
 
 Usage: ``python -m benchmarks.bench_scaling [--cells 4] [--episodes 15] [--quick]``
 """
@@ -19,6 +20,7 @@ import pandas as pd
 import yaml
 
 from ind_sb3.benchmark import main as benchmark_main
+from ind_sb3.results.readme_benchmarks import Measurement, load_average, write_result
 
 
 def run(workers: int, root: Path, config: Path, cells: int, episodes: int) -> tuple[float, pd.DataFrame]:
@@ -56,6 +58,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=15, help="training episodes per cell")
     parser.add_argument("--quick", action="store_true", help="2 cells of 5 episodes")
     args = parser.parse_args(argv)
+    load_at_start = load_average()
     if args.quick:
         args.cells, args.episodes = 2, 5
     with tempfile.TemporaryDirectory() as tmp:
@@ -70,6 +73,15 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  2 workers: {two:7.1f} s")
     print(f"  scaling 2 workers / 1 worker: {one / two:.2f}x (ideal 2.00x on 2 cores)")
     print(f"  same leaderboard scores with 1 and 2 workers: {'yes' if same else 'NO'}")
+    measurement = Measurement(
+        f"benchmark matrix ({args.cells} IDQN cells of {args.episodes} episodes), wall time with 1 worker and 2",
+        reference=one,
+        ours=two,
+        unit="s",
+        ratio=one / two,
+        same_results=same,
+    )
+    print(f"wrote {write_result('bench_scaling', [measurement], load_at_start, argv)}")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Where the time of a benchmark cell goes: one short learner cell under the py-spy sampling profiler, split by part.
 
-Runs one cell exactly as ``python -m ind_sb3.benchmark`` does (``ind_sb3.benchmark.run_cell``: training with SB3
-logging, run-folder rows and checkpoints about every 10% of the budget, then the held-out evaluation) in a
+Runs one cell exactly as ``python -m ind_sb3.benchmark`` does (``ind_sb3.benchmark.runner.run_cell``: training with
+SB3 logging, run-folder rows and checkpoints about every 10% of the budget, then the held-out evaluation) in a
 child process sampled by py-spy, and prints the share of wall time per part: the env (simulation by part:
 vehicle act, vehicle step, collision checks, polygon tests; observation; our rewards/infos), SB3 (action
 selection, gradient steps, buffers, loop bookkeeping), the coordinator (greenlet switches, episode records),
@@ -16,7 +16,9 @@ so unlike cProfile it does not inflate many small Python calls; its residual bia
 On a loaded machine wall time includes time the process waited for a core; the shares stay comparable.
 
 Needs py-spy (``pip install py-spy``, not a dependency of ind_sb3). ``--stacks FILE`` re-reads an earlier
-capture (``FILE`` and ``FILE.json``) instead of running.
+capture (``FILE`` and ``FILE.json``) instead of running. The shares (extrapolated ones with
+``--extrapolate-steps``) go to ``benchmarks/results/profile_cell__<experiment>__<method>.yaml``
+(:mod:`ind_sb3.results.readme_benchmarks`), which the performance page's ``bench:profile`` block shows.
 
 Usage: ``python -m benchmarks.profile_cell [--config experiments/paper.yaml] [--method idqn] [--episodes 300]
 [--eval-episodes 100] [--rate 100] [--extrapolate-steps 28000] [--stacks FILE] [--keep FILE]``
@@ -92,7 +94,7 @@ PARTS: tuple[tuple[str, str, str], ...] = (
 START_UP = "start-up (imports, config, models)"
 PHASES = frozenset(("checkpoint writing", "final results (models, plots, summary)", START_UP))
 EVALUATION = ("evaluate_run_dir", "ind_sb3/evaluate.py")
-CELL = ("run_cell", "ind_sb3/benchmark.py")
+CELL = ("run_cell", "ind_sb3/benchmark/runner.py")
 TRAINING = "training"
 OTHER = "other (set-up, run folder)"
 
@@ -151,8 +153,11 @@ def read_stacks(path: Path) -> collections.Counter[tuple[str, ...]]:
     return main
 
 
-def report(stacks: collections.Counter[tuple[str, ...]], counts: dict, extrapolate_steps: int | None) -> None:
-    """Print the split of the sampled run, unit costs and an optional extrapolation."""
+def report(
+    stacks: collections.Counter[tuple[str, ...]], counts: dict, extrapolate_steps: int | None
+) -> tuple[dict[str, float], dict[str, object]]:
+    """Print the split of the sampled run, unit costs and an optional extrapolation; return the shares per part
+    (extrapolated ones when asked), largest first, and the cell's counts."""
     outside = sum(n for frames, n in stacks.items() if not in_cell(frames))
     stacks = collections.Counter({frames: n for frames, n in stacks.items() if in_cell(frames)})
     total = sum(stacks.values())
@@ -199,11 +204,35 @@ def report(stacks: collections.Counter[tuple[str, ...]], counts: dict, extrapola
         key = part.split(":")[0] if phase == TRAINING else phase
         groups[key] += n
     print("\nby group: " + ", ".join(f"{k} {100 * n / total:.1f}%" for k, n in groups.most_common()))
+    shares = {part: n / total for (_, part), n in parts.most_common()}
+    cell = {
+        "config": counts["config"],
+        "method": counts["method"],
+        "episodes": counts["episodes"],
+        "train_env_steps": steps,
+        "wall_s": round(wall, 1),
+        "samples": total,
+    }
     if extrapolate_steps:
         whole = sum(projected.values())
         print(f"\nextrapolated to a cell with {extrapolate_steps} training env steps ({whole:.0f} s, same machine):")
         for part, seconds in sorted(projected.items(), key=lambda r: -r[1]):
             print(f"  {part:56s} {100 * seconds / whole:5.1f}% {seconds:8.1f} s")
+        shares = {part: seconds / whole for part, seconds in sorted(projected.items(), key=lambda r: -r[1])}
+        cell |= {"extrapolate_steps": extrapolate_steps, "extrapolated_wall_s": round(whole, 1)}
+    return shares, cell
+
+
+def record(
+    shares: dict[str, float], cell: dict[str, object], load_at_start: list[float], argv: list[str] | None
+) -> None:
+    """Write the shares to the cell's results file."""
+    from ind_sb3.results.readme_benchmarks import write_result
+
+    name = f"profile_cell__{Path(str(cell['config'])).stem}__{cell['method']}"
+    rounded = {part: round(share, 4) for part, share in shares.items()}
+    path = write_result("profile_cell", [], load_at_start, argv, name=name, shares=rounded, cell=cell)
+    print(f"wrote {path}")
 
 
 def work(args: argparse.Namespace) -> None:
@@ -253,10 +282,13 @@ def main(argv: list[str] | None = None) -> None:
     if args.work:
         work(args)
         return
+    from ind_sb3.results.readme_benchmarks import load_average
+
+    load_at_start = load_average()
     if args.stacks:
         stacks_path = Path(args.stacks)
         counts = json.loads(Path(args.stacks + ".json").read_text())
-        report(read_stacks(stacks_path), counts, args.extrapolate_steps)
+        record(*report(read_stacks(stacks_path), counts, args.extrapolate_steps), load_at_start, argv)
         return
     py_spy = shutil.which("py-spy") or str(Path(sys.executable).with_name("py-spy"))
     if not Path(py_spy).exists():
@@ -270,7 +302,8 @@ def main(argv: list[str] | None = None) -> None:
         command = [py_spy, "record", "--idle", "--threads", "--rate", str(args.rate), "--format", "raw"]
         command += ["--output", str(stacks_path), "--", *child]
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
-        report(read_stacks(stacks_path), json.loads(counts_path.read_text()), args.extrapolate_steps)
+        shares, cell = report(read_stacks(stacks_path), json.loads(counts_path.read_text()), args.extrapolate_steps)
+    record(shares, cell, load_at_start, argv)
 
 
 if __name__ == "__main__":

@@ -31,7 +31,8 @@ so a block equals what the command prints. ``python -m ind_sb3.leaderboard --rea
 page (:func:`update_pages`) and, for each experiment board (``leaderboards/<name>.csv``, no ``__`` in the name)
 that no page has a block of yet, e.g. a new scenario's, writes its page ``docs/boards/<name>.md`` from
 :data:`SECTION_TEMPLATE` (a section of the README where there is no ``docs/boards/``); ``--check`` only says
-whether the pages are up to date.
+whether the pages are up to date. The same command rewrites the ``<!-- bench:KIND -->`` blocks from the
+benchmark scripts' results files (:mod:`ind_sb3.results.readme_benchmarks`).
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ from ind_sb3.results.markdown import (
 )
 from ind_sb3.results.metrics import METRICS
 from ind_sb3.results.ranking import improvement, summarize
+from ind_sb3.results.readme_benchmarks import RESULTS_DIR, find_bench_blocks, render_bench_blocks
 from ind_sb3.results.schema import BOOTSTRAP_REPS, BUDGET_BOARD_PART, LeaderboardError
 
 __all__ = [
@@ -441,10 +443,11 @@ def update_pages(readme: Path, boards: Path, reps: int = BOOTSTRAP_REPS, seed: i
     order = [block.board for text in texts.values() for block in find_blocks(text) if block.board != EVERY_BOARD]
     updates = []
     for page, text in texts.items():
-        if not find_blocks(text):
+        if not find_blocks(text) and not find_bench_blocks(text):
             continue
         text, changed, kept = _render_blocks(text, page.parent, boards, reps, seed, order)
-        updates.append(PageUpdate(page, text, added.get(page, []) + changed, kept))
+        text, bench_changed = render_bench_blocks(text, readme.parent / RESULTS_DIR)
+        updates.append(PageUpdate(page, text, added.get(page, []) + changed + bench_changed, kept))
     return updates
 
 
