@@ -237,8 +237,8 @@ def record(
 
 def work(args: argparse.Namespace) -> None:
     """The profiled child: one benchmark cell into a temporary folder; its counts to ``args.counts``."""
-    from ind_sb3.benchmark import run_cell
-    from ind_sb3.cells import Cell
+    from ind_sb3.benchmark.cells import Cell
+    from ind_sb3.benchmark.runner import run_cell
     from ind_sb3.config import load_yaml
     from ind_sb3.learners.checkpoint import default_checkpoint_every
 

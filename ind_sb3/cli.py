@@ -1,10 +1,17 @@
-"""What every ``python -m ind_sb3.<job>`` entry point shares: one-line errors, exit code 2, readable ``--help``."""
+"""What every ``python -m ind_sb3.<job>`` entry point shares: one-line errors, exit code 2, readable ``--help``.
+
+:class:`ArgumentParser` reports a bad command line in one line; :func:`command` wraps each ``main(argv)`` so that an
+expected error is one ``error: ...`` line with exit code 2 and Ctrl-C is reported as the command chooses.
+"""
 
 from __future__ import annotations
 
 import argparse
+import functools
 import re
-from typing import Any, NoReturn
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any, NoReturn, Protocol
 
 from ind_sb3.config import ConfigError, closest
 
@@ -83,3 +90,49 @@ def check_evaluation_counts(episodes: int | None, seed: int | None) -> None:
         raise ConfigError(f"--episodes must be an integer >= 1, got {episodes}")
     if seed is not None and seed < 0:
         raise ConfigError(f"--seed must be an integer >= 0, got {seed}")
+
+
+#: Exit code of a command stopped by Ctrl-C (128 + SIGINT, as a shell reports it).
+INTERRUPTED = 130
+
+
+class Command(Protocol):
+    """A command's ``main``: the arguments without the program name (None: ``sys.argv[1:]``) in, the exit code out."""
+
+    def __call__(self, argv: Sequence[str] | None = None) -> int: ...
+
+
+def command(
+    errors: tuple[type[Exception], ...] = (ConfigError,), interrupted: str | None = None
+) -> Callable[[Command], Command]:
+    """The scaffolding every ``python -m ind_sb3.<command>``'s ``main(argv)`` shares, as a decorator.
+
+    ``--help`` and a bad command line end with the exit code argparse gives (0, or 2 after its one-line message,
+    :class:`ArgumentParser`); an expected error (``errors``: a :class:`~ind_sb3.config.ConfigError`, and for the
+    commands that read boards a :class:`~ind_sb3.results.schema.LeaderboardError`) prints ``error: <message>`` in
+    one line on stderr and gives exit code 2; with ``interrupted``, Ctrl-C prints that line and gives
+    :data:`INTERRUPTED` (without it, KeyboardInterrupt propagates).
+
+    :param errors: the exception classes reported in one line
+    :param interrupted: the line printed on Ctrl-C, or None
+    """
+
+    def decorate(main: Command) -> Command:
+        @functools.wraps(main)
+        def wrapped(argv: Sequence[str] | None = None) -> int:
+            try:
+                return main(argv)
+            except SystemExit as exc:  # --help, or a bad command line already reported in one line
+                return exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 2
+            except errors as exc:
+                print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+                return 2
+            except KeyboardInterrupt:
+                if interrupted is None:
+                    raise
+                print(interrupted, file=sys.stderr)
+                return INTERRUPTED
+
+        return wrapped
+
+    return decorate

@@ -25,8 +25,23 @@ class ConfigError(ValueError):
     """A user-facing configuration mistake; its message is one line meant for the terminal."""
 
 
-#: Run seeds stay below this; env seeds from it upwards are evaluation scenes (see ind_sb3.evaluate).
+#: Run seeds stay below this; env seeds from it upwards are evaluation scenes (:func:`evaluation_seeds`).
 TRAINING_SEED_LIMIT = 1_000_000
+
+#: The first evaluation scene: episode ``e`` of an evaluation with seed ``s`` resets the env with
+#: ``EVAL_SEED_BASE + s * EVAL_SEED_STRIDE + e``, above every training seed.
+EVAL_SEED_BASE = TRAINING_SEED_LIMIT
+
+#: The scenes of one evaluation seed: at most this many episodes.
+EVAL_SEED_STRIDE = 10_000
+
+
+def evaluation_seeds(seed: int, episodes: int) -> list[int]:
+    """The env seeds of an evaluation: a fixed block per evaluation seed, disjoint from training seeds."""
+    if episodes > EVAL_SEED_STRIDE:
+        raise ConfigError(f"at most {EVAL_SEED_STRIDE} evaluation episodes per seed, got {episodes}")
+    start = EVAL_SEED_BASE + seed * EVAL_SEED_STRIDE
+    return list(range(start, start + episodes))
 
 
 def closest(name: str, accepted: Iterable[str]) -> str:

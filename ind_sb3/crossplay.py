@@ -29,7 +29,6 @@ shows every such summary (``python -m ind_sb3.leaderboard --readme``).
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -38,7 +37,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from ind_sb3.cli import ArgumentParser, check_evaluation_counts
+from ind_sb3.cli import ArgumentParser, check_evaluation_counts, command
 from ind_sb3.config import ConfigError
 from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES
 from ind_sb3.evaluation.partners import evaluate_with_partners, parse_partners, partners_tag
@@ -46,6 +45,7 @@ from ind_sb3.evaluation.policies import BASELINES
 from ind_sb3.evaluation.runs import evaluate_run_dir, evaluation_dir, read_run_config
 from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.board_io import read_leaderboard
+from ind_sb3.results.plots import new_figure, save_figure
 from ind_sb3.results.schema import BOOTSTRAP_REPS, LeaderboardError
 from ind_sb3.results.stats import bootstrap_ci, mean
 from ind_sb3.zoo import row_runs
@@ -179,8 +179,6 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
 
 def plot_matrix(cells: pd.DataFrame, path: Path, title: str) -> Path:
     """Heat maps of the score and crash-rate matrices (evaluated seed x partner), baseline columns at the right."""
-    from ind_sb3.results.plots import new_figure, save_figure
-
     seeds = sorted(set(cells["evaluated_seed"]))
     partners = [str(s) for s in seeds] + sorted(set(cells.loc[cells["kind"] == "baseline", "partner"]))
     fig = new_figure(3.2 * 2 + 0.4 * len(partners), 0.45 * len(seeds) + 1.8)
@@ -214,7 +212,7 @@ def output_prefix(board: Path, algo: str, episodes: int, out: str | None) -> Pat
     return board.parent / "crossplay" / f"{board.stem}__{algo}{extra}"
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def build_parser() -> ArgumentParser:
     parser = ArgumentParser(prog="python -m ind_sb3.crossplay", description=__doc__)
     parser.add_argument("board", metavar="BOARD", help="a leaderboard CSV, e.g. leaderboards/merge.csv")
     parser.add_argument("algo", metavar="ALGO", help="a learner row's algo on it, e.g. idqn")
@@ -232,57 +230,53 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--out", metavar="PREFIX", help="output prefix (default: beside the board)")
     parser.add_argument("--force", action="store_true", help="replace existing output files")
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    try:
-        check_evaluation_counts(args.episodes, args.seed)
-        unknown = [p for p in args.partners if p not in BASELINES]
-        if unknown:
-            raise ConfigError(f"--partners takes baselines, got {', '.join(unknown)}; accepted: {', '.join(BASELINES)}")
-        board_path = Path(args.board)
-        board = read_leaderboard(board_path)
-        prefix = output_prefix(board_path, args.algo, args.episodes, args.out)
-        outputs = [prefix.with_name(prefix.name + ext) for ext in (".csv", ".yaml", ".png")]
-        existing = [str(p) for p in outputs if p.exists()]
-        if existing and not args.force:
-            raise ConfigError(f"{', '.join(existing)} exist; give --force to replace them, or --out PREFIX")
-        runs = row_runs(board, args.algo, args.runs)
-        for name in args.partners:
-            parse_partners(name)
+    return parser
 
-        def progress(done: int, total: int, row: Mapping[str, Any]) -> None:
-            print(
-                f"[{done}/{total}] seed {row['evaluated_seed']} with {row['partner']}: score {row['score']:.2f}, "
-                f"crash rate {row['crash_rate']:.3f}",
-                flush=True,
-            )
 
-        cells = run_crossplay(runs, args.algo, args.episodes, args.seed, args.partners, progress)
-        summary = crossplay_summary(cells)
-        row = board[board["algo"] == args.algo].iloc[0]
-        summary.update(
-            {
-                "board": str(board_path),
-                "algo": args.algo,
-                "rules": str(row["rules"]),
-                "eval_seed": int(cells["eval_seed"].iloc[0]),
-                "episodes": args.episodes,
-            }
-        )
-        prefix.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(outputs[0], cells.to_csv(index=False))
-        atomic_write_text(outputs[1], yaml.safe_dump(summary, sort_keys=False))
-        plot_matrix(
-            cells, outputs[2], f"{board_path.stem} {args.algo}: cross-play, evaluation seed {summary['eval_seed']}"
-        )
-    except (ConfigError, LeaderboardError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+@command(errors=(ConfigError, LeaderboardError))
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    check_evaluation_counts(args.episodes, args.seed)
+    unknown = [p for p in args.partners if p not in BASELINES]
+    if unknown:
+        raise ConfigError(f"--partners takes baselines, got {', '.join(unknown)}; accepted: {', '.join(BASELINES)}")
+    board_path = Path(args.board)
+    board = read_leaderboard(board_path)
+    prefix = output_prefix(board_path, args.algo, args.episodes, args.out)
+    outputs = [prefix.with_name(prefix.name + ext) for ext in (".csv", ".yaml", ".png")]
+    existing = [str(p) for p in outputs if p.exists()]
+    if existing and not args.force:
+        raise ConfigError(f"{', '.join(existing)} exist; give --force to replace them, or --out PREFIX")
+    runs = row_runs(board, args.algo, args.runs)
+    for name in args.partners:
+        parse_partners(name)
+    cells = run_crossplay(runs, args.algo, args.episodes, args.seed, args.partners, _progress)
+    summary = crossplay_summary(cells)
+    row = board[board["algo"] == args.algo].iloc[0]
+    summary.update(
+        {
+            "board": str(board_path),
+            "algo": args.algo,
+            "rules": str(row["rules"]),
+            "eval_seed": int(cells["eval_seed"].iloc[0]),
+            "episodes": args.episodes,
+        }
+    )
+    prefix.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(outputs[0], cells.to_csv(index=False))
+    atomic_write_text(outputs[1], yaml.safe_dump(summary, sort_keys=False))
+    plot_matrix(cells, outputs[2], f"{board_path.stem} {args.algo}: cross-play, evaluation seed {summary['eval_seed']}")
     print(summary_markdown(summary))
     print("wrote: " + ", ".join(map(str, outputs)))
     return 0
+
+
+def _progress(done: int, total: int, row: Mapping[str, Any]) -> None:
+    print(
+        f"[{done}/{total}] seed {row['evaluated_seed']} with {row['partner']}: score {row['score']:.2f}, "
+        f"crash rate {row['crash_rate']:.3f}",
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

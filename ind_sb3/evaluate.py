@@ -38,12 +38,20 @@ its ``eval_summary.yaml``; nothing is written into a partner's folder (:mod:`ind
 
 from __future__ import annotations
 
-import sys
-from collections.abc import Sequence
+import argparse
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
 
-from ind_sb3.cli import ArgumentParser, check_evaluation_counts
+from ind_sb3.cli import ArgumentParser, check_evaluation_counts, command
 from ind_sb3.config import ConfigError
-from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, crash_breakdown, crash_markdown, summary_markdown
+from ind_sb3.evaluation.loop import (
+    DEFAULT_EVAL_EPISODES,
+    EvalResult,
+    crash_breakdown,
+    crash_markdown,
+    summary_markdown,
+)
 from ind_sb3.evaluation.partners import evaluate_with_partners, partners_markdown
 from ind_sb3.evaluation.policies import BASELINES
 from ind_sb3.evaluation.runs import (
@@ -59,7 +67,7 @@ from ind_sb3.evaluation.runs import (
 from ind_sb3.extras import require
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def build_parser() -> ArgumentParser:
     parser = ArgumentParser(
         prog="python -m ind_sb3.evaluate",
         description=__doc__,
@@ -120,73 +128,81 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="store_true",
         help="replace an earlier evaluation with the same seed and episodes (default: refuse)",
     )
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    try:
-        check_evaluation_counts(args.episodes, args.seed)
-        if (args.run_dir is None) == (args.baseline is None):
-            raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
-        shields = shield_overrides(args.overrides)
-        if args.video:
-            require("video")
-        if args.agents and args.partners is None:
-            raise ConfigError("--agents chooses the evaluated agents of a --partners evaluation; give --partners")
-        if args.baseline is not None:
-            if shields:
-                raise ConfigError("--set is for run folders; a baseline's shields are its --config's env keys")
-            if args.partners is not None:
-                raise ConfigError("--partners is for run folders: a baseline drives every slot itself")
-            exp = baseline_experiment(args.config, args.baseline)
-            seed = exp.seed if args.seed is None else args.seed
-            out = evaluation_dir(baseline_folder(exp, args.baseline, args.out), seed, args.episodes)
-            check_new_evaluation(out, args.force)
-            result, summary = evaluate_baseline(
-                args.baseline,
-                exp,
-                args.episodes,
-                args.seed,
-                video_path=out / "eval.mp4" if args.video else None,
-            )
-            write_evaluation(
-                out, result, summary, {"policy": args.baseline, "eval_seed": seed, "episodes": args.episodes}
-            )
-        elif args.partners is not None:
-            frame, document, out = evaluate_with_partners(
-                args.run_dir,
-                args.partners,
-                args.agents,
-                args.episodes,
-                args.seed,
-                shields=shields,
-                overwrite=args.force,
-                video=args.video,
-            )
-            print(partners_markdown(document))
-            print("\ncrashes by partner and side, all passes (README: Semantics, precisely):")
-            print(crash_markdown(crash_breakdown(frame)))
-            print(f"\n{len(frame)} agent-episodes in {len(document['passes'])} passes")
-            print(
-                f"wrote: {out / 'eval.csv'}, {out / 'eval_summary.yaml'}"
-                + (f", {out / 'eval.mp4'}" if args.video else "")
-            )
-            return 0
-        else:
-            result, summary = evaluate_run_dir(
-                args.run_dir, args.episodes, args.seed, video=args.video, overwrite=args.force, shields=shields
-            )
-            assert result.out_dir is not None
-            out = result.out_dir
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return parser
+
+
+@command()
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    check_evaluation_counts(args.episodes, args.seed)
+    if (args.run_dir is None) == (args.baseline is None):
+        raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
+    shields = shield_overrides(args.overrides)
+    if args.video:
+        require("video")
+    if args.agents and args.partners is None:
+        raise ConfigError("--agents chooses the evaluated agents of a --partners evaluation; give --partners")
+    if args.baseline is not None:
+        result, summary, out = _baseline(args, shields)
+    elif args.partners is not None:
+        return _with_partners(args, shields)
+    else:
+        result, summary = evaluate_run_dir(
+            args.run_dir, args.episodes, args.seed, video=args.video, overwrite=args.force, shields=shields
+        )
+        assert result.out_dir is not None
+        out = result.out_dir
     print(summary_markdown(summary))
     print("\ncrashes by partner and side (README: Semantics, precisely):")
     print(crash_markdown(crash_breakdown(result.frame())))
     print(f"\n{len(result.records)} agent-episodes, {result.env_steps} env steps in {result.wall_time_s:.1f} s")
-    print(f"wrote: {out / 'eval.csv'}, {out / 'eval_summary.yaml'}" + (f", {out / 'eval.mp4'}" if args.video else ""))
+    _print_written(out, args.video)
     return 0
+
+
+def _baseline(args: argparse.Namespace, shields: Mapping[str, Any]) -> tuple[EvalResult, dict[str, Any], Path]:
+    """``--baseline NAME``: the baseline on its experiment, into ``<out>/eval/seed<s>__ep<n>/``."""
+    if shields:
+        raise ConfigError("--set is for run folders; a baseline's shields are its --config's env keys")
+    if args.partners is not None:
+        raise ConfigError("--partners is for run folders: a baseline drives every slot itself")
+    exp = baseline_experiment(args.config, args.baseline)
+    seed = exp.seed if args.seed is None else args.seed
+    out = evaluation_dir(baseline_folder(exp, args.baseline, args.out), seed, args.episodes)
+    check_new_evaluation(out, args.force)
+    result, summary = evaluate_baseline(
+        args.baseline,
+        exp,
+        args.episodes,
+        args.seed,
+        video_path=out / "eval.mp4" if args.video else None,
+    )
+    write_evaluation(out, result, summary, {"policy": args.baseline, "eval_seed": seed, "episodes": args.episodes})
+    return result, summary, out
+
+
+def _with_partners(args: argparse.Namespace, shields: Mapping[str, Any]) -> int:
+    """``--partners SPEC``: each evaluated agent of the run beside the partners, the tables printed."""
+    frame, document, out = evaluate_with_partners(
+        args.run_dir,
+        args.partners,
+        args.agents,
+        args.episodes,
+        args.seed,
+        shields=shields,
+        overwrite=args.force,
+        video=args.video,
+    )
+    print(partners_markdown(document))
+    print("\ncrashes by partner and side, all passes (README: Semantics, precisely):")
+    print(crash_markdown(crash_breakdown(frame)))
+    print(f"\n{len(frame)} agent-episodes in {len(document['passes'])} passes")
+    _print_written(out, args.video)
+    return 0
+
+
+def _print_written(out: Path, video: bool) -> None:
+    print(f"wrote: {out / 'eval.csv'}, {out / 'eval_summary.yaml'}" + (f", {out / 'eval.mp4'}" if video else ""))
 
 
 if __name__ == "__main__":

@@ -16,11 +16,10 @@ for rows behind rules), with its held-out learning curve (``step_<k>``) and its 
 from __future__ import annotations
 
 import json
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ind_sb3.cli import ArgumentParser
+from ind_sb3.cli import ArgumentParser, command
 from ind_sb3.config import ConfigError
 from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.board_io import read_leaderboard
@@ -28,24 +27,18 @@ from ind_sb3.results.marl_eval import marl_eval_data
 from ind_sb3.results.schema import LeaderboardError
 
 
+@command(errors=(ConfigError, LeaderboardError))
 def main(argv: Sequence[str] | None = None) -> int:
     parser = ArgumentParser(prog="python -m ind_sb3.export", description=__doc__)
     parser.add_argument("boards", nargs="+", metavar="BOARD", help="leaderboard CSVs, e.g. leaderboards/merge.csv")
     parser.add_argument("--out", required=True, metavar="FILE", help="the JSON file to write")
     parser.add_argument("--force", action="store_true", help="replace an existing --out")
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
+    args = parser.parse_args(argv)
     out = Path(args.out)
-    try:
-        if out.exists() and not args.force:
-            raise ConfigError(f"{out} exists; give --force to replace it, or another --out")
-        data = marl_eval_data([read_leaderboard(board) for board in args.boards])
-        atomic_write_text(out, json.dumps(data, indent=1) + "\n")
-    except (ConfigError, LeaderboardError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    if out.exists() and not args.force:
+        raise ConfigError(f"{out} exists; give --force to replace it, or another --out")
+    data = marl_eval_data([read_leaderboard(board) for board in args.boards])
+    atomic_write_text(out, json.dumps(data, indent=1) + "\n")
     tasks = data["highway-env"]
     runs = sum(len(r) for task in tasks.values() for r in task.values())
     print(f"wrote: {out} ({len(tasks)} tasks, {sum(len(t) for t in tasks.values())} algorithms, {runs} runs)")

@@ -21,87 +21,29 @@ Relative ``run_dir`` values are looked up as given (relative to the working dire
 ``episodes.csv`` is there, relative to the leaderboard file's parent's parent, which is the project
 root for the usual ``<root>/leaderboards/<name>.csv`` layout.
 
-The library lives in :mod:`ind_sb3.results`; the names this module exported before it was split are importable
-from here too.
+The library lives in :mod:`ind_sb3.results`.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
 
-from ind_sb3.cli import ArgumentParser
-from ind_sb3.results.board_io import DEFAULT_LOCK_TIMEOUT_S, append_row, migrate_board, read_leaderboard
-from ind_sb3.results.markdown import (
-    budgets_markdown,
-    describe_sets,
-    improvement_markdown,
-    runs_markdown,
-    to_markdown,
-)
-from ind_sb3.results.plots import (
-    draw_from_run_folders,
-    draw_learning_curves,
-    find_learning_curves,
-    intervals_filename,
-    plot_intervals,
-    plot_learning_curves,
-)
-from ind_sb3.results.ranking import RankedMethod, improvement, learner_methods, ranked_methods, summarize
-from ind_sb3.results.run_files import read_run_csv, run_file, runs_root
-from ind_sb3.results.schema import (
-    BOOTSTRAP_REPS,
-    LEADERBOARD_COLUMNS,
-    LEGACY_COLUMNS,
-    LOWER_IS_BETTER,
-    METRIC_COLUMNS,
-    NO_TRAINING,
-    NUMERIC_COLUMNS,
-    ROW_IDENTITY,
-    SCHEMA_VERSION,
-    LeaderboardError,
-    format_budget,
-    row_identity,
-)
+from ind_sb3.cli import ArgumentParser, command
+from ind_sb3.results.atomic import atomic_write_text
+from ind_sb3.results.board_io import migrate_board, read_leaderboard
+from ind_sb3.results.markdown import budgets_markdown, describe_sets, improvement_markdown, runs_markdown, to_markdown
+from ind_sb3.results.plots import draw_learning_curves, intervals_filename, plot_intervals
+from ind_sb3.results.ranking import improvement, summarize
+from ind_sb3.results.readme import budget_boards, update_pages
+from ind_sb3.results.run_results import agent_results, agents_markdown, draw_agent_results, draw_heldout_curves
+from ind_sb3.results.schema import BOOTSTRAP_REPS, METRIC_COLUMNS, SCHEMA_VERSION, LeaderboardError
 
-__all__ = [
-    "DEFAULT_LOCK_TIMEOUT_S",
-    "LEADERBOARD_COLUMNS",
-    "LEGACY_COLUMNS",
-    "LOWER_IS_BETTER",
-    "METRIC_COLUMNS",
-    "NO_TRAINING",
-    "NUMERIC_COLUMNS",
-    "ROW_IDENTITY",
-    "SCHEMA_VERSION",
-    "LeaderboardError",
-    "RankedMethod",
-    "append_row",
-    "describe_sets",
-    "draw_from_run_folders",
-    "find_learning_curves",
-    "format_budget",
-    "improvement",
-    "improvement_markdown",
-    "intervals_filename",
-    "learner_methods",
-    "main",
-    "migrate_board",
-    "plot_intervals",
-    "plot_learning_curves",
-    "ranked_methods",
-    "read_leaderboard",
-    "read_run_csv",
-    "row_identity",
-    "run_file",
-    "runs_markdown",
-    "runs_root",
-    "summarize",
-    "to_markdown",
-]
+__all__ = ["main"]
 
 
 def _positive_int(text: str) -> int:
@@ -193,8 +135,6 @@ def _readme(readme: Path, check: bool, reps: int, seed: int) -> int:
     :returns: 0 when written or up to date, 1 when ``check`` finds a difference.
     :raises LeaderboardError: If the README or a board it names cannot be read.
     """
-    from ind_sb3.results.readme import update_pages
-
     if not readme.is_file():
         raise LeaderboardError(f"{readme}: no such file; expected the README to rewrite (--readme PATH)")
     pages = update_pages(readme, readme.parent / "leaderboards", reps, seed)
@@ -212,8 +152,6 @@ def _readme(readme: Path, check: bool, reps: int, seed: int) -> int:
         if not stale:
             print(f"{readme} and {len(pages) - 1} documentation page(s) are up to date")
         return 1 if stale else 0
-    from ind_sb3.results.atomic import atomic_write_text
-
     for page in pages:
         if page.changed:
             page.path.parent.mkdir(parents=True, exist_ok=True)
@@ -227,7 +165,8 @@ def _readme(readme: Path, check: bool, reps: int, seed: int) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
+@command(errors=(LeaderboardError,))
+def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI: print the ranked markdown table(s), write the interval and learning-curve PNGs.
 
     :param argv: Arguments without the program name; ``None`` reads ``sys.argv[1:]``.
@@ -235,14 +174,11 @@ def main(argv: list[str] | None = None) -> int:
         1 when the README is not up to date.
     """
     parser = _build_parser()
-    try:
-        args = parser.parse_args(argv)
-        if (args.leaderboard is None) == (args.readme is None):
-            parser.error("give a leaderboard CSV, or --readme (not both)")
-        if args.check and args.readme is None:
-            parser.error("--check goes with --readme")
-    except SystemExit as exc:  # --help, or a usage error already reported in one line
-        return exc.code if isinstance(exc.code, int) else 2
+    args = parser.parse_args(argv)
+    if (args.leaderboard is None) == (args.readme is None):
+        parser.error("give a leaderboard CSV, or --readme (not both)")
+    if args.check and args.readme is None:
+        parser.error("--check goes with --readme")
     try:
         if args.readme is not None:
             return _readme(args.readme, args.check, args.reps, args.seed)
@@ -253,12 +189,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{source}: {done} format {SCHEMA_VERSION}")
             return 0
         return _rank(args, source)
-    except LeaderboardError as exc:
-        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
     except OSError as exc:
-        print(f"error: cannot write the plots: {exc}; expected a writable --out directory", file=sys.stderr)
-        return 2
+        raise LeaderboardError(f"cannot write the plots: {exc}; expected a writable --out directory") from None
 
 
 def _rank(args: argparse.Namespace, source: Path) -> int:
@@ -267,9 +199,6 @@ def _rank(args: argparse.Namespace, source: Path) -> int:
     :returns: 0.
     :raises LeaderboardError: On a malformed or empty board.
     """
-    from ind_sb3.results.readme import budget_boards
-    from ind_sb3.results.run_results import agent_results, agents_markdown, draw_agent_results, draw_heldout_curves
-
     df = read_leaderboard(source)
     if df.empty:
         raise LeaderboardError(f"{source}: has a header but no runs; expected at least one row")

@@ -30,18 +30,19 @@ Examples::
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import functools
 import math
-import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import pandas as pd
 
-from ind_sb3.cli import ArgumentParser, check_evaluation_counts
-from ind_sb3.config import ConfigError
+from ind_sb3.cli import ArgumentParser, check_evaluation_counts, command
+from ind_sb3.config import ConfigError, ExperimentConfig, evaluation_seeds
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
-from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, evaluate_policy, evaluation_seeds
+from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, evaluate_policy
 from ind_sb3.evaluation.policies import BASELINES, ModelPolicy, Policy
 from ind_sb3.evaluation.replay import (
     CRASH_KINDS,
@@ -120,7 +121,7 @@ def outcome_line(replay: Replay) -> str:
     )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def build_parser() -> ArgumentParser:
     parser = ArgumentParser(prog="python -m ind_sb3.replay", description=__doc__)
     parser.add_argument("run_dir", nargs="?", help="a run folder written by python -m ind_sb3.run")
     parser.add_argument("--baseline", help="replay a baseline instead: " + ", ".join(BASELINES))
@@ -140,61 +141,83 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--video", action="store_true", help="also write replay.mp4 of the episode")
     parser.add_argument("--out", help="with --baseline: the folder whose replay/ gets the files")
     parser.add_argument("--force", action="store_true", help="replace an earlier replay of the same episode")
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    try:
-        check_evaluation_counts(None, args.seed)
-        if args.last < 0:
-            raise ConfigError(f"--last must be an integer >= 0 (0: every decision), got {args.last}")
-        if (args.run_dir is None) == (args.baseline is None):
-            raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
-        if args.all and (args.video or args.agent):
-            raise ConfigError("--all sorts the crashes of every agent in many episodes: without --video or --agent")
-        if args.video:
-            require("video")
-        if args.all and args.within < 1:
-            raise ConfigError(f"--within must be an integer >= 1, got {args.within}")
-        if args.baseline is not None:
-            exp = baseline_experiment(args.config, args.baseline)
-            folder = baseline_folder(exp, args.baseline, args.out)
-            seed = exp.seed if args.seed is None else args.seed
-            make_policy: Callable[[], Policy] = functools.partial(BASELINES[args.baseline], seed)
-            algos = None
-        else:
-            exp, policy = load_run(args.run_dir)
-            folder, seed = Path(args.run_dir), exp.seed if args.seed is None else args.seed
-            assert isinstance(policy, ModelPolicy)
-            make_policy = functools.partial(ModelPolicy, policy.models, policy.name)
-            algos = {f"agent_{i}": algo for i, algo in enumerate(exp.algo)}
-        probe = make_policy()
-        driver = probe.name if getattr(probe, "drives_itself", False) else None
-        env = build_env(exp.env_id, exp.env, render_mode="rgb_array" if args.video else None)
-        if args.all:
-            return _replay_all(make_policy, env, folder, seed, args.within, algos, driver, args.force)
-        if args.episode is not None:
-            _check_new(_replay_dir(folder, seed, args.episode), args.force)
-        replay = replay_evaluation(
-            make_policy,
-            env,
-            seed,
-            episode=args.episode,
-            crash=args.crash,
-            agent=args.agent,
-            within=args.within,
-            algos=algos,
-            driver=driver,
-        )
-        out = _replay_dir(folder, seed, replay.episode)
-        if args.episode is None:  # the episode the search found: known only now
-            _check_new(out, args.force)
-        if args.video:
-            film_replay(make_policy, env, replay, out / "replay.mp4", algos, driver)
-        env.close()
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return parser
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """The one-line refusals of the command line's combinations."""
+    check_evaluation_counts(None, args.seed)
+    if args.last < 0:
+        raise ConfigError(f"--last must be an integer >= 0 (0: every decision), got {args.last}")
+    if (args.run_dir is None) == (args.baseline is None):
+        raise ConfigError("give a run folder, or --baseline NAME (" + ", ".join(BASELINES) + ")")
+    if args.all and (args.video or args.agent):
+        raise ConfigError("--all sorts the crashes of every agent in many episodes: without --video or --agent")
+    if args.video:
+        require("video")
+    if args.all and args.within < 1:
+        raise ConfigError(f"--within must be an integer >= 1, got {args.within}")
+
+
+@dataclasses.dataclass
+class _Replayed:
+    """What is replayed: a fresh policy for each pass, on the experiment of the run folder or the baseline."""
+
+    exp: ExperimentConfig
+    folder: Path
+    seed: int
+    make_policy: Callable[[], Policy]
+    algos: dict[str, str] | None
+
+
+def _replayed(args: argparse.Namespace) -> _Replayed:
+    if args.baseline is not None:
+        exp = baseline_experiment(args.config, args.baseline)
+        seed = exp.seed if args.seed is None else args.seed
+        policy = functools.partial(BASELINES[args.baseline], seed)
+        return _Replayed(exp, baseline_folder(exp, args.baseline, args.out), seed, policy, None)
+    exp, loaded = load_run(args.run_dir)
+    assert isinstance(loaded, ModelPolicy)
+    algos = {f"agent_{i}": algo for i, algo in enumerate(exp.algo)}
+    seed = exp.seed if args.seed is None else args.seed
+    return _Replayed(exp, Path(args.run_dir), seed, functools.partial(ModelPolicy, loaded.models, loaded.name), algos)
+
+
+@command()
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    _check_options(args)
+    what = _replayed(args)
+    probe = what.make_policy()
+    driver = probe.name if getattr(probe, "drives_itself", False) else None
+    env = build_env(what.exp.env_id, what.exp.env, render_mode="rgb_array" if args.video else None)
+    if args.all:
+        return _replay_all(what.make_policy, env, what.folder, what.seed, args.within, what.algos, driver, args.force)
+    if args.episode is not None:
+        _check_new(_replay_dir(what.folder, what.seed, args.episode), args.force)
+    replay = replay_evaluation(
+        what.make_policy,
+        env,
+        what.seed,
+        episode=args.episode,
+        crash=args.crash,
+        agent=args.agent,
+        within=args.within,
+        algos=what.algos,
+        driver=driver,
+    )
+    out = _replay_dir(what.folder, what.seed, replay.episode)
+    if args.episode is None:  # the episode the search found: known only now
+        _check_new(out, args.force)
+    if args.video:
+        film_replay(what.make_policy, env, replay, out / "replay.mp4", what.algos, driver)
+    env.close()
+    _write_and_print(replay, out, args)
+    return 0
+
+
+def _write_and_print(replay: Replay, out: Path, args: argparse.Namespace) -> None:
+    """``trace.csv``, the outcome and the decisions of the agents shown."""
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "trace.csv", replay.trace.to_csv(index=False))
     print(outcome_line(replay))
@@ -211,7 +234,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         print(replay_markdown(rows, args.last))
     print(f"\nwrote: {out / 'trace.csv'}" + (f", {out / 'replay.mp4'}" if args.video else ""))
-    return 0
 
 
 def _replay_all(

@@ -6,9 +6,9 @@ Example::
 
 The row's cell (experiment YAML, method, seed, training budget, evaluation episodes) is found from the row alone:
 the experiment YAML under the project's ``experiments/`` whose cell has the row's identity, config hash included
-(:func:`ind_sb3.cells.row_cell`; equal config hashes mean equal resolved configs). The cell then trains and is
-evaluated exactly as ``python -m ind_sb3.benchmark`` ran it (without the held-out learning curve, which changes
-no training: ``tests/test_heldout.py``), into a run folder under ``--out`` and a board of its own there,
+(:func:`ind_sb3.benchmark.cells.row_cell`; equal config hashes mean equal resolved configs). The cell then trains
+and is evaluated exactly as ``python -m ind_sb3.benchmark`` ran it (without the held-out learning curve, which
+changes no training: ``tests/test_heldout.py``), into a run folder under ``--out`` and a board of its own there,
 ``<out>/reproduced.csv``: the committed board is only read. The command prints the board's row and the new one
 metric by metric and exits 0 when every metric is equal, 1 when one differs (runs are bit-identical on the same
 CPU and package versions; the row's ``versions`` cell says which it was made with), 2 on bad input.
@@ -18,6 +18,7 @@ A killed reproduction resumes from its checkpoint when run again with the same `
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import sys
 from collections.abc import Mapping, Sequence
@@ -26,10 +27,14 @@ from typing import Any
 
 import pandas as pd
 
-from ind_sb3.cells import Cell, row_cell
-from ind_sb3.cli import ArgumentParser
+from ind_sb3.benchmark.cells import Cell, row_cell
+from ind_sb3.benchmark.runner import run_cell
+from ind_sb3.cli import INTERRUPTED, ArgumentParser, command
 from ind_sb3.config import ConfigError, closest
+from ind_sb3.results.board_io import read_leaderboard
 from ind_sb3.results.metrics import METRICS
+from ind_sb3.results.ranking import latest_runs
+from ind_sb3.results.run_folder import cpu_label
 from ind_sb3.results.run_paths import run_folder_name
 from ind_sb3.results.schema import LeaderboardError
 
@@ -48,8 +53,6 @@ def find_row(board: pd.DataFrame, algo: str, seed: int, config_hash: str | None 
     :returns: The row.
     :raises ConfigError: If no row, or more than one cell, matches.
     """
-    from ind_sb3.results.ranking import latest_runs
-
     runs = latest_runs(board)
     algos = sorted(set(runs["algo"].astype(str)))
     if algo not in algos:
@@ -133,34 +136,11 @@ def build_parser() -> ArgumentParser:
     return parser
 
 
+@command(errors=(ConfigError, LeaderboardError))
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    from ind_sb3.results.board_io import read_leaderboard
-
+    args = build_parser().parse_args(argv)
     board = Path(args.board)
-    try:
-        if args.seed < 0:
-            raise ConfigError(f"--seed must be an integer >= 0, got {args.seed}")
-        if not board.is_file():
-            raise ConfigError(f"no board {board}; expected a leaderboard CSV such as leaderboards/paper.csv")
-        row = find_row(read_leaderboard(board), args.algo, args.seed, args.config_hash)
-        experiments = Path(args.experiments) if args.experiments else board.resolve().parent.parent / "experiments"
-        if not experiments.is_dir():
-            raise ConfigError(f"no folder {experiments} of experiment YAMLs; --experiments DIR names one")
-        cell = row_cell(row, _shown(experiments))
-        if cell is None:
-            raise ConfigError(
-                f"no experiment YAML under {experiments} gives this row's identity (config hash "
-                f"{row['config_hash']}): its YAML changed or is gone since git commit {row.get('git_commit', '?')}, "
-                "which made the row"
-            )
-    except (ConfigError, LeaderboardError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    row, cell = _row_and_cell(board, args)
     cell = dataclasses.replace(cell, eval_every=0)
     out = Path(args.out or Path("runs/reproduce") / run_folder_name(board.stem, args.algo, args.seed))
     print(
@@ -174,11 +154,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     return _reproduce(cell, row, out)
 
 
+def _row_and_cell(board: Path, args: argparse.Namespace) -> tuple[Mapping[str, Any], Cell]:
+    """The board's row that the command line names, and the cell that made it."""
+    if args.seed < 0:
+        raise ConfigError(f"--seed must be an integer >= 0, got {args.seed}")
+    if not board.is_file():
+        raise ConfigError(f"no board {board}; expected a leaderboard CSV such as leaderboards/paper.csv")
+    row = find_row(read_leaderboard(board), args.algo, args.seed, args.config_hash)
+    experiments = Path(args.experiments) if args.experiments else board.resolve().parent.parent / "experiments"
+    if not experiments.is_dir():
+        raise ConfigError(f"no folder {experiments} of experiment YAMLs; --experiments DIR names one")
+    cell = row_cell(row, _shown(experiments))
+    if cell is None:
+        raise ConfigError(
+            f"no experiment YAML under {experiments} gives this row's identity (config hash "
+            f"{row['config_hash']}): its YAML changed or is gone since git commit {row.get('git_commit', '?')}, "
+            "which made the row"
+        )
+    return row, cell
+
+
 def cpu_note(versions: str) -> str:
     """What a differing learner row may owe to the CPU: the row's (from its ``versions`` cell) against this
     machine's, or that the row does not say (rows written before the cell recorded it)."""
-    from ind_sb3.results.run_folder import cpu_label
-
     here = cpu_label()
     recorded = dict(part.split("=", 1) for part in versions.split(";") if "=" in part).get("cpu")
     if recorded is None:
@@ -195,8 +193,6 @@ def cpu_note(versions: str) -> str:
 
 
 def _reproduce(cell: Cell, row: Mapping[str, Any], out: Path) -> int:
-    from ind_sb3.benchmark import run_cell
-
     print(f"training and evaluating into {out} ...", flush=True)
     try:
         (new,) = [
@@ -204,7 +200,7 @@ def _reproduce(cell: Cell, row: Mapping[str, Any], out: Path) -> int:
         ]
     except KeyboardInterrupt:
         print(f"interrupted: run the same command with --out {out} to resume", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     lines, differ = comparison(row, new)
     print("\n".join(lines))
     note = cpu_note(str(row.get("versions", "")))

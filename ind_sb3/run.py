@@ -24,14 +24,27 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import torch
+from tqdm import tqdm
 
-from ind_sb3.cli import ArgumentParser
-from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, load_yaml, with_run_settings
+from ind_sb3.cli import INTERRUPTED, ArgumentParser, command
+from ind_sb3.config import (
+    DEFAULT_EXPERIMENT,
+    ConfigError,
+    ExperimentConfig,
+    evaluation_seeds,
+    load_yaml,
+    with_run_settings,
+)
+from ind_sb3.evaluation.heldout import DEFAULT_CURVE_EPISODES, CurveSettings
 from ind_sb3.experiment import load_experiment
+from ind_sb3.learners.agents import resolve_hyperparams
 from ind_sb3.learners.algorithms import ALGORITHMS
-from ind_sb3.learners.coordinator import Progress
-from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES
+from ind_sb3.learners.checkpoint import latest_checkpoint, read_run_record
+from ind_sb3.learners.coordinator import Progress, TrainResult
+from ind_sb3.learners.training import check_buildable, check_resumable, train_into
 from ind_sb3.results.metrics import EpisodeRecord
+from ind_sb3.results.run_folder import RunFolder, run_command
 from ind_sb3.results.run_paths import RunPaths
 
 
@@ -103,8 +116,6 @@ _EXPERIMENT_FLAGS = ("config", "algo", "agents", "episodes", "timesteps", "seed"
 
 def _resume_target(args: argparse.Namespace) -> tuple[ExperimentConfig, bool]:
     """The experiment of the run folder to resume, and whether it is a parameter-sharing run."""
-    from ind_sb3.learners.training import check_resumable
-
     given = [name for name in _EXPERIMENT_FLAGS if getattr(args, name) not in (None, [], False)]
     if given:
         flags = ", ".join("--" + ("set" if n == "overrides" else n.replace("_", "-")) for n in given)
@@ -119,9 +130,6 @@ def _resume_target(args: argparse.Namespace) -> tuple[ExperimentConfig, bool]:
 
 def _curve_settings(args: argparse.Namespace) -> tuple[int, int]:
     """``--eval-every`` and ``--curve-episodes``, validated; a resumed run continues with its recorded ones."""
-    from ind_sb3.evaluation.loop import evaluation_seeds
-    from ind_sb3.learners.checkpoint import read_run_record
-
     recorded = (read_run_record(args.resume) or {}) if args.resume is not None else {}
     eval_every = args.eval_every if args.eval_every is not None else int(recorded.get("eval_every") or 0)
     episodes = args.curve_episodes if args.curve_episodes is not None else recorded.get("curve_episodes")
@@ -194,8 +202,6 @@ class _ProgressBar:
     :data:`PROGRESS_WINDOW` shared episodes, and steps/s."""
 
     def __init__(self, exp: ExperimentConfig, enabled: bool) -> None:
-        from tqdm import tqdm
-
         self.exp = exp
         total = exp.episodes if exp.episodes is not None else exp.timesteps
         unit = "ep" if exp.episodes is not None else "step"
@@ -234,8 +240,6 @@ def run_folder_files(run_dir: Path, written: Sequence[Path]) -> list[Path]:
 
     :param written: the files written at the end of training (models, learning curve)
     """
-    from ind_sb3.learners.checkpoint import latest_checkpoint
-
     paths = RunPaths(run_dir)
     candidates = [
         paths.config,
@@ -257,8 +261,6 @@ def run_folder_files(run_dir: Path, written: Sequence[Path]) -> list[Path]:
 
 
 def _resume_message(run_dir: Any) -> str:
-    from ind_sb3.learners.checkpoint import latest_checkpoint
-
     checkpoint = latest_checkpoint(run_dir)
     if checkpoint is None:
         return "resuming: no checkpoint was written yet, so training restarts from episode 0"
@@ -298,56 +300,38 @@ class _StopOnce:
 
 def main(argv: Sequence[str] | None = None) -> int:
     with _StopOnce() as stop:
-        try:
-            code = _main(argv)
-        except KeyboardInterrupt:  # before training started, or while the results are printed
-            print("interrupted", file=sys.stderr)
-            return 130
-        return 130 if code == 0 and stop.pressed else code
+        code = _main(argv)
+        return INTERRUPTED if code == 0 and stop.pressed else code
 
 
+def _setting_up(args: argparse.Namespace) -> tuple[ExperimentConfig, bool, RunFolder, CurveSettings]:
+    """The command line into the experiment, whether it is parameter sharing, its run folder and its curve: a
+    setting that fails, fails here, before a run folder exists."""
+    if args.checkpoint_every is not None and args.checkpoint_every < 0:
+        raise ConfigError(
+            f"--checkpoint-every must be an integer >= 0 (0: no checkpoints), got {args.checkpoint_every}"
+        )
+    curve = CurveSettings(*_curve_settings(args))
+    if args.resume is not None:
+        exp, shared = _resume_target(args)
+        return exp, shared, RunFolder.reopen(args.resume), curve
+    exp, shared = experiment_from_args(args), args.shared
+    if shared and len(set(exp.algo)) != 1:
+        raise ConfigError(f"--shared trains one model for all agents: give one algorithm, got {','.join(exp.algo)}")
+    # Builds the env and every model once: a setting they reject fails here, before a run folder exists.
+    check_buildable(exp, shared=shared, fast_observation=not args.stock_observation)
+    names = [ALGORITHMS[exp.algo[0]].shared_method] if shared else exp.algo
+    return exp, shared, RunFolder(args.out, RunFolder.stem(exp.name, names, exp.seed)), curve
+
+
+@command(interrupted="interrupted")  # Ctrl-C before training started, or while the results are printed
 def _main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:  # --help, or a bad command line already reported in one line
-        return int(exc.code or 0)
-    try:
-        from ind_sb3.learners.training import check_buildable
-        from ind_sb3.results.run_folder import RunFolder
-
-        if args.checkpoint_every is not None and args.checkpoint_every < 0:
-            raise ConfigError(
-                f"--checkpoint-every must be an integer >= 0 (0: no checkpoints), got {args.checkpoint_every}"
-            )
-        eval_every, curve_episodes = _curve_settings(args)
-        if args.resume is not None:
-            exp, shared = _resume_target(args)
-            folder = RunFolder.reopen(args.resume)
-        else:
-            exp, shared = experiment_from_args(args), args.shared
-            if shared and len(set(exp.algo)) != 1:
-                raise ConfigError(
-                    f"--shared trains one model for all agents: give one algorithm, got {','.join(exp.algo)}"
-                )
-            # Builds the env and every model once: a setting they reject fails here, before a run folder exists.
-            check_buildable(exp, shared=shared, fast_observation=not args.stock_observation)
-            names = [ALGORITHMS[exp.algo[0]].shared_method] if shared else exp.algo
-            folder = RunFolder(args.out, RunFolder.stem(exp.name, names, exp.seed))
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
-    import torch
-
-    from ind_sb3.learners.training import train_into
-    from ind_sb3.results.run_folder import run_command
-
+    args = build_parser().parse_args(argv)
+    exp, shared, folder, curve = _setting_up(args)
     # The networks are tiny: one intra-op thread is fastest (a second one made a gradient step in the main
     # thread, as in parameter-sharing training, several times slower here) and leaves the other core free.
     torch.set_num_threads(1)
-    from ind_sb3.learners.agents import resolve_hyperparams
-
     resolve_hyperparams(exp)
     budget = f"{exp.episodes} episodes" if exp.episodes is not None else f"{exp.timesteps} timesteps per model"
     learners = f"one shared {exp.algo[0]} model" if shared else ",".join(exp.algo)
@@ -370,16 +354,17 @@ def _main(argv: Sequence[str] | None = None) -> int:
             fast_observation=not args.stock_observation,
             checkpoint_every=args.checkpoint_every,
             resume=args.resume is not None,
-            eval_every=eval_every,
-            curve_episodes=curve_episodes,
+            curve=curve,
             on_resume=bar.resumed,
         )
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
     finally:
         bar.close()
-    wall = time.perf_counter() - start
+    _print_results(result, folder.path, written, time.perf_counter() - start)
+    return INTERRUPTED if result.interrupted or folder.save_interrupted else 0
+
+
+def _print_results(result: TrainResult, run_dir: Path, written: Sequence[Path], wall: float) -> None:
+    """The per-agent table, the throughput and the files of the run folder."""
     steps = {agent: int(model.num_timesteps) for agent, model in result.models.items()}
     print(f"\n{summary_table(result.records, steps)}\n")
     print(
@@ -388,9 +373,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
         + (" -- interrupted, models saved as trained so far" if result.interrupted else "")
     )
     print("wrote:")
-    for path in run_folder_files(folder.path, written):
+    for path in run_folder_files(run_dir, written):
         print(f"  {path}" + ("/" if path.is_dir() else ""))
-    return 130 if result.interrupted or folder.save_interrupted else 0
 
 
 if __name__ == "__main__":

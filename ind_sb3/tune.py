@@ -40,14 +40,15 @@ import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import optuna
 
-from ind_sb3.cli import ArgumentParser
-from ind_sb3.config import ConfigError, closest, load_yaml, with_run_settings
-from ind_sb3.evaluation.loop import evaluation_seeds
+from ind_sb3.cli import INTERRUPTED, ArgumentParser, command
+from ind_sb3.config import ConfigError, closest, evaluation_seeds, load_yaml, with_run_settings
 from ind_sb3.experiment import build_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS
+from ind_sb3.learners.training import check_buildable
 from ind_sb3.tuning.report import check_export_target, export_best, print_summary, write_report
 from ind_sb3.tuning.settings import PRUNERS, TUNING_EVAL_SEED, TUNING_TRAIN_SEED, TuneSettings, per_trial_budget
 from ind_sb3.tuning.storage import check_copy_target, copy_to_journal, open_storage, shown_url, storage_kind
@@ -212,8 +213,6 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
     )
     exp = build_experiment(data)
     if not args.report:
-        from ind_sb3.learners.training import check_buildable
-
         # A trial builds ind_sb3's defaults with the sampled values (validated as sampled), never the YAML's own
         # hyperparams or extractor: check that the env builds and that those models fit its observation.
         check_buildable(dataclasses.replace(exp, hyperparams={}, extractor={}))
@@ -256,89 +255,82 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
     )
 
 
+# Ctrl-C before the workers started (opening the storage), or while writing the report.
+@command(interrupted="interrupted")
 def main(argv: Sequence[str] | None = None) -> int:
-    try:
-        return _main(argv)
-    except KeyboardInterrupt:  # before the workers started (opening the storage), or while writing the report
-        print("interrupted", file=sys.stderr)
-        return 130
-
-
-def _main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:  # --help, or a bad command line already reported in one line
-        return int(exc.code or 0)
+    args = build_parser().parse_args(argv)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    try:
-        settings = settings_from_args(args, argv)
-        if args.copy_to:  # before the study is opened: a refused copy leaves no trace in the storage
-            check_copy_target(settings.study, settings.storage, Path(args.copy_to))
-        if args.report and storage_kind(settings.storage) == "journal" and not Path(settings.storage).exists():
-            raise ConfigError(f"no study {settings.study!r}: journal file {settings.storage!r} does not exist")
-        storage = open_storage(settings)
-        if args.report:
-            try:
-                study = optuna.load_study(study_name=settings.study, storage=storage)
-            except KeyError:
-                raise ConfigError(f"no study {settings.study!r} in {shown_url(settings.storage)}") from None
-        else:
-            study = create_or_load_study(settings, storage)
-        check_export_target(study, settings)  # before any trial runs, not after hours of tuning
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
-    failed_workers = 0
-    interrupted = False
+    settings = settings_from_args(args, argv)
+    storage, study = _open_study(args, settings)
+    failed_workers, interrupted = 0, False
     if not args.report:
-        for number in release_dead_trials(study, settings):
-            print(f"trial {number}: its worker died; failed and re-enqueued", file=sys.stderr)
-        used = budget_used(study)
-        print(
-            f"study {settings.study!r} on {shown_url(settings.storage)}: {used} of {settings.trials} trials "
-            f"finished or running; {settings.workers} worker(s), {settings.algo} for every agent"
-            + (", one set per agent" if settings.per_agent else ""),
-            file=sys.stderr,
-        )
-        warning = budget_warning(settings) if used < settings.trials else None
-        if warning is not None:  # before hours of trials that cannot differ
-            print(warning, file=sys.stderr)
-        try:
-            if used < settings.trials and args.ray is not None:
-                failed_workers = run_ray_workers(settings, len(study.trials), settings.trials - used, args.ray)
-            elif used < settings.trials:
-                failed_workers = run_workers(settings, existing=len(study.trials), remaining=settings.trials - used)
-        except KeyboardInterrupt:
-            interrupted = True
-        except ConfigError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+        failed_workers, interrupted = _run_trials(args, settings, study)
         study = optuna.load_study(study_name=settings.study, storage=storage)
-
-    written = write_report(study, Path(settings.out))
-    if args.copy_to:
-        try:
-            written.append(copy_to_journal(settings.study, storage, settings.storage, Path(args.copy_to)))
-        except ConfigError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-    try:
-        exported = export_best(study, settings)
-    except ConfigError as exc:  # another study's export appeared while the trials ran
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print_summary(study, settings, budget=None if args.report else settings.trials)
-    print("wrote:")
-    for path in [*written, *([exported] if exported else [])]:
-        print(f"  {path}")
+    exported = _write_outputs(args, settings, study, storage)
     if exported is None:
         print("no completed trial yet: nothing exported")
     if failed_workers:
         print(f"error: {failed_workers} worker process(es) failed (see their messages above)", file=sys.stderr)
         return 1
-    return 130 if interrupted else 0
+    return INTERRUPTED if interrupted else 0
+
+
+def _open_study(args: argparse.Namespace, settings: TuneSettings) -> tuple[Any, optuna.Study]:
+    """The storage and the study (created or resumed; with ``--report``, only loaded), after every check that can
+    refuse the command before a trial runs."""
+    if args.copy_to:  # before the study is opened: a refused copy leaves no trace in the storage
+        check_copy_target(settings.study, settings.storage, Path(args.copy_to))
+    if args.report and storage_kind(settings.storage) == "journal" and not Path(settings.storage).exists():
+        raise ConfigError(f"no study {settings.study!r}: journal file {settings.storage!r} does not exist")
+    storage = open_storage(settings)
+    if args.report:
+        try:
+            study = optuna.load_study(study_name=settings.study, storage=storage)
+        except KeyError:
+            raise ConfigError(f"no study {settings.study!r} in {shown_url(settings.storage)}") from None
+    else:
+        study = create_or_load_study(settings, storage)
+    check_export_target(study, settings)  # before any trial runs, not after hours of tuning
+    return storage, study
+
+
+def _run_trials(args: argparse.Namespace, settings: TuneSettings, study: optuna.Study) -> tuple[int, bool]:
+    """Run the study's missing trials on the workers: the number of workers that failed, and whether Ctrl-C
+    stopped them (the report is written all the same)."""
+    for number in release_dead_trials(study, settings):
+        print(f"trial {number}: its worker died; failed and re-enqueued", file=sys.stderr)
+    used = budget_used(study)
+    print(
+        f"study {settings.study!r} on {shown_url(settings.storage)}: {used} of {settings.trials} trials "
+        f"finished or running; {settings.workers} worker(s), {settings.algo} for every agent"
+        + (", one set per agent" if settings.per_agent else ""),
+        file=sys.stderr,
+    )
+    if used >= settings.trials:
+        return 0, False
+    warning = budget_warning(settings)
+    if warning is not None:  # before hours of trials that cannot differ
+        print(warning, file=sys.stderr)
+    try:
+        if args.ray is not None:
+            return run_ray_workers(settings, len(study.trials), settings.trials - used, args.ray), False
+        return run_workers(settings, existing=len(study.trials), remaining=settings.trials - used), False
+    except KeyboardInterrupt:
+        return 0, True
+
+
+def _write_outputs(args: argparse.Namespace, settings: TuneSettings, study: optuna.Study, storage: Any) -> Path | None:
+    """The report, the journal copy and the export of the best trial; prints the summary and the files."""
+    written = write_report(study, Path(settings.out))
+    if args.copy_to:
+        written.append(copy_to_journal(settings.study, storage, settings.storage, Path(args.copy_to)))
+    exported = export_best(study, settings)  # refused if another study's export appeared while the trials ran
+    print_summary(study, settings, budget=None if args.report else settings.trials)
+    print("wrote:")
+    for path in [*written, *([exported] if exported else [])]:
+        print(f"  {path}")
+    return exported
 
 
 if __name__ == "__main__":

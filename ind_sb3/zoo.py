@@ -21,7 +21,6 @@ models. Existing zoo entries are kept unless ``--force``.
 from __future__ import annotations
 
 import shutil
-import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,7 +28,7 @@ from typing import Any
 import pandas as pd
 import yaml
 
-from ind_sb3.cli import ArgumentParser
+from ind_sb3.cli import ArgumentParser, command
 from ind_sb3.config import ConfigError, ExperimentConfig
 from ind_sb3.envs.rules import rules_label
 from ind_sb3.envs.scenarios import road_hash
@@ -276,6 +275,7 @@ def add_to_zoo(
     return written
 
 
+@command(errors=(ConfigError, LeaderboardError))
 def main(argv: Sequence[str] | None = None) -> int:
     parser = ArgumentParser(prog="python -m ind_sb3.zoo", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -287,21 +287,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     add.add_argument("--runs", nargs="+", required=True, metavar="RUN_DIR", help="the row's run folders")
     add.add_argument("--zoo", default=str(ZOO_DIR), help="the zoo folder")
     add.add_argument("--force", action="store_true", help="replace zoo runs that exist")
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
+    args = parser.parse_args(argv)
     zoo = Path(args.zoo)
-    try:
-        if args.command == "add":
-            written = add_to_zoo(Path(args.board), args.algo, args.runs, zoo, args.force)
-            print(
-                "wrote: " + ", ".join(map(str, written)) + f", {zoo / Path(args.board).stem / args.algo / 'README.md'}"
-            )
-            return 0
-    except (ConfigError, LeaderboardError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    if args.command == "add":
+        written = add_to_zoo(Path(args.board), args.algo, args.runs, zoo, args.force)
+        print("wrote: " + ", ".join(map(str, written)) + f", {zoo / Path(args.board).stem / args.algo / 'README.md'}")
+        return 0
     entries = _entries(zoo)
     if not entries:
         print(f"the zoo ({zoo}) is empty")

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from ind_sb3 import tune
-from ind_sb3.benchmark import CELL_TASK_PID, ray_scratch_root
+from ind_sb3.benchmark.row import CELL_TASK_PID, ray_scratch_root
 from ind_sb3.config import ExperimentConfig
 from ind_sb3.envs import fast_sim
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv

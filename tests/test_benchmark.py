@@ -11,17 +11,10 @@ import pandas as pd
 import pytest
 import yaml
 
-from ind_sb3.benchmark import (
-    CELL_TASK_PID,
-    board_path,
-    build_parser,
-    finished_cells,
-    main,
-    plan,
-    ray_scratch_dir,
-    ray_scratch_root,
-)
-from ind_sb3.cells import Cell, cell_experiment, cell_identity
+from ind_sb3.benchmark.boards import board_path, finished_cells
+from ind_sb3.benchmark.cells import Cell, cell_experiment, cell_identity
+from ind_sb3.benchmark.cli import build_parser, main, plan
+from ind_sb3.benchmark.row import CELL_TASK_PID, ray_scratch_dir, ray_scratch_root
 from ind_sb3.results.board_io import append_row, read_leaderboard
 from ind_sb3.results.schema import LEADERBOARD_COLUMNS
 
@@ -220,7 +213,7 @@ def test_ray_scratch_folders_are_per_user_and_per_output_folder(tmp_path, monkey
 
 def test_a_cell_task_records_its_process_id_in_its_scratch_folder_while_it_runs(tiny_experiment, tmp_path, monkeypatch):
     """``_cell_task`` called directly (no Ray): the id is there while the cell trains, the folder gone after."""
-    import ind_sb3.benchmark as benchmark
+    import ind_sb3.benchmark.row as benchmark
 
     cell = dataclasses.replace(_cell(tiny_experiment, "idle", eval_episodes=2), config_text=tiny_experiment.read_text())
     out = tmp_path / "runs"
@@ -242,7 +235,7 @@ def test_a_cell_task_records_its_process_id_in_its_scratch_folder_while_it_runs(
 def test_a_learner_behind_rules_also_gets_its_rules_off_row(tmp_path, capsys):
     """A cell whose env has rules writes two rows: the learners behind the rules, and the same models evaluated with
     the rules switched off on the same scenes (the learned part alone), as ``evaluate --set env.<key>=...`` gives."""
-    from ind_sb3.cells import RULES_OFF_SUFFIX, rules_off
+    from ind_sb3.benchmark.cells import RULES_OFF_SUFFIX, rules_off
     from ind_sb3.evaluation.runs import evaluate_run_dir
 
     config = tmp_path / "ruled.yaml"

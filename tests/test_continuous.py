@@ -15,12 +15,12 @@ from gymnasium import spaces
 from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
 from stable_baselines3.common.noise import NormalActionNoise
 
-from ind_sb3.benchmark import build_parser, plan
-from ind_sb3.config import ConfigError
+from ind_sb3.benchmark.cli import build_parser, plan
+from ind_sb3.config import ConfigError, evaluation_seeds
 from ind_sb3.envs.multi_agent import make_env
 from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.evaluate import main as evaluate_main
-from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds
+from ind_sb3.evaluation.loop import evaluate_policy
 from ind_sb3.evaluation.policies import ModelPolicy, RandomPolicy, check_baseline
 from ind_sb3.evaluation.runs import evaluate_baseline
 from ind_sb3.experiment import load_experiment

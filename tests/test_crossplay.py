@@ -12,8 +12,9 @@ import pytest
 import yaml
 
 from ind_sb3 import crossplay
+from ind_sb3.config import evaluation_seeds
 from ind_sb3.evaluate import main as evaluate_main
-from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds
+from ind_sb3.evaluation.loop import evaluate_policy
 from ind_sb3.evaluation.partners import evaluate_with_partners, parse_partners, partners_tag
 from ind_sb3.evaluation.runs import evaluate_run_dir, evaluation_env, load_run
 from ind_sb3.run import main as run_main

@@ -10,11 +10,12 @@ import pandas as pd
 import pytest
 import yaml
 
+from ind_sb3.config import EVAL_SEED_BASE, evaluation_seeds
 from ind_sb3.envs.multi_agent import make_env
 from ind_sb3.envs.rules import RulesWrapper
 from ind_sb3.evaluate import main
 from ind_sb3.evaluation import runs
-from ind_sb3.evaluation.loop import EVAL_SEED_BASE, evaluate_policy, evaluation_seeds, summarize_episodes
+from ind_sb3.evaluation.loop import evaluate_policy, summarize_episodes
 from ind_sb3.evaluation.policies import IDMPolicy, RandomPolicy
 from ind_sb3.evaluation.runs import evaluate_baseline
 from ind_sb3.experiment import load_experiment

@@ -9,12 +9,13 @@ import pandas as pd
 import pytest
 import yaml
 
+from ind_sb3.config import evaluation_seeds
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
-from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds
+from ind_sb3.evaluation.heldout import CURVE_EVAL_SEED, CurveSettings, HeldOutCurve, default_eval_every
+from ind_sb3.evaluation.loop import evaluate_policy
 from ind_sb3.evaluation.runs import load_run
 from ind_sb3.experiment import experiment_record, load_experiment
 from ind_sb3.learners.checkpoint import latest_checkpoint, read_run_record
-from ind_sb3.learners.heldout import CURVE_EVAL_SEED, HeldOutCurve, default_eval_every
 from ind_sb3.learners.training import train, train_into
 from ind_sb3.results.metrics import EVALUATION_COLUMNS, EpisodeRecord
 from ind_sb3.results.run_folder import RunFolder
@@ -96,7 +97,7 @@ def test_the_last_point_is_the_saved_models_and_every_row_is_unique(tmp_path: Pa
     data = {k: v for k, v in experiment_record(experiment()).items() if k != "agents"}
     exp = load_experiment(base={**data, "episodes": None, "timesteps": None, **budget})
     folder = RunFolder(tmp_path, "run")
-    result, _ = train_into(folder, exp, [], eval_every=1, curve_episodes=2, checkpoint_every=0)
+    result, _ = train_into(folder, exp, [], curve=CurveSettings(every=1, episodes=2), checkpoint_every=0)
     curve = _curve(folder.path)
     assert tuple(curve.columns) == EVALUATION_COLUMNS
     assert not curve.duplicated(["train_episodes", "episode", "agent"]).any()
@@ -109,7 +110,7 @@ def test_the_last_point_is_the_saved_models_and_every_row_is_unique(tmp_path: Pa
 
 def test_a_resumed_run_writes_the_uninterrupted_runs_evaluations(tmp_path: Path, monkeypatch) -> None:
     """Killed after episode 4 (its evaluation written), resumed from the checkpoint at 3: the same file."""
-    settings = {"eval_every": 2, "curve_episodes": 2, "checkpoint_every": 3}
+    settings = {"curve": CurveSettings(every=2, episodes=2), "checkpoint_every": 3}
     reference = RunFolder(tmp_path, "reference")
     train_into(reference, experiment(episodes=8), [], **settings)
 
@@ -183,7 +184,7 @@ def test_a_resume_uses_the_recorded_curve_settings(tmp_path: Path) -> None:
         if progress.episodes == 4:
             raise _Kill
 
-    train_into(folder, exp, [], on_episode=stop_after_four, eval_every=3, curve_episodes=1, checkpoint_every=2)
+    train_into(folder, exp, [], on_episode=stop_after_four, curve=CurveSettings(3, 1), checkpoint_every=2)
     run_yaml = yaml.safe_load((folder.path / "checkpoints" / "run.yaml").read_text())
     assert (run_yaml["eval_every"], run_yaml["curve_episodes"]) == (3, 1)
     assert main(["--resume", str(folder.path), "--no-progress"]) == 0

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ind_sb3.evaluation.loop import evaluation_seeds
+from ind_sb3.config import evaluation_seeds
 from ind_sb3.leaderboard import main
 from ind_sb3.results.board_io import append_row, read_leaderboard
 from ind_sb3.results.markdown import improvement_markdown

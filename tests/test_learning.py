@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import pytest
 
+from ind_sb3.config import evaluation_seeds
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
-from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds, summarize_episodes
+from ind_sb3.evaluation.loop import evaluate_policy, summarize_episodes
 from ind_sb3.evaluation.policies import ModelPolicy, RandomPolicy
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.training import build_models, train

@@ -19,7 +19,8 @@ import pandas as pd
 import pytest
 import yaml
 
-from ind_sb3.benchmark import main, ray_scratch_root
+from ind_sb3.benchmark import main
+from ind_sb3.benchmark.row import ray_scratch_root
 from ind_sb3.distributed.ray_cluster import LocalHead, free_port
 
 from .helpers import cell_task_pids, is_cell_task

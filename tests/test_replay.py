@@ -8,8 +8,9 @@ import math
 import pandas as pd
 import pytest
 
+from ind_sb3.config import evaluation_seeds
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, make_env
-from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds
+from ind_sb3.evaluation.loop import evaluate_policy
 from ind_sb3.evaluation.policies import BASELINES, RandomPolicy
 from ind_sb3.evaluation.replay import (
     CRASH_KINDS,

@@ -10,8 +10,8 @@ import pandas as pd
 import pytest
 import yaml
 
-from ind_sb3.benchmark import build_parser, plan
 from ind_sb3.benchmark import main as benchmark_main
+from ind_sb3.benchmark.cli import build_parser, plan
 from ind_sb3.reproduce import main
 from ind_sb3.results.board_io import read_leaderboard
 
@@ -125,7 +125,7 @@ def test_every_committed_row_is_made_by_a_committed_experiment() -> None:
     """Each row of every committed board has an experiment YAML under experiments/ whose cell has its identity,
     config hash included, so ``python -m ind_sb3.reproduce`` can make it again; editing a YAML that made committed
     rows fails here."""
-    from ind_sb3.cells import row_cell
+    from ind_sb3.benchmark.cells import row_cell
     from ind_sb3.results.ranking import latest_runs
 
     root = Path(__file__).resolve().parents[1]
@@ -195,7 +195,7 @@ def test_experiment_variants_hold_only_what_they_change(tmp_path: Path) -> None:
 
 
 def test_rows_record_their_cpu_and_reproduce_says_when_it_differs() -> None:
-    from ind_sb3.benchmark import versions_cell
+    from ind_sb3.benchmark.row import versions_cell
     from ind_sb3.reproduce import cpu_note
     from ind_sb3.results.run_folder import cpu_label
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from stable_baselines3 import DQN
 
-from ind_sb3.benchmark import build_parser, plan
+from ind_sb3.benchmark.cli import build_parser, plan
 from ind_sb3.config import ConfigError
 from ind_sb3.envs.multi_agent import make_env
 from ind_sb3.envs.scenarios import validate_env_config

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -166,8 +167,6 @@ class LocalHead:
         self._previous_token: str | None = None
 
     def __enter__(self) -> LocalHead:
-        import secrets
-
         self._root = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))
         token = self._root / "token"
         token.write_text(secrets.token_hex(32))

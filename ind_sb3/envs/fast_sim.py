@@ -71,6 +71,7 @@ import math
 import operator
 import warnings
 from collections.abc import Callable
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -1107,7 +1108,6 @@ def _probe_polygon_tests() -> bool:
     ``utils.are_polygons_intersecting``, bit for bit, on rectangles near contact: rotated, parallel, touching,
     1e-9 apart or overlapping.
     """
-    from fractions import Fraction
 
     def fused(x: float, y: float, z: float) -> float:
         return float(Fraction(x) * Fraction(y) + Fraction(z))

@@ -18,6 +18,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from ind_sb3.envs import fast_sim
+from ind_sb3.envs.observation import KinematicsObserver
 from ind_sb3.envs.road import lane_neighbours
 from ind_sb3.envs.rules import IND_SB3_ENV_KEYS, RulesConfig, RulesWrapper
 from ind_sb3.envs.scenarios import scenario_class, validate_env_config
@@ -87,8 +89,6 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self.scenario: Scenario = scenario_class(env_id)(self.core)
         self.scenario.prepare()
         if fast_simulation:
-            from ind_sb3.envs import fast_sim
-
             fast_sim.install(self.core)
         n_agents = int(config["controlled_vehicles"])
         self.possible_agents: list[AgentID] = [agent_name(i) for i in range(n_agents)]
@@ -102,8 +102,6 @@ class HighwayMultiAgentEnv(ParallelEnv):
         self._discrete_actions = isinstance(act_space, spaces.Discrete)
         self._observer = None
         if fast_observation:
-            from ind_sb3.envs.observation import KinematicsObserver
-
             self._observer = KinematicsObserver(self.core, dict(config["observation"]))
         self._distance = np.zeros(n_agents)
         self._steps = 0

@@ -1,10 +1,11 @@
 """The evaluation loop: a policy on held-out scenes, per-agent episode records and their summary.
 
-Evaluation seeds: episode ``e`` of an evaluation with seed ``s`` resets the env with
-``EVAL_SEED_BASE + s * EVAL_SEED_STRIDE + e``. Training uses the run seed (below :data:`EVAL_SEED_BASE`, checked by
-the config) for its first reset and the env's own RNG afterwards, so evaluation scenes are held out. Runs and
-baselines with the same seed are evaluated on the same scenes (paired comparisons); different seeds see different
-scenes, so a confidence interval over seeds covers both training and scene sampling.
+Evaluation seeds (:func:`ind_sb3.config.evaluation_seeds`): episode ``e`` of an evaluation with seed ``s`` resets
+the env with ``EVAL_SEED_BASE + s * EVAL_SEED_STRIDE + e``. Training uses the run seed (below
+:data:`~ind_sb3.config.EVAL_SEED_BASE`, checked by the config) for its first reset and the env's own RNG
+afterwards, so evaluation scenes are held out. Runs and baselines with the same seed are evaluated on the same scenes
+(paired comparisons); different seeds see different scenes, so a confidence interval over seeds covers both training
+and scene sampling.
 """
 
 from __future__ import annotations
@@ -17,27 +18,12 @@ from typing import Any, Protocol
 
 import pandas as pd
 
-from ind_sb3.config import TRAINING_SEED_LIMIT, ConfigError
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.evaluation.policies import Policy
 from ind_sb3.evaluation.video import _FrameRecorder, _write_video
 from ind_sb3.results.metrics import METRIC_INFO, METRICS, EpisodeRecord, EpisodeTracker
 
-EVAL_SEED_BASE = TRAINING_SEED_LIMIT
-
-
-EVAL_SEED_STRIDE = 10_000
-
-
 DEFAULT_EVAL_EPISODES = 100
-
-
-def evaluation_seeds(seed: int, episodes: int) -> list[int]:
-    """The env seeds of an evaluation: a fixed block per evaluation seed, disjoint from training seeds."""
-    if episodes > EVAL_SEED_STRIDE:
-        raise ConfigError(f"at most {EVAL_SEED_STRIDE} evaluation episodes per seed, got {episodes}")
-    start = EVAL_SEED_BASE + seed * EVAL_SEED_STRIDE
-    return list(range(start, start + episodes))
 
 
 @dataclasses.dataclass

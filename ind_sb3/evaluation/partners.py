@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ind_sb3.config import ConfigError, ExperimentConfig, closest
+from ind_sb3.config import ConfigError, ExperimentConfig, closest, evaluation_seeds
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
 from ind_sb3.envs.rules import rules_label
 from ind_sb3.envs.scenarios import road_hash
@@ -40,7 +40,6 @@ from ind_sb3.evaluation.loop import (
     DEFAULT_EVAL_EPISODES,
     EvalResult,
     evaluate_policy,
-    evaluation_seeds,
     summarize_episodes,
     summary_markdown,
 )

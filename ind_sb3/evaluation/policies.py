@@ -17,6 +17,7 @@ from gymnasium import spaces
 
 from ind_sb3.config import ConfigError, closest
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.envs.scenarios import scenario_class
 from ind_sb3.learners.coordinator import env_action
 
 
@@ -171,8 +172,6 @@ META_ACTION_BASELINES = ("idle", "slower")
 def applicable_baselines(env_id: str, env_config: Mapping[str, Any] | None = None) -> tuple[str, ...]:
     """The baselines the env id's scenario lists, without :data:`META_ACTION_BASELINES` when the env config's
     action type is not ``DiscreteMetaAction``."""
-    from ind_sb3.envs.scenarios import scenario_class
-
     baselines = scenario_class(env_id).baselines
     if env_config is None or env_config["action"]["type"] == "DiscreteMetaAction":
         return baselines
@@ -186,8 +185,6 @@ def check_baseline(name: str, env_id: str, env_config: Mapping[str, Any] | None 
     :param env_config: the full env config whose action type applies (None: the scenario's list only)
     :raises ConfigError: naming the baselines accepted there
     """
-    from ind_sb3.envs.scenarios import scenario_class
-
     if name not in BASELINES:
         raise ConfigError(f"unknown baseline {name!r}{closest(name, BASELINES)}; accepted: " + ", ".join(BASELINES))
     scenario = scenario_class(env_id)

@@ -22,11 +22,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ind_sb3.config import ConfigError
+from ind_sb3.config import EVAL_SEED_STRIDE, ConfigError, evaluation_seeds
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, road_object_kind
 from ind_sb3.envs.road import lane_neighbours, side_lane_index
 from ind_sb3.envs.rules import SAFE_LANE_CHANGE_GAP, SAFE_LANE_CHANGE_TTC, gap_is_unsafe
-from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, EVAL_SEED_STRIDE, evaluate_policy, evaluation_seeds
+from ind_sb3.evaluation.loop import DEFAULT_EVAL_EPISODES, evaluate_policy
 from ind_sb3.evaluation.policies import Policy
 from ind_sb3.results.metrics import EpisodeRecord
 

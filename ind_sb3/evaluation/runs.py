@@ -16,7 +16,7 @@ from typing import Any
 import pandas as pd
 import yaml
 
-from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, parse_override
+from ind_sb3.config import DEFAULT_EXPERIMENT, ConfigError, ExperimentConfig, evaluation_seeds, parse_override
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
 from ind_sb3.envs.rules import IND_SB3_ENV_KEYS
 from ind_sb3.envs.scenarios import validate_env_config
@@ -25,7 +25,6 @@ from ind_sb3.evaluation.loop import (
     EvalResult,
     crash_breakdown,
     evaluate_policy,
-    evaluation_seeds,
     summarize_episodes,
 )
 from ind_sb3.evaluation.policies import BASELINES, ModelPolicy, Policy, check_baseline

@@ -41,7 +41,6 @@ from ind_sb3.learners.coordinator import (
     TrainResult,
     restore_random_state,
 )
-from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES, HeldOutCurve
 from ind_sb3.learners.shared import SharedLearners, shared_config, shared_title
 from ind_sb3.results.hashes import config_hash, resume_hash
 from ind_sb3.results.metrics import EpisodeRecord
@@ -233,7 +232,7 @@ def build_models(
 
 class EvaluationSchedule(Protocol):
     """Evaluations during training, at shared-episode boundaries and after the last step: the held-out learning
-    curve (:class:`ind_sb3.learners.heldout.HeldOutCurve`) and a tuning trial's pruning evaluations
+    curve (:class:`ind_sb3.evaluation.heldout.HeldOutCurve`) and a tuning trial's pruning evaluations
     (:class:`ind_sb3.tuning.objective.TrialEvaluations`).
 
     At a boundary every model's ``learn()`` waits for its next step, so the models can act (deterministically, in
@@ -379,6 +378,21 @@ def train(
     return TrainResult(models=learners.models, progress=progress, records=records)
 
 
+class RunEvaluations(Protocol):
+    """The evaluations of a run trained into its run folder (the held-out curve:
+    :class:`ind_sb3.evaluation.heldout.CurveSettings`), handed to :func:`train_into` by its caller: the learners
+    sit below the evaluation and never import it."""
+
+    def record(self) -> Mapping[str, Any]:
+        """The settings the run's record keeps, so that a resume continues with them."""
+
+    def schedule(
+        self, exp: ExperimentConfig, sink: RunFolder, fast_observation: bool, done: Sequence[int]
+    ) -> EvaluationSchedule | None:
+        """The run's schedule, its rows into ``sink`` (None: no evaluations); ``done``: the points the folder keeps
+        from before a resume."""
+
+
 def train_into(
     folder: RunFolder,
     exp: ExperimentConfig,
@@ -388,8 +402,7 @@ def train_into(
     fast_observation: bool = True,
     checkpoint_every: int | None = None,
     resume: bool = False,
-    eval_every: int = 0,
-    curve_episodes: int = DEFAULT_CURVE_EPISODES,
+    curve: RunEvaluations | None = None,
     on_resume: Callable[[list[EpisodeRecord]], None] | None = None,
 ) -> tuple[TrainResult, list[Path]]:
     """Train and fill a run folder: config and command first, episodes as they finish, then the results.
@@ -403,9 +416,8 @@ def train_into(
     :param checkpoint_every: shared episodes between checkpoints (None: about every 10% of the budget; 0: none)
     :param resume: continue the run from its latest checkpoint (from the start when it has none yet); the caller
         has checked with :func:`check_resumable` that the folder is an unfinished run of ``exp``
-    :param eval_every: shared episodes between held-out evaluations into ``evaluations.csv``
-        (:mod:`ind_sb3.learners.heldout`; also at 0 episodes and at the end of the budget); 0: none
-    :param curve_episodes: held-out scenes per evaluation
+    :param curve: the held-out evaluations into ``evaluations.csv`` (:class:`ind_sb3.evaluation.heldout.CurveSettings`:
+        also at 0 episodes and at the end of the budget), recorded for a resume; None: none
     :param on_resume: with ``resume``, called once before training with the episodes kept from before the
         checkpoint (the rows of ``episodes.csv`` the resumed run continues after), e.g. to fill a progress window
     :return: the training result and the files written at the end (models, learning curve)
@@ -423,20 +435,13 @@ def train_into(
     evaluated = folder.keep_evaluations_upto(resumed_from) if resume else []
     if resume and on_resume is not None:
         on_resume(earlier)
-    curve = None
-    if eval_every > 0:
-        curve = HeldOutCurve(exp, eval_every, folder, curve_episodes, fast_observation, done=evaluated)
+    evaluations = curve.schedule(exp, folder, fast_observation, evaluated) if curve else None
     config = shared_config(exp, exp.algo[0]) if shared else experiment_record(exp)
     if not resume:
         folder.write_start(config, command)
         # What a resume must match (the config hash), the budget, and the curve's settings a resume continues with.
-        record_settings = {
-            "episodes": exp.episodes,
-            "timesteps": exp.timesteps,
-            "eval_every": eval_every,
-            "curve_episodes": curve_episodes,
-        }
-        write_run_record(folder.path, resume_hash(config), record_settings)
+        settings = {"episodes": exp.episodes, "timesteps": exp.timesteps, **(curve.record() if curve else {})}
+        write_run_record(folder.path, resume_hash(config), settings)
     if checkpoint_every is None:
         checkpoint_every = default_checkpoint_every(exp.episodes, exp.timesteps, max_episode_steps(exp.env))
     result = train(
@@ -447,10 +452,20 @@ def train_into(
         checkpoint_dir=folder.path if checkpoint_every > 0 else None,
         checkpoint_every=checkpoint_every or None,
         resume_from=checkpoint,
-        evaluations=curve,
+        evaluations=evaluations,
         shared=shared,
     )
     result.records = [*earlier, *result.records]
+    title, summary = _run_summary(exp, shared, config)
+    if resume:
+        summary["resumed_from_episode"] = resumed_from
+    wall = result.progress.wall_time_before + time.perf_counter() - start
+    written = folder.write_results(result, wall, title, summary)
+    return result, written
+
+
+def _run_summary(exp: ExperimentConfig, shared: bool, config: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
+    """A finished run's title (for its learning curve) and the start of its ``summary.yaml``."""
     if shared:
         title = shared_title(exp)
         summary: dict[str, Any] = {"experiment": exp.name, "policy": ALGORITHMS[exp.algo[0]].shared_method}
@@ -458,11 +473,7 @@ def train_into(
         title = f"{exp.name}: {exp.n_agents} agents ({','.join(exp.algo)}), {exp.env_id}, seed {exp.seed}"
         summary = {"experiment": exp.name}
     summary["config_hash"] = config_hash(config)
-    if resume:
-        summary["resumed_from_episode"] = resumed_from
-    wall = result.progress.wall_time_before + time.perf_counter() - start
-    written = folder.write_results(result, wall, title, summary)
-    return result, written
+    return title, summary
 
 
 def _checkpoint_episodes(checkpoint: Path | None) -> int:

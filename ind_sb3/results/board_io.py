@@ -21,6 +21,7 @@ import pandas as pd
 from filelock import FileLock
 
 from ind_sb3.results.atomic import atomic_write_bytes
+from ind_sb3.results.provenance import BoardProvenance
 from ind_sb3.results.schema import (
     LEADERBOARD_COLUMNS,
     NO_TRAINING,
@@ -131,8 +132,6 @@ def parse_board(text: str, source: Path, provenance: RowProvenance | None = None
                 )
     if version < SCHEMA_VERSION:
         if provenance is None:
-            from ind_sb3.results.provenance import BoardProvenance
-
             provenance = BoardProvenance(source)
         rows = upgrade_rows(rows, version, provenance)
     for row in rows:

@@ -5,7 +5,7 @@ An older row's success rate, for example, follows from its crash rate only on so
 
 1. the row's run folder, ``config.yaml`` (written by every run), when the folder is here;
 2. the experiment YAML under ``<project root>/experiments/`` that gives the row's identity again, config hash
-   included (:func:`ind_sb3.cells.row_experiment`): equal hashes mean equal resolved configs.
+   included (:func:`ind_sb3.benchmark.cells.row_experiment`): equal hashes mean equal resolved configs.
 
 When neither says it for sure, nothing is derived.
 """
@@ -52,14 +52,15 @@ class BoardProvenance:
             return None
         key = tuple(str(row.get(c, "")) for c in ("experiment", "algo", "seed", "train_budget", "config_hash"))
         if key not in self._experiments:
-            from ind_sb3.cells import row_experiment
+            # Upward on purpose, and only for an older board: the benchmark's cells know which YAML made a row.
+            from ind_sb3.benchmark.cells import row_experiment
 
             exp = row_experiment(row, experiments)
             self._experiments[key] = None if exp is None else (exp.env_id, exp.env)
         return self._experiments[key]
 
     def road_of(self, row: Mapping[str, str]) -> tuple[str, str] | None:
-        """The ``rules`` and ``road_hash`` cells of the row's run (:func:`ind_sb3.cells.cell_identity`'s), or
+        """The ``rules`` and ``road_hash`` cells of the row's run (:func:`ind_sb3.benchmark.cells.cell_identity`'s), or
         ``None`` when its env config cannot be known for sure (:meth:`env_of`).
 
         :param row: The row's text cells (``train_budget`` included).
@@ -68,9 +69,9 @@ class BoardProvenance:
         env = self.env_of(row)
         if env is None:
             return None
-        # Lazy: the cells module imports the env layer (highway-env), needed only by migrations that add these cells.
-        from ind_sb3.cells import rules_cell
-        from ind_sb3.envs.scenarios import road_hash
+        # Only for an older board: upward on purpose (the benchmark's cells), and highway-env is slow to import.
+        from ind_sb3.benchmark.cells import rules_cell
+        from ind_sb3.envs.scenarios import road_hash  # lazy: highway-env, for migrations that add these cells
 
         env_id, config = env
         return rules_cell(str(row.get("algo", "")), config), road_hash(env_id, config)

@@ -33,9 +33,7 @@ from ind_sb3.results.schema import (
     derived_budget,
     row_identity,
 )
-
-# ind_sb3.results.stats (scipy) is imported where it is used: the CLI should report bad input without paying for
-# its import first.
+from ind_sb3.results.stats import aggregate_runs, probability_of_improvement, probability_of_improvement_ci
 
 __all__ = [
     "RankedMethod",
@@ -246,8 +244,6 @@ def summarize(
     # An empty frame built without dtypes has object columns; it simply summarizes to no rows.
     if len(df) and not pd.api.types.is_numeric_dtype(df[metric]):
         raise LeaderboardError(f"cannot summarize: column {metric} is not numeric; expected numbers")
-    from ind_sb3.results.stats import aggregate_runs
-
     higher = metric not in LOWER_IS_BETTER if higher_is_better is None else higher_is_better
 
     runs = ranked_runs(df)
@@ -381,8 +377,6 @@ def improvement(
     :returns: One row per (set, learner, baseline), learners and baselines in their ranking order; empty when no
         set has both.
     """
-    from ind_sb3.results.stats import probability_of_improvement, probability_of_improvement_ci
-
     higher = metric not in LOWER_IS_BETTER if higher_is_better is None else higher_is_better
     sign = 1.0 if higher else -1.0
     by_set: dict[tuple[Any, str, Any], list[RankedMethod]] = {}

@@ -60,6 +60,7 @@ from ind_sb3.results.markdown import (
 from ind_sb3.results.metrics import METRICS
 from ind_sb3.results.ranking import improvement, summarize
 from ind_sb3.results.readme_benchmarks import RESULTS_DIR, find_bench_blocks, render_bench_blocks
+from ind_sb3.results.run_results import agents_markdown
 from ind_sb3.results.schema import BOOTSTRAP_REPS, BUDGET_BOARD_PART, LeaderboardError
 
 __all__ = [
@@ -200,8 +201,6 @@ def _figures(board: Path, readme_dir: Path) -> str | None:
 
 
 def _agents(board: Path) -> str | None:
-    from ind_sb3.results.run_results import agents_markdown
-
     table = agents_table_path(board)
     if not table.is_file():
         return None  # drawn from run folders elsewhere: kept as it is

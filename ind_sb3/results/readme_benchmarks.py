@@ -25,11 +25,14 @@ import shlex
 import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
+from importlib import metadata
 from pathlib import Path
 from typing import Any, Final
 
 import yaml
 
+from ind_sb3.results.atomic import atomic_write_text
+from ind_sb3.results.run_folder import cpu_label, git_commit
 from ind_sb3.results.schema import LeaderboardError
 
 __all__ = [
@@ -99,10 +102,6 @@ class BenchmarkResult:
 
 
 def _machine() -> dict[str, Any]:
-    from importlib import metadata
-
-    from ind_sb3.results.run_folder import cpu_label
-
     versions = {}
     for name in ("highway-env", "stable-baselines3", "torch", "numpy"):
         try:
@@ -147,9 +146,6 @@ def write_result(
     :param cell: A profile's cell.
     :returns: The file.
     """
-    from ind_sb3.results.atomic import atomic_write_text
-    from ind_sb3.results.run_folder import git_commit
-
     checkout = Path(__file__).resolve().parents[2]
     if folder is None:
         folder = Path(os.environ.get(RESULTS_DIR_VARIABLE) or checkout / RESULTS_DIR)

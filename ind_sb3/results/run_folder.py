@@ -32,6 +32,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Iterable, Iterator, Mapping, Sequence
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -60,8 +61,6 @@ PACKAGES = (
 def package_versions() -> dict[str, str]:
     """Versions of Python and of the packages a result depends on, and the CPU (:func:`cpu_label`): a learner's
     floating-point sums, and so its weights and scores, are bit-identical only on the same kind of CPU."""
-    from importlib import metadata
-
     versions = {"python": platform.python_version()}
     for name in PACKAGES:
         try:
@@ -437,14 +436,16 @@ class RunFolder:
             self.save_interrupted = True
         else:
             try:
-                import pandas as pd
+                # pandas and matplotlib (learning_curve's) are slow imports: inside the try, a Ctrl-C during them
+                # skips the curve like one during the plot; and only a run that draws a curve pays for them.
+                import pandas as pd  # slow, see above
 
-                from ind_sb3.results.learning_curve import (
-                    plot_learning_curve,  # matplotlib: a slow import, inside the try
-                )
+                from ind_sb3.results import learning_curve  # slow, see above
 
                 with atomic_path(curve, suffix=".png") as tmp:  # matplotlib picks the format by the extension
-                    plot_learning_curve(pd.DataFrame([dataclasses.asdict(r) for r in result.records]), tmp, title)
+                    learning_curve.plot_learning_curve(
+                        pd.DataFrame([dataclasses.asdict(r) for r in result.records]), tmp, title
+                    )
                 return [*written, curve]
             except KeyboardInterrupt:  # the temporary file is removed by atomic_path
                 self.save_interrupted = True

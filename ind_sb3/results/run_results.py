@@ -23,12 +23,14 @@ from typing import Any, NamedTuple
 import numpy as np
 import pandas as pd
 
+from ind_sb3.config import evaluation_seeds
 from ind_sb3.results.markdown import md_escape, set_heading
 from ind_sb3.results.plots import draw_from_run_folders, group_label, new_figure, save_figure
 from ind_sb3.results.ranking import learner_methods, ranked_methods
 from ind_sb3.results.run_files import read_run_csv, run_file, runs_root
 from ind_sb3.results.run_paths import INSIDE
 from ind_sb3.results.schema import BOOTSTRAP_REPS
+from ind_sb3.results.stats import bootstrap_ci, iqm
 
 _EVALUATION_COLUMNS = ["train_episodes", "episode", "agent", "score", "crashed"]
 _EVAL_COLUMNS = ["episode", "agent", "score", "crashed"]
@@ -36,8 +38,6 @@ _EVAL_COLUMNS = ["episode", "agent", "score", "crashed"]
 
 def _interval(values: np.ndarray, reps: int, seed: int) -> tuple[float, float, float]:
     """IQM over runs with its stratified-bootstrap interval (the point twice for one run)."""
-    from ind_sb3.results.stats import bootstrap_ci, iqm
-
     point = iqm(values)
     if values.size < 2:
         return point, point, point
@@ -199,8 +199,6 @@ def draw_heldout_curves(df: pd.DataFrame, path: Path, reps: int = BOOTSTRAP_REPS
 def _final_evaluation(row: pd.Series, root: Path | None) -> Path | None:
     """The ``eval.csv`` of a row's final evaluation: ``RUN_DIR/eval/seed<s>__ep<n>/eval.csv``, or an older run
     folder's own ``eval.csv`` when its scenes are the row's (runs before evaluation folders existed)."""
-    from ind_sb3.evaluation.loop import evaluation_seeds
-
     seed, episodes = int(row["seed"]), int(row["eval_episodes"])
     found = run_file(row["run_dir"], root, INSIDE.evaluation_csv(seed, episodes))
     if found is not None:

@@ -20,10 +20,11 @@ in the current format under its lock. The versions:
    at the time limit, so ``success_rate = 1 - crash_rate``; the row's env config comes from its run folder's
    ``config.yaml`` or from the experiment YAML that reproduces its config hash
    (:mod:`ind_sb3.results.provenance`). Elsewhere the cell stays empty;
-4. ``rules`` after ``algo`` and ``road_hash`` after ``config_hash`` (:func:`ind_sb3.cells.cell_identity`): which
-   rules stood between the policies and the road, and which road the row was scored on. A ranking compares only
-   rows of one road and one rules set (:mod:`ind_sb3.results.ranking`). An older row's two cells are derived from
-   its env config, found as for version 3; a row whose env config cannot be found keeps them empty.
+4. ``rules`` after ``algo`` and ``road_hash`` after ``config_hash``
+   (:func:`ind_sb3.benchmark.cells.cell_identity`): which rules stood between the policies and the road, and which
+   road the row was scored on. A ranking compares only rows of one road and one rules set
+   (:mod:`ind_sb3.results.ranking`). An older row's two cells are derived from its env config, found as for
+   version 3; a row whose env config cannot be found keeps them empty.
 
 Adding a metric: its entry in :data:`ind_sb3.results.metrics.METRIC_INFO`, and a migration here that adds its
 column (derived where the older rows determine it, else empty).

@@ -18,7 +18,6 @@ from typing import Any, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
-from scipy import stats as _scipy_stats
 
 from ind_sb3.results.schema import BOOTSTRAP_REPS
 
@@ -55,6 +54,13 @@ def _as_finite_1d(values: npt.ArrayLike, what: str = "values") -> npt.NDArray[np
     return arr
 
 
+def _trim_mean(values: npt.NDArray[np.float64], axis: int | None) -> Any:
+    """``scipy.stats.trim_mean(values, 0.25, axis)``; scipy is imported here, where a statistic is computed."""
+    from scipy.stats import trim_mean
+
+    return trim_mean(values, 0.25, axis=axis)
+
+
 def iqm(values: npt.ArrayLike) -> float:
     """Interquartile mean: the mean of the middle 50 % of all scores (rliable's ``aggregate_iqm``).
 
@@ -66,7 +72,7 @@ def iqm(values: npt.ArrayLike) -> float:
     :returns: The interquartile mean.
     :raises ValueError: If ``values`` is empty or not finite.
     """
-    return float(_scipy_stats.trim_mean(_as_finite_1d(values), 0.25, axis=None))
+    return float(_trim_mean(_as_finite_1d(values), axis=None))
 
 
 def mean(values: npt.ArrayLike) -> float:
@@ -82,7 +88,7 @@ def mean(values: npt.ArrayLike) -> float:
 # Row-wise versions of this module's statistics: a Python call per replicate costs ~0.3 s per
 # 2,000 reps, which adds up over a leaderboard; these give the same values in one numpy call.
 _VECTORIZED: dict[Callable[..., float], Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]]] = {
-    iqm: lambda m: np.asarray(_scipy_stats.trim_mean(m, 0.25, axis=1), dtype=np.float64),
+    iqm: lambda m: np.asarray(_trim_mean(m, axis=1), dtype=np.float64),
     mean: lambda m: np.asarray(m.mean(axis=1), dtype=np.float64),
 }
 
@@ -258,7 +264,9 @@ def _improvement_rows(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) ->
     The Mann-Whitney U of X: its rank sum in the pooled sample (average ranks for ties) minus ``n (n + 1) / 2``.
     """
     n, m = x.shape[1], y.shape[1]
-    ranks = _scipy_stats.rankdata(np.concatenate([x, y], axis=1), axis=1)
+    from scipy.stats import rankdata
+
+    ranks = rankdata(np.concatenate([x, y], axis=1), axis=1)
     u_statistic = ranks[:, :n].sum(axis=1) - n * (n + 1) / 2.0
     return np.asarray(u_statistic / (n * m), dtype=np.float64)
 

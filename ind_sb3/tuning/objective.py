@@ -14,10 +14,10 @@ from typing import Any
 import optuna
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from ind_sb3.config import ExperimentConfig
+from ind_sb3.config import ExperimentConfig, evaluation_seeds
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
 from ind_sb3.envs.scenarios import scenario_name
-from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds, summarize_episodes
+from ind_sb3.evaluation.loop import evaluate_policy, summarize_episodes
 from ind_sb3.evaluation.policies import ModelPolicy
 from ind_sb3.features import EXTRACTOR_DEFAULTS, validate_extractor_kwargs
 from ind_sb3.learners.agents import resolved_hyperparams, validate_hyperparams

@@ -19,6 +19,7 @@ from optuna.trial import TrialState
 from ind_sb3.config import ConfigError, load_yaml
 from ind_sb3.experiment import build_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS
+from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.tuning.settings import TuneSettings
 from ind_sb3.tuning.storage import shown_url
 
@@ -30,8 +31,6 @@ def write_report(study: optuna.Study, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from optuna.visualization.matplotlib import plot_optimization_history, plot_param_importances
-
-    from ind_sb3.results.atomic import atomic_write_text
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -148,8 +147,6 @@ def export_best(study: optuna.Study, settings: TuneSettings) -> Path | None:
 
     :raises ConfigError: when the file holds another study's export (see :func:`check_export_target`)
     """
-    from ind_sb3.results.atomic import atomic_write_text
-
     if not study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
         return None
     check_export_target(study, settings)

@@ -15,7 +15,7 @@ from ind_sb3.config import ExperimentConfig
 from ind_sb3.experiment import build_experiment
 from ind_sb3.results.hashes import config_hash
 
-#: The evaluation seed of tuning (see :func:`ind_sb3.evaluation.loop.evaluation_seeds`): its scenes are held out from
+#: The evaluation seed of tuning (see :func:`ind_sb3.config.evaluation_seeds`): its scenes are held out from
 #: training like every evaluation scene, and also differ from the scenes the benchmark evaluates runs on
 #: (evaluation seed = run seed, 0, 1, 2 ...), so the tuned method is not selected on its test scenes.
 TUNING_EVAL_SEED = 999

@@ -15,6 +15,9 @@ from optuna.storages import BaseStorage, RetryHeartbeatStaleTrialCallback
 from optuna.trial import TrialState
 
 from ind_sb3.config import ConfigError
+from ind_sb3.envs.multi_agent import max_episode_steps
+from ind_sb3.envs.scenarios import scenario_name
+from ind_sb3.learners.agents import accepted_hyperparams, resolved_hyperparams
 from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.tuning.settings import BUDGET_STATES, TuneSettings
 from ind_sb3.tuning.storage import creation_lock, storage_kind
@@ -236,8 +239,6 @@ def first_update_range(algo: str, scenario: str | None = None) -> tuple[str, int
     space leaves alone): ``learning_starts`` for off-policy algorithms (DQN, QR-DQN), ``n_steps`` (the rollout)
     for on-policy ones (PPO, A2C, TRPO, RecurrentPPO). None for an algorithm that has neither.
     """
-    from ind_sb3.learners.agents import accepted_hyperparams, resolved_hyperparams
-
     algorithm = ALGORITHMS[algo]
     if algorithm.on_policy:
         key = "n_steps"
@@ -260,9 +261,6 @@ def budget_warning(settings: TuneSettings) -> str | None:
     networks, whatever its learning rate: when that holds for every value the space samples, every trial with the
     same network widths ties and the "best" trial is chance.
     """
-    from ind_sb3.envs.multi_agent import max_episode_steps
-    from ind_sb3.envs.scenarios import scenario_name
-
     exp = settings.experiment_config()
     found = first_update_range(settings.algo, scenario_name(exp.env_id))
     if found is None:

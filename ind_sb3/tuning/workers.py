@@ -17,6 +17,7 @@ import optuna
 from optuna.storages import RetryHeartbeatStaleTrialCallback
 from optuna.trial import FrozenTrial, TrialState
 
+from ind_sb3.distributed import ray_cluster
 from ind_sb3.tuning.objective import Objective, OverBudget
 from ind_sb3.tuning.settings import BUDGET_STATES, TuneSettings, per_trial_budget
 from ind_sb3.tuning.storage import open_storage, storage_kind
@@ -151,8 +152,6 @@ def run_ray_workers(settings: TuneSettings, existing: int, remaining: int, addre
 
     :raises ConfigError: when the cluster cannot be reached
     """
-    from ind_sb3.distributed import ray_cluster
-
     if storage_kind(settings.storage) == "journal":
         settings = dataclasses.replace(settings, storage=str(Path(settings.storage).resolve()))
     ray_cluster.connect(address)

@@ -12,9 +12,11 @@ import inspect
 from collections.abc import Mapping
 from typing import Any
 
+import gymnasium
 import yaml
 
 from ind_sb3.config import ConfigError, check_keys, closest, deep_merge
+from ind_sb3.envs.observation import KINEMATICS_FEATURES
 from ind_sb3.envs.rules import IND_SB3_ENV_KEYS, check_rule_keys, rules_label
 from ind_sb3.envs.scenarios.base import Scenario
 from ind_sb3.envs.scenarios.highway import HighwayScenario
@@ -78,7 +80,6 @@ def scenario_name(env_id: str) -> str:
 
 
 def _env_class(env_id: str) -> Any:
-    import gymnasium
     import highway_env  # noqa: F401  (registers the highway-env ids)
 
     entry_point = gymnasium.spec(env_id).entry_point
@@ -140,8 +141,6 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     """
     from highway_env.envs.common import action as action_module
     from highway_env.envs.common.observation import KinematicObservation
-
-    from ind_sb3.envs.observation import KINEMATICS_FEATURES
 
     scenario = scenario_class(env_id)
     env_cls = _env_class(env_id)

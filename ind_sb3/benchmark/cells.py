@@ -16,11 +16,15 @@ from typing import Any
 import yaml
 
 from ind_sb3.config import ConfigError, ExperimentConfig, closest, load_yaml, with_run_settings
+from ind_sb3.envs.rules import IND_SB3_ENV_KEYS, rules_label
+from ind_sb3.envs.scenarios import road_hash
+from ind_sb3.evaluation.heldout import DEFAULT_CURVE_EPISODES
 from ind_sb3.evaluation.policies import BASELINES
 from ind_sb3.experiment import experiment_record, load_experiment
+from ind_sb3.learners.agents import resolve_hyperparams
 from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_methods
-from ind_sb3.learners.heldout import DEFAULT_CURVE_EPISODES
 from ind_sb3.results.hashes import config_hash
+from ind_sb3.results.schema import SELF_DRIVING_BASELINES, format_budget, parse_budget, row_identity
 
 __all__ = [
     "RULES_OFF_SUFFIX",
@@ -87,8 +91,6 @@ def parse_method(method: str) -> tuple[str, list[str] | str]:
 
 def cell_experiment(cell: Cell) -> ExperimentConfig:
     """The validated experiment of a cell: the YAML, with the cell's method, seed and budget."""
-    from ind_sb3.learners.agents import resolve_hyperparams
-
     data: dict[str, Any] = yaml.safe_load(cell.config_text) if cell.config_text else load_yaml(cell.config_path)
     kind, algos = parse_method(cell.method)
     data = with_run_settings(
@@ -121,8 +123,6 @@ def cell_hash(cell: Cell, exp: ExperimentConfig) -> str:
 
 def cell_budget(cell: Cell, exp: ExperimentConfig) -> str:
     """The cell's ``train_budget`` leaderboard cell: the learners' budget, ``none`` for a baseline."""
-    from ind_sb3.results.schema import format_budget
-
     kind, _ = parse_method(cell.method)
     if kind == "baseline":
         return format_budget()
@@ -130,7 +130,7 @@ def cell_budget(cell: Cell, exp: ExperimentConfig) -> str:
 
 
 #: The algo suffix of a row whose learners trained behind rules and were evaluated with them switched off
-#: (:func:`ind_sb3.benchmark.cell_rows`).
+#: (:func:`ind_sb3.benchmark.row.cell_rows`).
 RULES_OFF_SUFFIX = "-rules-off"
 
 
@@ -141,8 +141,6 @@ def rules_off(env: Mapping[str, Any]) -> dict[str, Any]:
     :param env: The full env config of a run.
     :returns: ``{key: default}`` for each rules key that is on; empty when none is.
     """
-    from ind_sb3.envs.rules import IND_SB3_ENV_KEYS
-
     return {key: default for key, default in IND_SB3_ENV_KEYS.items() if env.get(key, default) != default}
 
 
@@ -155,9 +153,6 @@ def rules_cell(method: str, env: Mapping[str, Any]) -> str:
     :param env: The full env config of the row's run.
     :returns: The cell.
     """
-    from ind_sb3.envs.rules import rules_label
-    from ind_sb3.results.schema import SELF_DRIVING_BASELINES
-
     if method in SELF_DRIVING_BASELINES:
         return ""
     return rules_label(env)
@@ -171,8 +166,6 @@ def cell_identity(cell: Cell, exp: ExperimentConfig) -> dict[str, Any]:
     The row a cell writes and the check that skips finished cells both use these, compared with
     :func:`ind_sb3.results.schema.row_identity` (which reads the identity fields only).
     """
-    from ind_sb3.envs.scenarios import road_hash
-
     return {
         "experiment": exp.name,
         "algo": cell_algo_name(cell, exp),
@@ -197,8 +190,6 @@ def row_cell(row: Mapping[str, Any], experiments: str | Path) -> Cell | None:
     :returns: The cell (its ``config_path`` under ``experiments``, its budget set as the row's), or ``None`` if no
         YAML there gives the row's identity.
     """
-    from ind_sb3.results.schema import parse_budget, row_identity
-
     target = row_identity(row)
     if target[1].endswith(RULES_OFF_SUFFIX):  # made by the same cell as the row behind the rules
         target = (target[0], target[1].removesuffix(RULES_OFF_SUFFIX), *target[2:])

@@ -6,25 +6,27 @@ of a fixed set of scenes, in an env of their own: ``evaluation_seeds(CURVE_EVAL_
 the run folder's ``evaluations.csv`` (:meth:`ind_sb3.results.run_folder.RunFolder.append_evaluations`); the
 leaderboard draws sample-efficiency curves from them (the protocol of marl-eval and BenchMARL). The curve is an
 evaluation schedule of :func:`ind_sb3.learners.training.train` (:class:`~ind_sb3.learners.training.EvaluationSchedule`,
-as a tuning trial's pruning evaluations are). Training is unchanged by these evaluations: they run at a
+as a tuning trial's pruning evaluations are), given to a run folder's training as :class:`CurveSettings`: the
+learners sit below the evaluation and never import it. Training is unchanged by these evaluations: they run at a
 shared-episode boundary, while every model's ``learn()`` waits for its next step; a deterministic ``predict`` draws
 from no random generator, and the evaluation env has its own.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
-from ind_sb3.config import ExperimentConfig
+from ind_sb3.config import ExperimentConfig, evaluation_seeds
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env
-from ind_sb3.evaluation.loop import evaluate_policy, evaluation_seeds
+from ind_sb3.evaluation.loop import evaluate_policy
 from ind_sb3.evaluation.policies import ModelPolicy
 from ind_sb3.learners.checkpoint import default_checkpoint_every
 from ind_sb3.learners.coordinator import Progress
 from ind_sb3.results.metrics import EpisodeRecord
 
-#: The evaluation seed of the curves' scenes (see :func:`ind_sb3.evaluation.loop.evaluation_seeds`): the benchmark's
+#: The evaluation seed of the curves' scenes (see :func:`ind_sb3.config.evaluation_seeds`): the benchmark's
 #: final evaluations use the cell seed (0..997) and tuning uses 999
 #: (:data:`ind_sb3.tuning.settings.TUNING_EVAL_SEED`).
 CURVE_EVAL_SEED = 998
@@ -122,3 +124,26 @@ class HeldOutCurve:
         result = evaluate_policy(self._policy, self._env, self.seeds, algos=self._algos)
         self.sink.append_evaluations(train_episodes, result.records)
         self.done.add(train_episodes)
+
+
+@dataclasses.dataclass(frozen=True)
+class CurveSettings:
+    """A run folder's held-out curve (:class:`~ind_sb3.learners.training.RunEvaluations` of
+    :func:`~ind_sb3.learners.training.train_into`): a point every ``every`` shared episodes, 0 for none, each on
+    ``episodes`` scenes."""
+
+    every: int = 0
+    episodes: int = DEFAULT_CURVE_EPISODES
+
+    def record(self) -> dict[str, int]:
+        """The settings the run's record keeps, so that a resume continues with them."""
+        return {"eval_every": self.every, "curve_episodes": self.episodes}
+
+    def schedule(
+        self, exp: ExperimentConfig, sink: EvaluationSink, fast_observation: bool, done: Sequence[int]
+    ) -> HeldOutCurve | None:
+        """The curve of one run (``None`` without points), its rows into ``sink``; ``done``: the points the run
+        folder already has (a resumed run)."""
+        if self.every <= 0:
+            return None
+        return HeldOutCurve(exp, self.every, sink, self.episodes, fast_observation, done=done)
