@@ -464,9 +464,10 @@ def test_model_policy_acts_with_arrays_of_the_action_box():
     assert len(frame) == 3
 
 
-@pytest.mark.parametrize("algo", ["sac", "ppo"])
+@pytest.mark.parametrize("algo", ["sac", "td3", "ddpg", "ppo"])
 def test_parameter_sharing_with_continuous_actions(algo):
-    hyperparams = {"sac": {"learning_starts": 10, "batch_size": 8}, "ppo": {"n_steps": 16, "batch_size": 16}}
+    off_policy = {"learning_starts": 10, "batch_size": 8}
+    hyperparams = {"sac": off_policy, "td3": off_policy, "ddpg": off_policy, "ppo": {"n_steps": 16, "batch_size": 16}}
     exp = load_experiment(
         base={
             "name": "t",

@@ -9,12 +9,15 @@ import pytest
 from sb3_contrib import ARS
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
+from ind_sb3.benchmark import main as benchmark_main
 from ind_sb3.experiment import load_experiment
 from ind_sb3.features import KinematicsCNN
 from ind_sb3.learners.algorithms import ALGORITHMS, UNFIT
 from ind_sb3.run import main as run_main
 
-from .conftest import stock_single_agent_config
+from .conftest import PROJECT_ROOT, stock_single_agent_config
+
+PAPER = str(PROJECT_ROOT / "experiments" / "paper.yaml")
 
 
 @pytest.mark.parametrize(
@@ -23,6 +26,9 @@ from .conftest import stock_single_agent_config
         (run_main, ["--algo", "ars", "--episodes", "1"], "ars", "use ppo or trpo"),
         (run_main, ["--algo", "dqn,ars,dqn", "--episodes", "1"], "ars", "use ppo or trpo"),
         (run_main, ["--set", "ars.n_delta=4", "--episodes", "1"], "ars", "use ppo or trpo"),
+        (benchmark_main, ["--config", PAPER, "--algos", "iars", "--seeds", "0"], "iars", "use ppo or trpo"),
+        (benchmark_main, ["--config", PAPER, "--algos", "ps-ars", "--seeds", "0"], "ps-ars", "use ps-ppo or ps-trpo"),
+        (benchmark_main, ["--config", PAPER, "--algos", "ppo,ars,ppo", "--seeds", "0"], "ars", "use ppo or trpo"),
     ],
 )
 def test_ars_is_refused_in_one_line_that_says_why_and_what_to_use(main, argv, refused, instead, tmp_path, capsys):

@@ -22,7 +22,7 @@ from ind_sb3.evaluation.heldout import DEFAULT_CURVE_EPISODES
 from ind_sb3.evaluation.policies import BASELINES
 from ind_sb3.experiment import experiment_record, load_experiment
 from ind_sb3.learners.agents import resolve_hyperparams
-from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_methods
+from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, refuse_unfit, shared_methods
 from ind_sb3.results.hashes import config_hash
 from ind_sb3.results.schema import SELF_DRIVING_BASELINES, format_budget, parse_budget, row_identity
 
@@ -82,6 +82,8 @@ def parse_method(method: str) -> tuple[str, list[str] | str]:
     parts = method.split(",")
     if len(parts) > 1 and all(p in ALGORITHMS for p in parts):
         return "learner", parts
+    for part in parts:
+        refuse_unfit(part)
     raise ConfigError(
         f"unknown method {method!r}{closest(method, method_names())}; accepted: "
         + ", ".join(method_names())
