@@ -40,15 +40,15 @@ def run(workers: int, root: Path, config: Path, cells: int, episodes: int) -> tu
         str(workers),
         "--out",
         str(out / "runs"),
-        "--leaderboards",
-        str(out / "lb"),
+        "--leaderboard",
+        str(out / "board.csv"),
         "--no-progress",
     ]
     start = time.perf_counter()
     if benchmark_main(args) != 0:
         raise SystemExit(f"benchmark with {workers} worker(s) failed")
     wall = time.perf_counter() - start
-    board = pd.read_csv(out / "lb" / "scaling.csv").sort_values("seed").reset_index(drop=True)
+    board = pd.read_csv(out / "board.csv").sort_values("seed").reset_index(drop=True)
     return wall, board
 
 
