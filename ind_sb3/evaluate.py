@@ -100,6 +100,18 @@ def build_parser() -> ArgumentParser:
         help="with --baseline: the folder whose eval/seed<s>__ep<n>/ gets the results "
         "(default: runs/<experiment>__<baseline>__eval)",
     )
+    _add_run_folder_options(parser)
+    parser.add_argument("--video", action="store_true", help="write eval.mp4 of the first evaluation episode")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an earlier evaluation with the same seed and episodes (default: refuse)",
+    )
+    return parser
+
+
+def _add_run_folder_options(parser: argparse.ArgumentParser) -> None:
+    """What only a run folder's evaluation takes: rules at test time, partners."""
     parser.add_argument(
         "--set",
         dest="overrides",
@@ -122,13 +134,6 @@ def build_parser() -> ArgumentParser:
         metavar="AGENT",
         help="with --partners: the run's agents evaluated, each in turn (default: every one), e.g. agent_0",
     )
-    parser.add_argument("--video", action="store_true", help="write eval.mp4 of the first evaluation episode")
-    parser.add_argument(
-        "--force",
-        action="store_true",
-        help="replace an earlier evaluation with the same seed and episodes (default: refuse)",
-    )
-    return parser
 
 
 @command()

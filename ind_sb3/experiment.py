@@ -105,8 +105,35 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
     if not isinstance(env, Mapping):
         raise ConfigError(f"env must be a mapping of highway-env config keys, got {env!r}")
     exp.env = validate_env_config(exp.env_id, env)
-    n_agents = exp.env["controlled_vehicles"]
+    exp.algo = _agent_algorithms(data, exp)
+    exp.episodes, exp.timesteps = _budget(data)
+    exp.seed = as_int(data.get("seed", 0), "seed", 0)
+    if exp.seed >= TRAINING_SEED_LIMIT:
+        raise ConfigError(
+            f"seed must be below {TRAINING_SEED_LIMIT} (higher env seeds are held out for evaluation), got {exp.seed}"
+        )
+    exp.hyperparams = _hyperparams(data)
+    extractor = data.get("extractor") or {}
+    if not isinstance(extractor, Mapping):
+        raise ConfigError(f"extractor must be a mapping, got {extractor!r}")
+    validate_extractor_kwargs(extractor)
+    exp.extractor = dict(extractor)
+    exp.crash_penalty = as_number(data.get("crash_penalty", 0.0), "crash_penalty", 0.0)
+    exp.ttc_penalty = as_number(data.get("ttc_penalty", 0.0), "ttc_penalty", 0.0)
+    exp.ttc_threshold = as_number(data.get("ttc_threshold", 2.0), "ttc_threshold", 0.0)
+    if exp.ttc_threshold <= 0:
+        raise ConfigError(f"ttc_threshold must be a number of seconds > 0, got {exp.ttc_threshold:g}")
+    if "agents" in data and data["agents"] != agent_specs(exp):
+        raise ConfigError(
+            "'agents' is derived from algo, seed, hyperparams and extractor (it records each agent's "
+            "SB3 kwargs); edit those keys instead, or delete 'agents'"
+        )
+    return exp
 
+
+def _agent_algorithms(data: Mapping[str, Any], exp: ExperimentConfig) -> list[str]:
+    """Each agent's algorithm: ``algo`` (one name for all, or one per agent), each taking the env's actions."""
+    n_agents = exp.env["controlled_vehicles"]
     # Without an algo, the first registered algorithm that takes the experiment's actions (DQN for discrete ones).
     kind = action_space_kind(exp.env)
     algo = data.get("algo", algorithms_for(kind)[:1])
@@ -128,21 +155,24 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
             f"algo list has {len(names)} entries ({','.join(names)}) but there are {n_agents} agents; "
             "give one algorithm, or exactly one per agent"
         )
-    exp.algo = names
+    return names
 
+
+def _budget(data: Mapping[str, Any]) -> tuple[int | None, int | None]:
+    """The training budget: ``(episodes, None)`` or ``(None, timesteps)``."""
     episodes, timesteps = data.get("episodes"), data.get("timesteps")
     if episodes is not None and timesteps is not None:
         raise ConfigError("give either episodes or timesteps as the training budget, not both")
     if episodes is None and timesteps is None:
         raise ConfigError("no training budget: set episodes (shared episodes) or timesteps (per model)")
-    exp.episodes = None if episodes is None else as_int(episodes, "episodes", 1)
-    exp.timesteps = None if timesteps is None else as_int(timesteps, "timesteps", 1)
-    exp.seed = as_int(data.get("seed", 0), "seed", 0)
-    if exp.seed >= TRAINING_SEED_LIMIT:
-        raise ConfigError(
-            f"seed must be below {TRAINING_SEED_LIMIT} (higher env seeds are held out for evaluation), got {exp.seed}"
-        )
+    return (
+        None if episodes is None else as_int(episodes, "episodes", 1),
+        None if timesteps is None else as_int(timesteps, "timesteps", 1),
+    )
 
+
+def _hyperparams(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """``hyperparams``: algorithm name -> SB3 kwargs, each checked against its algorithm."""
     hyperparams = data.get("hyperparams") or {}
     if not isinstance(hyperparams, Mapping):
         raise ConfigError(f"hyperparams must map an algorithm name to SB3 kwargs, got {hyperparams!r}")
@@ -156,24 +186,7 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
         if not isinstance(kwargs, Mapping):
             raise ConfigError(f"hyperparams.{name} must be a mapping of SB3 {name.upper()} kwargs, got {kwargs!r}")
         validate_hyperparams(name, kwargs)
-    exp.hyperparams = {k: dict(v) for k, v in hyperparams.items()}
-
-    extractor = data.get("extractor") or {}
-    if not isinstance(extractor, Mapping):
-        raise ConfigError(f"extractor must be a mapping, got {extractor!r}")
-    validate_extractor_kwargs(extractor)
-    exp.extractor = dict(extractor)
-    exp.crash_penalty = as_number(data.get("crash_penalty", 0.0), "crash_penalty", 0.0)
-    exp.ttc_penalty = as_number(data.get("ttc_penalty", 0.0), "ttc_penalty", 0.0)
-    exp.ttc_threshold = as_number(data.get("ttc_threshold", 2.0), "ttc_threshold", 0.0)
-    if exp.ttc_threshold <= 0:
-        raise ConfigError(f"ttc_threshold must be a number of seconds > 0, got {exp.ttc_threshold:g}")
-    if "agents" in data and data["agents"] != agent_specs(exp):
-        raise ConfigError(
-            "'agents' is derived from algo, seed, hyperparams and extractor (it records each agent's "
-            "SB3 kwargs); edit those keys instead, or delete 'agents'"
-        )
-    return exp
+    return {k: dict(v) for k, v in hyperparams.items()}
 
 
 def load_experiment(

@@ -108,6 +108,12 @@ def _build_parser() -> ArgumentParser:
         action="store_true",
         help="also print one line per learner run (training budget and steps, score, crash rates, wall time)",
     )
+    _add_page_options(parser)
+    return parser
+
+
+def _add_page_options(parser: argparse.ArgumentParser) -> None:
+    """What rewrites files instead of ranking: the board's migration, the README's and the pages' tables."""
     parser.add_argument(
         "--migrate",
         action="store_true",
@@ -126,7 +132,6 @@ def _build_parser() -> ArgumentParser:
     parser.add_argument(
         "--check", action="store_true", help="with --readme: change nothing, exit 1 if a page is not up to date"
     )
-    return parser
 
 
 def _readme(readme: Path, check: bool, reps: int, seed: int) -> int:

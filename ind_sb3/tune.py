@@ -45,9 +45,9 @@ from typing import Any
 import optuna
 
 from ind_sb3.cli import INTERRUPTED, ArgumentParser, command
-from ind_sb3.config import ConfigError, closest, evaluation_seeds, load_yaml, with_run_settings
+from ind_sb3.config import ConfigError, ExperimentConfig, closest, evaluation_seeds, load_yaml, with_run_settings
 from ind_sb3.experiment import build_experiment
-from ind_sb3.learners.algorithms import ALGORITHMS
+from ind_sb3.learners.algorithms import ALGORITHMS, refuse_unfit
 from ind_sb3.learners.training import check_buildable
 from ind_sb3.tuning.report import check_export_target, export_best, print_summary, write_report
 from ind_sb3.tuning.settings import PRUNERS, TUNING_EVAL_SEED, TUNING_TRAIN_SEED, TuneSettings, per_trial_budget
@@ -61,6 +61,14 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m ind_sb3.tune",
         description=__doc__,
     )
+    _add_study_options(parser)
+    _add_trial_options(parser)
+    _add_output_options(parser)
+    return parser
+
+
+def _add_study_options(parser: argparse.ArgumentParser) -> None:
+    """What is tuned, the study, its storage and its workers."""
     parser.add_argument(
         "--algo",
         required=True,
@@ -91,6 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
         "RAY_ADDRESS) sharing the one study: use a --storage every machine reaches (PostgreSQL)",
     )
     parser.add_argument("--timeout", type=float, help="seconds after which workers start no new trial")
+
+
+def _add_trial_options(parser: argparse.ArgumentParser) -> None:
+    """One trial: its budget, evaluations, pruner, sampler and seed."""
     budget = parser.add_mutually_exclusive_group()
     budget.add_argument("--episodes", type=int, help="per-trial budget in shared episodes (default: the YAML's)")
     budget.add_argument("--timesteps", type=int, help="per-trial budget per model in timesteps")
@@ -124,6 +136,10 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         help=f"training seed of every trial (default: {TUNING_TRAIN_SEED}, a seed no board cell trains with)",
     )
+
+
+def _add_output_options(parser: argparse.ArgumentParser) -> None:
+    """The report, the export of the best trial, RDB heartbeats, and the journal copy."""
     parser.add_argument("--out", help="folder of trials.csv and the plots (default: tuning/studies/<study>/)")
     parser.add_argument(
         "--export",
@@ -157,7 +173,6 @@ def build_parser() -> argparse.ArgumentParser:
         "tuning/results/<study>/study.log, which a clone reads with --storage FILE.log --report); an earlier "
         "copy of the same study is replaced, a file holding another study is refused",
     )
-    return parser
 
 
 def _check_min(name: str, value: float | None, low: float) -> None:
@@ -166,20 +181,8 @@ def _check_min(name: str, value: float | None, low: float) -> None:
         raise ConfigError(f"{name} must be {kind} >= {low:g}, got {value:g}")
 
 
-def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSettings:
-    """Validate the command line into :class:`TuneSettings`.
-
-    :raises ConfigError: on any bad value, an unreadable or invalid experiment, an unsupported storage
-    """
-    algo = args.algo.strip().lower()
-    if algo not in ALGORITHMS:
-        raise ConfigError(
-            f"unknown algorithm {args.algo!r}{closest(algo, ALGORITHMS)}; accepted: " + ", ".join(ALGORITHMS)
-        )
-    if args.pruner not in PRUNERS:
-        raise ConfigError(
-            f"unknown pruner {args.pruner!r}{closest(args.pruner, PRUNERS)}; accepted: " + ", ".join(PRUNERS)
-        )
+def _checked_numbers(args: argparse.Namespace) -> int:
+    """The one-line refusals of the numbers of the command line; returns the grace period of RDB heartbeats."""
     for name, value, low in (
         ("--trials", args.trials, 1),
         ("--workers", args.workers, 1),
@@ -203,7 +206,12 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
             f"--grace-period must be longer than --heartbeat ({args.heartbeat} s), got {grace_period}"
             " (a live trial would be failed between two heartbeats)"
         )
+    return grace_period
 
+
+def _experiment(args: argparse.Namespace, algo: str) -> tuple[dict[str, Any], ExperimentConfig]:
+    """The experiment a trial trains (the YAML with the tuning's budget and seed, validated) and its raw data;
+    refused here if a trial's models cannot be built or its evaluations do not fit its budget."""
     data = with_run_settings(
         load_yaml(args.config),
         algo=algo,
@@ -222,6 +230,26 @@ def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSet
             "give fewer evaluations or a larger --episodes / --timesteps"
         )
     evaluation_seeds(args.eval_seed, args.eval_episodes)  # rejects more episodes than a seed's block holds
+    return data, exp
+
+
+def settings_from_args(args: argparse.Namespace, argv: Sequence[str]) -> TuneSettings:
+    """Validate the command line into :class:`TuneSettings`.
+
+    :raises ConfigError: on any bad value, an unreadable or invalid experiment, an unsupported storage
+    """
+    algo = args.algo.strip().lower()
+    if algo not in ALGORITHMS:
+        refuse_unfit(algo)
+        raise ConfigError(
+            f"unknown algorithm {args.algo!r}{closest(algo, ALGORITHMS)}; accepted: " + ", ".join(ALGORITHMS)
+        )
+    if args.pruner not in PRUNERS:
+        raise ConfigError(
+            f"unknown pruner {args.pruner!r}{closest(args.pruner, PRUNERS)}; accepted: " + ", ".join(PRUNERS)
+        )
+    grace_period = _checked_numbers(args)
+    data, exp = _experiment(args, algo)
 
     study = args.study or f"{exp.name}-{algo}" + ("-per-agent" if args.per_agent else "")
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", study):

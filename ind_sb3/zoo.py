@@ -175,6 +175,33 @@ def _yaml_block(data: Any) -> str:
     return "```yaml\n" + yaml.safe_dump(data, sort_keys=False).rstrip() + "\n```"
 
 
+def _seed_table(rows: pd.DataFrame, runs: Mapping[int, Path]) -> list[str]:
+    """The board's numbers of each seed in the zoo, as a markdown table."""
+    lines = [
+        "| seed | score | crash rate | success rate | training episodes | env steps | git commit |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for _, r in rows.sort_values("seed").iterrows():
+        if int(r["seed"]) in runs:
+            lines.append(
+                f"| {int(r['seed'])} | {r['score']:.2f} | {r['crash_rate']:.3f} | {r['success_rate']:.3f} | "
+                f"{int(r['train_episodes'])} | {int(r['train_env_steps'])} | `{str(r['git_commit'])[:10]}` |"
+            )
+    return lines
+
+
+def _learners_record(config: Mapping[str, Any]) -> dict[str, Any]:
+    """What a run's ``config.yaml`` says of its learners: algorithm, hyperparameters, extractor, budget."""
+    return {
+        "algo": config.get("algo"),
+        **({"shared": config["shared"]} if "shared" in config else {}),
+        "hyperparams": config.get("hyperparams", {}),
+        "extractor": config.get("extractor", {}),
+        "episodes": config.get("episodes"),
+        "timesteps": config.get("timesteps"),
+    }
+
+
 def model_card(board: Path, algo: str, rows: pd.DataFrame, runs: Mapping[int, Path]) -> str:
     """The model card of a zoo row: road, hyperparameters, every seed's numbers, versions, commands."""
     first = runs[min(runs)]
@@ -211,32 +238,14 @@ def model_card(board: Path, algo: str, rows: pd.DataFrame, runs: Mapping[int, Pa
         f"Held-out evaluation, {int(row['eval_episodes'])} episodes per seed on the scenes of its evaluation seed "
         "(the seed's own), as on the board:",
         "",
-        "| seed | score | crash rate | success rate | training episodes | env steps | git commit |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for _, r in rows.sort_values("seed").iterrows():
-        if int(r["seed"]) in runs:
-            lines.append(
-                f"| {int(r['seed'])} | {r['score']:.2f} | {r['crash_rate']:.3f} | {r['success_rate']:.3f} | "
-                f"{int(r['train_episodes'])} | {int(r['train_env_steps'])} | `{str(r['git_commit'])[:10]}` |"
-            )
-    lines += [
+        *_seed_table(rows, runs),
         "",
         "The ranking with intervals over seeds and the baselines beside it: `python -m ind_sb3.leaderboard "
         f"leaderboards/{board.name}`.",
         "",
         "## Algorithm and hyperparameters",
         "",
-        _yaml_block(
-            {
-                "algo": config.get("algo"),
-                **({"shared": config["shared"]} if "shared" in config else {}),
-                "hyperparams": config.get("hyperparams", {}),
-                "extractor": config.get("extractor", {}),
-                "episodes": config.get("episodes"),
-                "timesteps": config.get("timesteps"),
-            }
-        ),
+        _yaml_block(_learners_record(config)),
         "",
         "## Road",
         "",

@@ -9,6 +9,7 @@ import pytest
 from sb3_contrib import ARS
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
+from ind_sb3 import tune
 from ind_sb3.benchmark import main as benchmark_main
 from ind_sb3.experiment import load_experiment
 from ind_sb3.features import KinematicsCNN
@@ -26,6 +27,7 @@ PAPER = str(PROJECT_ROOT / "experiments" / "paper.yaml")
         (run_main, ["--algo", "ars", "--episodes", "1"], "ars", "use ppo or trpo"),
         (run_main, ["--algo", "dqn,ars,dqn", "--episodes", "1"], "ars", "use ppo or trpo"),
         (run_main, ["--set", "ars.n_delta=4", "--episodes", "1"], "ars", "use ppo or trpo"),
+        (tune.main, ["--algo", "ars", "--trials", "1"], "ars", "use ppo or trpo"),
         (benchmark_main, ["--config", PAPER, "--algos", "iars", "--seeds", "0"], "iars", "use ppo or trpo"),
         (benchmark_main, ["--config", PAPER, "--algos", "ps-ars", "--seeds", "0"], "ps-ars", "use ps-ppo or ps-trpo"),
         (benchmark_main, ["--config", PAPER, "--algos", "ppo,ars,ppo", "--seeds", "0"], "ars", "use ppo or trpo"),

@@ -808,34 +808,7 @@ class _FastRoad:
         n = len(entities)
         if n_vehicles == 0 or n < 2:
             return
-        nan_row = (math.nan,) * 7
-        table = []
-        known: list[bool] = []
-        flags: list[tuple[bool, bool]] = []
-        for entity in entities:
-            position = entity.position
-            row: tuple[float, ...] = nan_row
-            flag = (True, True)
-            if self._supported(entity) and _is_vector2(position):
-                try:
-                    x, y = position.tolist()
-                    values = (
-                        x,
-                        y,
-                        float(entity.heading),
-                        float(entity.speed),
-                        float(entity.diagonal),
-                        entity.LENGTH / 2,
-                        entity.WIDTH / 2,
-                    )
-                    if all(map(math.isfinite, values)) and values[5] > 0 and values[6] > 0:
-                        row = values
-                        flag = (bool(entity.check_collisions), bool(entity.collidable))
-                except (TypeError, ValueError, OverflowError):
-                    pass
-            table.append(row)
-            known.append(row is not nan_row)
-            flags.append(flag)
+        table, known, flags = self._entity_table(entities)
         # Pairs of the stock loops, in order: vehicle i with every later vehicle, then every object.
         pairs = self._pairs.get((n, n_vehicles))
         if pairs is None:
@@ -890,6 +863,39 @@ class _FastRoad:
             intersecting, will_intersect, translations = results
             will = bool(will_intersect[k])
             _apply_collision(first, other, bool(intersecting[k]), will, translations[k].copy() if will else None)
+
+    def _entity_table(self, entities: list[Any]) -> tuple[list[tuple[float, ...]], list[bool], list[tuple[bool, bool]]]:
+        """Per entity: (x, y, heading, speed, diagonal, half length, half width), NaN for an entity the batch cannot
+        read (it goes to the stock code); whether it is known; its (check_collisions, collidable) flags."""
+        nan_row = (math.nan,) * 7
+        table = []
+        known: list[bool] = []
+        flags: list[tuple[bool, bool]] = []
+        for entity in entities:
+            position = entity.position
+            row: tuple[float, ...] = nan_row
+            flag = (True, True)
+            if self._supported(entity) and _is_vector2(position):
+                try:
+                    x, y = position.tolist()
+                    values = (
+                        x,
+                        y,
+                        float(entity.heading),
+                        float(entity.speed),
+                        float(entity.diagonal),
+                        entity.LENGTH / 2,
+                        entity.WIDTH / 2,
+                    )
+                    if all(map(math.isfinite, values)) and values[5] > 0 and values[6] > 0:
+                        row = values
+                        flag = (bool(entity.check_collisions), bool(entity.collidable))
+                except (TypeError, ValueError, OverflowError):
+                    pass
+            table.append(row)
+            known.append(row is not nan_row)
+            flags.append(flag)
+        return table, known, flags
 
     @staticmethod
     def _polygon_batch(

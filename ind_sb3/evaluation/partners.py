@@ -231,6 +231,31 @@ def _mean_joint(passes: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> dict[s
     return averaged
 
 
+def _partners_record(
+    spec: str,
+    chosen: Sequence[str],
+    slots_driven: Mapping[str, Mapping[str, str]],
+    runs: Mapping[Path, _PartnerRun],
+    road: str,
+) -> dict[str, Any]:
+    """The ``partners`` entry of ``eval_summary.yaml``: the spec, who drove each slot, the partner runs, the road."""
+    return {
+        "spec": spec,
+        "evaluated": list(chosen),
+        "slots": dict(slots_driven),
+        "runs": {
+            str(path): {
+                "algo": list(run.exp.algo),
+                "seed": run.exp.seed,
+                "rules": rules_label(run.exp.env),
+                "road_hash": road_hash(run.exp.env_id, run.exp.env),
+            }
+            for path, run in runs.items()
+        },
+        "road_hash": road,
+    }
+
+
 def evaluate_with_partners(
     run_dir: str | Path,
     spec: str,
@@ -272,13 +297,8 @@ def evaluate_with_partners(
     for n, agent in enumerate(chosen):
         env, _ = evaluation_env(exp, shields, video=video and n == 0)
         policy, algos, drivers = _pass_policy(agent, own, plans[agent], runs, exp, env, seed)
-        result = evaluate_policy(
-            policy,
-            env,
-            evaluation_seeds(seed, episodes),
-            algos=algos,
-            video_path=out_dir / "eval.mp4" if video and n == 0 else None,
-        )
+        video_path = out_dir / "eval.mp4" if video and n == 0 else None
+        result = evaluate_policy(policy, env, evaluation_seeds(seed, episodes), algos=algos, video_path=video_path)
         env.close()
         frame = result.frame()
         passes[agent] = summarize_episodes(frame)
@@ -295,21 +315,7 @@ def evaluate_with_partners(
         "episodes": episodes,
         "seeds": f"{evaluation_seeds(seed, 1)[0]}..",
         **({"test_time_shields": dict(shields)} if shields else {}),
-        "partners": {
-            "spec": spec,
-            "evaluated": chosen,
-            "slots": slots_driven,
-            "runs": {
-                str(path): {
-                    "algo": list(run.exp.algo),
-                    "seed": run.exp.seed,
-                    "rules": rules_label(run.exp.env),
-                    "road_hash": road_hash(run.exp.env_id, run.exp.env),
-                }
-                for path, run in runs.items()
-            },
-            "road_hash": road_hash(exp.env_id, env_config),
-        },
+        "partners": _partners_record(spec, chosen, slots_driven, runs, road_hash(exp.env_id, env_config)),
         "passes": passes,
     }
     result = EvalResult(records=records, wall_time_s=wall, env_steps=steps)

@@ -91,28 +91,33 @@ def accepted_hyperparams(algo: str) -> dict[str, Any]:
     return accepted
 
 
+def _train_freq_ok(value: Any) -> bool:
+    return (isinstance(value, int) and not isinstance(value, bool) and value >= 1) or (
+        isinstance(value, list | tuple)
+        and len(value) == 2
+        and isinstance(value[0], int)
+        and value[0] >= 1
+        and value[1] in ("step", "episode")
+    )
+
+
+#: Keys whose values are not of their SB3 default's type: key -> (whether a value is accepted, what is accepted).
+_OWN_CHECKS: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "train_freq": (_train_freq_ok, "an integer >= 1 or [n, 'step'|'episode']"),
+    "noise_type": (lambda v: v is None or v in NOISE_TYPES, f"one of {', '.join(NOISE_TYPES)}, or null (no noise)"),
+    "gradient_steps": (
+        lambda v: not isinstance(v, bool) and isinstance(v, int) and (v >= 1 or v == -1),
+        "an integer >= 1, or -1 (as many as steps)",
+    ),
+}
+
+
 def _check_type(algo: str, key: str, value: Any, default: Any) -> None:
     where = f"{algo}.{key}"
-    if key == "train_freq":
-        ok = (isinstance(value, int) and not isinstance(value, bool) and value >= 1) or (
-            isinstance(value, list | tuple)
-            and len(value) == 2
-            and isinstance(value[0], int)
-            and value[0] >= 1
-            and value[1] in ("step", "episode")
-        )
-        if not ok:
-            raise ConfigError(f"invalid hyperparameter {where}={value!r}: an integer >= 1 or [n, 'step'|'episode']")
-        return
-    if key == "noise_type":
-        if value is not None and value not in NOISE_TYPES:
-            raise ConfigError(
-                f"invalid hyperparameter {where}={value!r}: one of {', '.join(NOISE_TYPES)}, or null (no noise)"
-            )
-        return
-    if key == "gradient_steps":
-        if isinstance(value, bool) or not isinstance(value, int) or (value < 1 and value != -1):
-            raise ConfigError(f"invalid hyperparameter {where}={value!r}: an integer >= 1, or -1 (as many as steps)")
+    if key in _OWN_CHECKS:
+        accepts, accepted = _OWN_CHECKS[key]
+        if not accepts(value):
+            raise ConfigError(f"invalid hyperparameter {where}={value!r}: {accepted}")
         return
     if isinstance(default, bool):
         if not isinstance(value, bool):
@@ -126,10 +131,13 @@ def _check_type(algo: str, key: str, value: Any, default: Any) -> None:
     elif key == "policy_kwargs" and not isinstance(value, Mapping):
         raise ConfigError(f"invalid hyperparameter {where}={value!r}: a mapping")
     if key in _RANGES and isinstance(value, int | float):
-        low, high, low_in, high_in = _RANGES[key]
-        if value < low or value > high or (value == low and not low_in) or (value == high and not high_in):
-            lo, hi = ("[" if low_in else "(") + f"{low:g}", f"{high:g}" + ("]" if high_in else ")")
-            raise ConfigError(f"invalid hyperparameter {where}={value!r}: must be in {lo}, {hi}")
+        _check_range(where, value, *_RANGES[key])
+
+
+def _check_range(where: str, value: float, low: float, high: float, low_in: bool, high_in: bool) -> None:
+    if value < low or value > high or (value == low and not low_in) or (value == high and not high_in):
+        lo, hi = ("[" if low_in else "(") + f"{low:g}", f"{high:g}" + ("]" if high_in else ")")
+        raise ConfigError(f"invalid hyperparameter {where}={value!r}: must be in {lo}, {hi}")
 
 
 def policy_keywords(algo: str) -> set[str]:

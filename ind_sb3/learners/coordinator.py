@@ -517,6 +517,32 @@ EpisodeCallback = Callable[[list[EpisodeRecord], Progress], None]
 CheckpointCallback = Callable[[Snapshot], None]
 
 
+def _starting_progress(progress: Progress | None, resume: Snapshot | None, agents: Sequence[str]) -> Progress:
+    """The counters a ``learn()`` starts from (a resumed run's, or zeros), updated in place in ``progress`` if given."""
+    progress = progress if progress is not None else Progress()
+    progress.episodes = resume.episodes if resume is not None else 0
+    progress.env_steps = progress.start_env_steps = resume.env_steps if resume is not None else 0
+    progress.agent_steps = dict(resume.agent_steps) if resume is not None else dict.fromkeys(agents, 0)
+    progress.wall_time_before = resume.wall_time_s if resume is not None else 0.0
+    progress.start_time = time.perf_counter()
+    return progress
+
+
+@dataclasses.dataclass
+class _Loop:
+    """The state of one :meth:`Coordinator.learn` between two steps of the shared env."""
+
+    workers: dict[str, _Worker]
+    progress: Progress
+    tracker: EpisodeTracker
+    obs: dict[str, Any]
+    replies: dict[str, Any]
+    """Each agent's answer to its model's pending request: the observation, or a step's VecEnv result."""
+    episode_start: float
+    driving_on: dict[str, tuple[Any, np.ndarray]] = dataclasses.field(default_factory=dict)
+    """The policy state and episode start of each model whose ``learn()`` has ended and that drives on."""
+
+
 class Coordinator:
     """Trains one SB3 model per agent on one shared :class:`~ind_sb3.envs.multi_agent.HighwayMultiAgentEnv`.
 
@@ -585,96 +611,125 @@ class Coordinator:
         else:
             assert timesteps is not None
             total = timesteps
-        env = self.env
         pending = resume.pending if resume is not None else {}
         workers = {a: _Worker(a, m, total, self.callbacks.get(a), pending.get(a)) for a, m in self.models.items()}
-        progress = progress if progress is not None else Progress()
-        progress.episodes = resume.episodes if resume is not None else 0
-        progress.env_steps = progress.start_env_steps = resume.env_steps if resume is not None else 0
-        progress.agent_steps = dict(resume.agent_steps) if resume is not None else dict.fromkeys(env.possible_agents, 0)
-        progress.wall_time_before = resume.wall_time_s if resume is not None else 0.0
-        progress.start_time = time.perf_counter()
-        tracker = EpisodeTracker(env.possible_agents, self.algos, first_episode=progress.episodes)
+        progress = _starting_progress(progress, resume, self.env.possible_agents)
+        tracker = EpisodeTracker(self.env.possible_agents, self.algos, first_episode=progress.episodes)
         tracker.reset()  # the episode the env's first reset (inside the first learn()) starts
         try:
-            for agent, worker in workers.items():
-                if resume is None or resume.learning[agent]:
-                    worker.start()
-            if resume is None:
-                obs, _ = env.reset(seed=self.seed)
-                replies: dict[str, Any] = {a: obs[a][None] for a in env.agents}
-            else:
-                obs, _ = env.reset()  # the env's generator was restored to the boundary's state
-                replies = {a: (obs[a][None], *resume.replies[a]) for a in resume.replies}
-            episode_start = time.perf_counter()
-            driving_on: dict[str, tuple[Any, np.ndarray]] = {}  # policy state and episode start of each
+            loop = self._start(workers, progress, tracker, resume)
             while True:
-                actions = {}
-                for agent in env.agents:
-                    worker = workers[agent]
-                    action = worker.exchange(replies[agent]) if worker.learning else None
-                    if action is None:  # this model's learn() has ended: it drives on without learning
-                        if agent not in driving_on:
-                            driving_on[agent] = _rollout_state(worker.model)
-                        state, starts = driving_on[agent]
-                        action_array, state = worker.model.predict(
-                            obs[agent][None], state=state, episode_start=starts, deterministic=True
-                        )
-                        driving_on[agent] = (state, np.zeros(1, dtype=bool))
-                        action = env_action(worker.model.action_space, action_array)
-                    actions[agent] = action
+                actions = self._joint_actions(loop)
                 if not any(w.learning for w in workers.values()):
                     break
-                obs, rewards, terminations, truncations, infos = env.step(actions)
-                progress.env_steps += 1
-                finished = {record.agent: record for record in tracker.step(rewards, terminations, truncations, infos)}
-                for agent, reward in rewards.items():
-                    progress.agent_steps[agent] += 1
-                    learned = training_reward(reward, infos[agent])
-                    info = {key: value for key, value in infos[agent].items() if key != TRAINING_REWARD}
-                    done = terminations[agent] or truncations[agent]
-                    info["TimeLimit.truncated"] = truncations[agent] and not terminations[agent]
-                    if done:
-                        info["terminal_observation"] = obs[agent]
-                        record = finished[agent]
-                        info["episode"] = {
-                            "r": round(record.score, 6),
-                            "l": record.length,
-                            "t": round(time.perf_counter() - episode_start, 6),
-                        }
-                    replies[agent] = (
-                        obs[agent][None],
-                        np.array([learned], dtype=np.float32),
-                        np.array([done]),
-                        [info],
-                    )
-                if env.agents:
+                self._step(loop, actions)
+                if self.env.agents:
                     continue
                 # Shared episode over: every agent's terminal transition waits for the next episode's first
                 # observation, as in a VecEnv that auto-resets.
-                progress.episodes += 1
-                if episodes is not None:
-                    for worker in workers.values():
-                        if worker.learning:
-                            _follow_episode_budget(worker.model, progress.episodes / episodes)
-                if on_episode is not None:
-                    on_episode(tracker.records, progress)
-                if episodes is not None and progress.episodes >= episodes:
-                    self._deliver_last(workers, replies)
+                if self._episode_over(loop, episodes, on_episode, checkpoint, checkpoint_every):
                     break
-                if checkpoint is not None and progress.episodes % checkpoint_every == 0:  # type: ignore[operator]
-                    checkpoint(self._snapshot(workers, replies, progress))
-                obs, _ = env.reset()
-                tracker.reset()
-                episode_start = time.perf_counter()
-                driving_on = {a: (None, np.ones(1, dtype=bool)) for a in driving_on}
-                for agent in env.agents:
-                    replies[agent] = (obs[agent][None], *replies[agent][1:])
+                self._next_episode(loop)
         finally:
             for worker in workers.values():
                 if worker.learning:
                     worker.stop()
         return progress
+
+    def _start(
+        self, workers: dict[str, _Worker], progress: Progress, tracker: EpisodeTracker, resume: Snapshot | None
+    ) -> _Loop:
+        """Run every model's ``learn()`` up to its first request, reset the env, and answer with the observations."""
+        env = self.env
+        for agent, worker in workers.items():
+            if resume is None or resume.learning[agent]:
+                worker.start()
+        if resume is None:
+            obs, _ = env.reset(seed=self.seed)
+            replies: dict[str, Any] = {a: obs[a][None] for a in env.agents}
+        else:
+            obs, _ = env.reset()  # the env's generator was restored to the boundary's state
+            replies = {a: (obs[a][None], *resume.replies[a]) for a in resume.replies}
+        return _Loop(workers, progress, tracker, obs, replies, episode_start=time.perf_counter())
+
+    def _joint_actions(self, loop: _Loop) -> dict[str, Any]:
+        """Every agent's action: its model's next one, or (a model whose ``learn()`` has ended) its deterministic
+        policy's, driving on without learning."""
+        actions = {}
+        for agent in self.env.agents:
+            worker = loop.workers[agent]
+            action = worker.exchange(loop.replies[agent]) if worker.learning else None
+            if action is None:  # this model's learn() has ended: it drives on without learning
+                if agent not in loop.driving_on:
+                    loop.driving_on[agent] = _rollout_state(worker.model)
+                state, starts = loop.driving_on[agent]
+                action_array, state = worker.model.predict(
+                    loop.obs[agent][None], state=state, episode_start=starts, deterministic=True
+                )
+                loop.driving_on[agent] = (state, np.zeros(1, dtype=bool))
+                action = env_action(worker.model.action_space, action_array)
+            actions[agent] = action
+        return actions
+
+    def _step(self, loop: _Loop, actions: dict[str, Any]) -> None:
+        """Step the env with the joint action; each agent's reply is its step's VecEnv result."""
+        loop.obs, rewards, terminations, truncations, infos = self.env.step(actions)
+        progress = loop.progress
+        progress.env_steps += 1
+        finished = {record.agent: record for record in loop.tracker.step(rewards, terminations, truncations, infos)}
+        for agent, reward in rewards.items():
+            progress.agent_steps[agent] += 1
+            learned = training_reward(reward, infos[agent])
+            info = {key: value for key, value in infos[agent].items() if key != TRAINING_REWARD}
+            done = terminations[agent] or truncations[agent]
+            info["TimeLimit.truncated"] = truncations[agent] and not terminations[agent]
+            if done:
+                info["terminal_observation"] = loop.obs[agent]
+                record = finished[agent]
+                info["episode"] = {
+                    "r": round(record.score, 6),
+                    "l": record.length,
+                    "t": round(time.perf_counter() - loop.episode_start, 6),
+                }
+            loop.replies[agent] = (
+                loop.obs[agent][None],
+                np.array([learned], dtype=np.float32),
+                np.array([done]),
+                [info],
+            )
+
+    def _episode_over(
+        self,
+        loop: _Loop,
+        episodes: int | None,
+        on_episode: EpisodeCallback | None,
+        checkpoint: CheckpointCallback | None,
+        checkpoint_every: int | None,
+    ) -> bool:
+        """Count the shared episode, report it, and checkpoint at a boundary; True when the budget is spent."""
+        progress, workers = loop.progress, loop.workers
+        progress.episodes += 1
+        if episodes is not None:
+            for worker in workers.values():
+                if worker.learning:
+                    _follow_episode_budget(worker.model, progress.episodes / episodes)
+        if on_episode is not None:
+            on_episode(loop.tracker.records, progress)
+        if episodes is not None and progress.episodes >= episodes:
+            self._deliver_last(workers, loop.replies)
+            return True
+        if checkpoint is not None and progress.episodes % checkpoint_every == 0:  # type: ignore[operator]
+            checkpoint(self._snapshot(workers, loop.replies, progress))
+        return False
+
+    def _next_episode(self, loop: _Loop) -> None:
+        """Reset the env; each agent's pending reply gets the new episode's first observation."""
+        loop.obs, _ = self.env.reset()
+        loop.tracker.reset()
+        loop.episode_start = time.perf_counter()
+        loop.driving_on = {a: (None, np.ones(1, dtype=bool)) for a in loop.driving_on}
+        for agent in self.env.agents:
+            loop.replies[agent] = (loop.obs[agent][None], *loop.replies[agent][1:])
 
     def _snapshot(self, workers: Mapping[str, _Worker], replies: Mapping[str, Any], progress: Progress) -> Snapshot:
         learning = {a: w.learning for a, w in workers.items()}

@@ -41,7 +41,6 @@ from ind_sb3.results.schema import (
 __all__ = [
     "DEFAULT_LOCK_TIMEOUT_S",
     "BoardText",
-    "LeaderboardError",
     "append_row",
     "migrate_board",
     "parse_board",

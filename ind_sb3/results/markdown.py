@@ -302,52 +302,48 @@ def headline_markdown(boards: list[tuple[str, pd.DataFrame]], reps: int = BOOTST
     return "\n".join(lines)
 
 
-def _headline_rows(df: pd.DataFrame, reps: int, seed: int) -> list[tuple[str, list[str]]]:
-    """One board's rows of :func:`headline_markdown`: (rules, cells) without rules, then behind rules if any."""
-    by_score = summarize(df, "score", reps, seed)
-    others = {metric: summarize(df, metric, reps=1) for metric in ("crash_rate", "success_rate")}  # IQM points only
-    labels = method_labels(by_score)
-    keys = list(zip(by_score["experiment"], set_keys(by_score), strict=True))
-    runs = ranked_runs(df)
-    rules_of = dict(zip(runs["experiment"], runs["rules"].fillna("").astype(str), strict=True)) if len(runs) else {}
-    baseline_algos = set(runs.loc[runs["train_budget"] == NO_TRAINING, "algo"])
-    trained = ~by_score["algo"].isin(baseline_algos)
-    ruled = by_score["experiment"].map(lambda e: bool(rules_of.get(e, "")))
-    # Methods whose own runs drove behind their ranking's rules (not IDM/MOBIL, which joins from the road without).
-    behind_rules = {(e, str(a)) for e, a in zip(runs["experiment"], runs["algo"], strict=True) if rules_of.get(e, "")}
-    own_rules = pd.Series(
-        [(e, str(a)) in behind_rules for e, a in zip(by_score["experiment"], by_score["algo"], strict=True)],
-        index=by_score.index,
-    )
+class _Ranked:
+    """One board ranked by IQM score, for :func:`_headline_rows`: the cells of a ranked method, the probability of
+    improvement of a learner over a baseline."""
 
-    def best(mask: pd.Series) -> int | None:
-        scores = by_score["iqm"].where(mask)
+    def __init__(self, df: pd.DataFrame, reps: int, seed: int, baseline_algos: set[str]) -> None:
+        self.by_score = summarize(df, "score", reps, seed)
+        #: IQM points only
+        self.others = {metric: summarize(df, metric, reps=1) for metric in ("crash_rate", "success_rate")}
+        self.labels = method_labels(self.by_score)
+        self.baseline_algos = baseline_algos
+        trained = ~self.by_score["algo"].isin(baseline_algos)
+        self.pairs = improvement(df, "score", reps, seed) if trained.any() else None
+
+    def best(self, mask: pd.Series) -> int | None:
+        scores = self.by_score["iqm"].where(mask)
         return int(scores.idxmax()) if scores.notna().any() else None
 
-    def method(i: int | None) -> list[str]:
+    def cells(self, i: int | None) -> list[str]:
+        """A method's cells: its label, seeds, training budget, IQM score [CI], crash and success rates."""
         if i is None:
             return [""] * 6
-        r = by_score.loc[i]
+        r = self.by_score.loc[i]
         rates = []
-        for frame in others.values():
+        for frame in self.others.values():
             same = (frame["experiment"] == r["experiment"]) & (frame["algo"] == r["algo"])
             same &= (frame["config_hash"].astype(str) == str(r["config_hash"])) & (
                 frame["train_budget"] == r["train_budget"]
             )
             value = frame.loc[same, "iqm"]
             rates.append(f"{float(value.iloc[0]):.3f}" if same.any() and pd.notna(value.iloc[0]) else "")
-        training = "none" if r["algo"] in baseline_algos else str(r["train_budget"])
+        training = "none" if r["algo"] in self.baseline_algos else str(r["train_budget"])
         score = f"{r['iqm']:.1f} [{r['iqm_ci_low']:.1f}, {r['iqm_ci_high']:.1f}]"
-        return [md_escape(labels[i]), str(r["n_seeds"]), md_escape(training), score, *rates]
+        return [md_escape(self.labels[i]), str(r["n_seeds"]), md_escape(training), score, *rates]
 
-    pairs = improvement(df, "score", reps, seed) if trained.any() else None
-
-    def probability(learner: int | None, baseline: int | None) -> str:
-        if learner is None or baseline is None or pairs is None:
+    def probability(self, learner: int | None, baseline: int | None) -> str:
+        """P(learner > baseline) [CI], or empty."""
+        if learner is None or baseline is None or self.pairs is None:
             return ""
+        pairs, by_score = self.pairs, self.by_score
         match = pairs[
-            (pairs["learner"] == labels[learner])
-            & (pairs["baseline"] == labels[baseline])
+            (pairs["learner"] == self.labels[learner])
+            & (pairs["baseline"] == self.labels[baseline])
             & (pairs["experiment"] == by_score.loc[learner, "experiment"])
             & (pairs["train_budget"] == by_score.loc[learner, "train_budget"])
         ]
@@ -356,18 +352,36 @@ def _headline_rows(df: pd.DataFrame, reps: int, seed: int) -> list[tuple[str, li
         m = match.iloc[0]
         return f"{m['probability']:.2f} [{m['ci_low']:.2f}, {m['ci_high']:.2f}]"
 
+    def row(self, learner: int | None, baseline: int | None) -> list[str]:
+        return [*self.cells(learner), *self.cells(baseline), self.probability(learner, baseline)]
+
+
+def _headline_rows(df: pd.DataFrame, reps: int, seed: int) -> list[tuple[str, list[str]]]:
+    """One board's rows of :func:`headline_markdown`: (rules, cells) without rules, then behind rules if any."""
+    runs = ranked_runs(df)
+    rules_of = dict(zip(runs["experiment"], runs["rules"].fillna("").astype(str), strict=True)) if len(runs) else {}
+    ranked = _Ranked(df, reps, seed, set(runs.loc[runs["train_budget"] == NO_TRAINING, "algo"]))
+    by_score = ranked.by_score
+    keys = list(zip(by_score["experiment"], set_keys(by_score), strict=True))
+    trained = ~by_score["algo"].isin(ranked.baseline_algos)
+    ruled = by_score["experiment"].map(lambda e: bool(rules_of.get(e, "")))
+    # Methods whose own runs drove behind their ranking's rules (not IDM/MOBIL, which joins from the road without).
+    behind_rules = {(e, str(a)) for e, a in zip(runs["experiment"], runs["algo"], strict=True) if rules_of.get(e, "")}
+    own_rules = pd.Series(
+        [(e, str(a)) in behind_rules for e, a in zip(by_score["experiment"], by_score["algo"], strict=True)],
+        index=by_score.index,
+    )
     out = []
-    learner = best(trained & ~ruled)
+    learner = ranked.best(trained & ~ruled)
     in_set = pd.Series([learner is None or key == keys[learner] for key in keys], index=by_score.index)
-    baseline = best(~trained & ~ruled & in_set)
+    baseline = ranked.best(~trained & ~ruled & in_set)
     if learner is not None or baseline is not None or not ruled.any():
-        out.append(("", [*method(learner), *method(baseline), probability(learner, baseline)]))
-    hybrid = best(trained & ruled)
+        out.append(("", ranked.row(learner, baseline)))
+    hybrid = ranked.best(trained & ruled)
     if hybrid is not None:
         in_set = pd.Series([key == keys[hybrid] for key in keys], index=by_score.index)
-        behind = best(~trained & own_rules & in_set)
-        rules = rules_of[by_score.loc[hybrid, "experiment"]]
-        out.append((rules, [*method(hybrid), *method(behind), probability(hybrid, behind)]))
+        behind = ranked.best(~trained & own_rules & in_set)
+        out.append((rules_of[by_score.loc[hybrid, "experiment"]], ranked.row(hybrid, behind)))
     return out
 
 

@@ -17,7 +17,7 @@ import yaml
 
 from ind_sb3.config import ConfigError, check_keys, closest, deep_merge
 from ind_sb3.envs.observation import KINEMATICS_FEATURES
-from ind_sb3.envs.rules import IND_SB3_ENV_KEYS, check_rule_keys, rules_label
+from ind_sb3.envs.rules import IND_SB3_ENV_KEYS, check_rule_keys
 from ind_sb3.envs.scenarios.base import Scenario
 from ind_sb3.envs.scenarios.highway import HighwayScenario
 from ind_sb3.envs.scenarios.intersection import IntersectionScenario
@@ -28,11 +28,9 @@ from ind_sb3.envs.scenarios.roundabout import RoundaboutScenario
 __all__ = [
     "ACTION_SPACE_KINDS",
     "SCENARIOS",
-    "Scenario",
     "action_space_kind",
     "env_ids",
     "road_hash",
-    "rules_label",
     "scenario_class",
     "scenario_name",
     "validate_env_config",
@@ -139,17 +137,42 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
     :param config: highway-env config deltas (``observation`` / ``action`` are per-agent configs)
     :return: the full highway-env config (every key of the env's ``default_config()``)
     """
-    from highway_env.envs.common import action as action_module
-    from highway_env.envs.common.observation import KinematicObservation
-
     scenario = scenario_class(env_id)
     env_cls = _env_class(env_id)
     # A scenario may add keys its highway-env class lacks (merge-v0 has no ``duration``).
     check_keys(config, {**env_cls.default_config(), **scenario.default_config, **IND_SB3_ENV_KEYS}, f"{env_id} config")
-    # The id's own per-agent observation/action defaults apply only while their type is kept (racetrack's
-    # OccupancyGrid options are no Kinematics options); a type the scenario replaced but the config asks for again
-    # gets the id's own options back (racetrack's ContinuousAction steers only, as highway-env's racetrack does).
-    stock = env_cls.default_config()
+    merged = _merged_config(env_cls.default_config(), scenario, config)
+    act_type = _checked_types(env_id, scenario, merged)
+    act_cfg = merged["action"]  # as merged: the rule checks read it before the keys highway-env ignores are dropped
+    _filter_per_agent_configs(merged, scenario, config, act_type)
+    unknown = set(merged["observation"].get("features", [])) - set(KINEMATICS_FEATURES)
+    if unknown:
+        name = sorted(unknown)[0]
+        raise ConfigError(
+            f"unknown observation feature {name!r}{closest(name, KINEMATICS_FEATURES)}; accepted: "
+            + ", ".join(KINEMATICS_FEATURES)
+        )
+    n = merged["controlled_vehicles"]
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        raise ConfigError(f"controlled_vehicles (agents) must be an integer >= 1, got {n!r}")
+    duration = merged.get("duration")
+    if not isinstance(duration, int | float) or isinstance(duration, bool) or duration < 1:
+        raise ConfigError(f"duration must be a number >= 1, got {duration!r}")
+    check_rule_keys(merged, act_type, act_cfg)
+    for key, default in IND_SB3_ENV_KEYS.items():
+        if merged.get(key, default) == default:
+            merged.pop(key, None)  # as if not given: the same config as before the key existed
+    scenario.validate(merged)
+    return merged
+
+
+def _merged_config(stock: dict[str, Any], scenario: type[Scenario], config: Mapping[str, Any]) -> dict[str, Any]:
+    """``config`` over the scenario's defaults over the env id's own (``stock``).
+
+    The id's own per-agent observation/action defaults apply only while their type is kept (racetrack's
+    OccupancyGrid options are no Kinematics options); a type the scenario replaced but the config asks for again
+    gets the id's own options back (racetrack's ContinuousAction steers only, as highway-env's racetrack does).
+    """
     base = _merge_typed(stock, scenario.default_config)
     for key in ("observation", "action"):
         asked = config.get(key)
@@ -159,7 +182,12 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
             and asked.get("type") == stock[key].get("type")
         ):
             base[key] = dict(stock[key])
-    merged = _merge_typed(base, config)
+    return _merge_typed(base, config)
+
+
+def _checked_types(env_id: str, scenario: type[Scenario], merged: Mapping[str, Any]) -> str:
+    """Refuse an observation other than Kinematics and an action type the scenario does not drive; returns the
+    action type."""
     obs_cfg, act_cfg = merged["observation"], merged["action"]
     if not isinstance(obs_cfg, Mapping) or obs_cfg.get("type") != "Kinematics":
         raise ConfigError(
@@ -173,33 +201,25 @@ def validate_env_config(env_id: str, config: Mapping[str, Any]) -> dict[str, Any
             f"per-agent action; ind_sb3 wraps it for every agent), got {act_type!r}"
             + (f"; {scenario.action_note}" if scenario.action_note else "")
         )
-    action_class = getattr(action_module, str(act_type))
+    return str(act_type)
+
+
+def _filter_per_agent_configs(
+    merged: dict[str, Any], scenario: type[Scenario], config: Mapping[str, Any], act_type: str
+) -> None:
+    """Check the observation's and the action's keys against the highway-env classes that take them.
+
+    Keys of the id's own defaults that highway-env ignores (intersection's "flatten") are dropped, so that the full
+    config is valid input again; those given by the scenario or the user are checked.
+    """
+    from highway_env.envs.common import action as action_module
+    from highway_env.envs.common.observation import KinematicObservation
+
+    action_class = getattr(action_module, act_type)
     given = _merge_typed(scenario.default_config, config)
     for key, accepted in (
         ("observation", _init_params(KinematicObservation) | {"type"}),
         ("action", _init_params(action_class) | {"type"}),
     ):
-        # Keys of the id's own defaults that highway-env ignores (intersection's "flatten") are dropped, so
-        # that the full config is valid input again; those given by the scenario or the user are checked.
         merged[key] = {k: v for k, v in merged[key].items() if k in accepted or k in given.get(key, {})}
         check_keys(merged[key], accepted, key)
-    obs_cfg = merged["observation"]
-    unknown = set(obs_cfg.get("features", [])) - set(KINEMATICS_FEATURES)
-    if unknown:
-        name = sorted(unknown)[0]
-        raise ConfigError(
-            f"unknown observation feature {name!r}{closest(name, KINEMATICS_FEATURES)}; accepted: "
-            + ", ".join(KINEMATICS_FEATURES)
-        )
-    n = merged["controlled_vehicles"]
-    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-        raise ConfigError(f"controlled_vehicles (agents) must be an integer >= 1, got {n!r}")
-    duration = merged.get("duration")
-    if not isinstance(duration, int | float) or isinstance(duration, bool) or duration < 1:
-        raise ConfigError(f"duration must be a number >= 1, got {duration!r}")
-    check_rule_keys(merged, str(act_type), act_cfg)
-    for key, default in IND_SB3_ENV_KEYS.items():
-        if merged.get(key, default) == default:
-            merged.pop(key, None)  # as if not given: the same config as before the key existed
-    scenario.validate(merged)
-    return merged
