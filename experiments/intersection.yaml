@@ -20,9 +20,8 @@ env:
     type: DiscreteMetaAction
 # Independent DQN, one model per agent, with ind_sb3's defaults (the boards' learners).
 algo: dqn
-# 250 shared episodes (about 2,200 env steps) train in about 2.4 min of one core (600 took 345 s of CPU), so that
-# the board's 4 learners x 3 seeds fit in well under an hour on 2 cores; at 600 the training score still rose
-# (2.3 -> 3.7, first vs last). At this budget the learners are early in training (see the README's reading of the
-# board); `--episodes 600` puts longer runs on a board of their own.
+# A short budget in shared episodes, so that the board's learners and seeds fit in well under an hour on 2 cores.
+# At this budget the learners are early in training (see the README's reading of the board); `--episodes 600`
+# puts longer runs on a board of their own.
 episodes: 250
 seed: 0

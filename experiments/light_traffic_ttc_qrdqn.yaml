@@ -3,23 +3,16 @@
 # README: Semantics, Training reward) and the DQN hyperparameters tuned for light traffic, with a distribution of
 # returns (25 quantiles per action, ind_sb3/learners/algorithms/qrdqn.yml) in place of one Q-value. The two
 # experiments differ only in the value head, so a board row of each tells what the distributional head adds to a
-# learner without rules. Results: leaderboards/light_traffic.csv (iqrdqn-tuned-fine-obs-ttc).
+# learner without rules.
+# Its base is light_traffic.yaml, not light_traffic_ttc.yaml: a base's keys are merged, never removed, so that
+# chain would add its unused hyperparams.dqn and change this experiment's config hash. Below are
+# light_traffic_fine_obs.yaml's features_range, the tuned set's values under qrdqn, its extractor and
+# light_traffic_ttc.yaml's penalty.
 # Benchmark: python -m ind_sb3.benchmark --config experiments/light_traffic_ttc_qrdqn.yaml --algos iqrdqn
-name: light_traffic
-env_id: highway-v0
+# (board name iqrdqn-tuned-fine-obs-ttc on leaderboards/light_traffic.csv; results: docs/boards/light_traffic.md).
+base: light_traffic.yaml
 env:
-  controlled_vehicles: 3
-  vehicles_count: 10
-  vehicles_density: 1
   observation:
-    type: Kinematics
-    features:
-    - presence
-    - x
-    - y
-    - vx
-    - vy
-    - cos_h
     features_range:
       x:
       - -100
@@ -34,8 +27,6 @@ env:
       - -40
       - 40
 algo: qrdqn
-episodes: 1000
-seed: 0
 hyperparams:
   qrdqn:
     learning_rate: 0.0006759587871691443

@@ -24,9 +24,8 @@ env:
     actions_per_axis: 5
 # Independent DQN, one model per agent, with ind_sb3's defaults (the boards' learners).
 algo: dqn
-# 60 shared episodes, about 2.5 min of one core (150 took 345 s of CPU, the later episodes the longest), so that
-# the board's 4 learners x 3 seeds fit in well under an hour on 2 cores: episodes grow from a few steps (off the
-# track at the first curve) to the full 200 as the agents learn to steer (over 150 episodes the training score
-# rose 4 -> 154, first vs last). `--episodes 150` puts longer runs on a board of their own.
+# A short budget in shared episodes, so that the board's learners and seeds fit in well under an hour on 2 cores:
+# episodes grow from a few steps (off the track at the first curve) to the full time limit as the agents learn to
+# steer, the later episodes the longest. `--episodes 150` puts longer runs on a board of their own.
 episodes: 60
 seed: 0

@@ -11,10 +11,9 @@ env:
 # Independent DQN learners by default, as in the highway experiments (the benchmark runs every method).
 algo: dqn
 # Training budget in shared episodes of 11 decisions (fewer when every agent crashes).
-# 300 take about 2.5 minutes of one core (0.46-0.48 s of CPU per episode), so that the board's 4 learners x 3
-# seeds fit in well under an hour on 2 cores. It is less than the highway experiments' 1000: at this budget the
-# learners are early in training (see the README's reading of the board); `--episodes 1000` puts longer runs on a
-# board of their own.
+# A short budget, so that the board's learners and seeds fit in well under an hour on 2 cores. It is less than
+# the highway experiments' 1000: at this budget the learners are early in training (see the README's reading of
+# the board); `--episodes 1000` puts longer runs on a board of their own.
 episodes: 300
 # The run seed (agent i's model uses seed + i); the benchmark's --seeds replaces it.
 seed: 0
