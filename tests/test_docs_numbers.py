@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: A generated block: ``<!-- board:...-->`` ... ``<!-- /board -->``, ``<!-- bench:... -->`` ... ``<!-- /bench -->``.
 GENERATED = re.compile(r"<!-- (?P<family>[a-z]+):[^>]*-->\n(?P<body>.*?)<!-- /(?P=family) -->", re.DOTALL)
-#: A page's declared numbers: ``<!-- numbers: 100 (held-out episodes per cell), 6379 (Ray's port) -->``.
+#: A page's declared numbers: ``<!-- numbers: 100 (held-out episodes per cell), 6390 (Ray's head port) -->``.
 DECLARED = re.compile(r"<!-- numbers: (?P<items>.*?) -->", re.DOTALL)
 DECLARED_ITEM = re.compile(r"(?P<number>-?[\d.,]+) \((?P<why>[^)]+)\)")
 FENCED = re.compile(r"^(?P<fence>```|~~~).*?^(?P=fence)\s*$", re.DOTALL | re.MULTILINE)
@@ -37,7 +37,7 @@ PROJECT_FACTS: dict[str, str] = {
     "999": "the evaluation seed of tuning, refused as a cell seed",
     "130": "the exit code after Ctrl-C",
     "5432": "PostgreSQL's port",
-    "6379": "Ray's head port",
+    "6390": "Ray's head port in the docs (not its default 6379, often a Redis server's)",
 }
 
 
