@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import shutil
+import subprocess
 import tempfile
 from pathlib import Path
 
@@ -11,7 +13,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from ind_sb3.benchmark.boards import board_path, finished_cells
+from ind_sb3.benchmark.boards import board_path, board_reason, finished_cells
 from ind_sb3.benchmark.cells import Cell, cell_experiment, cell_identity
 from ind_sb3.benchmark.cli import build_parser, main, plan
 from ind_sb3.benchmark.row import CELL_TASK_PID, ray_scratch_dir, ray_scratch_root
@@ -153,6 +155,27 @@ def test_board_of_a_cell_is_the_experiments_only_for_its_own_settings(tiny_exper
     assert board_path(_cell(tiny_experiment, eval_episodes=3), lb) == lb / "tiny__eval3.csv"
     assert board_path(_cell(tiny_experiment, "idle", episodes=3, eval_episodes=3), lb) == lb / "tiny__ep3__eval3.csv"
     assert board_path(_cell(tiny_experiment, episodes=3), lb, tmp_path / "mine.csv") == tmp_path / "mine.csv"
+
+
+def test_a_quick_checks_board_is_git_ignored_and_the_benchmark_says_so(tiny_experiment):
+    """Boards of cells evaluated on other than the default episodes stay out of git; other budgets' boards do not."""
+    if shutil.which("git") is None or not (PROJECT_ROOT / ".git").exists():
+        pytest.skip("needs git and the project's checkout")
+    lb = PROJECT_ROOT / "leaderboards"
+    quick = [_cell(tiny_experiment, eval_episodes=3), _cell(tiny_experiment, "idle", episodes=3, eval_episodes=3)]
+    names = [board_path(cell, lb) for cell in quick]
+    names += [names[1].with_name(names[1].name + ".lock"), names[1].with_name(names[1].stem + "_intervals.png")]
+    committed = [board_path(_cell(tiny_experiment, episodes=3), lb), lb / "light_traffic__ep3000.csv"]
+    committed += [lb / "merge__ep1000.csv", lb / "paper.csv"]
+
+    def ignored(path: Path) -> bool:
+        argv = ["git", "check-ignore", "-q", "--no-index", str(path.relative_to(PROJECT_ROOT))]
+        return subprocess.run(argv, cwd=PROJECT_ROOT, check=False).returncode == 0
+
+    assert [ignored(path) for path in names] == [True] * len(names)
+    assert [ignored(path) for path in committed] == [False] * len(committed)
+    assert "a quick check's board, git-ignored" in board_reason(quick[0], explicit=False)
+    assert "git-ignored" not in board_reason(_cell(tiny_experiment, episodes=3), explicit=False)
 
 
 def test_finished_cells_use_the_row_identity_with_the_budget(tiny_experiment, tmp_path):

@@ -3,7 +3,9 @@
 A cell that trains for its experiment YAML's own budget and is evaluated on the default 100 episodes goes to the
 experiment's board, ``<leaderboards>/<experiment>.csv``; any other cell to a board of its own,
 ``<leaderboards>/<experiment>__ep<N>__eval<M>.csv`` (only the parts that differ), so that a quick check never lands
-in the experiment's committed board. ``--leaderboard FILE`` names the board instead.
+in the experiment's committed board. ``--leaderboard FILE`` names the board instead. A board with an ``eval<M>``
+part is a quick check's: the checkout's ``.gitignore`` leaves it out of git (``/leaderboards/*__eval[0-9]*``), while
+a board of another training budget at the default evaluation (``light_traffic__ep3000.csv``) is committed.
 """
 
 from __future__ import annotations
@@ -63,7 +65,10 @@ def board_reason(cell: Cell, explicit: bool) -> str:
     reasons = [reason for _, reason in _differences(cell)]
     if not reasons:
         return f"the board of {cell.config_path}"
-    return "; ".join(reasons) + f": not the board of {cell.config_path}; --leaderboard FILE chooses the board"
+    quick = ""
+    if cell.eval_episodes != DEFAULT_EVAL_EPISODES:
+        quick = "; a quick check's board, git-ignored in the checkout's leaderboards/ (.gitignore)"
+    return "; ".join(reasons) + f": not the board of {cell.config_path}{quick}; --leaderboard FILE chooses the board"
 
 
 def finished_cells(cells: Sequence[Cell], leaderboards: str | Path, leaderboard: str | Path | None = None) -> set[Cell]:
