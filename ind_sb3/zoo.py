@@ -3,43 +3,67 @@
 Examples::
 
     python -m ind_sb3.zoo list                                         # what the zoo holds
-    python -m ind_sb3.zoo add leaderboards/merge.csv idqn --runs runs/benchmark/merge/merge__idqn__s*
-    python -m ind_sb3.evaluate zoo/merge/idqn/s0 --episodes 10 --video    # watch a zoo agent drive
-    python -m ind_sb3.crossplay leaderboards/merge.csv idqn               # uses the zoo's runs when needed
+    python -m ind_sb3.zoo evaluate merge__ep1000/idqn --episodes 10 --video   # watch a zoo agent drive
+    python -m ind_sb3.zoo evaluate merge__ep1000/idqn/s3 --partners idm       # seed 3's agents among IDM/MOBIL
+    python -m ind_sb3.zoo add leaderboards/merge__ep1000.csv idqn --runs runs/benchmark/merge__ep1000/merge__idqn__s*
+    python -m ind_sb3.crossplay leaderboards/merge__ep1000.csv idqn       # uses the zoo's runs when needed
 
 ``add`` copies the run folders of a board row's seeds into ``zoo/<board>/<algo>/s<seed>/`` (the files an
 evaluation needs: ``config.yaml``, ``models/``, ``summary.yaml``, ``versions.yaml``, ``command.txt``, the held-out
 curve ``evaluations.csv`` and the row's own evaluation ``eval/seed<s>__ep<n>/``) and writes the row's model card,
-``zoo/<board>/<algo>/README.md``: what was trained on which road, the hyperparameters, every seed's board numbers,
-the package versions, and the commands that evaluate, reproduce and cross-play it. A run is taken only if it is
-the row's run: the same experiment, board name, seed, road and rules, and its own evaluation of the row's scenes
-gives the row's score to the board's digits. A zoo folder is a run folder: ``evaluate``, ``replay`` and
-``crossplay`` take it as they take any other. From Python, :func:`load_zoo` gives a zoo run's experiment and
-models. Existing zoo entries are kept unless ``--force``.
+``zoo/<board>/<algo>/README.md``, with a frame of one of its evaluation episodes (``frame.png``): what was trained
+on which road and behind which rules, the row's IQM over its seeds with intervals, every seed's board numbers, the
+hyperparameters, the commands that made each seed, the package versions, and the commands that evaluate,
+reproduce and cross-play it. A zoo entry is named ``BOARD/ALGO`` (its lowest seed) or ``BOARD/ALGO/s<seed>``.
+A run is taken only if it is the row's run: the same experiment, board name, seed, road and rules, and its own
+evaluation of the row's scenes gives the row's score to the board's digits. A zoo folder is a run folder:
+``evaluate``, ``replay`` and ``crossplay`` take it as they take any other; ``zoo evaluate NAME`` is ``evaluate`` on
+it (its results go to the zoo run's ``eval/``, which git ignores but for the row's own evaluation). From Python,
+:func:`load_zoo` gives a zoo run's experiment and one ready SB3 model per agent. Existing zoo entries are kept
+unless ``--force``.
 """
 
 from __future__ import annotations
 
+import argparse
+import io
 import shutil
+import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import yaml
 
+import ind_sb3.evaluate as evaluate_command
 from ind_sb3.cli import ArgumentParser, command
-from ind_sb3.config import ConfigError, ExperimentConfig
-from ind_sb3.envs.rules import rules_label
+from ind_sb3.config import ConfigError, ExperimentConfig, evaluation_seeds
+from ind_sb3.envs.rules import IND_SB3_ENV_KEYS, rules_label
 from ind_sb3.envs.scenarios import road_hash
-from ind_sb3.evaluation.runs import evaluation_dir, load_run, read_run_config, run_method
-from ind_sb3.results.atomic import atomic_write_text
+from ind_sb3.evaluation.loop import evaluate_policy
+from ind_sb3.evaluation.runs import evaluation_dir, evaluation_env, load_run, read_run_config, run_method
+from ind_sb3.extras import require
+from ind_sb3.results.atomic import atomic_write_bytes, atomic_write_text
 from ind_sb3.results.board_io import read_leaderboard
 from ind_sb3.results.run_files import run_file, runs_root
 from ind_sb3.results.run_paths import INSIDE, RunPaths
 from ind_sb3.results.schema import LeaderboardError
+from ind_sb3.results.stats import BOOTSTRAP_REPS, aggregate_runs
 
-__all__ = ["ZOO_DIR", "add_to_zoo", "load_zoo", "main", "model_card", "row_runs", "zoo_runs"]
+__all__ = [
+    "ZOO_DIR",
+    "add_to_zoo",
+    "load_zoo",
+    "main",
+    "model_card",
+    "parse_name",
+    "row_runs",
+    "write_cards",
+    "zoo_run",
+    "zoo_runs",
+]
 
 #: The zoo of the project: ``zoo/<board>/<algo>/s<seed>/``.
 ZOO_DIR = Path(__file__).resolve().parents[1] / "zoo"
@@ -60,16 +84,43 @@ def zoo_runs(board: str, algo: str, zoo: Path = ZOO_DIR) -> dict[int, Path]:
     return found
 
 
-def load_zoo(board: str, algo: str, seed: int, zoo: Path = ZOO_DIR) -> tuple[ExperimentConfig, dict[str, Any]]:
-    """A zoo run's experiment and its SB3 models (agent -> model), e.g. ``load_zoo("merge", "idqn", 0)``.
+def parse_name(name: str) -> tuple[str, str, int | None]:
+    """A zoo entry's name, ``BOARD/ALGO`` or ``BOARD/ALGO/s<seed>``, as (board, algo, seed or None).
+
+    :raises ConfigError: for any other form
+    """
+    parts = name.strip("/").split("/")
+    if len(parts) == 3 and parts[2][:1] == "s" and parts[2][1:].isdigit() and all(parts[:2]):
+        return parts[0], parts[1], int(parts[2][1:])
+    if len(parts) == 2 and all(parts):
+        return parts[0], parts[1], None
+    raise ConfigError(
+        f"zoo name {name!r}: expected BOARD/ALGO or BOARD/ALGO/s<seed>, e.g. merge__ep1000/idqn/s3 "
+        "(python -m ind_sb3.zoo list shows the zoo's)"
+    )
+
+
+def zoo_run(name: str, zoo: Path = ZOO_DIR) -> Path:
+    """The zoo run folder of a name (:func:`parse_name`; without a seed, the entry's lowest seed).
 
     :raises ConfigError: when the zoo has no such run, naming what it has
     """
+    board, algo, seed = parse_name(name)
     runs = zoo_runs(board, algo, zoo)
-    if seed not in runs:
+    if not runs or (seed is not None and seed not in runs):
         have = ", ".join(f"{b}/{a}" for b, a in _entries(zoo)) or "nothing"
-        raise ConfigError(f"the zoo has no {board}/{algo} seed {seed} (it has {have}; python -m ind_sb3.zoo list)")
-    exp, policy = load_run(runs[seed])
+        what = f"{board}/{algo}" + (f" seed {seed}" if seed is not None else "")
+        raise ConfigError(f"the zoo has no {what} (it has {have}; python -m ind_sb3.zoo list)")
+    return runs[min(runs) if seed is None else seed]
+
+
+def load_zoo(name: str, zoo: Path = ZOO_DIR) -> tuple[ExperimentConfig, dict[str, Any]]:
+    """A zoo run's experiment and its SB3 models, ready to act (agent -> model; ``model.predict(obs)``), e.g.
+    ``load_zoo("merge__ep1000/idqn/s3")``; without ``/s<seed>`` the entry's lowest seed.
+
+    :raises ConfigError: for a malformed name, or when the zoo has no such run, naming what it has
+    """
+    exp, policy = load_run(zoo_run(name, zoo))
     return exp, dict(getattr(policy, "models", {}))
 
 
@@ -202,46 +253,116 @@ def _learners_record(config: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-def model_card(board: Path, algo: str, rows: pd.DataFrame, runs: Mapping[int, Path]) -> str:
-    """The model card of a zoo row: road, hyperparameters, every seed's numbers, versions, commands."""
-    first = runs[min(runs)]
-    paths = RunPaths(first)
-    config = yaml.safe_load(paths.config.read_text())
-    versions = paths.versions.read_text().strip() if paths.versions.is_file() else ""
-    row = rows.iloc[0]
-    rel = f"zoo/{board.stem}/{algo}"
+def _interval_table(board: pd.DataFrame, algos: Sequence[str]) -> list[str]:
+    """IQM over each row's seeds with its 95% stratified-bootstrap interval, as on the board pages."""
     lines = [
-        f"# {algo} on the {board.stem} board",
+        "| row | seeds | score | crash rate | success rate |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for algo in algos:
+        rows = _latest_per_seed(board[board["algo"] == algo])
+        if rows.empty:
+            continue
+        cells = []
+        for metric, digits in (("score", 2), ("crash_rate", 3), ("success_rate", 3)):
+            s = aggregate_runs(rows[metric].to_numpy(dtype=float), reps=BOOTSTRAP_REPS)
+            cells.append(f"{s.iqm:.{digits}f} [{s.iqm_ci_low:.{digits}f}, {s.iqm_ci_high:.{digits}f}]")
+        seeds = ", ".join(str(int(seed)) for seed in sorted(rows["seed"]))
+        lines.append(f"| `{algo}` | {seeds} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _latest_per_seed(rows: pd.DataFrame) -> pd.DataFrame:
+    """A row's last line of each seed (a seed benchmarked again counts once, as its latest)."""
+    return rows.drop_duplicates("seed", keep="last")
+
+
+def _rules_section(config: Mapping[str, Any], rules: str) -> list[str]:
+    """What the road does beside the learned policy: the rule keys it sets, and where they are explained."""
+    if not rules:
+        return ["No rules: every action is the learned policy's own."]
+    env = config.get("env", {})
+    keys = {key: env[key] for key in IND_SB3_ENV_KEYS if key in env}
+    return [
+        f"Behind the rules `{rules}`: the road checks and may replace each action before the simulation steps "
+        "(a hybrid of the learned policy and hand-written rules). What each rule reads beyond the agent's own "
+        "observation, and what it may do: [rules](../../../docs/rules.md). The keys of this road:",
         "",
-        f"Trained agents of the board row `{algo}` of `leaderboards/{board.name}` (experiment `{row['experiment']}`, "
-        f"rules: {row['rules'] or 'none'}, road hash `{row['road_hash']}`, training budget {row['train_budget']}), "
-        f"one folder per seed: `{rel}/s<seed>/`, each a run folder (`config.yaml`, `models/agent_<i>.zip` or the "
-        "shared model, the held-out curve and the row's own evaluation).",
+        _yaml_block(keys),
         "",
-        "## Use",
-        "",
+        "The board puts the row beside the trivial baselines behind the same rules and, where it was evaluated, "
+        "beside the same models with the rules switched off (`-rules-off`, the table above).",
+    ]
+
+
+def _made_by(runs: Mapping[int, Path]) -> list[str]:
+    """Each zoo seed's command (its run folder's ``command.txt``)."""
+    lines = ["```bash"]
+    for seed, run in sorted(runs.items()):
+        command_file = RunPaths(run).command
+        text = command_file.read_text().strip() if command_file.is_file() else "(no command.txt)"
+        lines.append(f"# seed {seed}\n{text}")
+    return [*lines, "```"]
+
+
+def _use_section(board: Path, algo: str, seed: int) -> list[str]:
+    name = f"{board.stem}/{algo}"
+    return [
         "```bash",
-        f"python -m ind_sb3.evaluate {rel}/s{min(runs)} --episodes 10 --video      # watch it drive (eval.mp4)",
-        f"python -m ind_sb3.evaluate {rel}/s{min(runs)} --partners idm --agents agent_0  # among IDM/MOBIL",
+        f"python -m ind_sb3.zoo evaluate {name}/s{seed} --episodes 10 --video        # watch it drive (eval.mp4)",
+        f"python -m ind_sb3.zoo evaluate {name}/s{seed} --partners idm --agents agent_0   # among IDM/MOBIL",
         f"python -m ind_sb3.crossplay leaderboards/{board.name} {algo}            # seeds beside each other",
-        f"python -m ind_sb3.reproduce leaderboards/{board.name} {algo} --seed {min(runs)}  # train it again",
+        f"python -m ind_sb3.reproduce leaderboards/{board.name} {algo} --seed {seed}  # train it again",
         "```",
         "",
         "```python",
         "from ind_sb3.zoo import load_zoo",
         "",
-        f'exp, models = load_zoo("{board.stem}", "{algo}", {min(runs)})  # models["agent_0"] is an SB3 model',
+        f'exp, models = load_zoo("{name}/s{seed}")  # models["agent_0"].predict(obs) acts for agent_0',
         "```",
+    ]
+
+
+def model_card(board: Path, algo: str, rows: pd.DataFrame, runs: Mapping[int, Path], full: pd.DataFrame) -> str:
+    """The model card of a zoo row: road and rules, the row's intervals, every seed's numbers, hyperparameters,
+    the commands that made it, versions, and how to use it. ``full`` is the whole board (the row's
+    ``-rules-off`` companion is read from it)."""
+    paths = RunPaths(runs[min(runs)])
+    config = yaml.safe_load(paths.config.read_text())
+    versions = paths.versions.read_text().strip() if paths.versions.is_file() else ""
+    row = rows.iloc[0]
+    rel = f"zoo/{board.stem}/{algo}"
+    frame = [f"![an evaluation frame of seed {min(runs)}: one panel per agent](frame.png)", ""]
+    lines = [
+        f"# {algo} on the {board.stem} board",
         "",
-        "## The board's numbers per seed",
+        f"Trained agents of the board row `{algo}` of `leaderboards/{board.name}` (experiment `{row['experiment']}`, "
+        f"env `{config.get('env_id')}`, rules: {row['rules'] or 'none'}, road hash `{row['road_hash']}`, training "
+        f"budget {row['train_budget']}). The zoo holds seed(s) {', '.join(map(str, sorted(runs)))}, one folder "
+        f"per seed: `{rel}/s<seed>/`, each a run folder (`config.yaml`, `models/`, the held-out curve and the "
+        "row's own evaluation).",
         "",
-        f"Held-out evaluation, {int(row['eval_episodes'])} episodes per seed on the scenes of its evaluation seed "
-        "(the seed's own), as on the board:",
+        *(frame if (runs[min(runs)].parent / "frame.png").is_file() else []),
+        "## Use",
+        "",
+        *_use_section(board, algo, min(runs)),
+        "",
+        "## The row on the board",
+        "",
+        f"IQM over the row's seeds with 95% stratified-bootstrap intervals ({BOOTSTRAP_REPS} resamples), "
+        f"{int(row['eval_episodes'])} held-out episodes per seed, each seed on the scenes of its own evaluation seed:",
+        "",
+        *_interval_table(full, [algo, f"{algo}-rules-off"]),
+        "",
+        "The zoo's seeds, as on the board:",
         "",
         *_seed_table(rows, runs),
         "",
-        "The ranking with intervals over seeds and the baselines beside it: `python -m ind_sb3.leaderboard "
-        f"leaderboards/{board.name}`.",
+        f"The rankings with the baselines beside it: `python -m ind_sb3.leaderboard leaderboards/{board.name}`.",
+        "",
+        "## Rules",
+        "",
+        *_rules_section(config, str(row["rules"] or "")),
         "",
         "## Algorithm and hyperparameters",
         "",
@@ -251,6 +372,10 @@ def model_card(board: Path, algo: str, rows: pd.DataFrame, runs: Mapping[int, Pa
         "",
         _yaml_block({"env_id": config.get("env_id"), "env": config.get("env", {})}),
         "",
+        "## How each seed was made",
+        "",
+        *_made_by(runs),
+        "",
         "## Versions",
         "",
         "```yaml\n" + versions + "\n```",
@@ -259,10 +384,30 @@ def model_card(board: Path, algo: str, rows: pd.DataFrame, runs: Mapping[int, Pa
     return "\n".join(lines)
 
 
+def write_frame(run: Path, target: Path, at: float = 0.4) -> None:
+    """A frame of the run's first evaluation episode (on its own evaluation seed's first scene), ``at`` of the way
+    through it, one panel per agent, as a PNG."""
+    require("video")
+    import imageio.v2 as imageio  # the video extra
+
+    exp, policy = load_run(run)
+    env, _ = evaluation_env(exp, video=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        video = Path(tmp) / "eval.mp4"
+        algos = dict(zip(env.possible_agents, exp.algo, strict=True))
+        evaluate_policy(policy, env, evaluation_seeds(exp.seed, 1), algos=algos, video_path=video)
+        env.close()
+        frames = [np.asarray(f) for f in imageio.get_reader(video)]  # type: ignore[attr-defined]
+    buffer = io.BytesIO()
+    imageio.imwrite(buffer, frames[int(at * (len(frames) - 1))], format="png")
+    atomic_write_bytes(target, buffer.getvalue())
+
+
 def add_to_zoo(
-    board_path: Path, algo: str, runs: Sequence[str], zoo: Path = ZOO_DIR, force: bool = False
+    board_path: Path, algo: str, runs: Sequence[str], zoo: Path = ZOO_DIR, force: bool = False, frame: bool = True
 ) -> list[Path]:
-    """Copy the row's run folders into the zoo and write its model card; returns the zoo runs written.
+    """Copy the row's run folders into the zoo and write its model card (and, with ``frame``, an evaluation frame
+    of its lowest seed: :func:`write_frame`); returns the zoo runs written.
 
     :raises ConfigError: for a run that is not the row's, or zoo runs that exist (without ``force``)
     """
@@ -280,28 +425,61 @@ def add_to_zoo(
         _copy_run(run, folder / f"s{seed}", rows[rows["seed"] == seed].iloc[-1])
         written.append(folder / f"s{seed}")
     every = zoo_runs(board_path.stem, algo, zoo)
-    atomic_write_text(folder / "README.md", model_card(board_path, algo, rows, every))
+    if frame:
+        write_frame(every[min(every)], folder / "frame.png")
+    atomic_write_text(folder / "README.md", model_card(board_path, algo, rows, every, board))
     return written
 
 
-@command(errors=(ConfigError, LeaderboardError))
-def main(argv: Sequence[str] | None = None) -> int:
+def write_cards(zoo: Path = ZOO_DIR, leaderboards: Path = Path("leaderboards")) -> list[Path]:
+    """Write every zoo entry's model card again from its board (``leaderboards/<board>.csv``), e.g. after more
+    seeds of its row landed on the board; returns the cards written.
+
+    :raises ConfigError: for an entry whose board is not there
+    """
+    written = []
+    for board_name, algo in _entries(zoo):
+        board_path = leaderboards / f"{board_name}.csv"
+        if not board_path.is_file():
+            raise ConfigError(f"no board {board_path} for the zoo entry {board_name}/{algo} (--leaderboards DIR)")
+        board = read_leaderboard(board_path)
+        card = zoo / board_name / algo / "README.md"
+        rows = board[board["algo"] == algo]
+        atomic_write_text(card, model_card(board_path, algo, rows, zoo_runs(board_name, algo, zoo), board))
+        written.append(card)
+    return written
+
+
+def _build_parser() -> ArgumentParser:
     parser = ArgumentParser(prog="python -m ind_sb3.zoo", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     listing = commands.add_parser("list", help="the zoo's rows and seeds")
     listing.add_argument("--zoo", default=str(ZOO_DIR), help="the zoo folder")
+    run = commands.add_parser(
+        "evaluate",
+        help="python -m ind_sb3.evaluate on a zoo run, e.g. zoo evaluate merge__ep1000/idqn --episodes 10 --video",
+    )
+    run.add_argument("--zoo", default=str(ZOO_DIR), help="the zoo folder (before NAME)")
+    run.add_argument("name", metavar="NAME", help="BOARD/ALGO (its lowest seed) or BOARD/ALGO/s<seed>")
+    run.add_argument(
+        "options",
+        nargs=argparse.REMAINDER,
+        help="evaluate's options: --episodes N, --seed S, --video, --partners SPEC, --agents ..., --set ..., --force",
+    )
+    cards = commands.add_parser("cards", help="write every zoo entry's model card again from its board")
+    cards.add_argument("--zoo", default=str(ZOO_DIR), help="the zoo folder")
+    cards.add_argument("--leaderboards", default="leaderboards", help="the boards' folder (default: leaderboards)")
     add = commands.add_parser("add", help="copy a board row's run folders into the zoo, with its model card")
     add.add_argument("board", metavar="BOARD", help="a leaderboard CSV, e.g. leaderboards/merge.csv")
     add.add_argument("algo", metavar="ALGO", help="a learner row's algo on it, e.g. idqn")
     add.add_argument("--runs", nargs="+", required=True, metavar="RUN_DIR", help="the row's run folders")
     add.add_argument("--zoo", default=str(ZOO_DIR), help="the zoo folder")
     add.add_argument("--force", action="store_true", help="replace zoo runs that exist")
-    args = parser.parse_args(argv)
-    zoo = Path(args.zoo)
-    if args.command == "add":
-        written = add_to_zoo(Path(args.board), args.algo, args.runs, zoo, args.force)
-        print("wrote: " + ", ".join(map(str, written)) + f", {zoo / Path(args.board).stem / args.algo / 'README.md'}")
-        return 0
+    add.add_argument("--no-frame", action="store_true", help="no evaluation frame (frame.png) on the card")
+    return parser
+
+
+def _list(zoo: Path) -> int:
     entries = _entries(zoo)
     if not entries:
         print(f"the zoo ({zoo}) is empty")
@@ -311,6 +489,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         seeds = ", ".join(map(str, zoo_runs(board, algo, zoo)))
         print(f"| {board} | {algo} | {seeds} | {zoo / board / algo / 'README.md'} |")
     return 0
+
+
+@command(errors=(ConfigError, LeaderboardError))
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _build_parser().parse_args(argv)
+    zoo = Path(args.zoo)
+    if args.command == "evaluate":
+        return evaluate_command.main([str(zoo_run(args.name, zoo)), *args.options])
+    if args.command == "add":
+        written = add_to_zoo(Path(args.board), args.algo, args.runs, zoo, args.force, frame=not args.no_frame)
+        print("wrote: " + ", ".join(map(str, written)) + f", {zoo / Path(args.board).stem / args.algo / 'README.md'}")
+        return 0
+    if args.command == "cards":
+        for path in write_cards(zoo, Path(args.leaderboards)):
+            print(f"wrote: {path}")
+        return 0
+    return _list(zoo)
 
 
 if __name__ == "__main__":

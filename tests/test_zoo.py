@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+import subprocess
 from pathlib import Path
 
 import pandas as pd
@@ -11,8 +12,9 @@ import yaml
 
 from ind_sb3 import crossplay, zoo
 from ind_sb3.evaluation.runs import evaluate_run_dir
+from ind_sb3.results.board_io import read_leaderboard
 
-from .helpers import tiny_board
+from .helpers import PROJECT_ROOT, tiny_board
 
 
 @pytest.fixture(scope="module")
@@ -34,8 +36,13 @@ def test_a_row_goes_to_the_zoo_with_its_card_and_evaluates_to_the_boards_numbers
     rows = pd.read_csv(board)
     for _, row in rows.iterrows():
         assert f"| {row['seed']} | {row['score']:.2f} | {row['crash_rate']:.3f} |" in card
-    assert f"python -m ind_sb3.evaluate zoo/{board.stem}/idqn/s0" in card and "learning_rate" in card
-    exp, models = zoo.load_zoo(board.stem, "idqn", 1, shelf)
+    assert f"python -m ind_sb3.zoo evaluate {board.stem}/idqn/s0" in card and "learning_rate" in card
+    assert "## Rules\n\nNo rules" in card and "# seed 1\n" in card  # no rules; each seed's command
+    iqm = zoo.aggregate_runs(rows["score"].to_numpy(), reps=zoo.BOOTSTRAP_REPS)
+    assert f"| `idqn` | 0, 1 | {iqm.iqm:.2f} [{iqm.iqm_ci_low:.2f}, {iqm.iqm_ci_high:.2f}] |" in card
+    frame = shelf / board.stem / "idqn" / "frame.png"
+    assert frame.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "](frame.png)" in card
+    exp, models = zoo.load_zoo(f"{board.stem}/idqn/s1", shelf)
     assert exp.seed == 1 and sorted(models) == ["agent_0", "agent_1"]
     copy = shutil.copytree(runs[1], tmp_path / "again")
     _, summary = evaluate_run_dir(copy, episodes=2, seed=1, overwrite=True)  # the zoo run is the row's run
@@ -47,7 +54,7 @@ def test_a_row_goes_to_the_zoo_with_its_card_and_evaluates_to_the_boards_numbers
     assert zoo.main(["add", str(board), "idqn", "--runs", *_runs(board), "--zoo", str(shelf)]) == 2
     assert "--force" in capsys.readouterr().err
     with pytest.raises(zoo.ConfigError, match="no tiny__eval2/idqn seed 7"):
-        zoo.load_zoo(board.stem, "idqn", 7, shelf)
+        zoo.load_zoo(f"{board.stem}/idqn/s7", shelf)
 
 
 def test_a_run_that_does_not_give_the_rows_score_is_refused(board, tmp_path, capsys):
@@ -75,3 +82,61 @@ def test_crossplay_takes_the_zoos_runs_when_the_rows_are_not_here(board, tmp_pat
     assert crossplay.main([str(moved), "idqn", "--episodes", "1", "--out", str(tmp_path / "cp")]) == 0
     cells = pd.read_csv(tmp_path / "cp.csv")
     assert len(cells) == 4 and all(str(shelf) in d for d in cells["eval_dir"])
+
+
+def test_zoo_evaluate_is_evaluate_on_the_named_zoo_run(board, tmp_path, capsys):
+    shelf = tmp_path / "zoo"
+    assert zoo.main(["add", str(board), "idqn", "--runs", *_runs(board), "--zoo", str(shelf), "--no-frame"]) == 0
+    assert not (shelf / board.stem / "idqn" / "frame.png").exists()
+    capsys.readouterr()
+    assert zoo.main(["evaluate", "--zoo", str(shelf), f"{board.stem}/idqn/s1", "--episodes", "2", "--force"]) == 0
+    rows = pd.read_csv(board)
+    summary = yaml.safe_load(
+        (shelf / board.stem / "idqn" / "s1" / "eval" / "seed1__ep2" / "eval_summary.yaml").read_text()
+    )
+    assert round(summary["summary"]["joint"]["score"], 6) == pytest.approx(rows.loc[rows["seed"] == 1, "score"].iloc[0])
+    assert zoo.zoo_run(f"{board.stem}/idqn", shelf).name == "s0"  # without a seed: the lowest
+    for bad in ("idqn", f"{board.stem}/idqn/seven", "a/b/c/d"):
+        assert zoo.main(["evaluate", "--zoo", str(shelf), bad]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "expected BOARD/ALGO or BOARD/ALGO/s<seed>" in err and len(err.splitlines()) == 1
+    card = shelf / board.stem / "idqn" / "README.md"
+    written = card.read_text()
+    card.write_text("stale")
+    assert zoo.main(["cards", "--zoo", str(shelf), "--leaderboards", str(board.parent)]) == 0
+    assert card.read_text() == written  # the card is made from the board and the zoo runs alone
+    assert zoo.main(["evaluate", "--zoo", str(shelf), f"{board.stem}/ippo"]) == 2
+    assert f"the zoo has no {board.stem}/ippo (it has {board.stem}/idqn" in capsys.readouterr().err
+
+
+#: The committed zoo's entries, (board, algo).
+COMMITTED = zoo._entries(zoo.ZOO_DIR)
+
+
+def _tracked_bytes(folder: Path) -> int:
+    listed = subprocess.run(["git", "ls-files", "-z", str(folder)], cwd=PROJECT_ROOT, capture_output=True, check=True)
+    return sum((PROJECT_ROOT / name).stat().st_size for name in listed.stdout.decode().split("\0") if name)
+
+
+def test_the_zoo_holds_agents_and_stays_small():
+    assert COMMITTED, "the zoo holds no entry"
+    assert _tracked_bytes(zoo.ZOO_DIR) <= 25 * 2**20
+
+
+@pytest.mark.parametrize("entry", COMMITTED, ids=["/".join(e) for e in COMMITTED])
+def test_a_committed_zoo_entry_is_its_board_rows_run_and_drives(entry, tmp_path):
+    board_name, algo = entry
+    board_path = PROJECT_ROOT / "leaderboards" / f"{board_name}.csv"
+    board = read_leaderboard(board_path)
+    rows = board[board["algo"] == algo]
+    runs = zoo.zoo_runs(board_name, algo)
+    card = (zoo.ZOO_DIR / board_name / algo / "README.md").read_text()
+    assert card == zoo.model_card(board_path, algo, rows, runs, board), "stale card: python -m ind_sb3.zoo cards"
+    assert zoo.row_runs(board, algo, [str(run) for run in runs.values()], minimum=1) == runs  # the row's runs
+    for seed, run in runs.items():
+        zoo._check_is_the_rows_run(run, rows[rows["seed"] == seed].iloc[-1])  # its evaluation gives the row's score
+    copy = shutil.copytree(runs[min(runs)], tmp_path / "run")
+    exp, models = zoo.load_zoo(f"{board_name}/{algo}")
+    _, summary = evaluate_run_dir(copy, episodes=2)
+    assert sorted(models) == sorted(set(summary) - {"joint"}) and len(models) == len(exp.algo)
+    assert summary["joint"]["episodes"] == 2
