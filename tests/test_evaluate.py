@@ -209,6 +209,17 @@ def test_video_shows_every_controlled_vehicle(tmp_path):
     assert frame.shape[0] == 3 * 150 and frame.shape[1] == 600  # one 600x150 panel per controlled vehicle
     assert n_frames >= 2 * 15  # every simulation step of a 2 s episode
     assert frame.std() > 5  # not a blank frame
+    assert [p.name for p in tmp_path.iterdir()] == ["eval.mp4"]  # encoded beside it, then renamed over it
+
+
+def test_a_video_that_fails_mid_encoding_leaves_no_file(tmp_path):
+    pytest.importorskip("imageio")
+    from ind_sb3.evaluation.video import _write_video
+
+    frame = np.zeros((150, 600, 3), dtype=np.uint8)
+    with pytest.raises(ValueError):
+        _write_video([frame, frame[:, :, :2]], tmp_path / "eval.mp4", fps=15)  # a frame the encoder refuses
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_video_without_xdg_runtime_dir_keeps_stderr_free_of_sdls_error_line(tmp_path):

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from ind_sb3.results.atomic import atomic_path, atomic_write_bytes, atomic_write_text
+from ind_sb3.learners.agents import set_logger
+from ind_sb3.results.atomic import atomic_path, atomic_rename, atomic_write_bytes, atomic_write_text
 from ind_sb3.results.run_folder import RunFolder, pack_run_folder, unpack_run_folder
 from ind_sb3.results.run_paths import INSIDE, RunPaths, evaluation_setting, run_folder_name
 
@@ -94,6 +95,32 @@ def test_a_failed_atomic_write_keeps_the_old_file_and_removes_its_temporary(tmp_
         raise KeyboardInterrupt
     assert target.read_text() == "old\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.yaml"]
+
+
+def test_an_atomic_rename_moves_the_whole_file_and_replaces_the_target(tmp_path: Path) -> None:
+    source, target = tmp_path / "progress.csv", tmp_path / "progress.part1.csv"
+    source.write_text("a,b\n1,2\n")
+    target.write_text("old\n")
+    atomic_rename(source, target, sync_dir=True)
+    assert target.read_text() == "a,b\n1,2\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["progress.part1.csv"]
+
+
+def test_a_resumed_runs_progress_csv_is_kept_as_the_next_part(tmp_path: Path) -> None:
+    class Model:  # set_logger only hands the model its logger
+        def set_logger(self, logger: object) -> None:
+            self.logger = logger
+
+    folder = tmp_path / "logs" / "agent_0"
+    folder.mkdir(parents=True)
+    (folder / "progress.part1.csv").write_text("first\n")
+    (folder / "progress.csv").write_text("second\n")
+    model = Model()
+    set_logger(model, lambda name: tmp_path / "logs" / name, "agent_0")  # type: ignore[arg-type]
+    model.logger.close()  # type: ignore[attr-defined]
+    assert (folder / "progress.part1.csv").read_text() == "first\n"
+    assert (folder / "progress.part2.csv").read_text() == "second\n"
+    assert not any(p.name.startswith(".") for p in folder.iterdir())
 
 
 def test_an_atomic_folder_replaces_the_folder_of_its_name(tmp_path: Path) -> None:

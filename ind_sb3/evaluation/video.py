@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import atexit
+import contextlib
 import os
 import shutil
 import tempfile
@@ -12,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.results.atomic import atomic_path
 
 
 def ensure_runtime_dir() -> None:
@@ -72,6 +74,13 @@ def _write_video(frames: list[np.ndarray], path: Path, fps: int) -> None:
     # Even sizes for the H.264 encoder.
     height, width = (frames[0].shape[0] // 2) * 2, (frames[0].shape[1] // 2) * 2
     writer: Any
-    with imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=1) as writer:
+    # Encoded beside the target and renamed over it when complete, so a kill mid-encoding never leaves a truncated
+    # MP4 under the final name; the temporary name keeps the suffix, from which imageio picks the format. The writer
+    # is closed on an error too (imageio's own context manager leaves ffmpeg running then, and it could create the
+    # temporary file after atomic_path removed it).
+    with (
+        atomic_path(path, suffix=path.suffix) as tmp,
+        contextlib.closing(imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=1)) as writer,
+    ):
         for frame in frames:
             writer.append_data(np.ascontiguousarray(frame[:height, :width]))

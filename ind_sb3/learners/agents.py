@@ -22,6 +22,7 @@ from ind_sb3.config import ConfigError, ExperimentConfig, closest
 from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.features import policy_kwargs
 from ind_sb3.learners.algorithms import ALGORITHMS
+from ind_sb3.results.atomic import atomic_rename
 
 #: Each algorithm's defaults outside any scenario section (``default`` in ``ind_sb3/learners/algorithms/<algo>.yml``).
 DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {name: algo.defaults() for name, algo in ALGORITHMS.items()}
@@ -289,5 +290,5 @@ def set_logger(model: BaseAlgorithm, log_dir: Callable[[str], Any] | None, name:
         part = 1
         while (folder / f"progress.part{part}.csv").exists():
             part += 1
-        progress_csv.rename(folder / f"progress.part{part}.csv")
+        atomic_rename(progress_csv, folder / f"progress.part{part}.csv")
     model.set_logger(configure(str(folder), ["csv", "tensorboard"]))

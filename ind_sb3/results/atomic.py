@@ -1,9 +1,11 @@
 """Atomic writes: a kill at any moment leaves a file (or a folder) with its old content or its new one, never half.
 
-Every file ind_sb3 replaces is written here: the run folder's files, checkpoints, evaluations, replays, boards,
-tuning's journal copies, the generated pages. What is written goes to a hidden temporary path beside the target
-(``.<name>.tmp<pid>-<n><suffix>``: the same filesystem, so the final rename is atomic), is flushed to disk, then
-renamed over the target. A writer killed before the rename leaves the stray temporary path and the target intact.
+Every file ind_sb3 replaces is written here: the run folder's files, checkpoints, evaluations, replays, videos,
+boards, tuning's journal copies, the generated pages. What is written goes to a hidden temporary path beside the
+target (``.<name>.tmp<pid>-<n><suffix>``: the same filesystem, so the final rename is atomic), is flushed to disk,
+then renamed over the target. A writer killed before the rename leaves the stray temporary path and the target
+intact. A finished file that only moves to another name (a resumed run's ``progress.csv`` kept as a part) goes
+through the same rename, :func:`atomic_rename`.
 """
 
 from __future__ import annotations
@@ -47,6 +49,19 @@ def _remove(path: Path) -> None:
             path.unlink()
 
 
+def atomic_rename(source: str | os.PathLike[str], target: str | os.PathLike[str], *, sync_dir: bool = False) -> None:
+    """Give the finished file ``source`` the name ``target`` in one step: its content is flushed to disk, then it
+    is renamed over ``target`` (:func:`os.replace`; both in one filesystem, e.g. a sibling). A kill leaves the file
+    under one name or the other.
+
+    :param sync_dir: also flush the rename itself (the target's directory) to disk
+    """
+    _fsync_file(Path(source))
+    os.replace(source, target)
+    if sync_dir:
+        fsync_dir(Path(target).parent)
+
+
 @contextlib.contextmanager
 def atomic_path(
     path: str | os.PathLike[str], *, suffix: str = "", sync_dir: bool = False, mode: int | None = None
@@ -74,10 +89,9 @@ def atomic_path(
                 shutil.rmtree(target)
             os.rename(tmp, target)
         else:
-            _fsync_file(tmp)
             if mode is not None:
                 os.chmod(tmp, mode)
-            os.replace(tmp, target)
+            atomic_rename(tmp, target)
     except BaseException:
         _remove(tmp)
         raise
