@@ -29,6 +29,7 @@ import argparse
 import io
 import shutil
 import tempfile
+import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -213,13 +214,38 @@ def _copy_run(run: Path, target: Path, row: Mapping[str, Any]) -> None:
     for name in KEPT:
         source = run / name
         if source.is_dir():
-            shutil.copytree(source, staging / name)
+            shutil.copytree(source, staging / name, copy_function=_copy_model)
         elif source.is_file():
             shutil.copy2(source, staging / name)
     own = evaluation_dir(run, int(row["seed"]), int(row["eval_episodes"]))
     shutil.copytree(own, evaluation_dir(staging, int(row["seed"]), int(row["eval_episodes"])))
     shutil.rmtree(target, ignore_errors=True)
     staging.rename(target)  # a killed copy leaves a .partial folder, never a half zoo run
+
+
+#: The member of an SB3 model zip that holds its optimiser's state.
+OPTIMIZER_MEMBER = "policy.optimizer.pth"
+
+
+def _copy_model(source: str, target: str) -> None:
+    """Copy a file; a model zip without its optimiser's running statistics (Adam's moments: as many numbers as
+    the weights), which acting does not read. The weights, the optimiser's settings and everything else are kept,
+    so the zoo model loads, acts and evaluates as the run's; training it on starts the optimiser's moments anew."""
+    if not source.endswith(".zip"):
+        shutil.copy2(source, target)
+        return
+    import torch  # a model zip's tensors
+
+    with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w") as new:
+        for info in old.infolist():
+            data = old.read(info)
+            if info.filename == OPTIMIZER_MEMBER:
+                state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+                state["state"] = {}
+                buffer = io.BytesIO()
+                torch.save(state, buffer)
+                data = buffer.getvalue()
+            new.writestr(info, data)
 
 
 def _yaml_block(data: Any) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import zipfile
 from pathlib import Path
 
 import pandas as pd
@@ -42,6 +43,11 @@ def test_a_row_goes_to_the_zoo_with_its_card_and_evaluates_to_the_boards_numbers
     assert f"| `idqn` | 0, 1 | {iqm.iqm:.2f} [{iqm.iqm_ci_low:.2f}, {iqm.iqm_ci_high:.2f}] |" in card
     frame = shelf / board.stem / "idqn" / "frame.png"
     assert frame.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "](frame.png)" in card
+    source = Path(_runs(board)[1]) / "models" / "agent_0.zip"
+    slim = runs[1] / "models" / "agent_0.zip"
+    with zipfile.ZipFile(source) as a, zipfile.ZipFile(slim) as b:
+        assert a.namelist() == b.namelist() and a.read("policy.pth") == b.read("policy.pth")  # the same weights
+    assert slim.stat().st_size < source.stat().st_size  # without Adam's moments
     exp, models = zoo.load_zoo(f"{board.stem}/idqn/s1", shelf)
     assert exp.seed == 1 and sorted(models) == ["agent_0", "agent_1"]
     copy = shutil.copytree(runs[1], tmp_path / "again")
