@@ -12,8 +12,6 @@ from typing import Any
 import pytest
 import torch
 
-from .helpers import PROJECT_ROOT as PROJECT_ROOT  # the scenario tests import it from here
-
 SMALL_ENV: dict[str, Any] = {"vehicles_count": 6, "duration": 12}
 
 

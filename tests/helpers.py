@@ -1,6 +1,7 @@
-"""Helpers shared by several test modules (fixtures live in conftest.py): the repository's root, bitwise
-comparisons of two simulations, scripted vehicle placement, processes started together, the process ids of
-a benchmark's own Ray cell tasks, and a training run interrupted and resumed from its checkpoint."""
+"""Helpers shared by several test modules (fixtures live in conftest.py), so that no test module imports another:
+the repository's root, bitwise comparisons of two simulations, scripted vehicle placement, processes started
+together, the process ids of a benchmark's own Ray cell tasks, board rows and figures, the coordinator's fast
+hyperparameters and library classes, and a training run interrupted and resumed from its checkpoint."""
 
 from __future__ import annotations
 
@@ -11,15 +12,20 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import torch
+from sb3_contrib import QRDQN, TRPO, RecurrentPPO
+from stable_baselines3 import A2C, DQN, PPO
 
 from ind_sb3 import tune
 from ind_sb3.benchmark.row import CELL_TASK_PID, ray_scratch_root
 from ind_sb3.config import ExperimentConfig
 from ind_sb3.envs import fast_sim
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv
+from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.checkpoint import latest_checkpoint
 from ind_sb3.learners.coordinator import TrainResult
 from ind_sb3.learners.training import train
+from ind_sb3.results.schema import SCHEMA_VERSION
 from ind_sb3.tuning.settings import TuneSettings
 from ind_sb3.tuning.storage import open_storage
 from ind_sb3.tuning.study import create_or_load_study
@@ -286,7 +292,131 @@ def tiny_board(root: Path, seeds: tuple[int, ...] = (0, 1, 2)) -> Path:
     return root / "lb" / "tiny__eval2.csv"
 
 
+# ---- board rows and figures ------------------------------------------------------------------------------------
+
+#: The first bytes of every PNG file.
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def make_row(**overrides: Any) -> dict[str, Any]:
+    """A complete, plausible leaderboard row; keyword arguments replace fields."""
+    row: dict[str, Any] = {
+        "experiment": "highway3",
+        "algo": "dqn",
+        "seed": 0,
+        "train_budget": "500 episodes",
+        "train_episodes": 500,
+        "train_env_steps": 20000,
+        "eval_episodes": 10,
+        "score": 21.5,
+        "score_std": 3.25,
+        "avg_reward": 0.71,
+        "length": 38.5,
+        "crash_rate": 0.2,
+        "spawn_crash_rate": 0.0333,
+        "success_rate": 0.8,
+        "mean_speed": 24.8,
+        "distance": 950.0,
+        "right_lane_share": 0.41,
+        "wall_time_s": 812.4,
+        "steps_per_s": 24.6,
+        "versions": "stable-baselines3=2.7.0;highway-env=1.12.0",
+        "git_commit": "1a6b2f5",
+        "config_hash": "c0ffee",
+        "rules": "",
+        "road_hash": "r0ad",
+        "run_dir": "",
+        "finished_at": "2025-06-01T12:00:00+00:00",
+        "schema": SCHEMA_VERSION,
+    }
+    row.update(overrides)
+    return row
+
+
+def assert_png(path: Path) -> None:
+    """A PNG figure of a plausible size, not a blank canvas."""
+    from matplotlib.image import imread
+
+    assert path.read_bytes()[:8] == PNG_SIGNATURE
+    image = imread(path)
+    assert image.shape[0] > 200 and image.shape[1] > 400
+    assert image.std() > 0.01  # not a blank canvas
+
+
+# ---- the coordinator checked against the libraries -------------------------------------------------------------
+
+#: Small SB3 settings per algorithm, so that a run of a few dozen steps already trains (learning starts after 20
+#: steps, rollouts of 8 or 32).
+FAST_HYPERPARAMS = {
+    "dqn": {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500},
+    "ppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2},
+    "qrdqn": {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500},
+    "a2c": {"n_steps": 8},
+    "trpo": {"n_steps": 32, "batch_size": 16},
+    "recurrentppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2, "policy_kwargs": {"lstm_hidden_size": 8}},
+}
+#: The library classes (and policies) the one-agent runs are checked against, written out rather than taken from
+#: the registry.
+LIBRARY_CLASSES = {
+    "dqn": (DQN, "MlpPolicy"),
+    "ppo": (PPO, "MlpPolicy"),
+    "qrdqn": (QRDQN, "MlpPolicy"),
+    "a2c": (A2C, "MlpPolicy"),
+    "trpo": (TRPO, "MlpPolicy"),
+    "recurrentppo": (RecurrentPPO, "MlpLstmPolicy"),
+}
+
+
+def state_dicts_equal(a: torch.nn.Module, b: torch.nn.Module) -> bool:
+    """Two modules with the same parameter names and bitwise equal tensors."""
+    sa, sb = a.state_dict(), b.state_dict()
+    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
 # ---- a run interrupted and resumed --------------------------------------------------------------------------
+
+
+# DQN and QR-DQN with train_freq 3 (a checkpoint falls inside their collection phase) and an episode-unit
+# train_freq, PPO, TRPO and RecurrentPPO with 32-step rollouts and A2C with 8-step ones (a checkpoint falls
+# inside a partly filled rollout buffer).
+CHECKPOINT_OFF_POLICY = {
+    "learning_starts": 20,
+    "batch_size": 8,
+    "target_update_interval": 10,
+    "buffer_size": 500,
+    "train_freq": 3,
+}
+CHECKPOINT_HYPERPARAMS = {
+    "dqn": CHECKPOINT_OFF_POLICY,
+    "ppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2},
+    "qrdqn": {**CHECKPOINT_OFF_POLICY, "policy_kwargs": {"n_quantiles": 7}},
+    "a2c": {"n_steps": 8},
+    "trpo": {"n_steps": 32, "batch_size": 16},
+    "recurrentppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2, "policy_kwargs": {"lstm_hidden_size": 8}},
+}
+CHECKPOINT_ENV = {"controlled_vehicles": 3, "vehicles_count": 6, "vehicles_density": 2, "duration": 10}
+
+
+def checkpoint_experiment(
+    algo: str = "dqn,ppo,dqn", episodes: int = 8, hyperparams: dict | None = None
+) -> ExperimentConfig:
+    """Three agents on a short dense road, ``seed`` 3, with :data:`CHECKPOINT_HYPERPARAMS` unless given."""
+    return load_experiment(
+        base={
+            "name": "t",
+            "env": CHECKPOINT_ENV,
+            "algo": algo,
+            "seed": 3,
+            "hyperparams": hyperparams or CHECKPOINT_HYPERPARAMS,
+            "episodes": episodes,
+        }
+    )
+
+
+def same_weights(a: Any, b: Any) -> bool:
+    """Two SB3 models with bitwise equal policy weights."""
+    sa, sb = a.policy.state_dict(), b.policy.state_dict()
+    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
 
 
 class Kill(KeyboardInterrupt):

@@ -20,7 +20,7 @@ from ind_sb3.learners.agents import model_kwargs
 from ind_sb3.learners.training import train
 
 from .conftest import stock_single_agent_config
-from .test_coordinator import FAST_HYPERPARAMS, LIBRARY_CLASSES, state_dicts_equal
+from .helpers import FAST_HYPERPARAMS, LIBRARY_CLASSES, state_dicts_equal
 
 #: Reference reward of one agent: (env, controlled vehicle index, that agent's action) -> reward.
 ReferenceReward = Callable[[HighwayMultiAgentEnv, int, int], float]

@@ -15,49 +15,18 @@ import pytest
 import torch
 import yaml
 
-from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.algorithms import ALGORITHMS
 from ind_sb3.learners.checkpoint import RESUME_HASH, latest_checkpoint, read_run_record, write_run_record
 from ind_sb3.learners.training import train
 
-from .helpers import resumed_after_interrupt
-
-# DQN and QR-DQN with train_freq 3 (a checkpoint falls inside their collection phase) and an episode-unit
-# train_freq, PPO, TRPO and RecurrentPPO with 32-step rollouts and A2C with 8-step ones (a checkpoint falls
-# inside a partly filled rollout buffer).
-OFF_POLICY = {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500, "train_freq": 3}
-HYPERPARAMS = {
-    "dqn": OFF_POLICY,
-    "ppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2},
-    "qrdqn": {**OFF_POLICY, "policy_kwargs": {"n_quantiles": 7}},
-    "a2c": {"n_steps": 8},
-    "trpo": {"n_steps": 32, "batch_size": 16},
-    "recurrentppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2, "policy_kwargs": {"lstm_hidden_size": 8}},
-}
-ENV = {"controlled_vehicles": 3, "vehicles_count": 6, "vehicles_density": 2, "duration": 10}
-
-
-def experiment(algo: str = "dqn,ppo,dqn", episodes: int = 8, hyperparams: dict | None = None):
-    return load_experiment(
-        base={
-            "name": "t",
-            "env": ENV,
-            "algo": algo,
-            "seed": 3,
-            "hyperparams": hyperparams or HYPERPARAMS,
-            "episodes": episodes,
-        }
-    )
-
-
-def same_weights(a, b) -> bool:
-    sa, sb = a.policy.state_dict(), b.policy.state_dict()
-    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
-
-
-class _Kill(KeyboardInterrupt):
-    pass
-
+from .helpers import (
+    CHECKPOINT_ENV,
+    CHECKPOINT_HYPERPARAMS,
+    Kill,
+    checkpoint_experiment,
+    resumed_after_interrupt,
+    same_weights,
+)
 
 EPISODE_TRAIN_FREQ = {"train_freq": [1, "episode"], "gradient_steps": -1}
 
@@ -65,11 +34,14 @@ EPISODE_TRAIN_FREQ = {"train_freq": [1, "episode"], "gradient_steps": -1}
 @pytest.mark.parametrize(
     ("algo", "hyperparams"),
     [
-        ("dqn,ppo,dqn", HYPERPARAMS),
-        ("dqn,ppo,dqn", {**HYPERPARAMS, "dqn": {**HYPERPARAMS["dqn"], **EPISODE_TRAIN_FREQ}}),
-        ("qrdqn,ppo,qrdqn", HYPERPARAMS),
-        ("qrdqn,dqn,qrdqn", {**HYPERPARAMS, "qrdqn": {**HYPERPARAMS["qrdqn"], **EPISODE_TRAIN_FREQ}}),
-        ("a2c,trpo,recurrentppo", HYPERPARAMS),
+        ("dqn,ppo,dqn", CHECKPOINT_HYPERPARAMS),
+        ("dqn,ppo,dqn", {**CHECKPOINT_HYPERPARAMS, "dqn": {**CHECKPOINT_HYPERPARAMS["dqn"], **EPISODE_TRAIN_FREQ}}),
+        ("qrdqn,ppo,qrdqn", CHECKPOINT_HYPERPARAMS),
+        (
+            "qrdqn,dqn,qrdqn",
+            {**CHECKPOINT_HYPERPARAMS, "qrdqn": {**CHECKPOINT_HYPERPARAMS["qrdqn"], **EPISODE_TRAIN_FREQ}},
+        ),
+        ("a2c,trpo,recurrentppo", CHECKPOINT_HYPERPARAMS),
     ],
     ids=[
         "step-train-freq",
@@ -82,8 +54,8 @@ EPISODE_TRAIN_FREQ = {"train_freq": [1, "episode"], "gradient_steps": -1}
 def test_resumed_run_equals_uninterrupted_run(tmp_path, algo, hyperparams):
     """Interrupted after episode 4, resumed from the checkpoint at episode 3: same weights, counters, schedules."""
     torch.set_num_threads(1)
-    uninterrupted = train(experiment(algo, hyperparams=hyperparams))
-    resumed = resumed_after_interrupt(lambda: experiment(algo, hyperparams=hyperparams), tmp_path)
+    uninterrupted = train(checkpoint_experiment(algo, hyperparams=hyperparams))
+    resumed = resumed_after_interrupt(lambda: checkpoint_experiment(algo, hyperparams=hyperparams), tmp_path)
 
     assert resumed.progress.episodes == uninterrupted.progress.episodes == 8
     assert resumed.progress.env_steps == uninterrupted.progress.env_steps
@@ -105,8 +77,8 @@ def test_a_resumed_parameter_sharing_run_equals_the_uninterrupted_one(tmp_path, 
     episode 3 (inside DQN's train_freq phase, inside a partly filled rollout), it ends with the same weights,
     counters, buffers and episodes."""
     torch.set_num_threads(1)
-    uninterrupted = train(experiment(algo), shared=True)
-    resumed = resumed_after_interrupt(lambda: experiment(algo), tmp_path, shared=True)
+    uninterrupted = train(checkpoint_experiment(algo), shared=True)
+    resumed = resumed_after_interrupt(lambda: checkpoint_experiment(algo), tmp_path, shared=True)
 
     assert resumed.progress.episodes == uninterrupted.progress.episodes == 8
     assert resumed.progress.env_steps == uninterrupted.progress.env_steps
@@ -128,15 +100,15 @@ def test_a_recurrent_rollout_resumed_from_a_checkpoint_keeps_its_lstm_states(tmp
     """RecurrentPPO checkpointed inside its last rollout: the resumed rollout buffer holds the uninterrupted one's
     observations and LSTM states (loading a model zeroes its LSTM states; the checkpoint restores them)."""
     torch.set_num_threads(1)
-    hyperparams = {"recurrentppo": {**HYPERPARAMS["recurrentppo"], "n_steps": 24}}
-    uninterrupted = train(experiment("recurrentppo", hyperparams=hyperparams))
+    hyperparams = {"recurrentppo": {**CHECKPOINT_HYPERPARAMS["recurrentppo"], "n_steps": 24}}
+    uninterrupted = train(checkpoint_experiment("recurrentppo", hyperparams=hyperparams))
 
     def stop_after_seven(records, progress):
         if progress.episodes == 7:
-            raise _Kill
+            raise Kill
 
     train(
-        experiment("recurrentppo", hyperparams=hyperparams),
+        checkpoint_experiment("recurrentppo", hyperparams=hyperparams),
         on_episode=stop_after_seven,
         checkpoint_dir=tmp_path,
         checkpoint_every=6,
@@ -144,7 +116,7 @@ def test_a_recurrent_rollout_resumed_from_a_checkpoint_keeps_its_lstm_states(tmp
     checkpoint = latest_checkpoint(tmp_path)
     assert checkpoint is not None and checkpoint.name == "episode_000006"
     at_checkpoint = yaml.safe_load((checkpoint / "manifest.yaml").read_text())["agent_timesteps"]
-    resumed = train(experiment("recurrentppo", hyperparams=hyperparams), resume_from=checkpoint)
+    resumed = train(checkpoint_experiment("recurrentppo", hyperparams=hyperparams), resume_from=checkpoint)
     for agent, model in uninterrupted.models.items():
         buffer, other = model.rollout_buffer, resumed.models[agent].rollout_buffer
         filled = buffer.pos
@@ -158,8 +130,8 @@ def test_a_recurrent_rollout_resumed_from_a_checkpoint_keeps_its_lstm_states(tmp
 
 
 def test_checkpoints_do_not_change_the_run(tmp_path):
-    plain = train(experiment(episodes=5))
-    checkpointed = train(experiment(episodes=5), checkpoint_dir=tmp_path, checkpoint_every=1)
+    plain = train(checkpoint_experiment(episodes=5))
+    checkpointed = train(checkpoint_experiment(episodes=5), checkpoint_dir=tmp_path, checkpoint_every=1)
     for agent in plain.models:
         assert same_weights(plain.models[agent], checkpointed.models[agent])
     # Only the latest is kept, and it is complete.
@@ -188,11 +160,11 @@ def test_a_run_record_of_an_older_run_folder_is_read_with_its_resume_hash(tmp_pa
 CONFIG = {
     "name": "ck",
     "env_id": "highway-v0",
-    "env": ENV,
+    "env": CHECKPOINT_ENV,
     "algo": "dqn,ppo,dqn",
     "episodes": 10,
     "seed": 5,
-    "hyperparams": HYPERPARAMS,
+    "hyperparams": CHECKPOINT_HYPERPARAMS,
 }
 
 

@@ -10,8 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from sb3_contrib import QRDQN, TRPO, RecurrentPPO
-from stable_baselines3 import A2C, DQN, PPO
+from sb3_contrib import RecurrentPPO
 
 from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.agents import model_kwargs
@@ -19,25 +18,8 @@ from ind_sb3.learners.coordinator import live_learners
 from ind_sb3.learners.training import build_models, train
 
 from .conftest import stock_single_agent_config
+from .helpers import FAST_HYPERPARAMS, LIBRARY_CLASSES, state_dicts_equal
 
-FAST_HYPERPARAMS = {
-    "dqn": {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500},
-    "ppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2},
-    "qrdqn": {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500},
-    "a2c": {"n_steps": 8},
-    "trpo": {"n_steps": 32, "batch_size": 16},
-    "recurrentppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 2, "policy_kwargs": {"lstm_hidden_size": 8}},
-}
-#: The library classes (and policies) the one-agent runs are checked against, written out rather than taken from
-#: the registry.
-LIBRARY_CLASSES = {
-    "dqn": (DQN, "MlpPolicy"),
-    "ppo": (PPO, "MlpPolicy"),
-    "qrdqn": (QRDQN, "MlpPolicy"),
-    "a2c": (A2C, "MlpPolicy"),
-    "trpo": (TRPO, "MlpPolicy"),
-    "recurrentppo": (RecurrentPPO, "MlpLstmPolicy"),
-}
 ONE_AGENT_ENV = {"controlled_vehicles": 1, "vehicles_count": 5, "vehicles_density": 2, "duration": 10}
 
 
@@ -45,11 +27,6 @@ def experiment(algo, env, **budget):
     return load_experiment(
         base={"name": "t", "env": env, "algo": algo, "seed": 3, "hyperparams": FAST_HYPERPARAMS, **budget}
     )
-
-
-def state_dicts_equal(a: torch.nn.Module, b: torch.nn.Module) -> bool:
-    sa, sb = a.state_dict(), b.state_dict()
-    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
 
 
 @pytest.mark.parametrize(

@@ -14,7 +14,7 @@ import pytest
 
 from ind_sb3 import cli
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
+from .helpers import PROJECT_ROOT
 
 #: Placeholders the pages use for values of the reader's, and a value of the right kind for each.
 PLACEHOLDERS = {

@@ -21,7 +21,8 @@ from ind_sb3.results.metrics import EVALUATION_COLUMNS, EpisodeRecord
 from ind_sb3.results.run_folder import RunFolder
 from ind_sb3.run import main
 from ind_sb3.tuning.settings import TUNING_EVAL_SEED
-from tests.test_checkpoint import _Kill, experiment, same_weights
+
+from .helpers import Kill, checkpoint_experiment, same_weights
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -51,9 +52,9 @@ def test_curve_scenes_are_neither_the_benchmarks_nor_the_tunings() -> None:
 
 
 def test_evaluations_do_not_change_independent_training() -> None:
-    plain = train(experiment(episodes=6))
+    plain = train(checkpoint_experiment(episodes=6))
     rows = Rows()
-    exp = experiment(episodes=6)
+    exp = checkpoint_experiment(episodes=6)
     evaluated = train(exp, evaluations=HeldOutCurve(exp, every=2, sink=rows, episodes=3))
 
     assert [r.__dict__ for r in evaluated.records] == [r.__dict__ for r in plain.records]
@@ -69,9 +70,9 @@ def test_evaluations_do_not_change_independent_training() -> None:
 
 @pytest.mark.parametrize("algo", ["dqn", "ppo"])
 def test_evaluations_do_not_change_parameter_sharing_training(algo: str) -> None:
-    plain = train(experiment(algo=algo, episodes=5), shared=True)
+    plain = train(checkpoint_experiment(algo=algo, episodes=5), shared=True)
     rows = Rows()
-    exp = experiment(algo=algo, episodes=5)
+    exp = checkpoint_experiment(algo=algo, episodes=5)
     evaluated = train(exp, shared=True, evaluations=HeldOutCurve(exp, every=2, sink=rows, episodes=2))
     assert evaluated.records == plain.records
     assert same_weights(evaluated.models["agent_0"], plain.models["agent_0"])
@@ -94,7 +95,7 @@ def _curve(run_dir: Path) -> pd.DataFrame:
 
 @pytest.mark.parametrize("budget", [{"episodes": 5}, {"timesteps": 40}], ids=["episodes", "timesteps"])
 def test_the_last_point_is_the_saved_models_and_every_row_is_unique(tmp_path: Path, budget: dict) -> None:
-    data = {k: v for k, v in experiment_record(experiment()).items() if k != "agents"}
+    data = {k: v for k, v in experiment_record(checkpoint_experiment()).items() if k != "agents"}
     exp = load_experiment(base={**data, "episodes": None, "timesteps": None, **budget})
     folder = RunFolder(tmp_path, "run")
     result, _ = train_into(folder, exp, [], curve=CurveSettings(every=1, episodes=2), checkpoint_every=0)
@@ -112,14 +113,14 @@ def test_a_resumed_run_writes_the_uninterrupted_runs_evaluations(tmp_path: Path,
     """Killed after episode 4 (its evaluation written), resumed from the checkpoint at 3: the same file."""
     settings = {"curve": CurveSettings(every=2, episodes=2), "checkpoint_every": 3}
     reference = RunFolder(tmp_path, "reference")
-    train_into(reference, experiment(episodes=8), [], **settings)
+    train_into(reference, checkpoint_experiment(episodes=8), [], **settings)
 
     def stop_after_four(records: list, progress) -> None:
         if progress.episodes == 4:
-            raise _Kill
+            raise Kill
 
     killed = RunFolder(tmp_path, "killed")
-    first, _ = train_into(killed, experiment(episodes=8), [], on_episode=stop_after_four, **settings)
+    first, _ = train_into(killed, checkpoint_experiment(episodes=8), [], on_episode=stop_after_four, **settings)
     assert first.interrupted
     assert sorted(_curve(killed.path)["train_episodes"].unique()) == [0, 2, 4]
     assert latest_checkpoint(killed.path).name == "episode_000003"  # type: ignore[union-attr]
@@ -133,7 +134,7 @@ def test_a_resumed_run_writes_the_uninterrupted_runs_evaluations(tmp_path: Path,
         original(self, train_episodes)
 
     monkeypatch.setattr(HeldOutCurve, "_point", spy)
-    train_into(RunFolder.reopen(killed.path), experiment(episodes=8), [], resume=True, **settings)
+    train_into(RunFolder.reopen(killed.path), checkpoint_experiment(episodes=8), [], resume=True, **settings)
     assert evaluated_again == [4, 6, 8]  # not the untrained point again
     pd.testing.assert_frame_equal(_curve(killed.path), _curve(reference.path))
     pd.testing.assert_frame_equal(
@@ -177,12 +178,12 @@ def test_benchmark_default_is_about_ten_points() -> None:
 
 
 def test_a_resume_uses_the_recorded_curve_settings(tmp_path: Path) -> None:
-    exp = experiment(episodes=6)
+    exp = checkpoint_experiment(episodes=6)
     folder = RunFolder(tmp_path, "run")
 
     def stop_after_four(records: list, progress) -> None:
         if progress.episodes == 4:
-            raise _Kill
+            raise Kill
 
     train_into(folder, exp, [], on_episode=stop_after_four, curve=CurveSettings(3, 1), checkpoint_every=2)
     run_yaml = yaml.safe_load((folder.path / "checkpoints" / "run.yaml").read_text())

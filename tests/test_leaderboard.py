@@ -32,43 +32,7 @@ from ind_sb3.results.schema import (
     row_identity,
 )
 
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-
-
-def make_row(**overrides: Any) -> dict[str, Any]:
-    """A complete, plausible leaderboard row; keyword arguments replace fields."""
-    row: dict[str, Any] = {
-        "experiment": "highway3",
-        "algo": "dqn",
-        "seed": 0,
-        "train_budget": "500 episodes",
-        "train_episodes": 500,
-        "train_env_steps": 20000,
-        "eval_episodes": 10,
-        "score": 21.5,
-        "score_std": 3.25,
-        "avg_reward": 0.71,
-        "length": 38.5,
-        "crash_rate": 0.2,
-        "spawn_crash_rate": 0.0333,
-        "success_rate": 0.8,
-        "mean_speed": 24.8,
-        "distance": 950.0,
-        "right_lane_share": 0.41,
-        "wall_time_s": 812.4,
-        "steps_per_s": 24.6,
-        "versions": "stable-baselines3=2.7.0;highway-env=1.12.0",
-        "git_commit": "1a6b2f5",
-        "config_hash": "c0ffee",
-        "rules": "",
-        "road_hash": "r0ad",
-        "run_dir": "",
-        "finished_at": "2025-06-01T12:00:00+00:00",
-        "schema": SCHEMA_VERSION,
-    }
-    row.update(overrides)
-    return row
+from .helpers import PROJECT_ROOT, assert_png, make_row
 
 
 def lines_of(path: Path) -> list[str]:
@@ -536,20 +500,11 @@ def _make_project(root: Path) -> Path:
     return lb
 
 
-def _assert_png(path: Path) -> None:
-    from matplotlib.image import imread
-
-    assert path.read_bytes()[:8] == PNG_SIGNATURE
-    image = imread(path)
-    assert image.shape[0] > 200 and image.shape[1] > 400
-    assert image.std() > 0.01  # not a blank canvas
-
-
 def test_plot_intervals_writes_a_png(tmp_path: Path) -> None:
     rows = [{"algo": a, "seed": s, "score": b + s} for a, b in (("dqn", 1.0), ("ppo", 5.0)) for s in range(3)]
     out = plot_intervals(summarize(_frame(rows), reps=100), tmp_path / "plots" / "iv.png")
     assert out == tmp_path / "plots" / "iv.png"
-    _assert_png(out)
+    assert_png(out)
 
 
 def test_plot_intervals_refuses_an_empty_summary(tmp_path: Path) -> None:
@@ -564,7 +519,7 @@ def test_learning_curves_resolve_relative_run_dirs_and_skip_baselines(
     monkeypatch.chdir(tmp_path)  # "runs/..." does not exist relative to here, only to the project root
     out = tmp_path / "curves.png"
     assert plot_learning_curves(read_leaderboard(lb), out, window=5) == ["dqn", "ppo"]
-    _assert_png(out)
+    assert_png(out)
 
 
 def test_learning_curves_without_run_folders_write_nothing(tmp_path: Path) -> None:
@@ -604,8 +559,8 @@ def test_cli_prints_ranked_table_and_writes_both_pngs(tmp_path: Path) -> None:
     intervals = lb.parent / "synthetic_intervals.png"
     curves = lb.parent / "synthetic_curves.png"
     assert str(intervals) in result.stdout and str(curves) in result.stdout
-    _assert_png(intervals)
-    _assert_png(curves)
+    assert_png(intervals)
+    assert_png(curves)
 
 
 def test_cli_out_directory(tmp_path: Path) -> None:
@@ -805,12 +760,12 @@ def test_cli_on_the_issue_board_keeps_rankings_and_existing_plots(tmp_path: Path
     assert "| idqn | 0 | 3 episodes |" in out and "| idqn | 0 | 1000 episodes |" in out  # per-run table
     assert "learning curves not drawn" in err and "left as it is" in err
     assert curves.read_bytes() == b"the committed learning curves"  # no placeholder over a real plot
-    _assert_png(intervals)  # the score plot is the command's own output
+    assert_png(intervals)  # the score plot is the command's own output
 
     intervals.write_bytes(b"the committed score intervals")
     assert main([str(board), "--reps", "100", "--metric", "crash_rate"]) == 0
     assert intervals.read_bytes() == b"the committed score intervals"  # another metric, another file
-    _assert_png(board.parent / "paper_intervals_crash_rate.png")
+    assert_png(board.parent / "paper_intervals_crash_rate.png")
 
 
 def test_cli_does_not_replace_curves_with_fewer_runs(tmp_path: Path, capsys: Any) -> None:
@@ -825,4 +780,4 @@ def test_cli_does_not_replace_curves_with_fewer_runs(tmp_path: Path, capsys: Any
     assert "1 of 6 learner runs have no run folder here (ppo seed 2)" in err and "--out DIR" in err
     assert curves.read_bytes() == b"drawn from all six runs"
     assert main([str(lb), "--reps", "50", "--out", str(tmp_path / "partial")]) == 0  # asked for elsewhere
-    _assert_png(tmp_path / "partial" / "synthetic_curves.png")
+    assert_png(tmp_path / "partial" / "synthetic_curves.png")

@@ -23,7 +23,8 @@ from ind_sb3.results.run_results import (
     run_heldout_curve,
 )
 from ind_sb3.results.schema import LeaderboardError
-from tests.test_leaderboard import _assert_png, make_row
+
+from .helpers import assert_png, make_row
 
 AGENTS = ("agent_0", "agent_1")
 
@@ -189,7 +190,7 @@ def test_cli_draws_the_figures_and_prints_the_tables(tmp_path: Path, capsys: Any
     assert main([str(board), "--reps", "100"]) == 0
     out = capsys.readouterr().out
     for name in ("synthetic_heldout.png", "synthetic_agents.png"):
-        _assert_png(board.parent / name)
+        assert_png(board.parent / name)
         assert f"{board.parent / name}" in out
     assert "| ppo (3 seeds) | 1.00 [1.00, 1.00] |" in out
     assert "| ppo | agent_1 | 3 | 23.0 [" in out

@@ -10,7 +10,8 @@ from ind_sb3.results.board_io import append_row, read_leaderboard
 from ind_sb3.results.markdown import to_markdown
 from ind_sb3.results.ranking import improvement, summarize
 from ind_sb3.results.readme import find_blocks, update
-from tests.test_leaderboard import PROJECT_ROOT, make_row
+
+from .helpers import PROJECT_ROOT, make_row
 
 
 def _project(tmp_path: Path, readme: str) -> Path:

@@ -23,7 +23,8 @@ from ind_sb3.results.schema import (
     LeaderboardError,
     required_columns,
 )
-from tests.test_leaderboard import PROJECT_ROOT, make_row
+
+from .helpers import PROJECT_ROOT, make_row
 
 
 def test_the_migrations_chain_up_to_the_current_columns() -> None:

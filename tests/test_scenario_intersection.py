@@ -17,7 +17,8 @@ from ind_sb3.envs.scenarios.intersection import IntersectionIDMVehicle
 from ind_sb3.evaluation.policies import IDMPolicy
 from ind_sb3.experiment import load_experiment
 
-from .conftest import PROJECT_ROOT, check_scenario_env, compare_with_stock, stock_single_agent_config
+from .conftest import check_scenario_env, compare_with_stock, stock_single_agent_config
+from .helpers import PROJECT_ROOT
 
 #: Fewer vehicles than the defaults, so that the tests run in seconds; spawning still happens every step.
 LIGHT = {"initial_vehicle_count": 4, "spawn_probability": 0.5}

@@ -20,7 +20,8 @@ from ind_sb3.learners.agents import model_kwargs
 from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_methods
 from ind_sb3.learners.training import train
 
-from .conftest import PROJECT_ROOT, check_scenario_env, compare_with_stock, stock_single_agent_config
+from .conftest import check_scenario_env, compare_with_stock, stock_single_agent_config
+from .helpers import PROJECT_ROOT
 
 #: DiscreteAction's five steering values (the default actions_per_axis), on ContinuousAction's [-1, 1] scale.
 STEERING = (-1.0, -0.5, 0.0, 0.5, 1.0)
