@@ -149,13 +149,14 @@ def rules_off(env: Mapping[str, Any]) -> dict[str, Any]:
 def rules_cell(method: str, env: Mapping[str, Any]) -> str:
     """A board row's ``rules`` cell: the rules its env config puts between the method's policies and the road
     (:func:`ind_sb3.envs.rules.rules_label`), empty for a baseline whose vehicles drive themselves (IDM/MOBIL:
-    the rules stand aside, so its row is the road's without rules).
+    the rules stand aside, so its row is the road's without rules) and for a ``-rules-off`` row (its models were
+    evaluated with every rule of their training env switched off, :data:`RULES_OFF_SUFFIX`).
 
     :param method: The method or board algo name (a baseline's board name is its own).
     :param env: The full env config of the row's run.
     :returns: The cell.
     """
-    if method in SELF_DRIVING_BASELINES:
+    if method in SELF_DRIVING_BASELINES or method.endswith(RULES_OFF_SUFFIX):
         return ""
     return rules_label(env)
 
