@@ -3,6 +3,7 @@
 Example::
 
     python -m ind_sb3.export leaderboards/merge.csv leaderboards/roundabout.csv --out merge_roundabout.json
+    python -m ind_sb3.leaderboard leaderboards/merge.csv --export marl-eval merge.json   # one board, the same JSON
 
 Writes the JSON structure of InstaDeep's marl-eval (``{environment: {task: {algorithm: {run_<seed>: ...}}}}``):
 every board row is a run of its task (the board's experiment) and algorithm (the board's algo, ``+rules:<rules>``
@@ -15,15 +16,13 @@ for rows behind rules), with its held-out learning curve (``step_<k>``) and its 
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
 from ind_sb3.cli import ArgumentParser, command
 from ind_sb3.config import ConfigError
-from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.board_io import read_leaderboard
-from ind_sb3.results.marl_eval import marl_eval_data
+from ind_sb3.results.marl_eval import write_marl_eval
 from ind_sb3.results.schema import LeaderboardError
 
 
@@ -37,11 +36,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = Path(args.out)
     if out.exists() and not args.force:
         raise ConfigError(f"{out} exists; give --force to replace it, or another --out")
-    data = marl_eval_data([read_leaderboard(board) for board in args.boards])
-    atomic_write_text(out, json.dumps(data, indent=1) + "\n")
-    tasks = data["highway-env"]
-    runs = sum(len(r) for task in tasks.values() for r in task.values())
-    print(f"wrote: {out} ({len(tasks)} tasks, {sum(len(t) for t in tasks.values())} algorithms, {runs} runs)")
+    print(write_marl_eval([read_leaderboard(board) for board in args.boards], out))
     return 0
 
 

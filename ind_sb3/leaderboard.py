@@ -4,18 +4,20 @@ Command line::
 
     python -m ind_sb3.leaderboard leaderboards/highway.csv [--metric score] [--out DIR] [--reps N] [--seed S] [--runs]
     python -m ind_sb3.leaderboard leaderboards/highway.csv --migrate
+    python -m ind_sb3.leaderboard leaderboards/highway.csv --export marl-eval highway.json [--force]
     python -m ind_sb3.leaderboard --readme [README.md] [--check]
 
-The first prints the ranked markdown table(s) and the probability of improvement of each learner over each
-baseline, and writes ``<stem>_intervals.png`` (``<stem>_intervals_<metric>.png`` for another ``--metric``) and
+The first prints the ranked markdown table(s) and the probability of improvement of each learner over each baseline,
+and writes ``<stem>_intervals.png`` (``<stem>_intervals_<metric>.png`` for another ``--metric``) and
 ``<stem>_curves.png`` next to the CSV (or into ``--out``). The learning curves need the runs' folders; without them
 (they are not in git) the curve plot is skipped, and an existing one is left alone. So do the held-out learning
 curves ``<stem>_heldout.png`` and the per-agent table, ``<stem>_agents.png`` and ``<stem>_agents.csv``
 (:mod:`ind_sb3.results.run_results`). ``--migrate`` rewrites a board of an older format in the current one
-(:mod:`ind_sb3.results.schema`). ``--readme`` rewrites the generated tables of the README and of the
-documentation pages in ``docs/`` beside it (the board pages ``docs/boards/<board>.md``) from the boards in the
-``leaderboards/`` folder there (:mod:`ind_sb3.results.readme`); with ``--check`` it changes nothing and exits with 1
-when a page is not up to date.
+(:mod:`ind_sb3.results.schema`). ``--export marl-eval PATH`` writes the board as marl-eval's raw-data JSON
+(:mod:`ind_sb3.results.marl_eval`; ``python -m ind_sb3.export`` does the same for several boards). ``--readme``
+rewrites the generated tables of the README and of the documentation pages in ``docs/`` beside it (the board pages
+``docs/boards/<board>.md``) from the boards in the ``leaderboards/`` folder there (:mod:`ind_sb3.results.readme`);
+with ``--check`` it changes nothing and exits with 1 when a page is not up to date.
 
 Relative ``run_dir`` values are looked up as given (relative to the working directory) and, if no
 ``episodes.csv`` is there, relative to the leaderboard file's parent's parent, which is the project
@@ -37,6 +39,7 @@ from ind_sb3.cli import ArgumentParser, command
 from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.board_io import migrate_board, read_leaderboard
 from ind_sb3.results.markdown import budgets_markdown, describe_sets, improvement_markdown, runs_markdown, to_markdown
+from ind_sb3.results.marl_eval import EXPORT_FORMATS, write_marl_eval
 from ind_sb3.results.plots import draw_learning_curves, intervals_filename, plot_intervals
 from ind_sb3.results.ranking import improvement, summarize
 from ind_sb3.results.readme import budget_boards, update_pages
@@ -120,6 +123,14 @@ def _add_page_options(parser: argparse.ArgumentParser) -> None:
         help=f"rewrite the board in the current format (version {SCHEMA_VERSION}) if it is older, and stop",
     )
     parser.add_argument(
+        "--export",
+        nargs=2,
+        metavar=("FORMAT", "PATH"),
+        help=f"write the board in another tool's format and stop: {', '.join(EXPORT_FORMATS)} (marl-eval's raw-data "
+        "JSON, for its and rliable's plots); an existing PATH is refused unless --force",
+    )
+    parser.add_argument("--force", action="store_true", help="with --export: replace an existing PATH")
+    parser.add_argument(
         "--readme",
         type=Path,
         nargs="?",
@@ -184,10 +195,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("give a leaderboard CSV, or --readme (not both)")
     if args.check and args.readme is None:
         parser.error("--check goes with --readme")
+    if args.force and args.export is None:
+        parser.error("--force goes with --export")
     try:
         if args.readme is not None:
             return _readme(args.readme, args.check, args.reps, args.seed)
         source: Path = args.leaderboard
+        if args.export is not None:
+            return _export(source, *args.export, force=args.force)
         if args.migrate:
             version = migrate_board(source)
             done = "already in" if version == SCHEMA_VERSION else f"rewritten from format {version} to"
@@ -196,6 +211,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _rank(args, source)
     except OSError as exc:
         raise LeaderboardError(f"cannot write the plots: {exc}; expected a writable --out directory") from None
+
+
+def _export(source: Path, fmt: str, path: str, force: bool) -> int:
+    """The ``--export FORMAT PATH`` command.
+
+    :returns: 0.
+    :raises LeaderboardError: On an unknown format, an existing path without ``force``, or an unreadable board.
+    """
+    if fmt not in EXPORT_FORMATS:
+        raise LeaderboardError(f"unknown export format {fmt!r}; accepted: {', '.join(EXPORT_FORMATS)}")
+    out = Path(path)
+    if out.exists() and not force:
+        raise LeaderboardError(f"{out} exists; give --force to replace it, or another PATH")
+    print(write_marl_eval([read_leaderboard(source)], out))
+    return 0
 
 
 def _rank(args: argparse.Namespace, source: Path) -> int:

@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from ind_sb3.export import main
+from ind_sb3.leaderboard import main as leaderboard_main
 from ind_sb3.results.board_io import read_leaderboard
 
 from .helpers import PROJECT_ROOT, tiny_board
@@ -47,3 +48,19 @@ def test_runs_with_folders_give_their_curve_and_every_episode(tmp_path):
     assert [steps["step_0"]["step_count"], steps["step_1"]["step_count"]] == [0, 1]
     assert len(steps["absolute_metrics"]["episode_return"]) == 2
     assert np.mean(steps["absolute_metrics"]["episode_return"]) == pytest.approx(frame["score"].iloc[0])
+
+
+def test_the_leaderboard_command_exports_the_same_json_and_refuses_what_it_cannot_write(tmp_path, capsys):
+    board = PROJECT_ROOT / "leaderboards" / "merge.csv"
+    by_export, by_leaderboard = tmp_path / "a.json", tmp_path / "b.json"
+    assert main([str(board), "--out", str(by_export)]) == 0
+    assert leaderboard_main([str(board), "--export", "marl-eval", str(by_leaderboard)]) == 0
+    assert json.loads(by_leaderboard.read_text()) == json.loads(by_export.read_text())
+    capsys.readouterr()
+    assert leaderboard_main([str(board), "--export", "marl-eval", str(by_leaderboard)]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert leaderboard_main([str(board), "--export", "marl-eval", str(by_leaderboard), "--force"]) == 0
+    assert leaderboard_main([str(board), "--export", "csv", str(tmp_path / "c.json")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown export format 'csv'; accepted: marl-eval" in err and "Traceback" not in err
+    assert not (tmp_path / "c.json").exists()

@@ -19,16 +19,18 @@ Metrics: ``episode_return`` (the joint score: per episode, the agents' mean summ
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from ind_sb3.results.atomic import atomic_write_text
 from ind_sb3.results.run_files import run_file, runs_root
 from ind_sb3.results.run_paths import INSIDE
 
-__all__ = ["MARL_EVAL_METRICS", "marl_eval_data"]
+__all__ = ["EXPORT_FORMATS", "MARL_EVAL_METRICS", "marl_eval_data", "write_marl_eval"]
 
 #: marl-eval metric name -> the episode record column it is the per-episode agent mean of.
 MARL_EVAL_METRICS: dict[str, str] = {"episode_return": "score", "crash_rate": "crashed", "success_rate": "success"}
@@ -80,3 +82,19 @@ def marl_eval_data(boards: Sequence[pd.DataFrame], environment: str = "highway-e
             runs = tasks.setdefault(task, {}).setdefault(algorithm, {})
             runs[f"run_{int(row['seed'])}"] = _run(row, root)
     return {environment: tasks}
+
+
+#: The formats ``python -m ind_sb3.leaderboard BOARD --export FORMAT PATH`` writes.
+EXPORT_FORMATS = ("marl-eval",)
+
+
+def write_marl_eval(boards: Sequence[pd.DataFrame], out: Path) -> str:
+    """Write boards as marl-eval's raw-data JSON (:func:`marl_eval_data`) to ``out``, atomically.
+
+    :returns: The line that says what was written (tasks, algorithms, runs).
+    """
+    data = marl_eval_data(boards)
+    atomic_write_text(out, json.dumps(data, indent=1) + "\n")
+    tasks = data["highway-env"]
+    runs = sum(len(r) for task in tasks.values() for r in task.values())
+    return f"wrote: {out} ({len(tasks)} tasks, {sum(len(t) for t in tasks.values())} algorithms, {runs} runs)"
