@@ -46,7 +46,7 @@ from ind_sb3.envs.scenarios import road_hash
 from ind_sb3.evaluation.loop import evaluate_policy
 from ind_sb3.evaluation.runs import evaluation_dir, evaluation_env, load_run, read_run_config, run_method
 from ind_sb3.extras import require
-from ind_sb3.results.atomic import atomic_write_bytes, atomic_write_text
+from ind_sb3.results.atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ind_sb3.results.board_io import read_leaderboard
 from ind_sb3.results.run_files import run_file, runs_root
 from ind_sb3.results.run_paths import INSIDE, RunPaths
@@ -208,19 +208,18 @@ def _check_is_the_rows_run(run: Path, row: Mapping[str, Any]) -> None:
 
 
 def _copy_run(run: Path, target: Path, row: Mapping[str, Any]) -> None:
-    staging = target.with_name(target.name + ".partial")
-    shutil.rmtree(staging, ignore_errors=True)
-    staging.mkdir(parents=True)
-    for name in KEPT:
-        source = run / name
-        if source.is_dir():
-            shutil.copytree(source, staging / name, copy_function=_copy_model)
-        elif source.is_file():
-            shutil.copy2(source, staging / name)
-    own = evaluation_dir(run, int(row["seed"]), int(row["eval_episodes"]))
-    shutil.copytree(own, evaluation_dir(staging, int(row["seed"]), int(row["eval_episodes"])))
-    shutil.rmtree(target, ignore_errors=True)
-    staging.rename(target)  # a killed copy leaves a .partial folder, never a half zoo run
+    """Copy what a zoo run keeps of ``run`` to ``target`` in one step (:func:`atomic_path`: a killed copy leaves a
+    hidden temporary folder beside it and the old ``target``, never a half zoo run)."""
+    with atomic_path(target, sync_dir=True) as staging:
+        staging.mkdir(parents=True)
+        for name in KEPT:
+            source = run / name
+            if source.is_dir():
+                shutil.copytree(source, staging / name, copy_function=_copy_model)
+            elif source.is_file():
+                shutil.copy2(source, staging / name)
+        own = evaluation_dir(run, int(row["seed"]), int(row["eval_episodes"]))
+        shutil.copytree(own, evaluation_dir(staging, int(row["seed"]), int(row["eval_episodes"])))
 
 
 #: The member of an SB3 model zip that holds its optimiser's state.
