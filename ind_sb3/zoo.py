@@ -2,11 +2,11 @@
 
 Examples::
 
-    python -m ind_sb3.zoo list                                         # what the zoo holds
-    python -m ind_sb3.zoo evaluate merge__ep1000/idqn --episodes 10 --video   # watch a zoo agent drive
-    python -m ind_sb3.zoo evaluate merge__ep1000/idqn/s3 --partners idm       # seed 3's agents among IDM/MOBIL
+    python -m ind_sb3.zoo list                                # what the zoo holds
+    python -m ind_sb3.zoo evaluate light_traffic/idqn-tuned-fine-obs-ttc-shields-anticipate --episodes 10 --video
+    python -m ind_sb3.zoo evaluate light_traffic/idqn-tuned-fine-obs-ttc-shields-anticipate/s6 --partners idm
     python -m ind_sb3.zoo add leaderboards/merge__ep1000.csv idqn --runs runs/benchmark/merge__ep1000/merge__idqn__s*
-    python -m ind_sb3.crossplay leaderboards/merge__ep1000.csv idqn       # uses the zoo's runs when needed
+    python -m ind_sb3.crossplay leaderboards/light_traffic.csv idqn-tuned-fine-obs-ttc-shields-anticipate  # zoo runs
 
 ``add`` copies the run folders of a board row's seeds into ``zoo/<board>/<algo>/s<seed>/`` (the files an
 evaluation needs: ``config.yaml``, ``models/``, ``summary.yaml``, ``versions.yaml``, ``command.txt``, the held-out
@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import io
 import shutil
+import sys
 import tempfile
 import zipfile
 from collections.abc import Mapping, Sequence
@@ -117,7 +118,8 @@ def zoo_run(name: str, zoo: Path = ZOO_DIR) -> Path:
 
 def load_zoo(name: str, zoo: Path = ZOO_DIR) -> tuple[ExperimentConfig, dict[str, Any]]:
     """A zoo run's experiment and its SB3 models, ready to act (agent -> model; ``model.predict(obs)``), e.g.
-    ``load_zoo("merge__ep1000/idqn/s3")``; without ``/s<seed>`` the entry's lowest seed.
+    ``load_zoo("light_traffic/idqn-tuned-fine-obs-ttc-shields-anticipate/s5")``; without ``/s<seed>`` the entry's
+    lowest seed.
 
     :raises ConfigError: for a malformed name, or when the zoo has no such run, naming what it has
     """
@@ -143,11 +145,12 @@ def row_runs(
     board: pd.DataFrame, algo: str, runs: Sequence[str] | None = None, minimum: int = 2, zoo: Path | None = None
 ) -> dict[int, Path]:
     """Seed -> run folder of the board row ``algo``: ``runs`` checked against the rows, else each row's
-    ``run_dir`` where it is on this machine, else the zoo's run of that seed.
+    ``run_dir`` where it is on this machine, else the zoo's run of that seed; seeds with neither are left out (a
+    fresh clone has the zoo's seeds of a row, not the machine's that made the others), with a line on stderr.
 
     :param minimum: the fewest seeds accepted
-    :raises ConfigError: for an algo not on the board, rows of several roads, a seed without a folder, a ``--runs``
-        folder that is not one of the row's runs, or fewer than ``minimum`` seeds
+    :raises ConfigError: for an algo not on the board, rows of several roads, a ``--runs`` folder that is not one
+        of the row's runs, or fewer than ``minimum`` seeds with a folder (naming the missing ones and how to get them)
     """
     rows = board[board["algo"] == algo]
     if rows.empty:
@@ -180,13 +183,15 @@ def row_runs(
                 found[int(row["seed"])] = config.parent
             elif int(row["seed"]) in zoo_found:
                 found[int(row["seed"])] = zoo_found[int(row["seed"])]
-        missing = [s for s in seeds if s not in found]
+        missing = sorted({s for s in seeds if s not in found})
         if missing:
-            raise ConfigError(
+            where = (
                 f"no run folder on this machine for {algo} seed(s) {', '.join(map(str, missing))} (their run_dir "
-                "is not here and the zoo has none); give --runs RUN_DIR ..., or retrain them with "
-                "python -m ind_sb3.benchmark"
+                "is not here and the zoo has none)"
             )
+            if len(found) < minimum:
+                raise ConfigError(f"{where}; give --runs RUN_DIR ..., or retrain them with python -m ind_sb3.benchmark")
+            print(f"{where}: left out; seeds {', '.join(map(str, sorted(found)))} go on", file=sys.stderr)
     if len(found) < minimum:
         raise ConfigError(f"this needs at least {minimum} seeds of {algo}; found {len(found)}")
     return dict(sorted(found.items()))
@@ -482,7 +487,8 @@ def _build_parser() -> ArgumentParser:
     listing.add_argument("--zoo", default=str(ZOO_DIR), help="the zoo folder")
     run = commands.add_parser(
         "evaluate",
-        help="python -m ind_sb3.evaluate on a zoo run, e.g. zoo evaluate merge__ep1000/idqn --episodes 10 --video",
+        help="python -m ind_sb3.evaluate on a zoo run, e.g. zoo evaluate "
+        "light_traffic/idqn-tuned-fine-obs-ttc-shields-anticipate --episodes 10 --video",
     )
     run.add_argument("--zoo", default=str(ZOO_DIR), help="the zoo folder (before NAME)")
     run.add_argument("name", metavar="NAME", help="BOARD/ALGO (its lowest seed) or BOARD/ALGO/s<seed>")

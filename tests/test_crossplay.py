@@ -257,6 +257,24 @@ def test_crossplay_without_run_folders_says_how_to_get_them(board, tmp_path, cap
     assert "no run folder on this machine" in err and "--runs" in err
 
 
+def test_crossplay_goes_on_with_the_seeds_that_have_folders_and_names_the_others(board, tmp_path, capsys):
+    moved = tmp_path / "board.csv"
+    frame = pd.read_csv(board)
+    frame.loc[frame["seed"] == 0, "run_dir"] = "runs/gone/0"  # e.g. a fresh clone: the zoo has seeds 1 and 2
+    frame.to_csv(moved, index=False)
+    out = tmp_path / "cp"
+    assert crossplay.main([str(moved), "idqn", "--episodes", "1", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "no run folder on this machine for idqn seed(s) 0" in err and "seeds 1, 2 go on" in err
+    cells = pd.read_csv(out.with_name("cp.csv"))
+    assert sorted(set(cells["evaluated_seed"])) == [1, 2] and set(cells["eval_seed"]) == {1}
+    frame.loc[frame["seed"] == 1, "run_dir"] = "runs/gone/1"  # one seed left: no cross-play
+    frame.to_csv(moved, index=False)
+    assert crossplay.main([str(moved), "idqn", "--out", str(tmp_path / "cp2")]) == 2
+    err = capsys.readouterr().err
+    assert "seed(s) 0, 1" in err and "give --runs" in err and len(err.strip().splitlines()) == 1
+
+
 def test_the_readme_block_shows_the_boards_crossplay_summaries(board, tmp_path):
     from ind_sb3.results.readme import update
 

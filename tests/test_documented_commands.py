@@ -5,90 +5,19 @@ reader's shell. Only the parsing runs: the command stops as soon as its parser h
 from __future__ import annotations
 
 import importlib
-import re
 import shlex
-from pathlib import Path
 from typing import Any, NoReturn
 
 import pytest
 
 from ind_sb3 import cli
 
+from .doc_commands import COMMAND, PLACEHOLDERS, documented_commands, documented_pages
 from .helpers import PROJECT_ROOT
-
-#: Placeholders the pages use for values of the reader's, and a value of the right kind for each.
-PLACEHOLDERS = {
-    "RUN_DIR": "runs/example",
-    "RUN_DIR2": "runs/other",
-    "BOARD": "leaderboards/paper.csv",
-    "ALGO": "idqn",
-    "YAML": "experiments/paper.yaml",
-    "HEAD_IP": "127.0.0.1",
-    "SPEC": "idm",
-    "NAME": "example",
-    "PATH": "example.yaml",
-    "FILE": "example.csv",
-    "FILE.log": "example.log",
-    "DIR": "example",
-    "S": "0",
-    "N": "2",
-    "K": "1",
-    "E": "0",
-    "P": "5",
-}
-
-_COMMAND = re.compile(r"(?:\.venv/bin/)?python -m ind_sb3\.(\w+)(.*)")
-_INLINE = re.compile(r"`((?:\.venv/bin/)?python -m ind_sb3\.\w+ [^`]+)`")
-
-
-def _pages() -> list[Path]:
-    return [PROJECT_ROOT / "README.md", *sorted((PROJECT_ROOT / "docs").rglob("*.md"))]
-
-
-def documented_commands(text: str) -> list[tuple[int, str]]:
-    """The ``python -m ind_sb3...`` commands of a markdown text, with their line numbers: each line of a fenced
-    block (continued lines joined, comments cut, commands chained with ``&&`` apart) and each inline code span with
-    arguments (a bare ``python -m ind_sb3.run`` names the command), except spans that leave out part of the command
-    (``...``) or show optional parts in brackets."""
-    found: list[tuple[int, str]] = []
-    lines = text.split("\n")
-    fenced = False
-    pending = ""
-    prose: list[tuple[int, str]] = []
-    for number, line in enumerate(lines, 1):
-        if line.lstrip().startswith("```"):
-            fenced = not fenced
-            continue
-        if not fenced:
-            prose.append((number, line))
-            continue
-        line = pending + line
-        if line.endswith("\\"):
-            pending = line[:-1] + " "
-            continue
-        pending = ""
-        for part in re.split(r"&&|;", line.split(" # ")[0]):
-            match = _COMMAND.search(part)
-            if match:
-                found.append((number, " ".join(match.group(0).split())))
-    # Inline spans may wrap across the lines of a paragraph: join each paragraph first.
-    paragraph: list[tuple[int, str]] = []
-    for number, line in [*prose, (0, "")]:
-        if line.strip():
-            paragraph.append((number, line))
-            continue
-        joined = " ".join(text for _, text in paragraph)
-        for match in _INLINE.finditer(joined):
-            span = match.group(1)
-            if "..." in span or "[" in span:
-                continue
-            found.append((paragraph[0][0], span))
-        paragraph = []
-    return found
 
 
 def _argv(command: str) -> tuple[str, list[str]]:
-    match = _COMMAND.fullmatch(command)
+    match = COMMAND.fullmatch(command)
     assert match, command
     words = [PLACEHOLDERS.get(word, word) for word in shlex.split(match.group(2))]
     return match.group(1), words
@@ -100,7 +29,7 @@ class _Parsed(BaseException):
 
 def _cases() -> list[tuple[str, str]]:
     cases = []
-    for page in _pages():
+    for page in documented_pages():
         for number, command in documented_commands(page.read_text(encoding="utf-8")):
             cases.append((f"{page.relative_to(PROJECT_ROOT)}:{number}", command))
     return cases
