@@ -1,0 +1,71 @@
+policy: idqn
+eval_seed: 6
+episodes: 100
+seeds: 1060000..
+summary:
+  agent_0:
+    score: 32.68217048390058
+    avg_reward: 0.9344775593411819
+    length: 34.48
+    crash_rate: 0.26
+    spawn_crash_rate: 0.0
+    success_rate: 0.74
+    mean_speed: 28.9968806740597
+    distance: 1006.225640125618
+    right_lane_share: 0.40155809960163674
+    algo: dqn
+  agent_1:
+    score: 33.765919296082515
+    avg_reward: 0.94951756589993
+    length: 34.98
+    crash_rate: 0.19
+    spawn_crash_rate: 0.0
+    success_rate: 0.81
+    mean_speed: 29.31059950021953
+    distance: 1032.7476814117538
+    right_lane_share: 0.5284029581529581
+    algo: dqn
+  agent_2:
+    score: 36.41769848743522
+    avg_reward: 0.9595210942338174
+    length: 37.61
+    crash_rate: 0.08
+    spawn_crash_rate: 0.0
+    success_rate: 0.92
+    mean_speed: 29.105987084543564
+    distance: 1099.5369071947885
+    right_lane_share: 0.693784632034632
+    algo: dqn
+  joint:
+    score: 34.28859608913944
+    avg_reward: 0.9478387398249766
+    length: 35.69
+    crash_rate: 0.17666666666666667
+    spawn_crash_rate: 0.0
+    success_rate: 0.8233333333333333
+    mean_speed: 29.137822419607602
+    distance: 1046.1700762440537
+    right_lane_share: 0.5412485632630756
+    score_std: 7.193174040142305
+    episodes: 100
+crashes:
+  traffic ahead:
+    agent_0: 15
+    agent_1: 12
+    agent_2: 3
+  traffic beside:
+    agent_0: 5
+    agent_1: 6
+    agent_2: 4
+  agent beside:
+    agent_0: 2
+    agent_1: 1
+    agent_2: 0
+  traffic behind:
+    agent_0: 2
+    agent_1: 0
+    agent_2: 1
+  agent behind:
+    agent_0: 2
+    agent_1: 0
+    agent_2: 0
