@@ -202,7 +202,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _readme(args.readme, args.check, args.reps, args.seed)
         source: Path = args.leaderboard
         if args.export is not None:
-            return _export(source, *args.export, force=args.force)
+            fmt, path = args.export
+            return _export(source, fmt, path, force=args.force)
         if args.migrate:
             version = migrate_board(source)
             done = "already in" if version == SCHEMA_VERSION else f"rewritten from format {version} to"
