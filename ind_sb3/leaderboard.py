@@ -225,7 +225,11 @@ def _export(source: Path, fmt: str, path: str, force: bool) -> int:
     out = Path(path)
     if out.exists() and not force:
         raise LeaderboardError(f"{out} exists; give --force to replace it, or another PATH")
-    print(write_marl_eval([read_leaderboard(source)], out))
+    board = read_leaderboard(source)
+    try:
+        print(write_marl_eval([board], out))
+    except OSError as exc:
+        raise LeaderboardError(f"cannot write {out}: {exc.strerror or exc}; expected a writable PATH") from None
     return 0
 
 
