@@ -1,0 +1,71 @@
+policy: iqrdqn
+eval_seed: 1
+episodes: 100
+seeds: 1010000..
+summary:
+  agent_0:
+    score: 11.93493293682749
+    avg_reward: 0.8120873553579466
+    length: 14.56
+    crash_rate: 0.67
+    spawn_crash_rate: 0.0
+    success_rate: 0.33
+    mean_speed: 20.21075243155233
+    distance: 300.58282902236476
+    right_lane_share: 0.6833480539068775
+    algo: qrdqn
+  agent_1:
+    score: 11.494913197847445
+    avg_reward: 0.8079366479221278
+    length: 14.14
+    crash_rate: 0.22
+    spawn_crash_rate: 0.0
+    success_rate: 0.78
+    mean_speed: 19.78982174367837
+    distance: 281.8631080732655
+    right_lane_share: 0.8761398601398599
+    algo: qrdqn
+  agent_2:
+    score: 9.770841730581493
+    avg_reward: 0.7472152576089567
+    length: 13.06
+    crash_rate: 0.77
+    spawn_crash_rate: 0.0
+    success_rate: 0.23
+    mean_speed: 20.44472491440482
+    distance: 274.57448672628595
+    right_lane_share: 0.0
+    algo: qrdqn
+  joint:
+    score: 11.066895955085476
+    avg_reward: 0.7890797536296772
+    length: 13.919999999999995
+    crash_rate: 0.5533333333333333
+    spawn_crash_rate: 0.0
+    success_rate: 0.44666666666666655
+    mean_speed: 20.1484330298785
+    distance: 285.6734746073053
+    right_lane_share: 0.5198293046822458
+    score_std: 1.598791323544696
+    episodes: 100
+crashes:
+  traffic ahead:
+    agent_0: 46
+    agent_1: 0
+    agent_2: 33
+  traffic beside:
+    agent_0: 0
+    agent_1: 22
+    agent_2: 1
+  agent ahead:
+    agent_0: 0
+    agent_1: 0
+    agent_2: 22
+  agent behind:
+    agent_0: 0
+    agent_1: 0
+    agent_2: 21
+  agent beside:
+    agent_0: 21
+    agent_1: 0
+    agent_2: 0
