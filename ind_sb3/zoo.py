@@ -5,7 +5,7 @@ Examples::
     python -m ind_sb3.zoo list                                # what the zoo holds
     python -m ind_sb3.zoo evaluate light_traffic/idqn-tuned-fine-obs-ttc-shields-anticipate --episodes 10 --video
     python -m ind_sb3.zoo evaluate light_traffic/idqn-tuned-fine-obs-ttc-shields-anticipate/s6 --partners idm
-    python -m ind_sb3.zoo add leaderboards/merge__ep1000.csv idqn --runs runs/benchmark/merge__ep1000/merge__idqn__s*
+    python -m ind_sb3.zoo add leaderboards/merge.csv iqrdqn --runs runs/benchmark/merge/merge__iqrdqn__s*
     python -m ind_sb3.crossplay leaderboards/light_traffic.csv idqn-tuned-fine-obs-ttc-shields-anticipate  # zoo runs
 
 ``add`` copies the run folders of a board row's seeds into ``zoo/<board>/<algo>/s<seed>/`` (the files an
