@@ -229,27 +229,55 @@ def _copy_run(run: Path, target: Path, row: Mapping[str, Any]) -> None:
 
 #: The member of an SB3 model zip that holds its optimiser's state.
 OPTIMIZER_MEMBER = "policy.optimizer.pth"
+#: The member that holds the policy's weights, target networks included.
+POLICY_MEMBER = "policy.pth"
+#: What ends the name of a target network in an SB3 policy (DQN's ``q_net_target``, QR-DQN's
+#: ``quantile_net_target``, SAC's ``critic_target``, TD3's and DDPG's ``actor_target`` and ``critic_target``).
+TARGET_SUFFIX = "_target"
+
+
+def _online_counterpart(key: str, state: Mapping[str, Any]) -> str | None:
+    """The online network's entry a target network's entry copies (``q_net_target.x`` -> ``q_net.x``), if any."""
+    module, _, rest = key.partition(".")
+    if not module.endswith(TARGET_SUFFIX) or not rest:
+        return None
+    online = f"{module[: -len(TARGET_SUFFIX)]}.{rest}"
+    if online in state and state[online].shape == state[key].shape and state[online].dtype == state[key].dtype:
+        return online
+    return None
+
+
+def _slim_member(name: str, data: bytes) -> bytes:
+    """A model zip's member as the zoo keeps it: the optimiser without its running statistics (Adam's moments, as
+    many numbers as the weights) and each target network stored as its online network (one copy of the weights on
+    disk); acting reads neither."""
+    if name not in (OPTIMIZER_MEMBER, POLICY_MEMBER):
+        return data
+    import torch  # a model zip's tensors
+
+    state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+    if name == OPTIMIZER_MEMBER:
+        state["state"] = {}
+    else:
+        for key in list(state):
+            online = _online_counterpart(key, state)
+            if online is not None:
+                state[key] = state[online]  # the same tensor: torch.save writes its storage once
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    return buffer.getvalue()
 
 
 def _copy_model(source: str, target: str) -> None:
-    """Copy a file; a model zip without its optimiser's running statistics (Adam's moments: as many numbers as
-    the weights), which acting does not read. The weights, the optimiser's settings and everything else are kept,
-    so the zoo model loads, acts and evaluates as the run's; training it on starts the optimiser's moments anew."""
+    """Copy a file; a model zip slimmed by :func:`_slim_member`. The online weights, the optimiser's settings and
+    everything else are kept, so the zoo model loads, acts and evaluates as the run's; training it on starts the
+    optimiser's moments anew from a target network equal to the online one."""
     if not source.endswith(".zip"):
         shutil.copy2(source, target)
         return
-    import torch  # a model zip's tensors
-
     with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w") as new:
         for info in old.infolist():
-            data = old.read(info)
-            if info.filename == OPTIMIZER_MEMBER:
-                state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
-                state["state"] = {}
-                buffer = io.BytesIO()
-                torch.save(state, buffer)
-                data = buffer.getvalue()
-            new.writestr(info, data)
+            new.writestr(info, _slim_member(info.filename, old.read(info)))
 
 
 def _yaml_block(data: Any) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import shutil
 import subprocess
 import zipfile
@@ -9,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import torch
 import yaml
 
 from ind_sb3 import crossplay, zoo
@@ -21,6 +23,10 @@ from .helpers import PROJECT_ROOT, tiny_board
 @pytest.fixture(scope="module")
 def board(tmp_path_factory):
     return tiny_board(tmp_path_factory.mktemp("zooboard"), seeds=(0, 1))
+
+
+def _state(data: bytes) -> dict[str, torch.Tensor]:
+    return torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
 
 
 def _runs(board: Path) -> list[str]:
@@ -46,8 +52,14 @@ def test_a_row_goes_to_the_zoo_with_its_card_and_evaluates_to_the_boards_numbers
     source = Path(_runs(board)[1]) / "models" / "agent_0.zip"
     slim = runs[1] / "models" / "agent_0.zip"
     with zipfile.ZipFile(source) as a, zipfile.ZipFile(slim) as b:
-        assert a.namelist() == b.namelist() and a.read("policy.pth") == b.read("policy.pth")  # the same weights
-    assert slim.stat().st_size < source.stat().st_size  # without Adam's moments
+        assert a.namelist() == b.namelist()
+        run_weights, zoo_weights = (_state(z.read("policy.pth")) for z in (a, b))
+    online = [k for k in run_weights if not k.startswith("q_net_target.")]
+    assert online and all(torch.equal(run_weights[k], zoo_weights[k]) for k in online)  # the same online weights
+    assert sorted(zoo_weights) == sorted(run_weights)
+    for key in set(run_weights) - set(online):  # each target network stored as its online network
+        assert torch.equal(zoo_weights[key], run_weights[key.replace("q_net_target.", "q_net.", 1)])
+    assert slim.stat().st_size < 0.75 * source.stat().st_size  # without Adam's moments and the target's copy
     exp, models = zoo.load_zoo(f"{board.stem}/idqn/s1", shelf)
     assert exp.seed == 1 and sorted(models) == ["agent_0", "agent_1"]
     copy = shutil.copytree(runs[1], tmp_path / "again")
@@ -146,3 +158,29 @@ def test_a_committed_zoo_entry_is_its_board_rows_run_and_drives(entry, tmp_path)
     _, summary = evaluate_run_dir(copy, episodes=2)
     assert sorted(models) == sorted(set(summary) - {"joint"}) and len(models) == len(exp.algo)
     assert summary["joint"]["episodes"] == 2
+
+
+def test_the_zoo_stores_each_target_network_as_its_online_network():
+    def saved(state: dict[str, torch.Tensor]) -> bytes:
+        buffer = io.BytesIO()
+        torch.save(state, buffer)
+        return buffer.getvalue()
+
+    gen = torch.Generator().manual_seed(0)
+    state = {
+        "critic.qf0.0.weight": torch.randn(64, 64, generator=gen),
+        "critic_target.qf0.0.weight": torch.randn(64, 64, generator=gen),
+        "quantile_net.head.weight": torch.randn(64, 64, generator=gen),
+        "quantile_net_target.head.weight": torch.randn(64, 64, generator=gen),
+        "actor_target.mu.weight": torch.randn(8, 8, generator=gen),  # no online counterpart: kept
+        "actor.mu.weight": torch.randn(4, 8, generator=gen),  # another shape than the target's: kept
+    }
+    data = saved(state)
+    slim = _state(zoo._slim_member(zoo.POLICY_MEMBER, data))
+    assert sorted(slim) == sorted(state)
+    assert torch.equal(slim["critic_target.qf0.0.weight"], state["critic.qf0.0.weight"])
+    assert torch.equal(slim["quantile_net_target.head.weight"], state["quantile_net.head.weight"])
+    for kept in ("critic.qf0.0.weight", "quantile_net.head.weight", "actor_target.mu.weight", "actor.mu.weight"):
+        assert torch.equal(slim[kept], state[kept])
+    assert len(zoo._slim_member(zoo.POLICY_MEMBER, data)) < 0.75 * len(data)  # one copy of each shared weight
+    assert zoo._slim_member("data", b"{}") == b"{}"  # other members as they are
