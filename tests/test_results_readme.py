@@ -212,3 +212,28 @@ def test_the_documentation_pages_are_rewritten_too_and_a_new_board_gets_a_page(t
     assert main(["--readme", str(readme), "--check"]) == 0
     page.write_text(page.read_text().replace("<!-- board:zeta:figures -->\n", "<!-- board:zeta:figures -->\nold\n"))
     assert main(["--readme", str(readme), "--check"]) == 1  # a stale docs page alone fails the check
+
+
+def test_the_zoo_block_lists_the_boards_rows_the_zoo_holds(tmp_path: Path) -> None:
+    readme = _project(
+        tmp_path,
+        "# x\n\n<!-- board:toy:zoo -->\n<!-- /board -->\n\n<!-- board:*:zoo -->\n<!-- /board -->\n\n"
+        "<!-- board:other:metrics -->\n<!-- /board -->\n",
+    )
+    boards = tmp_path / "leaderboards"
+    _fill(boards / "toy.csv")
+    _fill(boards / "other.csv")
+    assert main(["--readme", str(readme)]) == 0
+    assert readme.read_text().count("The zoo holds none of") == 2  # no zoo yet: said, with the command
+    for board, seed in (("toy", 0), ("toy", 2), ("other", 1)):
+        (tmp_path / "zoo" / board / "dqn" / f"s{seed}" / "models").mkdir(parents=True)
+    (tmp_path / "zoo" / "toy" / "ppo" / "s0").mkdir(parents=True)  # no models: not an entry
+    assert main(["--readme", str(readme)]) == 0
+    text = readme.read_text()
+    own, every, _ = (text[b.start : b.end] for b in find_blocks(text))
+    iqm = summarize(read_leaderboard(boards / "toy.csv")).set_index("algo").loc["dqn"]
+    row = f"| toy | `dqn` | none | {iqm.iqm:.2f} [{iqm.iqm_ci_low:.2f}, {iqm.iqm_ci_high:.2f}] (3) | 0, 2 |"
+    assert row in own and row in every and "ppo" not in text
+    assert "| other |" not in own and "| other | `dqn` | none |" in every and "| 1 | `zoo/other/dqn/README.md`" in every
+    assert "`python -m ind_sb3.zoo evaluate toy/dqn --video`" in own
+    assert main(["--readme", str(readme), "--check"]) == 0

@@ -22,6 +22,9 @@ A generated block sits between two markers, in README.md or in any page of ``doc
 * ``figures``: the board's figures (``leaderboards/<board>_*.png``) that exist;
 * ``crossplay``: the cross-play summaries of the board's learner rows (``leaderboards/crossplay/<board>__<algo>.yaml``,
   written by ``python -m ind_sb3.crossplay``; not those of another ``--episodes``), with their heat maps;
+* ``zoo``: the board's rows that the zoo holds (``zoo/<board>/<algo>/s<seed>/``, ``python -m ind_sb3.zoo add``,
+  in the folder beside the boards' folder): the row's rules, its IQM score over the board's seeds, the seeds the
+  zoo holds, the model card and the command that watches it drive; ``<!-- board:*:zoo -->`` lists every board's;
 * ``headline``, with ``*`` for the board (``<!-- board:*:headline -->``): one table of every experiment board,
   each board's best learner against its best baseline, boards in the order the pages first show them (the README,
   then the documentation in its navigation's order, :func:`documentation_pages`).
@@ -62,6 +65,7 @@ from ind_sb3.results.ranking import improvement, summarize
 from ind_sb3.results.readme_benchmarks import RESULTS_DIR, find_bench_blocks, render_bench_blocks
 from ind_sb3.results.run_results import agents_markdown
 from ind_sb3.results.schema import BOOTSTRAP_REPS, BUDGET_BOARD_PART, LeaderboardError
+from ind_sb3.results.stats import aggregate_runs
 
 __all__ = [
     "BLOCK_KINDS",
@@ -76,6 +80,7 @@ __all__ = [
     "render_block",
     "update",
     "update_pages",
+    "zoo_entries",
 ]
 
 _BLOCK: Final[re.Pattern[str]] = re.compile(
@@ -127,6 +132,11 @@ Per learner run:
 Cross-play (`python -m ind_sb3.crossplay leaderboards/{name}.csv ALGO`):
 
 <!-- board:{name}:crossplay -->
+<!-- /board -->
+
+Trained agents of this board in the zoo (`python -m ind_sb3.zoo list`):
+
+<!-- board:{name}:zoo -->
 <!-- /board -->
 """
 
@@ -224,6 +234,55 @@ def _crossplay(board: Path, readme_dir: Path) -> str:
     return "\n\n".join([crossplay_markdown(summaries), *figures])
 
 
+#: The zoo's folder, beside the boards' folder (``zoo/`` beside ``leaderboards/``).
+ZOO_FOLDER: Final[str] = "zoo"
+
+
+def zoo_entries(boards: Path, board: str | None = None) -> list[tuple[str, str, list[int]]]:
+    """The zoo's entries beside a boards' folder: (board, algo, seeds), by board and algo.
+
+    :param boards: The folder of the board CSVs; the zoo is ``zoo/`` beside it.
+    :param board: One board's entries only (its stem); ``None`` for every board's.
+    :returns: The entries that hold at least one seed's models.
+    """
+    zoo = boards.parent / ZOO_FOLDER
+    found = []
+    for folder in sorted(zoo.glob("*/*")) if zoo.is_dir() else []:
+        seeds = sorted(
+            int(run.name[1:]) for run in folder.glob("s*") if run.name[1:].isdigit() and (run / "models").is_dir()
+        )
+        if seeds and (board is None or folder.parent.name == board):
+            found.append((folder.parent.name, folder.name, seeds))
+    return found
+
+
+def _zoo(boards: Path, board: str | None, reps: int, seed: int) -> str:
+    entries = zoo_entries(boards, board)
+    if not entries:
+        where = f"{board}'s rows" if board else "any board's rows"
+        add = "python -m ind_sb3.zoo add leaderboards/<board>.csv ALGO --runs RUN_DIR"
+        return f"The zoo holds none of {where} yet (`{add}`)."
+    lines = [
+        "| board | row | rules | IQM score [95% CI] (board seeds) | zoo seeds | model card | watch it drive |",
+        "| :--- | :--- | :--- | ---: | :--- | :--- | :--- |",
+    ]
+    for name, algo, seeds in entries:
+        path = boards / f"{name}.csv"
+        rows = _board(path) if path.is_file() else pd.DataFrame(columns=["algo", "seed", "score", "rules"])
+        rows = rows[rows["algo"] == algo].drop_duplicates("seed", keep="last")
+        if rows.empty:
+            cell, rules = "not on the board", ""
+        else:
+            s = aggregate_runs(rows["score"].to_numpy(dtype=float), reps=reps, seed=seed)
+            cell = f"{s.iqm:.2f} [{s.iqm_ci_low:.2f}, {s.iqm_ci_high:.2f}] ({len(rows)})"
+            rules = str(rows["rules"].iloc[-1]) if "rules" in rows and pd.notna(rows["rules"].iloc[-1]) else ""
+        lines.append(
+            f"| {name} | `{algo}` | {rules or 'none'} | {cell} | {', '.join(map(str, seeds))} | "
+            f"`{ZOO_FOLDER}/{name}/{algo}/README.md` | `python -m ind_sb3.zoo evaluate {name}/{algo} --video` |"
+        )
+    return "\n".join(lines)
+
+
 #: The kinds of block, and whether each takes a metric (``board:NAME:ranking:crash_rate``).
 BLOCK_KINDS: Final[dict[str, bool]] = {
     "ranking": True,
@@ -234,11 +293,14 @@ BLOCK_KINDS: Final[dict[str, bool]] = {
     "agents": False,
     "figures": False,
     "crossplay": False,
+    "zoo": False,
     "headline": False,
 }
 
 #: The board name of a block over every experiment board (``<!-- board:*:headline -->``).
 EVERY_BOARD: Final[str] = "*"
+#: The kinds of block over every board: only over every board (``True``), or either (``False``).
+EVERY_BOARD_KINDS: Final[dict[str, bool]] = {"headline": True, "zoo": False}
 
 
 def render_block(
@@ -266,10 +328,11 @@ def render_block(
         )
     if block.metric is not None and not BLOCK_KINDS[block.kind]:
         raise LeaderboardError(f"README block {block.label}: {block.kind} takes no metric; expected board:NAME:kind")
-    if (block.kind == "headline") != (block.board == EVERY_BOARD):
+    every = block.board == EVERY_BOARD
+    if EVERY_BOARD_KINDS.get(block.kind, False) != every and not (every and block.kind in EVERY_BOARD_KINDS):
         raise LeaderboardError(
-            f"README block {block.label}: a headline block is over every board and only it is; "
-            f"expected board:{EVERY_BOARD}:headline or board:NAME:kind"
+            f"README block {block.label}: a headline block is over every board and only it is (a zoo block may "
+            f"be); expected board:{EVERY_BOARD}:headline, board:{EVERY_BOARD}:zoo or board:NAME:kind"
         )
     metric = block.metric or "score"
     renderers: dict[str, Callable[[], str | None]] = {
@@ -281,6 +344,7 @@ def render_block(
         "agents": lambda: _agents(board),
         "figures": lambda: _figures(board, readme_dir),
         "crossplay": lambda: _crossplay(board, readme_dir),
+        "zoo": lambda: _zoo(board if every else board.parent, None if every else block.board, reps, seed),
         "headline": lambda: headline_markdown(
             [(path.stem, _board(path)) for path in _experiment_boards(board, board_order)], reps, seed
         ),
