@@ -1,11 +1,15 @@
 """Helpers shared by several test modules (fixtures live in conftest.py), so that no test module imports another:
-the repository's root, bitwise comparisons of two simulations, scripted vehicle placement, processes started
-together, the process ids of a benchmark's own Ray cell tasks, board rows and figures, the coordinator's fast
-hyperparameters and library classes, and a training run interrupted and resumed from its checkpoint."""
+the repository's root, the stock env equal to a one-agent env and step-by-step comparisons of two envs, bitwise
+comparisons of two simulations, scripted vehicle placement, runs and processes started from a test, the process
+ids of a benchmark's own Ray cell tasks, board rows and figures, the coordinator's fast hyperparameters and library
+classes, and a training run interrupted and resumed from its checkpoint."""
 
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -32,6 +36,68 @@ from ind_sb3.tuning.study import create_or_load_study
 
 #: The repository's root (experiments/, leaderboards/).
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+# ---- ind_sb3's env against the stock env, and two envs against each other -------------------------------------
+
+
+def stock_single_agent_config(env_config: dict[str, Any]) -> dict[str, Any]:
+    """The highway-env config of the stock single-agent env equal to ind_sb3's one-agent env."""
+    config = dict(env_config)
+    config["observation"] = dict(env_config["observation"])
+    config["action"] = dict(env_config["action"])
+    return config
+
+
+def assert_same_episodes(env_a: Any, env_b: Any, seeds: list[int], n_actions: int) -> int:
+    """Drive two multi-agent envs with the same seeded random actions; every returned value must be equal.
+
+    :return: the number of steps compared
+    """
+    rng = np.random.default_rng(0)
+    steps = 0
+    for seed in seeds:
+        obs_a, _ = env_a.reset(seed=seed)
+        obs_b, _ = env_b.reset(seed=seed)
+        assert obs_a.keys() == obs_b.keys() and all(np.array_equal(obs_a[a], obs_b[a]) for a in obs_a)
+        while env_a.agents:
+            actions = {agent: int(rng.integers(n_actions)) for agent in env_a.agents}
+            result_a, result_b = env_a.step(actions), env_b.step(actions)
+            steps += 1
+            assert all(np.array_equal(result_a[0][a], result_b[0][a]) for a in result_a[0])
+            assert result_a[1:] == result_b[1:]  # rewards, terminations, truncations, infos
+            assert env_a.agents == env_b.agents
+        assert not env_b.agents
+    return steps
+
+
+def compare_with_stock(
+    env: Any, stock: Any, seeds: list[int], choose: Callable[[], Any], to_stock: Callable[[Any], Any] = int
+) -> list[dict[str, Any]]:
+    """Step ind_sb3's one-agent env and the stock env alike; observations, rewards and ends must be equal.
+
+    :param choose: the next action of the agent
+    :param to_stock: the stock env's form of that action
+    :return: the agent's last info of every episode
+    """
+    last_infos = []
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        stock_obs, _ = stock.reset(seed=seed)
+        assert np.array_equal(obs["agent_0"], stock_obs)
+        done = False
+        while not done:
+            action = choose()
+            obs, rewards, terminations, truncations, infos = env.step({"agent_0": action})
+            stock_obs, reward, terminated, truncated, _ = stock.step(to_stock(action))
+            assert np.array_equal(obs["agent_0"], stock_obs)
+            assert rewards["agent_0"] == reward
+            assert terminations["agent_0"] == terminated
+            assert truncations["agent_0"] == (truncated and not terminated)
+            done = terminated or truncated
+            assert (env.agents == []) == done
+        last_infos.append(infos["agent_0"])
+    return last_infos
 
 
 # ---- two simulations compared bit for bit (the fast simulation against highway-env's) --------------------------
@@ -174,6 +240,27 @@ def replay_all_dense(tmp_path: Path, baseline: str, env_line: str) -> pd.DataFra
     args = ["--baseline", baseline, "--config", str(config), "--all", "--within", "4", "--out", str(tmp_path)]
     assert main(args) == 0
     return pd.read_csv(tmp_path / "replay" / "seed0__all4" / "trace.csv")
+
+
+# ---- a training run started from a test -----------------------------------------------------------------------
+
+
+def start_run_until_episodes(out: Path, args: list[str], episodes: int = 3) -> tuple[subprocess.Popen, Path]:
+    """Start ``python -m ind_sb3.run ARGS --episodes 10000 --out OUT`` and wait until ``episodes`` shared episodes
+    of its 3 agents are in its episodes.csv; return the process and that file."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ind_sb3.run", *args, "--episodes", "10000", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        found = list(out.glob("*/episodes.csv"))
+        if found and len(found[0].read_text().splitlines()) > 3 * episodes:  # header + 3 agents x episodes
+            return proc, found[0]
+        time.sleep(0.2)
+    raise AssertionError(f"no {episodes} episodes written: {proc.communicate()}")
 
 
 # ---- processes released together -------------------------------------------------------------------------------

@@ -31,8 +31,7 @@ from ind_sb3.learners.training import _SpacesVecEnv, train
 from ind_sb3.replay import main as replay_main
 from ind_sb3.run import main as run_main
 
-from .conftest import compare_with_stock, stock_single_agent_config
-from .helpers import PROJECT_ROOT, resumed_after_interrupt
+from .helpers import PROJECT_ROOT, compare_with_stock, resumed_after_interrupt, stock_single_agent_config
 
 CONTINUOUS = {"action": {"type": "ContinuousAction"}}
 #: Racetrack with highway-env's own action (steering only), shorter episodes.

@@ -1,11 +1,11 @@
-"""The coordinator: exact SB3 fidelity with one agent, determinism, per-agent transitions and schedules."""
+"""The coordinator: determinism, per-agent transitions and schedules (its exact SB3 fidelity with one agent is each
+scenario's contract check, ``tests/scenario_checks.py``)."""
 
 from __future__ import annotations
 
 import itertools
 from typing import Any
 
-import gymnasium
 import numpy as np
 import pandas as pd
 import pytest
@@ -13,48 +13,16 @@ import torch
 from sb3_contrib import RecurrentPPO
 
 from ind_sb3.experiment import load_experiment
-from ind_sb3.learners.agents import model_kwargs
 from ind_sb3.learners.coordinator import live_learners
 from ind_sb3.learners.training import build_models, train
 
-from .conftest import stock_single_agent_config
-from .helpers import FAST_HYPERPARAMS, LIBRARY_CLASSES, state_dicts_equal
-
-ONE_AGENT_ENV = {"controlled_vehicles": 1, "vehicles_count": 5, "vehicles_density": 2, "duration": 10}
+from .helpers import FAST_HYPERPARAMS, state_dicts_equal
 
 
 def experiment(algo, env, **budget):
     return load_experiment(
         base={"name": "t", "env": env, "algo": algo, "seed": 3, "hyperparams": FAST_HYPERPARAMS, **budget}
     )
-
-
-@pytest.mark.parametrize(
-    ("algo", "timesteps"),
-    [("dqn", 100), ("ppo", 70), ("qrdqn", 100), ("a2c", 70), ("trpo", 70), ("recurrentppo", 70)],
-)
-def test_one_agent_run_is_sb3_learn_on_stock_highway_env(algo, timesteps):
-    """The coordinator with one agent computes exactly what SB3's own learn() computes on stock highway-env."""
-    exp = experiment(algo, ONE_AGENT_ENV, timesteps=timesteps)
-    result = train(exp)
-    ours = result.models["agent_0"]
-    assert result.progress.episodes >= 3  # episodes ended (crashes or time limit) and the env was reset
-
-    stock_env = gymnasium.make("highway-v0", config=stock_single_agent_config(exp.env))
-    algo_class, policy = LIBRARY_CLASSES[algo]
-    stock = algo_class(policy, stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo]))
-    stock.learn(total_timesteps=timesteps)
-
-    assert ours.num_timesteps == stock.num_timesteps
-    if algo in ("ppo", "trpo", "recurrentppo"):
-        assert ours.num_timesteps == 96  # finishes its current 32-step rollout past 70
-    if algo == "a2c":
-        assert ours.num_timesteps == 72  # finishes its current 8-step rollout past 70
-    assert ours._n_updates == stock._n_updates > 0
-    assert state_dicts_equal(ours.policy, stock.policy)
-    # Something was learned: the weights moved away from their initialisation.
-    fresh = algo_class(policy, stock_env, seed=exp.seed, device="cpu", **model_kwargs(algo, FAST_HYPERPARAMS[algo]))
-    assert not state_dicts_equal(ours.policy, fresh.policy)
 
 
 def test_same_command_twice_gives_same_episodes():

@@ -17,8 +17,7 @@ from ind_sb3.envs import fast_sim
 from ind_sb3.envs.multi_agent import highway_config, make_env
 from ind_sb3.envs.scenarios import validate_env_config
 
-from .conftest import stock_single_agent_config
-from .helpers import assert_same, assert_same_rng, assert_same_traffic, run_pair
+from .helpers import assert_same, assert_same_rng, assert_same_traffic, run_pair, stock_single_agent_config
 
 
 def _class_snapshot() -> dict[type, dict[str, Any]]:

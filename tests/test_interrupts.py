@@ -19,7 +19,7 @@ from ind_sb3.learners.training import TrainResult
 from ind_sb3.results.metrics import EpisodeRecord
 from ind_sb3.results.run_folder import RunFolder
 
-from .conftest import start_run_until_episodes
+from .helpers import start_run_until_episodes
 
 TINY = ["--set", "env.vehicles_count=5", "--set", "env.duration=6", "--set", "dqn.learning_starts=10", "--no-progress"]
 

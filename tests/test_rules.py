@@ -14,7 +14,7 @@ from ind_sb3.envs import multi_agent
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, make_env
 from ind_sb3.envs.rules import HeadwayRule, LaneChangeRule, RulesConfig, RulesWrapper
 
-from .conftest import assert_same_episodes
+from .helpers import assert_same_episodes
 
 RULES = {
     "lane_change_shield": True,

@@ -16,7 +16,7 @@ from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.checkpoint import latest_checkpoint
 from ind_sb3.run import main
 
-from .conftest import start_run_until_episodes
+from .helpers import start_run_until_episodes
 
 # Small traffic, short episodes and a DQN that learns within them (the default experiment trains DQN). An
 # override for an algorithm no agent uses is refused, so PPO's settings are added only where PPO trains.

@@ -1,4 +1,5 @@
-"""intersection-v0: per-agent reward and termination, stock equality with one agent, traffic, IDM isolation."""
+"""intersection-v0 for N agents: the contract (stock equality with one agent, per-agent signals, spawns, config
+errors, one-agent training), routes to the other exits, traffic spawning, the isolation of its IDM class, IDM."""
 
 from __future__ import annotations
 
@@ -10,16 +11,14 @@ import numpy as np
 import pytest
 from highway_env.vehicle.behavior import IDMVehicle
 
-from ind_sb3.config import ConfigError
 from ind_sb3.envs.multi_agent import make_env
-from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.envs.scenarios.intersection import IntersectionIDMVehicle
 from ind_sb3.evaluation.policies import IDMPolicy
-from ind_sb3.experiment import load_experiment
 
-from .conftest import check_scenario_env, compare_with_stock, stock_single_agent_config
-from .helpers import PROJECT_ROOT
+from .helpers import compare_with_stock, stock_single_agent_config
+from .scenario_checks import ScenarioContract
 
+ENV_ID = "intersection-v0"
 #: Fewer vehicles than the defaults, so that the tests run in seconds; spawning still happens every step.
 LIGHT = {"initial_vehicle_count": 4, "spawn_probability": 0.5}
 IDM_SETTINGS = ("DISTANCE_WANTED", "COMFORT_ACC_MAX", "COMFORT_ACC_MIN")
@@ -40,8 +39,9 @@ def has_arrived(vehicle) -> bool:
     return "il" in start and "o" in end and vehicle.lane.local_coordinates(vehicle.position)[0] >= 25
 
 
-def reference_reward(env, index: int) -> float:
-    """highway-env's per-vehicle intersection reward written out by hand for controlled vehicle ``index``."""
+def reference_reward(env, index: int, action: int) -> float:
+    """highway-env's per-vehicle intersection reward written out by hand for controlled vehicle ``index`` (it has
+    no action term)."""
     cfg = env.core.config
     vehicle = env.core.controlled_vehicles[index]
     low, high = cfg["reward_speed_range"]
@@ -53,35 +53,68 @@ def reference_reward(env, index: int) -> float:
     return reward * float(vehicle.on_road)
 
 
-def test_pettingzoo_api_seed_and_fast_paths():
-    check_scenario_env("intersection-v0", LIGHT, num_cycles=20, seeds=[0, 1])
+def reference_terminated(env, index: int) -> bool:
+    """The agent's own crash or arrival (``IntersectionEnv._agent_is_terminal``), not another agent's."""
+    vehicle = env.core.controlled_vehicles[index]
+    return bool(vehicle.crashed) or has_arrived(vehicle)
+
+
+def reference_success(env, index: int, terminated: bool, truncated: bool) -> bool:
+    """Arrived at its exit uncrashed (and so with ``arrived_reward``, earned on that last step)."""
+    vehicle = env.core.controlled_vehicles[index]
+    return terminated and has_arrived(vehicle) and not vehicle.crashed
+
+
+class TestIntersectionContract(ScenarioContract):
+    env_id = ENV_ID
+    base_config = LIGHT
+    agents = 3  # at most four fit, one per entry
+    reference_reward = staticmethod(reference_reward)
+    reference_terminated = staticmethod(reference_terminated)
+    reference_success = staticmethod(reference_success)
+    # Other agents end by crashing and by arriving (an arrived vehicle drives on, out of the episode).
+    rewards_after_other_ends = (("crash", 6), ("terminal", 6))
+    reward_seeds = 6
+    # Crashes and arrivals with one agent too; the observations include the traffic spawned and cleared.
+    stock_ends = frozenset({"crash", "terminal"})
+    pettingzoo_cycles = 20
+    spawn_seeds = 12  # a reset simulates 3 s of traffic first
+    agent_spacing = 40.0  # one per entry, 60 m before the crossing
+    traffic_clearance = 20.0  # highway-env removes the traffic within 20 m of a controlled vehicle
+    bad_configs = (
+        ({"action": {"type": "ContinuousAction"}}, "action.type must be 'DiscreteMetaAction' on intersection-v0"),
+        ({"destination": "o7"}, "destination must be null (a random exit per agent) or one of o0, o1, o2, o3"),
+        ({"spawn_probability": 2}, "spawn_probability must be a number in [0, 1]"),
+    )
+    experiment_yaml = "intersection.yaml"
+
+    def most_agents(self) -> int:
+        return 4
+
+    def too_many_agents_error(self, n: int) -> str:
+        return (
+            f"controlled_vehicles must be at most 4 on {ENV_ID} (one agent per entry; more would spawn on top of "
+            f"each other), got {n}"
+        )
+
+    def spawn_lanes(self, n: int) -> list[tuple]:
+        return [(f"o{i}", f"ir{i}", 0) for i in range(n)]
 
 
 def test_make_env_with_three_agents():
-    env = make_env("intersection-v0", config={"controlled_vehicles": 3})
+    env = make_env(ENV_ID, config={"controlled_vehicles": 3})
     obs, _ = env.reset(seed=0)
     assert env.agents == ["agent_0", "agent_1", "agent_2"]
     assert obs["agent_0"].shape == (15, 7)  # the intersection's own Kinematics defaults
     assert env.action_space("agent_0").n == 3  # SLOWER, IDLE, FASTER
 
 
-@pytest.mark.parametrize("fast", [True, False])
-def test_one_agent_equals_stock_intersection_env(fast):
-    env = make_env("intersection-v0", config={**LIGHT, "controlled_vehicles": 1}, fast_observation=fast)
-    stock = gymnasium.make("intersection-v0", config=stock_single_agent_config(env.env_config))
-    rng = np.random.default_rng(5)
-    # Mostly FASTER, so that some episodes arrive; the observations include the traffic spawned and cleared.
-    infos = compare_with_stock(env, stock, [0, 1, 2], lambda: int(rng.choice(3, p=[0.1, 0.2, 0.7])))
-    ends = {"arrived" if info["arrived"] else "crashed" if info["crashed"] else "timeout" for info in infos}
-    assert {"arrived", "crashed"} <= ends
-
-
 def test_one_agent_equals_stock_with_highway_envs_own_idm_class(restore_idm):
     """Our traffic class changes nothing: stock with IDMVehicle itself (which it reconfigures) drives the same."""
-    env = make_env("intersection-v0", config={**LIGHT, "controlled_vehicles": 1})
+    env = make_env(ENV_ID, config={**LIGHT, "controlled_vehicles": 1})
     config = stock_single_agent_config(env.env_config)
     config["other_vehicles_type"] = "highway_env.vehicle.behavior.IDMVehicle"
-    stock = gymnasium.make("intersection-v0", config=config)
+    stock = gymnasium.make(ENV_ID, config=config)
     actions = itertools.cycle([1, 2, 2])
     compare_with_stock(env, stock, [0, 1, 2], lambda: next(actions))
     assert IDMVehicle.DISTANCE_WANTED == 7  # the stock env did reconfigure highway-env's class
@@ -100,7 +133,7 @@ def _highway_trajectory() -> np.ndarray:
 def test_intersection_leaves_highway_traffic_alone(restore_idm):
     before = _highway_trajectory()
     settings = {name: getattr(IDMVehicle, name) for name in IDM_SETTINGS}
-    env = make_env("intersection-v0", config=LIGHT)
+    env = make_env(ENV_ID, config=LIGHT)
     env.reset(seed=0)
     env.step(dict.fromkeys(env.agents, 1))
     assert {name: getattr(IDMVehicle, name) for name in IDM_SETTINGS} == settings
@@ -110,62 +143,30 @@ def test_intersection_leaves_highway_traffic_alone(restore_idm):
     assert IntersectionIDMVehicle.DISTANCE_WANTED == 7
     assert np.array_equal(_highway_trajectory(), before)
     # What the isolation prevents: the stock env reconfigures IDMVehicle, and highway traffic drives differently.
-    gymnasium.make("intersection-v0").reset(seed=0)
+    gymnasium.make(ENV_ID).reset(seed=0)
     assert IDMVehicle.DISTANCE_WANTED == 7
     after = _highway_trajectory()
     assert after.shape != before.shape or not np.array_equal(after, before)
 
 
 @pytest.mark.parametrize("n_agents", [3, 4])
-def test_agents_spawn_one_per_entry_apart_with_other_exits(n_agents):
-    env = make_env("intersection-v0", config={**LIGHT, "controlled_vehicles": n_agents})
+def test_agents_get_direct_routes_to_the_other_exits(n_agents):
+    env = make_env(ENV_ID, config={**LIGHT, "controlled_vehicles": n_agents})
     exits: dict[int, set[str]] = {i: set() for i in range(n_agents)}
     for seed in range(12):
         env.reset(seed=seed)
-        vehicles = env.core.controlled_vehicles
-        for i, vehicle in enumerate(vehicles):
-            assert vehicle.lane_index == (f"o{i}", f"ir{i}", 0)
+        for i, vehicle in enumerate(env.core.controlled_vehicles):
+            assert vehicle.route[0] == (f"o{i}", f"ir{i}", 0)  # from its own entry
             destination = vehicle.route[-1][1]
             assert destination != f"o{i}"  # no U-turn
             assert len(vehicle.route) == 3  # entry, turn, exit: a direct route
             exits[i].add(destination)
-        assert min(np.linalg.norm(a.position - b.position) for a, b in itertools.combinations(vehicles, 2)) > 40
     assert all(exits[i] == {f"o{k}" for k in range(4)} - {f"o{i}"} for i in exits)
-
-
-def test_every_agent_gets_its_own_reference_reward_and_end():
-    env = make_env("intersection-v0", config=LIGHT)
-    rng = np.random.default_rng(1)
-    checked_after_other_done = {"crashed": 0, "arrived": 0}
-    ends = {"crashed": 0, "arrived": 0}
-    for seed in range(6):
-        env.reset(seed=seed)
-        done: dict[str, str] = {}
-        while env.agents:
-            actions = {a: int(rng.integers(3)) for a in env.agents}
-            _, rewards, terminations, truncations, infos = env.step(actions)
-            for agent, reward in rewards.items():
-                index = int(agent.split("_")[1])
-                vehicle = env.core.controlled_vehicles[index]
-                assert reward == pytest.approx(reference_reward(env, index), abs=1e-12)
-                assert terminations[agent] == (vehicle.crashed or has_arrived(vehicle))
-                for how in set(done.values()):
-                    checked_after_other_done[how] += 1
-                if terminations[agent] or truncations[agent]:
-                    how = "arrived" if has_arrived(vehicle) else "crashed" if vehicle.crashed else "timeout"
-                    assert infos[agent]["success"] == (how == "arrived" and not vehicle.crashed)
-                    if how != "timeout":
-                        ends[how] += 1
-                        done[agent] = how
-                    if how == "arrived":
-                        assert reward == env.core.config["arrived_reward"]  # earned once, on the last step
-    assert min(ends.values()) > 0
-    assert min(checked_after_other_done.values()) > 0
 
 
 def test_traffic_keeps_spawning_and_leaving():
     # One agent, waiting at its entry; the traffic from the other three sides crosses and leaves the map.
-    env = make_env("intersection-v0", config={**LIGHT, "controlled_vehicles": 1, "duration": 40})
+    env = make_env(ENV_ID, config={**LIGHT, "controlled_vehicles": 1, "duration": 40})
     env.reset(seed=2)
     seen = {id(v) for v in env.core.road.vehicles}
     new, gone = 0, 0
@@ -181,7 +182,7 @@ def test_traffic_keeps_spawning_and_leaving():
 
 
 def test_idm_baseline_keeps_routes_and_drives_through():
-    env = make_env("intersection-v0", config=LIGHT)
+    env = make_env(ENV_ID, config=LIGHT)
     policy = IDMPolicy()
     arrived = 0
     for seed in range(3):
@@ -194,23 +195,3 @@ def test_idm_baseline_keeps_routes_and_drives_through():
             obs, _, _, _, infos = env.step(policy.act(env, obs))
             arrived += sum(info["arrived"] for info in infos.values())
     assert arrived >= 3
-
-
-@pytest.mark.parametrize(
-    ("config", "message"),
-    [
-        ({"action": {"type": "ContinuousAction"}}, "action.type must be 'DiscreteMetaAction' on intersection-v0"),
-        ({"controlled_vehicles": 5}, "controlled_vehicles must be at most 4 on intersection-v0"),
-        ({"destination": "o7"}, "destination must be null (a random exit per agent) or one of o0, o1, o2, o3"),
-        ({"spawn_probability": 2}, "spawn_probability must be a number in [0, 1]"),
-    ],
-)
-def test_bad_config_is_one_line(config, message):
-    with pytest.raises(ConfigError) as info:
-        load_experiment(base={"env_id": "intersection-v0", "env": config, "episodes": 1})
-    assert message in str(info.value) and "\n" not in str(info.value)
-
-
-def test_experiment_yaml_is_the_scenario_default():
-    exp = load_experiment(PROJECT_ROOT / "experiments/intersection.yaml")
-    assert exp.env_id == "intersection-v0" and exp.env == validate_env_config("intersection-v0", {})

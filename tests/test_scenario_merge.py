@@ -1,4 +1,5 @@
-"""merge-v0 for N agents: stock equality with one agent, per-agent rewards, spawns, success, IDM, config errors."""
+"""merge-v0 for N agents: the contract (stock equality with one agent, per-agent signals, spawns, config errors,
+one-agent training), the spawn layout, success at the end of the merge, the time limit, IDM."""
 
 from __future__ import annotations
 
@@ -36,13 +37,31 @@ def reference_reward(env, index: int, action: int) -> float:
     return (raw - worst) / (best - worst)
 
 
+def passed_the_merge(vehicle) -> bool:
+    """``MergeEnv._is_terminated``'s end of the road: x past 370 m."""
+    return bool(vehicle.position[0] > 370)
+
+
+def reference_terminated(env, index: int) -> bool:
+    """A crash, or the end of the merge (``MergeEnv._is_terminated`` for the agent's vehicle)."""
+    vehicle = env.core.controlled_vehicles[index]
+    return bool(vehicle.crashed) or passed_the_merge(vehicle)
+
+
+def reference_success(env, index: int, terminated: bool, truncated: bool) -> bool:
+    """Through the merge uncrashed; stopped by the time limit is no success."""
+    vehicle = env.core.controlled_vehicles[index]
+    return terminated and not vehicle.crashed and passed_the_merge(vehicle)
+
+
 class TestMergeContract(ScenarioContract):
     env_id = ENV_ID
     reference_reward = staticmethod(reference_reward)
-    bad_configs = (
-        ({"durration": 10}, "unknown merge-v0 config key 'durration' (did you mean 'duration'"),
-        ({"duration": 0}, "duration must be a number >= 1"),
-    )
+    reference_terminated = staticmethod(reference_terminated)
+    reference_success = staticmethod(reference_success)
+    traffic_clearance = 10.0  # the stock traffic cars closer than that to an agent are left out
+    bad_configs = (({"durration": 10}, "unknown merge-v0 config key 'durration' (did you mean 'duration'"),)
+    experiment_yaml = "merge.yaml"
 
 
 def test_agents_start_on_the_highway_and_the_ramp():
@@ -74,7 +93,7 @@ def test_passing_the_merge_is_a_success_and_ends_the_agent():
             for agent, info in infos.items():
                 if terminations[agent] or truncations[agent]:
                     vehicle = env.core.controlled_vehicles[int(agent.split("_")[1])]
-                    passed = vehicle.position[0] > 370
+                    passed = passed_the_merge(vehicle)
                     assert terminations[agent] == (passed or vehicle.crashed)
                     assert info["success"] == (passed and not vehicle.crashed)
                     outcomes.add((agent, info["success"]))

@@ -1,31 +1,31 @@
-"""racetrack-v0: each agent's reward with its own continuous action, stock equality with one agent, spawning,
-off-road agents leaving the track, the baselines that apply, and the coordinator's fidelity to SB3's learn()."""
+"""racetrack-v0 for N agents: the contract (each agent's reward with its own continuous action, stock equality with
+one agent, spawns, config errors, the coordinator's fidelity to SB3's learn() on the stock continuous racetrack),
+spawning all around the circuit, off-road agents leaving the track, distances, the baselines that apply."""
 
 from __future__ import annotations
 
 import gymnasium
 import numpy as np
 import pytest
-from stable_baselines3 import DQN
 
 from ind_sb3.benchmark.cli import build_parser, plan
 from ind_sb3.config import ConfigError
 from ind_sb3.envs.multi_agent import make_env
-from ind_sb3.envs.scenarios import validate_env_config
 from ind_sb3.evaluate import main as evaluate_main
 from ind_sb3.evaluation.policies import IDMPolicy
 from ind_sb3.evaluation.runs import evaluate_baseline
 from ind_sb3.experiment import load_experiment
-from ind_sb3.learners.agents import model_kwargs
 from ind_sb3.learners.algorithms import ALGORITHMS, independent_methods, shared_methods
-from ind_sb3.learners.training import train
 
-from .conftest import check_scenario_env, compare_with_stock, stock_single_agent_config
-from .helpers import PROJECT_ROOT
+from .helpers import stock_single_agent_config
+from .scenario_checks import ScenarioContract, vehicle_state
 
+ENV_ID = "racetrack-v0"
 #: DiscreteAction's five steering values (the default actions_per_axis), on ContinuousAction's [-1, 1] scale.
 STEERING = (-1.0, -0.5, 0.0, 0.5, 1.0)
 SHORT = {"duration": 20}
+#: Traffic besides the agents for the spawn checks: up to three IDM cars where highway-env's default is one.
+MORE_TRAFFIC = {"other_vehicles": 3}
 
 
 def reference_reward(env, index: int, action: int) -> float:
@@ -48,6 +48,25 @@ def stock_continuous_config(env_config: dict) -> dict:
     return config
 
 
+def reference_terminated(env, index: int) -> bool:
+    """A crash, or leaving the road (``terminate_off_road``, on by default)."""
+    vehicle = env.core.controlled_vehicles[index]
+    return bool(vehicle.crashed) or not vehicle.on_road
+
+
+def reference_success(env, index: int, terminated: bool, truncated: bool) -> bool:
+    """Still on the track, uncrashed, at the time limit."""
+    vehicle = env.core.controlled_vehicles[index]
+    return truncated and not vehicle.crashed and bool(vehicle.on_road)
+
+
+def put_agent_1_right_in_front_of_agent_0(env) -> None:
+    """Agent 1 2 m ahead of agent 0 on its lane, same heading: both crash in the next step."""
+    first, second = env.core.controlled_vehicles[:2]
+    second.position = first.lane.position(first.lane.local_coordinates(first.position)[0] + 2.0, 0.0)
+    second.heading = first.heading
+
+
 class SteeringIndex(gymnasium.ActionWrapper):
     """The stock continuous racetrack driven by DiscreteAction's indices (for SB3's DQN)."""
 
@@ -59,12 +78,48 @@ class SteeringIndex(gymnasium.ActionWrapper):
         return np.array([STEERING[int(action)]], dtype=np.float32)
 
 
-def test_pettingzoo_api_seed_and_fast_paths():
-    check_scenario_env("racetrack-v0", SHORT, num_cycles=40, seeds=[0, 1, 2])
+class TestRacetrackContract(ScenarioContract):
+    env_id = ENV_ID
+    base_config = SHORT
+    agents = 3
+    action_weights = (0.1, 0.2, 0.2, 0.3, 0.2)  # the circuit turns left
+    reference_reward = staticmethod(reference_reward)
+    reference_terminated = staticmethod(reference_terminated)
+    reference_success = staticmethod(reference_success)
+    reward_tolerance = 1e-6  # highway-env computes the action term in the action's float32 (as the stock env does)
+    # Agents leave the road far more often than they meet: the first episode starts with a crash (see arrange).
+    rewards_after_other_ends = (("crash", 6), ("terminal", 20))
+    reward_seeds = 6
+    stock_seeds = tuple(range(8))  # random steering leaves the road within seconds
+    stock_steps = 26  # more than 50 m at 2 m a step
+    pettingzoo_cycles = 40
+    spawn_config = MORE_TRAFFIC
+    spawn_seeds = 60
+    agent_spacing = 20.0  # highway-env's own distance against early collisions, which ind_sb3 keeps when redrawing
+    bad_configs = (
+        ({"action": {"type": "OccupancyGrid"}}, "action.type must be 'DiscreteAction' or 'ContinuousAction' on"),
+        ({"action": {"type": "ContinuousAction"}}, "dqn takes discrete actions, but racetrack-v0's action.type"),
+        ({"action": {"type": "DiscreteMetaAction"}}, "DiscreteAction is highway-env's quantised ContinuousAction"),
+        ({"action": {"actions_per_axis": 4}}, "action.actions_per_axis must be an odd integer >= 3"),
+    )
+    experiment_yaml = "racetrack.yaml"
+    training_checks = (("dqn", 80),)
+
+    def make_stock_env(self, env_config):
+        """The stock continuous racetrack, driven by DiscreteAction's indices."""
+        return SteeringIndex(gymnasium.make(ENV_ID, config=stock_continuous_config(env_config)))
+
+    def stock_scene(self, core) -> list[tuple]:
+        """Without the ego once it left the road: ind_sb3 takes an agent that left the road off the track."""
+        return [vehicle_state(v) for v in core.road.vehicles if v.on_road or v is not core.vehicle]
+
+    def arrange(self, env, seed: int) -> None:
+        if seed == 0:  # agents 0 and 1 crash, agent 2 drives on
+            put_agent_1_right_in_front_of_agent_0(env)
 
 
 def test_make_env_with_three_agents():
-    env = make_env("racetrack-v0", config={"controlled_vehicles": 3})
+    env = make_env(ENV_ID, config={"controlled_vehicles": 3})
     obs, _ = env.reset(seed=0)
     assert env.agents == ["agent_0", "agent_1", "agent_2"]
     assert obs["agent_0"].shape == (5, 9)
@@ -72,54 +127,13 @@ def test_make_env_with_three_agents():
     assert env.scenario.idle_action() == 2  # straight ahead
 
 
-@pytest.mark.parametrize("fast", [True, False])
-def test_one_agent_equals_stock_racetrack_with_continuous_actions(fast):
-    env = make_env("racetrack-v0", config={"controlled_vehicles": 1}, fast_observation=fast, fast_simulation=fast)
-    stock = gymnasium.make("racetrack-v0", config=stock_continuous_config(env.env_config))
-    rng = np.random.default_rng(3)
-    infos = compare_with_stock(
-        env,
-        stock,
-        [0, 1, 2, 3],
-        lambda: int(rng.choice(5, p=[0.1, 0.2, 0.2, 0.3, 0.2])),  # the circuit turns left
-        lambda action: np.array([STEERING[action]], dtype=np.float32),
-    )
-    assert sum(info["distance"] for info in infos) > 50  # 25 steps and more
-
-
-def test_every_agent_gets_its_own_reference_reward_and_end():
-    env = make_env("racetrack-v0", config=SHORT)
-    rng = np.random.default_rng(2)
-    after_other_done = 0
-    for seed in range(6):
-        env.reset(seed=seed)
-        if seed == 0:  # agent 1 right in front of agent 0: both crash, agent 2 drives on
-            first, second = env.core.controlled_vehicles[:2]
-            second.position = first.lane.position(first.lane.local_coordinates(first.position)[0] + 2.0, 0.0)
-            second.heading = first.heading
-        while env.agents:
-            actions = {a: int(rng.choice(5, p=[0.1, 0.2, 0.2, 0.3, 0.2])) for a in env.agents}
-            already_done = len(env.agents) < len(env.possible_agents)
-            _, rewards, terminations, _, infos = env.step(actions)
-            for agent, reward in rewards.items():
-                index = int(agent.split("_")[1])
-                vehicle = env.core.controlled_vehicles[index]
-                # highway-env computes the action term in the action's float32 (as the stock env does).
-                assert reward == pytest.approx(reference_reward(env, index, actions[agent]), abs=1e-6)
-                assert terminations[agent] == (vehicle.crashed or not vehicle.on_road)
-                after_other_done += already_done
-            if seed == 0 and env._steps == 1:
-                assert terminations["agent_0"] and terminations["agent_1"] and infos["agent_0"]["crashed"]
-    assert after_other_done > 10
-
-
 def test_off_road_agents_leave_the_track_crashed_ones_stay():
-    env = make_env("racetrack-v0", config=SHORT)
+    env = make_env(ENV_ID, config=SHORT)
     env.reset(seed=0)
+    put_agent_1_right_in_front_of_agent_0(env)
     first, second = env.core.controlled_vehicles[:2]
-    second.position = first.lane.position(first.lane.local_coordinates(first.position)[0] + 2.0, 0.0)
-    second.heading = first.heading
-    env.step({"agent_0": 2, "agent_1": 2, "agent_2": 0})  # agent 2 steers hard right
+    _, _, terminations, _, infos = env.step({"agent_0": 2, "agent_1": 2, "agent_2": 0})  # agent 2 steers hard right
+    assert terminations["agent_0"] and terminations["agent_1"] and infos["agent_0"]["crashed"]
     while "agent_2" in env.agents:
         *_, infos = env.step({"agent_2": 0})
     assert not infos["agent_2"]["on_road"] and not infos["agent_2"]["crashed"]
@@ -127,22 +141,24 @@ def test_off_road_agents_leave_the_track_crashed_ones_stay():
     assert first in env.core.road.vehicles and second in env.core.road.vehicles and first.crashed
 
 
-def test_agents_spawn_on_the_road_apart():
-    env = make_env("racetrack-v0", config={"controlled_vehicles": 4, "other_vehicles": 3})
+def test_redrawn_agents_keep_clear_of_the_traffic_all_around_the_circuit():
+    """Agents after the first, drawn again by ind_sb3, start 20 m from the traffic too (the contract checks the
+    distances between agents), on every part of the circuit."""
+    env = make_env(ENV_ID, config={**MORE_TRAFFIC, "controlled_vehicles": 4})
     lanes = set()
     for seed in range(60):
         env.reset(seed=seed)
         agents = env.core.controlled_vehicles
-        assert all(v.on_road for v in agents)
+        traffic = [v for v in env.core.road.vehicles if v not in agents]
+        assert traffic
         for vehicle in agents[1:]:
-            others = [v for v in env.core.road.vehicles if v is not vehicle]
-            assert min(np.linalg.norm(vehicle.position - v.position) for v in others) >= 20
+            assert min(np.linalg.norm(vehicle.position - v.position) for v in traffic) >= 20
             lanes.add(vehicle.lane_index[:2])
     assert len(lanes) >= 8  # all around the circuit, short segments included
 
 
 def test_idm_baseline_laps():
-    env = make_env("racetrack-v0", config={"controlled_vehicles": 2})
+    env = make_env(ENV_ID, config={"controlled_vehicles": 2})
     policy = IDMPolicy()
     obs, _ = env.reset(seed=1)
     policy.reset(env)
@@ -160,7 +176,7 @@ def test_idm_baseline_laps():
 
 def test_distance_follows_the_curves():
     """The distance (summed straight 2 m steps) is the path length even on the tightest turn a car can take."""
-    env = make_env("racetrack-v0", config={"controlled_vehicles": 1, "terminate_off_road": False})
+    env = make_env(ENV_ID, config={"controlled_vehicles": 1, "terminate_off_road": False})
     env.reset(seed=0)
     for _ in range(10):
         _, _, _, _, infos = env.step({"agent_0": 4})  # full left lock: a circle of about 5.6 m radius
@@ -169,7 +185,7 @@ def test_distance_follows_the_curves():
 
 
 def test_only_the_listed_baselines_apply(tmp_path, capsys):
-    exp = load_experiment(base={"env_id": "racetrack-v0", "episodes": 1})
+    exp = load_experiment(base={"env_id": ENV_ID, "episodes": 1})
     for name in ("idle", "slower"):
         with pytest.raises(
             ConfigError, match=f"baseline '{name}' does not apply to racetrack-v0.*accepted there: random, idm"
@@ -188,50 +204,3 @@ def test_only_the_listed_baselines_apply(tmp_path, capsys):
     learners = {m for m, algo in {**independent_methods(), **shared_methods()}.items() if algo in discrete}
     assert methods == {*learners, "random", "idm"}
     assert {"idqn", "ps-qrdqn", "ippo"} <= methods and not methods & {"isac", "ps-td3", "iddpg"}
-
-
-@pytest.mark.parametrize(
-    ("config", "message"),
-    [
-        ({"action": {"type": "OccupancyGrid"}}, "action.type must be 'DiscreteAction' or 'ContinuousAction' on"),
-        ({"action": {"type": "ContinuousAction"}}, "dqn takes discrete actions, but racetrack-v0's action.type"),
-        ({"action": {"type": "DiscreteMetaAction"}}, "DiscreteAction is highway-env's quantised ContinuousAction"),
-        ({"action": {"actions_per_axis": 4}}, "action.actions_per_axis must be an odd integer >= 3"),
-        ({"observation": {"type": "OccupancyGrid"}}, "observation.type must be 'Kinematics'"),
-    ],
-)
-def test_bad_config_is_one_line(config, message):
-    with pytest.raises(ConfigError) as info:
-        load_experiment(base={"env_id": "racetrack-v0", "env": config, "algo": "dqn", "episodes": 1})
-    assert message in str(info.value) and "\n" not in str(info.value)
-
-
-def test_one_agent_dqn_run_is_sb3_learn_on_the_stock_racetrack(one_torch_thread):
-    """With one agent the coordinator computes what SB3's learn() computes on the stock continuous racetrack."""
-    hyperparams = {"learning_starts": 20, "batch_size": 8, "target_update_interval": 10, "buffer_size": 500}
-    exp = load_experiment(
-        base={
-            "env_id": "racetrack-v0",
-            "env": {"controlled_vehicles": 1},
-            "algo": "dqn",
-            "seed": 3,
-            "timesteps": 80,
-            "hyperparams": {"dqn": hyperparams},
-        }
-    )
-    result = train(exp)
-    ours = result.models["agent_0"]
-    assert result.progress.episodes >= 2
-    stock_env = SteeringIndex(gymnasium.make("racetrack-v0", config=stock_continuous_config(exp.env)))
-    stock = DQN("MlpPolicy", stock_env, seed=exp.seed, device="cpu", **model_kwargs("dqn", hyperparams))
-    stock.learn(total_timesteps=80)
-    assert ours.num_timesteps == stock.num_timesteps
-    assert ours._n_updates == stock._n_updates > 0
-    ours_state, stock_state = ours.policy.state_dict(), stock.policy.state_dict()
-    assert ours_state.keys() == stock_state.keys()
-    assert all(np.array_equal(ours_state[k].numpy(), stock_state[k].numpy()) for k in ours_state)
-
-
-def test_experiment_yaml_is_the_scenario_default():
-    exp = load_experiment(PROJECT_ROOT / "experiments/racetrack.yaml")
-    assert exp.env_id == "racetrack-v0" and exp.env == validate_env_config("racetrack-v0", {})

@@ -1,4 +1,5 @@
-"""roundabout-v0 for N agents: stock equality with one agent, per-agent rewards, spawns, routes, success, IDM."""
+"""roundabout-v0 for N agents: the contract (stock equality with one agent, per-agent signals, spawns, config
+errors, one-agent training), entries and routes, success on the exit road, IDM."""
 
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ from .scenario_checks import ScenarioContract
 ENV_ID = "roundabout-v0"
 #: Each entry's exit across the ring, by the access road an agent starts on.
 OPPOSITE_EXIT = {"ser": "nxs", "wer": "exs", "eer": "wxs", "ner": "sxs"}
+#: The access road of agents 0-3, and again of agents 4-7: south, west, east, north (the contract checks the lanes).
+AGENT_ENTRIES = ("ser", "wer", "eer", "ner")
 
 
 def reference_reward(env, index: int, action: int) -> float:
@@ -30,9 +33,20 @@ def reference_reward(env, index: int, action: int) -> float:
     return normalized * float(vehicle.on_road)
 
 
+def reference_success(env, index: int, terminated: bool, truncated: bool) -> bool:
+    """Uncrashed at the time limit, on the exit road across the ring from its entry."""
+    vehicle = env.core.controlled_vehicles[index]
+    exit_node = OPPOSITE_EXIT[AGENT_ENTRIES[index % len(AGENT_ENTRIES)]]
+    return truncated and not vehicle.crashed and exit_node in vehicle.lane_index[:2]
+
+
 class TestRoundaboutContract(ScenarioContract):
     env_id = ENV_ID
     reference_reward = staticmethod(reference_reward)
+    reference_success = staticmethod(reference_success)
+    agent_spacing = 20.0  # the second row of entries is 20 m behind the first
+    traffic_clearance = 10.0  # the stock traffic cars closer than that to an agent are left out
+    experiment_yaml = "roundabout.yaml"
     # Episodes end at the time limit here: DQN's replay buffer and PPO's bootstrap both treat truncations.
     training_checks = (("dqn", 100), ("ppo", 70))
     bad_configs = (

@@ -16,8 +16,7 @@ from ind_sb3.features import KinematicsCNN
 from ind_sb3.learners.algorithms import ALGORITHMS, UNFIT
 from ind_sb3.run import main as run_main
 
-from .conftest import stock_single_agent_config
-from .helpers import PROJECT_ROOT
+from .helpers import PROJECT_ROOT, stock_single_agent_config
 
 PAPER = str(PROJECT_ROOT / "experiments" / "paper.yaml")
 
