@@ -1,0 +1,71 @@
+policy: ia2c
+eval_seed: 5
+episodes: 100
+seeds: 1050000..
+summary:
+  agent_0:
+    score: 3.531178519650683
+    avg_reward: 0.3589797200387676
+    length: 6.84
+    crash_rate: 0.58
+    spawn_crash_rate: 0.0
+    success_rate: 0.42
+    mean_speed: 8.641846583161625
+    distance: 60.74792656798015
+    right_lane_share: 1.0
+    algo: a2c
+  agent_1:
+    score: 3.2165954866726083
+    avg_reward: 0.33277048016104877
+    length: 6.66
+    crash_rate: 0.6
+    spawn_crash_rate: 0.0
+    success_rate: 0.4
+    mean_speed: 8.684250493752742
+    distance: 59.28772203517608
+    right_lane_share: 1.0
+    algo: a2c
+  agent_2:
+    score: 3.1947902104089536
+    avg_reward: 0.3281584898032973
+    length: 6.66
+    crash_rate: 0.6
+    spawn_crash_rate: 0.0
+    success_rate: 0.4
+    mean_speed: 8.698600422630276
+    distance: 59.48033324823768
+    right_lane_share: 1.0
+    algo: a2c
+  joint:
+    score: 3.3141880722440815
+    avg_reward: 0.3399695633343713
+    length: 6.72
+    crash_rate: 0.5933333333333334
+    spawn_crash_rate: 0.0
+    success_rate: 0.40666666666666673
+    mean_speed: 8.674899166514882
+    distance: 59.838660617131296
+    right_lane_share: 1.0
+    score_std: 3.3205266631841317
+    episodes: 100
+crashes:
+  agent beside:
+    agent_0: 30
+    agent_1: 42
+    agent_2: 31
+  traffic beside:
+    agent_0: 17
+    agent_1: 9
+    agent_2: 17
+  agent ahead:
+    agent_0: 6
+    agent_1: 5
+    agent_2: 8
+  traffic ahead:
+    agent_0: 3
+    agent_1: 3
+    agent_2: 3
+  agent behind:
+    agent_0: 2
+    agent_1: 1
+    agent_2: 1

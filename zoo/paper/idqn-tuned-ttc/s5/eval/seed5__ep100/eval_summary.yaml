@@ -1,0 +1,79 @@
+policy: idqn
+eval_seed: 5
+episodes: 100
+seeds: 1050000..
+summary:
+  agent_0:
+    score: 16.422088004199747
+    avg_reward: 0.586864132621222
+    length: 20.01
+    crash_rate: 0.61
+    spawn_crash_rate: 0.22
+    success_rate: 0.39
+    mean_speed: 20.699942052064465
+    distance: 505.0586958542548
+    right_lane_share: 0.3265404187523329
+    algo: dqn
+  agent_1:
+    score: 16.596217578274462
+    avg_reward: 0.5279028386599034
+    length: 18.68
+    crash_rate: 0.58
+    spawn_crash_rate: 0.38
+    success_rate: 0.42
+    mean_speed: 20.075356223861974
+    distance: 507.90318653522286
+    right_lane_share: 0.3608115877930118
+    algo: dqn
+  agent_2:
+    score: 24.139109474587926
+    avg_reward: 0.6471476799376653
+    length: 26.99
+    crash_rate: 0.37
+    spawn_crash_rate: 0.28
+    success_rate: 0.63
+    mean_speed: 22.54751498461677
+    distance: 747.169448277779
+    right_lane_share: 0.18538529411764706
+    algo: dqn
+  joint:
+    score: 19.05247168568738
+    avg_reward: 0.5873048837395968
+    length: 21.893333333333334
+    crash_rate: 0.52
+    spawn_crash_rate: 0.2933333333333333
+    success_rate: 0.4799999999999999
+    mean_speed: 21.107604420181072
+    distance: 586.7104435557522
+    right_lane_share: 0.29091243355433066
+    score_std: 9.611413196311581
+    episodes: 100
+crashes:
+  spawn:
+    agent_0: 22
+    agent_1: 38
+    agent_2: 28
+  traffic ahead:
+    agent_0: 23
+    agent_1: 14
+    agent_2: 4
+  traffic beside:
+    agent_0: 9
+    agent_1: 2
+    agent_2: 1
+  agent beside:
+    agent_0: 4
+    agent_1: 2
+    agent_2: 1
+  agent ahead:
+    agent_0: 2
+    agent_1: 1
+    agent_2: 0
+  agent behind:
+    agent_0: 0
+    agent_1: 1
+    agent_2: 2
+  traffic behind:
+    agent_0: 1
+    agent_1: 0
+    agent_2: 1

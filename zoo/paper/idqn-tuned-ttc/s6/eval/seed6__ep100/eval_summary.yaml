@@ -1,0 +1,79 @@
+policy: idqn
+eval_seed: 6
+episodes: 100
+seeds: 1060000..
+summary:
+  agent_0:
+    score: 15.2067607109641
+    avg_reward: 0.5313297954576035
+    length: 19.07
+    crash_rate: 0.6
+    spawn_crash_rate: 0.27
+    success_rate: 0.4
+    mean_speed: 19.248455785020468
+    distance: 457.2040052724868
+    right_lane_share: 0.3575358363858364
+    algo: dqn
+  agent_1:
+    score: 20.32950657338118
+    avg_reward: 0.640704112263375
+    length: 23.35
+    crash_rate: 0.46
+    spawn_crash_rate: 0.22
+    success_rate: 0.54
+    mean_speed: 21.8176758832845
+    distance: 616.3935029412606
+    right_lane_share: 0.4094444444444445
+    algo: dqn
+  agent_2:
+    score: 26.75073086938112
+    avg_reward: 0.6860115855422175
+    length: 29.37
+    crash_rate: 0.29
+    spawn_crash_rate: 0.25
+    success_rate: 0.71
+    mean_speed: 23.01830974849183
+    distance: 808.0462965527099
+    right_lane_share: 0.4424722222222223
+    algo: dqn
+  joint:
+    score: 20.762332717908798
+    avg_reward: 0.6193484977543985
+    length: 23.93
+    crash_rate: 0.45
+    spawn_crash_rate: 0.24666666666666662
+    success_rate: 0.55
+    mean_speed: 21.361480472265594
+    distance: 627.2146015888192
+    right_lane_share: 0.4031508343508344
+    score_std: 9.803678948306361
+    episodes: 100
+crashes:
+  spawn:
+    agent_0: 27
+    agent_1: 22
+    agent_2: 25
+  traffic ahead:
+    agent_0: 23
+    agent_1: 11
+    agent_2: 2
+  traffic beside:
+    agent_0: 8
+    agent_1: 8
+    agent_2: 0
+  agent beside:
+    agent_0: 1
+    agent_1: 3
+    agent_2: 1
+  agent ahead:
+    agent_0: 1
+    agent_1: 1
+    agent_2: 0
+  agent behind:
+    agent_0: 0
+    agent_1: 1
+    agent_2: 0
+  traffic behind:
+    agent_0: 0
+    agent_1: 0
+    agent_2: 1
