@@ -26,7 +26,9 @@ unless ``--force``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
+import re
 import shutil
 import sys
 import tempfile
@@ -56,6 +58,7 @@ from ind_sb3.results.stats import BOOTSTRAP_REPS, aggregate_runs
 
 __all__ = [
     "ZOO_DIR",
+    "ZOO_LIMIT_BYTES",
     "add_to_zoo",
     "load_zoo",
     "main",
@@ -63,6 +66,7 @@ __all__ = [
     "parse_name",
     "row_runs",
     "write_cards",
+    "zoo_bytes",
     "zoo_run",
     "zoo_runs",
 ]
@@ -212,19 +216,62 @@ def _check_is_the_rows_run(run: Path, row: Mapping[str, Any]) -> None:
         )
 
 
-def _copy_run(run: Path, target: Path, row: Mapping[str, Any]) -> None:
-    """Copy what a zoo run keeps of ``run`` to ``target`` in one step (:func:`atomic_path`: a killed copy leaves a
-    hidden temporary folder beside it and the old ``target``, never a half zoo run)."""
-    with atomic_path(target, sync_dir=True) as staging:
-        staging.mkdir(parents=True)
-        for name in KEPT:
-            source = run / name
-            if source.is_dir():
-                shutil.copytree(source, staging / name, copy_function=_copy_model)
-            elif source.is_file():
-                shutil.copy2(source, staging / name)
-        own = evaluation_dir(run, int(row["seed"]), int(row["eval_episodes"]))
-        shutil.copytree(own, evaluation_dir(staging, int(row["seed"]), int(row["eval_episodes"])))
+#: The most the zoo may hold in git, in bytes (``tests/test_zoo.py`` checks the committed zoo against it).
+ZOO_LIMIT_BYTES = 25 * 2**20
+
+#: An evaluation folder of a zoo run that is committed: the row's own (``seed<s>__ep<n>``, no partners).
+_OWN_EVALUATION = re.compile(r"seed\d+__ep\d+")
+
+
+def zoo_bytes(folder: Path) -> int:
+    """The bytes of what git holds of a zoo (or of one zoo run): every file but the hidden temporary ones and the
+    evaluations beyond the rows' own (``eval/`` is git-ignored but for those, added with ``git add -f``)."""
+    total = 0
+    for path in folder.rglob("*"):
+        parts = path.relative_to(folder).parts
+        if not path.is_file() or any(part.startswith(".") for part in parts):
+            continue
+        if "eval" in parts[:-1]:
+            inner = parts[parts.index("eval") + 1 : -1]
+            if len(inner) != 1 or not _OWN_EVALUATION.fullmatch(inner[0]):
+                continue
+        total += path.stat().st_size
+    return total
+
+
+def _stage_run(run: Path, staging: Path, row: Mapping[str, Any]) -> None:
+    """Copy what a zoo run keeps of ``run`` into the new folder ``staging``."""
+    staging.mkdir(parents=True)
+    for name in KEPT:
+        source = run / name
+        if source.is_dir():
+            shutil.copytree(source, staging / name, copy_function=_copy_model)
+        elif source.is_file():
+            shutil.copy2(source, staging / name)
+    own = evaluation_dir(run, int(row["seed"]), int(row["eval_episodes"]))
+    shutil.copytree(own, evaluation_dir(staging, int(row["seed"]), int(row["eval_episodes"])))
+
+
+def _copy_runs(runs: Mapping[Path, tuple[Path, Mapping[str, Any]]], zoo: Path, limit: int) -> None:
+    """Copy what zoo runs keep of their run folders (target -> (run, row)) in one step each (:func:`atomic_path`:
+    a killed copy leaves hidden temporary folders beside the old targets, never a half zoo run), only if the zoo
+    then stays within ``limit`` bytes; otherwise nothing changes.
+
+    :raises ConfigError: if the zoo would hold more than ``limit`` bytes
+    """
+    with contextlib.ExitStack() as stack:
+        staged = {target: stack.enter_context(atomic_path(target, sync_dir=True)) for target in runs}
+        for target, staging in staged.items():
+            run, row = runs[target]
+            _stage_run(run, staging, row)
+        before = zoo_bytes(zoo) if zoo.is_dir() else 0
+        replaced = sum(zoo_bytes(target) for target in runs if target.is_dir())
+        after = before - replaced + sum(zoo_bytes(staging) for staging in staged.values())
+        if after > limit:
+            raise ConfigError(
+                f"the zoo would hold {after / 2**20:.1f} MB, over its {limit / 2**20:g} MB limit (these seeds: "
+                f"{(after - before + replaced) / 2**20:.1f} MB); add fewer seeds (--runs) or remove an entry first"
+            )
 
 
 #: The member of an SB3 model zip that holds its optimiser's state.
@@ -462,12 +509,19 @@ def write_frame(run: Path, target: Path, at: float = 0.4) -> None:
 
 
 def add_to_zoo(
-    board_path: Path, algo: str, runs: Sequence[str], zoo: Path = ZOO_DIR, force: bool = False, frame: bool = True
+    board_path: Path,
+    algo: str,
+    runs: Sequence[str],
+    zoo: Path = ZOO_DIR,
+    force: bool = False,
+    frame: bool = True,
+    limit: int = ZOO_LIMIT_BYTES,
 ) -> list[Path]:
     """Copy the row's run folders into the zoo and write its model card (and, with ``frame``, an evaluation frame
     of its lowest seed: :func:`write_frame`); returns the zoo runs written.
 
-    :raises ConfigError: for a run that is not the row's, or zoo runs that exist (without ``force``)
+    :raises ConfigError: for a run that is not the row's, zoo runs that exist (without ``force``), or a zoo that
+        would then hold more than ``limit`` bytes (:func:`zoo_bytes`)
     """
     board = read_leaderboard(board_path)
     found = row_runs(board, algo, runs, minimum=1)
@@ -478,10 +532,9 @@ def add_to_zoo(
     existing = [str(folder / f"s{seed}") for seed in found if (folder / f"s{seed}").exists()]
     if existing and not force:
         raise ConfigError(f"the zoo already holds {', '.join(existing)}; give --force to replace them")
-    written = []
-    for seed, run in found.items():
-        _copy_run(run, folder / f"s{seed}", rows[rows["seed"] == seed].iloc[-1])
-        written.append(folder / f"s{seed}")
+    targets = {folder / f"s{seed}": (run, rows[rows["seed"] == seed].iloc[-1]) for seed, run in found.items()}
+    _copy_runs(targets, zoo, limit)
+    written = list(targets)
     every = zoo_runs(board_path.stem, algo, zoo)
     if frame:
         write_frame(every[min(every)], folder / "frame.png")

@@ -138,7 +138,8 @@ def _tracked_bytes(folder: Path) -> int:
 
 def test_the_zoo_holds_agents_and_stays_small():
     assert COMMITTED, "the zoo holds no entry"
-    assert _tracked_bytes(zoo.ZOO_DIR) <= 25 * 2**20
+    assert _tracked_bytes(zoo.ZOO_DIR) <= zoo.ZOO_LIMIT_BYTES == 25 * 2**20
+    assert zoo.zoo_bytes(zoo.ZOO_DIR) >= _tracked_bytes(zoo.ZOO_DIR)  # what add counts holds what git holds
 
 
 @pytest.mark.parametrize("entry", COMMITTED, ids=["/".join(e) for e in COMMITTED])
@@ -184,3 +185,20 @@ def test_the_zoo_stores_each_target_network_as_its_online_network():
         assert torch.equal(slim[kept], state[kept])
     assert len(zoo._slim_member(zoo.POLICY_MEMBER, data)) < 0.75 * len(data)  # one copy of each shared weight
     assert zoo._slim_member("data", b"{}") == b"{}"  # other members as they are
+
+
+def test_an_add_that_would_take_the_zoo_over_its_limit_changes_nothing(board, tmp_path, capsys):
+    shelf = tmp_path / "zoo"
+    assert zoo.main(["add", str(board), "idqn", "--runs", _runs(board)[0], "--zoo", str(shelf), "--no-frame"]) == 0
+    held = zoo.zoo_bytes(shelf)
+    files = sorted(p.relative_to(shelf) for p in shelf.rglob("*"))
+    (shelf / board.stem / "idqn" / "s0" / "eval" / "seed0__ep7__partners-idm").mkdir()  # git ignores it: not counted
+    (shelf / board.stem / "idqn" / "s0" / "eval" / "seed0__ep7__partners-idm" / "eval.csv").write_text("x" * 999)
+    assert zoo.zoo_bytes(shelf) == held
+    with pytest.raises(zoo.ConfigError, match=r"the zoo would hold [0-9.]+ MB, over its [0-9.]+ MB limit") as info:
+        zoo.add_to_zoo(board, "idqn", _runs(board), shelf, force=True, frame=False, limit=held + 1)
+    assert "\n" not in str(info.value) and "add fewer seeds" in str(info.value)
+    files.append(Path(board.stem, "idqn", "s0", "eval", "seed0__ep7__partners-idm"))
+    files.append(Path(board.stem, "idqn", "s0", "eval", "seed0__ep7__partners-idm", "eval.csv"))
+    assert sorted(p.relative_to(shelf) for p in shelf.rglob("*")) == sorted(files)  # no seed 1, no temporary folder
+    assert zoo.zoo_bytes(shelf) == held
