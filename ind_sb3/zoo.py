@@ -55,6 +55,7 @@ from ind_sb3.results.run_files import run_file, runs_root
 from ind_sb3.results.run_paths import INSIDE, RunPaths
 from ind_sb3.results.schema import LeaderboardError
 from ind_sb3.results.stats import BOOTSTRAP_REPS, aggregate_runs
+from ind_sb3.results.zoo_folders import zoo_entries, zoo_seed_runs
 
 __all__ = [
     "ZOO_DIR",
@@ -82,12 +83,7 @@ KEPT = tuple(
 
 def zoo_runs(board: str, algo: str, zoo: Path = ZOO_DIR) -> dict[int, Path]:
     """Seed -> zoo run folder of a board row (``board`` the board's stem); empty when the zoo has none."""
-    folder = zoo / board / algo
-    found = {}
-    for run in sorted(folder.glob("s*")):
-        if run.is_dir() and run.name[1:].isdigit() and RunPaths(run).models.is_dir():
-            found[int(run.name[1:])] = run
-    return found
+    return zoo_seed_runs(zoo, board, algo)
 
 
 def parse_name(name: str) -> tuple[str, str, int | None]:
@@ -132,9 +128,7 @@ def load_zoo(name: str, zoo: Path = ZOO_DIR) -> tuple[ExperimentConfig, dict[str
 
 
 def _entries(zoo: Path) -> list[tuple[str, str]]:
-    return sorted(
-        (p.parent.name, p.name) for p in zoo.glob("*/*") if p.is_dir() and zoo_runs(p.parent.name, p.name, zoo)
-    )
+    return [(board, algo) for board, algo, _ in zoo_entries(zoo)]
 
 
 def _board_name(run: Path) -> tuple[str, int, str, str, str]:

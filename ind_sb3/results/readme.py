@@ -66,6 +66,7 @@ from ind_sb3.results.readme_benchmarks import RESULTS_DIR, find_bench_blocks, re
 from ind_sb3.results.run_results import agents_markdown
 from ind_sb3.results.schema import BOOTSTRAP_REPS, BUDGET_BOARD_PART, LeaderboardError
 from ind_sb3.results.stats import aggregate_runs
+from ind_sb3.results.zoo_folders import zoo_entries
 
 __all__ = [
     "BLOCK_KINDS",
@@ -80,7 +81,6 @@ __all__ = [
     "render_block",
     "update",
     "update_pages",
-    "zoo_entries",
 ]
 
 _BLOCK: Final[re.Pattern[str]] = re.compile(
@@ -238,26 +238,8 @@ def _crossplay(board: Path, readme_dir: Path) -> str:
 ZOO_FOLDER: Final[str] = "zoo"
 
 
-def zoo_entries(boards: Path, board: str | None = None) -> list[tuple[str, str, list[int]]]:
-    """The zoo's entries beside a boards' folder: (board, algo, seeds), by board and algo.
-
-    :param boards: The folder of the board CSVs; the zoo is ``zoo/`` beside it.
-    :param board: One board's entries only (its stem); ``None`` for every board's.
-    :returns: The entries that hold at least one seed's models.
-    """
-    zoo = boards.parent / ZOO_FOLDER
-    found = []
-    for folder in sorted(zoo.glob("*/*")) if zoo.is_dir() else []:
-        seeds = sorted(
-            int(run.name[1:]) for run in folder.glob("s*") if run.name[1:].isdigit() and (run / "models").is_dir()
-        )
-        if seeds and (board is None or folder.parent.name == board):
-            found.append((folder.parent.name, folder.name, seeds))
-    return found
-
-
 def _zoo(boards: Path, board: str | None, reps: int, seed: int) -> str:
-    entries = zoo_entries(boards, board)
+    entries = zoo_entries(boards.parent / ZOO_FOLDER, board)
     if not entries:
         where = f"{board}'s rows" if board else "any board's rows"
         add = "python -m ind_sb3.zoo add leaderboards/<board>.csv ALGO --runs RUN_DIR"
@@ -329,7 +311,7 @@ def render_block(
     if block.metric is not None and not BLOCK_KINDS[block.kind]:
         raise LeaderboardError(f"README block {block.label}: {block.kind} takes no metric; expected board:NAME:kind")
     every = block.board == EVERY_BOARD
-    if EVERY_BOARD_KINDS.get(block.kind, False) != every and not (every and block.kind in EVERY_BOARD_KINDS):
+    if (every and block.kind not in EVERY_BOARD_KINDS) or (not every and EVERY_BOARD_KINDS.get(block.kind, False)):
         raise LeaderboardError(
             f"README block {block.label}: a headline block is over every board and only it is (a zoo block may "
             f"be); expected board:{EVERY_BOARD}:headline, board:{EVERY_BOARD}:zoo or board:NAME:kind"
