@@ -25,6 +25,7 @@ from ind_sb3.config import (
     load_yaml,
     parse_override,
 )
+from ind_sb3.envs.curriculum import validate_curriculum
 from ind_sb3.envs.scenarios import action_space_kind, scenario_name, validate_env_config
 from ind_sb3.features import validate_extractor_kwargs
 from ind_sb3.learners.agents import model_kwargs, validate_hyperparams
@@ -107,6 +108,7 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
     exp.env = validate_env_config(exp.env_id, env)
     exp.algo = _agent_algorithms(data, exp)
     exp.episodes, exp.timesteps = _budget(data)
+    exp.curriculum = validate_curriculum(data.get("curriculum"), exp.env_id, exp.env, exp.episodes)
     exp.seed = as_int(data.get("seed", 0), "seed", 0)
     if exp.seed >= TRAINING_SEED_LIMIT:
         raise ConfigError(

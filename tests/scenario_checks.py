@@ -18,6 +18,7 @@ from typing import Any, ClassVar
 import gymnasium
 import numpy as np
 import pytest
+import yaml
 from highway_env import utils
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
@@ -169,7 +170,9 @@ class ScenarioContract:
     bad_configs: ClassVar[tuple[tuple[dict[str, Any], str], ...]] = ()
     #: The scenario's experiment under ``experiments/``, whose env must be the scenario's defaults.
     experiment_yaml: ClassVar[str] = ""
-    #: (algorithm, timesteps) of the one-agent training checks against SB3's own ``learn()``, one test each.
+    #: (algorithm, timesteps) of the one-agent training checks against SB3's own ``learn()``, one test each; an
+    #: algorithm written ``name:key=value`` sets one hyperparameter over :data:`FAST_HYPERPARAMS` (e.g.
+    #: ``dqn:n_steps=3``, DQN with n-step returns).
     training_checks: ClassVar[tuple[tuple[str, int], ...]] = (("dqn", 100),)
 
     # ---- hooks -----------------------------------------------------------------------------------------------
@@ -348,6 +351,11 @@ class ScenarioContract:
     def test_one_agent_training_is_sb3_learn_on_stock(self, algo: str, timesteps: int):
         """The coordinator with one agent computes exactly what SB3's ``learn()`` computes on the stock env, for
         each of :attr:`training_checks`; and the weights moved (something was learned)."""
+        algo, _, setting = algo.partition(":")
+        hyperparams = dict(FAST_HYPERPARAMS)
+        if setting:
+            key, _, value = setting.partition("=")
+            hyperparams[algo] = {**hyperparams[algo], key: yaml.safe_load(value)}
         exp = load_experiment(
             base={
                 "name": "t",
@@ -355,7 +363,7 @@ class ScenarioContract:
                 "env": {**self.base_config, "controlled_vehicles": 1},
                 "algo": algo,
                 "seed": 3,
-                "hyperparams": FAST_HYPERPARAMS,
+                "hyperparams": hyperparams,
                 "timesteps": timesteps,
             }
         )
@@ -365,7 +373,7 @@ class ScenarioContract:
 
         stock_env = self.make_stock_env(exp.env)
         algo_class, policy = LIBRARY_CLASSES[algo]
-        kwargs = model_kwargs(algo, FAST_HYPERPARAMS[algo])
+        kwargs = model_kwargs(algo, hyperparams[algo])
         stock = algo_class(policy, stock_env, seed=exp.seed, device="cpu", **kwargs)
         stock.learn(total_timesteps=timesteps)
         assert ours.num_timesteps == stock.num_timesteps

@@ -42,6 +42,7 @@ EPISODE_TRAIN_FREQ = {"train_freq": [1, "episode"], "gradient_steps": -1}
             {**CHECKPOINT_HYPERPARAMS, "qrdqn": {**CHECKPOINT_HYPERPARAMS["qrdqn"], **EPISODE_TRAIN_FREQ}},
         ),
         ("a2c,trpo,recurrentppo", CHECKPOINT_HYPERPARAMS),
+        ("dqn", {**CHECKPOINT_HYPERPARAMS, "dqn": {**CHECKPOINT_HYPERPARAMS["dqn"], "n_steps": 3}}),
     ],
     ids=[
         "step-train-freq",
@@ -49,6 +50,7 @@ EPISODE_TRAIN_FREQ = {"train_freq": [1, "episode"], "gradient_steps": -1}
         "qrdqn-step-train-freq",
         "qrdqn-episode-train-freq",
         "a2c-trpo-recurrentppo",
+        "dqn-n-step-returns",
     ],
 )
 def test_resumed_run_equals_uninterrupted_run(tmp_path, algo, hyperparams):

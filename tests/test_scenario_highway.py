@@ -47,8 +47,17 @@ class TestHighwayContract(ScenarioContract):
         ({"vehicle_density": 2}, "unknown highway-v0 config key 'vehicle_density' (did you mean 'vehicles_density'"),
     )
     experiment_yaml = "paper.yaml"
-    # Every algorithm family the coordinator drives (off-policy, on-policy, recurrent) on the paper's scenario.
-    training_checks = (("dqn", 100), ("ppo", 70), ("qrdqn", 100), ("a2c", 70), ("trpo", 70), ("recurrentppo", 70))
+    # Every algorithm family the coordinator drives (off-policy, on-policy, recurrent) on the paper's scenario, and
+    # DQN with n-step returns (SB3's NStepReplayBuffer: its returns read the episode ends the coordinator stores).
+    training_checks = (
+        ("dqn", 100),
+        ("dqn:n_steps=3", 100),
+        ("ppo", 70),
+        ("qrdqn", 100),
+        ("a2c", 70),
+        ("trpo", 70),
+        ("recurrentppo", 70),
+    )
 
 
 def test_rewards_differ_between_agents():

@@ -170,6 +170,13 @@ class HighwayMultiAgentEnv(ParallelEnv):
             vars(core.observation_type).pop("observe", None)
         return None
 
+    def configure_traffic(self, traffic: Mapping[str, Any]) -> None:
+        """Drive with other traffic from the next reset on: set highway-env config keys that only place or spawn
+        vehicles (a curriculum's phase, :mod:`ind_sb3.envs.curriculum`, checked there), in :attr:`env_config` and
+        in the stock env's config, which highway-env reads when it places vehicles."""
+        self.env_config.update(traffic)
+        self.core.config.update(traffic)
+
     def step(self, actions: Mapping[AgentID, Any]) -> tuple[dict, dict, dict, dict, dict]:
         return self.step_joint(self.joint_action(actions))
 

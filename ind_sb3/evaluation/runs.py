@@ -83,7 +83,7 @@ def load_run(run_dir: str | Path) -> tuple[ExperimentConfig, Policy]:
                 f"{str(run_dir)!r} has no saved model {str(path.relative_to(run_dir))!r} (did the training finish?)"
             )
         try:
-            models[agent] = ALGORITHMS[algo].sb3_class.load(path, device="cpu")
+            models[agent] = ALGORITHMS[algo].load(path, device="cpu")
         except Exception as exc:
             raise ConfigError(
                 f"cannot load {str(path)!r} with {ALGORITHMS[algo].sb3_class.__name__}.load: {exc}"

@@ -39,6 +39,7 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from ind_sb3.config import ConfigError
+from ind_sb3.learners.algorithms import Algorithm
 from ind_sb3.learners.coordinator import Snapshot
 from ind_sb3.results.atomic import atomic_path, atomic_write_text
 from ind_sb3.results.run_paths import CheckpointPaths, RunPaths
@@ -145,7 +146,7 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
 
 def load_checkpoint(
     path: Path,
-    algorithms: Mapping[str, type[BaseAlgorithm]],
+    algorithms: Mapping[str, Algorithm],
     envs: Mapping[str, Any],
     algos: Mapping[str, str],
 ) -> Snapshot:
@@ -155,7 +156,7 @@ def load_checkpoint(
     :func:`ind_sb3.learners.coordinator.restore_random_state` with ``snapshot.random_state`` last.
 
     :param path: a checkpoint folder
-    :param algorithms: algorithm name -> SB3 class
+    :param algorithms: algorithm name -> its registry entry (whose ``load`` is the library's)
     :param envs: agent -> its new :class:`~ind_sb3.learners.coordinator.AgentVecEnv`
     :param algos: agent -> algorithm name
     :raises ConfigError: for an unreadable checkpoint or another format

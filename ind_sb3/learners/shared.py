@@ -384,11 +384,10 @@ class SharedLearners:
 
     def restore(self, checkpoint: Path, log_dir: Callable[[str], Any] | None = None) -> Snapshot:
         """Load a checkpoint's model and state and bring the env to the boundary it was taken at."""
-        classes = {self.algo: ALGORITHMS[self.algo].sb3_class}
         envs, algos = {SHARED_MODEL: self.vec_env}, {SHARED_MODEL: self.algo}
         with warnings.catch_warnings():  # SB3 asks the VecEnv for render_mode again (see make_shared_vec_env)
             warnings.filterwarnings("ignore", message=".*render_mode.*")
-            snapshot = load_checkpoint(checkpoint, classes, envs, algos)
+            snapshot = load_checkpoint(checkpoint, {self.algo: ALGORITHMS[self.algo]}, envs, algos)
         model = snapshot.models[SHARED_MODEL]
         set_logger(model, log_dir, SHARED_MODEL)
         self.models = dict.fromkeys(self.recorder.possible_agents, model)

@@ -15,6 +15,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from ind_sb3.config import ConfigError, ExperimentConfig, load_yaml
+from ind_sb3.envs.curriculum import traffic_at
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env, max_episode_steps
 from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.envs.shaping import TrainingReward, build_training_env
@@ -46,6 +47,12 @@ from ind_sb3.results.hashes import config_hash, resume_hash
 from ind_sb3.results.metrics import EpisodeRecord
 from ind_sb3.results.run_folder import RunFolder, finished_summary
 from ind_sb3.results.run_paths import CheckpointPaths, RunPaths
+
+#: Why parameter sharing refuses a curriculum.
+CURRICULUM_NOT_SHARED = (
+    "curriculum: not with parameter sharing (--shared, ps-<algo>): it trains on SuperSuit's copies of the env, which "
+    "a phase does not reach; train independent learners, or drop the curriculum"
+)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -161,6 +168,8 @@ def check_buildable(exp: ExperimentConfig, shared: bool = False, fast_observatio
     """
     import torch as th
 
+    if shared and exp.curriculum:
+        raise ConfigError(CURRICULUM_NOT_SHARED)
     try:
         env = build_env(exp.env_id, exp.env, fast_observation=fast_observation)
         try:
@@ -279,8 +288,7 @@ class IndependentLearners:
     def restore(self, checkpoint: Path, log_dir: Callable[[str], Any] | None) -> Snapshot:
         env = self.env
         agent_envs = {a: AgentVecEnv(env.observation_space(a), env.action_space(a)) for a in env.possible_agents}
-        classes = {name: algorithm.sb3_class for name, algorithm in ALGORITHMS.items()}
-        snapshot = load_checkpoint(checkpoint, classes, agent_envs, self.algos)
+        snapshot = load_checkpoint(checkpoint, ALGORITHMS, agent_envs, self.algos)
         self.models = dict(snapshot.models)
         for agent, model in self.models.items():
             set_logger(model, log_dir, agent)
@@ -296,6 +304,16 @@ class IndependentLearners:
         resume: Snapshot | None,
     ) -> Progress:
         coordinator = Coordinator(self.env, self.models, seed=self.exp.seed, algos=self.algos)
+        curriculum, task, base = self.exp.curriculum, self.exp.env, self.env.unwrapped
+        if curriculum:
+            # The traffic of the episode training starts (or resumes) at; after each episode, the next one's.
+            base.configure_traffic(traffic_at(curriculum, resume.episodes if resume else progress.episodes, task))
+            report = on_episode
+
+            def on_episode(records: list[EpisodeRecord], current: Progress) -> None:
+                report(records, current)
+                base.configure_traffic(traffic_at(curriculum, current.episodes, task))
+
         return coordinator.learn(
             episodes=self.exp.episodes,
             timesteps=self.exp.timesteps,
@@ -341,6 +359,8 @@ def train(
     :param params: agent -> its own hyperparameters and extractor kwargs (independent learners; a tuning trial's)
     :param progress: counters updated in place, so a caller still has them when an exception ends training
     """
+    if shared and exp.curriculum:
+        raise ConfigError(CURRICULUM_NOT_SHARED)
     learners: IndependentLearners | SharedLearners = (
         SharedLearners(exp, fast_observation) if shared else IndependentLearners(exp, fast_observation, params)
     )

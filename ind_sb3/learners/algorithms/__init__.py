@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -76,6 +77,19 @@ class Algorithm:
     loss), rather than over the whole rollout (A2C, TRPO) or not at all."""
     action_spaces: tuple[str, ...] = ("discrete",)
     """The kinds of action space (:data:`ACTION_SPACES`) the library's class takes."""
+
+    def load(self, path: str | Path, **kwargs: Any) -> BaseAlgorithm:
+        """The library's own ``load`` of a saved model of this algorithm (``kwargs`` passed on).
+
+        A DQN saved with n-step returns (``n_steps > 1``) makes SB3 warn on load that ``n_steps`` "is ignored"
+        because the saved ``replay_buffer_class`` (``NStepReplayBuffer``) is passed back: the saved
+        ``replay_buffer_kwargs`` already hold ``n_steps`` and ``gamma``, so the loaded model (and its buffer, on
+        ``--resume``) computes the same n-step returns (``tests/test_checkpoint.py`` checks it bit for bit). That
+        one warning is silenced here; every other one passes.
+        """
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored because a custom `replay_buffer")
+            return self.sb3_class.load(path, **kwargs)
 
     @property
     def on_policy(self) -> bool:
