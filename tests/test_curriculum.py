@@ -92,7 +92,7 @@ def test_a_run_resumed_inside_a_phase_equals_the_uninterrupted_run(tmp_path, res
     resets.clear()
     resumed = resumed_after_interrupt(lambda: experiment(PHASES), tmp_path)
     # The killed run's episodes 0-3, then the resumed run's 3-7.
-    assert [count for count, _ in resets] == [2, 2, 4, 4] + [4, 4, 6, 6, 6]
+    assert [count for count, _ in resets] == [2, 2, 4, 4, 4, 4, 6, 6, 6]
     assert resumed.progress.episodes == uninterrupted.progress.episodes == 8
     for agent, model in uninterrupted.models.items():
         assert same_weights(resumed.models[agent], model), agent

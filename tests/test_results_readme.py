@@ -171,7 +171,7 @@ def test_the_headline_block_puts_each_boards_best_learner_beside_its_best_baseli
         readme.write_text(f"<!-- {marker} -->\n<!-- /board -->\n")
         assert main(["--readme", str(readme)]) == 2
         err = capsys.readouterr().err
-        assert "headline block is over every board" in err and err.count("\n") == 1
+        assert "block is over every board" in err and err.count("\n") == 1
 
 
 def test_the_documentation_pages_are_rewritten_too_and_a_new_board_gets_a_page(tmp_path: Path, capsys) -> None:

@@ -25,6 +25,9 @@ A generated block sits between two markers, in README.md or in any page of ``doc
 * ``zoo``: the board's rows that the zoo holds (``zoo/<board>/<algo>/s<seed>/``, ``python -m ind_sb3.zoo add``,
   in the folder beside the boards' folder): the row's rules, its IQM score over the board's seeds, the seeds the
   zoo holds, the model card and the command that watches it drive; ``<!-- board:*:zoo -->`` lists every board's;
+* ``targets``, with ``*`` for the board (``<!-- board:*:targets -->``): each board's learning target
+  (:data:`ind_sb3.results.targets.TARGETS`), the learner row without rules that meets it or comes nearest, over
+  the board and its budget siblings, and what that row misses;
 * ``headline``, with ``*`` for the board (``<!-- board:*:headline -->``): one table of every experiment board,
   each board's best learner against its best baseline, boards in the order the pages first show them (the README,
   then the documentation in its navigation's order, :func:`documentation_pages`).
@@ -66,6 +69,7 @@ from ind_sb3.results.readme_benchmarks import RESULTS_DIR, find_bench_blocks, re
 from ind_sb3.results.run_results import agents_markdown
 from ind_sb3.results.schema import BOOTSTRAP_REPS, BUDGET_BOARD_PART, LeaderboardError
 from ind_sb3.results.stats import aggregate_runs
+from ind_sb3.results.targets import targets_markdown
 from ind_sb3.results.zoo_folders import zoo_entries
 
 __all__ = [
@@ -277,12 +281,13 @@ BLOCK_KINDS: Final[dict[str, bool]] = {
     "crossplay": False,
     "zoo": False,
     "headline": False,
+    "targets": False,
 }
 
 #: The board name of a block over every experiment board (``<!-- board:*:headline -->``).
 EVERY_BOARD: Final[str] = "*"
 #: The kinds of block over every board: only over every board (``True``), or either (``False``).
-EVERY_BOARD_KINDS: Final[dict[str, bool]] = {"headline": True, "zoo": False}
+EVERY_BOARD_KINDS: Final[dict[str, bool]] = {"headline": True, "targets": True, "zoo": False}
 
 
 def render_block(
@@ -313,8 +318,9 @@ def render_block(
     every = block.board == EVERY_BOARD
     if (every and block.kind not in EVERY_BOARD_KINDS) or (not every and EVERY_BOARD_KINDS.get(block.kind, False)):
         raise LeaderboardError(
-            f"README block {block.label}: a headline block is over every board and only it is (a zoo block may "
-            f"be); expected board:{EVERY_BOARD}:headline, board:{EVERY_BOARD}:zoo or board:NAME:kind"
+            f"README block {block.label}: a headline or targets block is over every board and only it is (a zoo "
+            f"block may be); expected board:{EVERY_BOARD}:headline, board:{EVERY_BOARD}:targets, "
+            f"board:{EVERY_BOARD}:zoo or board:NAME:kind"
         )
     metric = block.metric or "score"
     renderers: dict[str, Callable[[], str | None]] = {
@@ -329,6 +335,9 @@ def render_block(
         "zoo": lambda: _zoo(board if every else board.parent, None if every else block.board, reps, seed),
         "headline": lambda: headline_markdown(
             [(path.stem, _board(path)) for path in _experiment_boards(board, board_order)], reps, seed
+        ),
+        "targets": lambda: targets_markdown(
+            [(path.stem, _budget_boards(path)) for path in _experiment_boards(board, board_order)], reps, seed
         ),
     }
     body = renderers[block.kind]()
