@@ -112,6 +112,10 @@ class ExperimentConfig:
     subtracted from its reward (>= 0): a close call costs before it becomes a crash."""
     ttc_threshold: float = 2.0
     """Seconds: the time to collision below which ``ttc_penalty`` applies (> 0)."""
+    per_agent: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    """Settings of single agents, over the experiment's for that agent only: ``agent_i -> {hyperparams: {SB3 kwargs
+    of its algorithm}, extractor: {...}}``, each merged key by key (e.g. the rearmost agent's own ``gamma``, or a
+    ``--per-agent`` tuning study's sets: :func:`ind_sb3.experiment.agent_settings`)."""
     curriculum: list[dict[str, Any]] = dataclasses.field(default_factory=list)
     """Training only: phases ``{episodes: N, env: {traffic key: value}}`` whose traffic the first training episodes
     drive with before the budget's rest drives on ``env`` (:mod:`ind_sb3.envs.curriculum`); evaluations use
@@ -126,7 +130,13 @@ EXPERIMENT_KEYS = (*(f.name for f in dataclasses.fields(ExperimentConfig)), "age
 
 #: Keys added to :class:`ExperimentConfig` after boards and run folders were written, with their defaults: a
 #: config hash leaves such a key out while it has its default, so the runs written before it keep their hash.
-HASHED_WHEN_SET: dict[str, Any] = {"crash_penalty": 0.0, "ttc_penalty": 0.0, "ttc_threshold": 2.0, "curriculum": []}
+HASHED_WHEN_SET: dict[str, Any] = {
+    "crash_penalty": 0.0,
+    "ttc_penalty": 0.0,
+    "ttc_threshold": 2.0,
+    "per_agent": {},
+    "curriculum": [],
+}
 
 #: The built-in default of ``python -m ind_sb3.run`` with no arguments: three DQN agents in light traffic, where
 #: driving skill (not spawn luck) decides the score, on a budget that finishes in about two minutes on 2 cores.

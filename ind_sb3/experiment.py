@@ -22,6 +22,7 @@ from ind_sb3.config import (
     as_number,
     check_keys,
     closest,
+    deep_merge,
     load_yaml,
     parse_override,
 )
@@ -31,14 +32,42 @@ from ind_sb3.features import validate_extractor_kwargs
 from ind_sb3.learners.agents import model_kwargs, validate_hyperparams
 from ind_sb3.learners.algorithms import ALGORITHMS, algorithms_for, check_action_space, refuse_unfit
 
-__all__ = ["agent_specs", "apply_override", "build_experiment", "experiment_record", "load_experiment"]
+__all__ = [
+    "PER_AGENT_KEYS",
+    "agent_settings",
+    "agent_specs",
+    "apply_override",
+    "build_experiment",
+    "experiment_record",
+    "load_experiment",
+]
+
+#: The keys of one agent's entry in an experiment's ``per_agent``.
+PER_AGENT_KEYS = ("hyperparams", "extractor")
+
+
+def agent_settings(exp: ExperimentConfig) -> dict[str, tuple[dict[str, Any], dict[str, Any]]]:
+    """Each agent's SB3 hyperparameters (over ind_sb3's defaults) and extractor kwargs: the experiment's for its
+    algorithm, with its own ``per_agent`` entry merged over them key by key (nested mappings such as
+    ``policy_kwargs`` merged too)."""
+    out = {}
+    for i, algo in enumerate(exp.algo):
+        agent = f"agent_{i}"
+        own = exp.per_agent.get(agent, {})
+        out[agent] = (
+            deep_merge(exp.hyperparams.get(algo) or {}, own.get("hyperparams") or {}),
+            deep_merge(exp.extractor, own.get("extractor") or {}),
+        )
+    return out
 
 
 def agent_specs(exp: ExperimentConfig) -> list[dict[str, Any]]:
     """Each agent's algorithm, model seed and exact SB3 constructor kwargs, in a YAML-friendly form."""
     specs = []
+    settings = agent_settings(exp)
     for i, algo in enumerate(exp.algo):
-        kwargs = model_kwargs(algo, exp.hyperparams.get(algo), exp.extractor, scenario_name(exp.env_id))
+        hyperparams, extractor = settings[f"agent_{i}"]
+        kwargs = model_kwargs(algo, hyperparams, extractor, scenario_name(exp.env_id))
         policy = dict(kwargs["policy_kwargs"])
         extractor_class = policy["features_extractor_class"]
         policy["features_extractor_class"] = f"{extractor_class.__module__}.{extractor_class.__qualname__}"
@@ -120,6 +149,7 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
         raise ConfigError(f"extractor must be a mapping, got {extractor!r}")
     validate_extractor_kwargs(extractor)
     exp.extractor = dict(extractor)
+    exp.per_agent = _per_agent(data, exp)
     exp.crash_penalty = as_number(data.get("crash_penalty", 0.0), "crash_penalty", 0.0)
     exp.ttc_penalty = as_number(data.get("ttc_penalty", 0.0), "ttc_penalty", 0.0)
     exp.ttc_threshold = as_number(data.get("ttc_threshold", 2.0), "ttc_threshold", 0.0)
@@ -131,6 +161,43 @@ def build_experiment(data: Mapping[str, Any]) -> ExperimentConfig:
             "SB3 kwargs); edit those keys instead, or delete 'agents'"
         )
     return exp
+
+
+def _per_agent(data: Mapping[str, Any], exp: ExperimentConfig) -> dict[str, dict[str, Any]]:
+    """``per_agent``: agent name -> its own ``hyperparams`` (of its algorithm) and ``extractor``, each checked."""
+    raw = data.get("per_agent") or {}
+    agents = [f"agent_{i}" for i in range(exp.n_agents)]
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"per_agent must map agent names ({', '.join(agents)}) to their own settings, got {raw!r}")
+    out: dict[str, dict[str, Any]] = {}
+    for agent, entry in raw.items():
+        if agent not in agents:
+            raise ConfigError(
+                f"per_agent: unknown agent {agent!r}{closest(str(agent), agents)}; this experiment's agents: "
+                + ", ".join(agents)
+            )
+        where = f"per_agent.{agent}"
+        if not isinstance(entry, Mapping):
+            raise ConfigError(f"{where} must be a mapping with hyperparams and/or extractor, got {entry!r}")
+        check_keys(entry, PER_AGENT_KEYS, where)
+        algo = exp.algo[agents.index(agent)]
+        own: dict[str, Any] = {}
+        for key in PER_AGENT_KEYS:
+            value = entry.get(key) or {}
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{where}.{key} must be a mapping, got {value!r}")
+            try:
+                if key == "hyperparams":
+                    validate_hyperparams(algo, value)
+                else:
+                    validate_extractor_kwargs(value)
+            except ConfigError as exc:
+                raise ConfigError(f"{where}.{key} ({algo}): {exc}") from None
+            if value:
+                own[key] = dict(value)
+        if own:
+            out[str(agent)] = own
+    return out
 
 
 def _agent_algorithms(data: Mapping[str, Any], exp: ExperimentConfig) -> list[str]:

@@ -485,19 +485,19 @@ CHECKPOINT_ENV = {"controlled_vehicles": 3, "vehicles_count": 6, "vehicles_densi
 
 
 def checkpoint_experiment(
-    algo: str = "dqn,ppo,dqn", episodes: int = 8, hyperparams: dict | None = None
+    algo: str = "dqn,ppo,dqn", episodes: int | None = 8, hyperparams: dict | None = None, **extra: Any
 ) -> ExperimentConfig:
-    """Three agents on a short dense road, ``seed`` 3, with :data:`CHECKPOINT_HYPERPARAMS` unless given."""
-    return load_experiment(
-        base={
-            "name": "t",
-            "env": CHECKPOINT_ENV,
-            "algo": algo,
-            "seed": 3,
-            "hyperparams": hyperparams or CHECKPOINT_HYPERPARAMS,
-            "episodes": episodes,
-        }
-    )
+    """Three agents on a short dense road, ``seed`` 3, with :data:`CHECKPOINT_HYPERPARAMS` unless given;
+    ``extra``: more experiment keys (None values left out)."""
+    data = {
+        "name": "t",
+        "env": CHECKPOINT_ENV,
+        "algo": algo,
+        "seed": 3,
+        "hyperparams": hyperparams or CHECKPOINT_HYPERPARAMS,
+        "episodes": episodes,
+    }
+    return load_experiment(base={**data, **{k: v for k, v in extra.items() if v is not None}})
 
 
 def same_weights(a: Any, b: Any) -> bool:

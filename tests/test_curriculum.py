@@ -15,7 +15,7 @@ from ind_sb3.experiment import load_experiment
 from ind_sb3.learners.training import check_buildable, train
 from ind_sb3.results.hashes import config_hash
 
-from .helpers import CHECKPOINT_ENV, CHECKPOINT_HYPERPARAMS, resumed_after_interrupt, same_weights
+from .helpers import CHECKPOINT_ENV, checkpoint_experiment, resumed_after_interrupt, same_weights
 
 #: Episodes 0-1 with 2 other vehicles, 2-4 with 4, 5-7 with the task's 6 (CHECKPOINT_ENV).
 PHASES = [
@@ -25,18 +25,7 @@ PHASES = [
 
 
 def experiment(curriculum: Any = None, **changes: Any):
-    data = {
-        "name": "t",
-        "env": CHECKPOINT_ENV,
-        "algo": "dqn,ppo,dqn",
-        "seed": 3,
-        "hyperparams": CHECKPOINT_HYPERPARAMS,
-        "episodes": 8,
-        **changes,
-    }
-    if curriculum is not None:
-        data["curriculum"] = curriculum
-    return load_experiment(base=data)
+    return checkpoint_experiment(**{"curriculum": curriculum, **changes})
 
 
 @pytest.fixture

@@ -18,7 +18,7 @@ import yaml
 from optuna.trial import TrialState
 
 from ind_sb3 import tune
-from ind_sb3.experiment import load_experiment
+from ind_sb3.experiment import agent_settings, load_experiment
 from ind_sb3.features import EXTRACTOR_DEFAULTS
 from ind_sb3.learners.agents import DEFAULT_HYPERPARAMS, validate_hyperparams
 from ind_sb3.learners.algorithms import ALGORITHMS, spaces
@@ -314,7 +314,11 @@ def test_per_agent_ppo_samples_one_set_per_agent(tiny):
     best = study.best_trial
     assert exp.tag == "tuned-per-agent" and exp.algo == ["ppo", "ppo"]
     assert exp.hyperparams["ppo"] == best.user_attrs["per_agent_hyperparams"]["agent_0"]
-    assert "so every agent gets\n# agent_0's set below" in tiny["export"].read_text()
+    # The export trains exactly the best trial's agents: each its own set.
+    for agent, (hyperparams, extractor) in agent_settings(exp).items():
+        assert hyperparams == best.user_attrs["per_agent_hyperparams"][agent]
+        assert extractor == best.user_attrs["per_agent_extractor"][agent]
+    assert "each agent's set is its per_agent entry" in tiny["export"].read_text()
 
 
 def test_trial_of_a_dead_local_worker_is_failed_and_retried(tiny):

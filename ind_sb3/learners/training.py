@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -19,7 +20,7 @@ from ind_sb3.envs.curriculum import traffic_at
 from ind_sb3.envs.multi_agent import HighwayMultiAgentEnv, build_env, max_episode_steps
 from ind_sb3.envs.scenarios import scenario_name
 from ind_sb3.envs.shaping import TrainingReward, build_training_env
-from ind_sb3.experiment import experiment_record
+from ind_sb3.experiment import agent_settings, experiment_record
 from ind_sb3.features import EXTRACTOR_DEFAULTS, KinematicsCNN
 from ind_sb3.learners.agents import accepted_hyperparams, build_model, model_kwargs, set_logger
 from ind_sb3.learners.algorithms import ALGORITHMS
@@ -53,6 +54,19 @@ CURRICULUM_NOT_SHARED = (
     "curriculum: not with parameter sharing (--shared, ps-<algo>): it trains on SuperSuit's copies of the env, which "
     "a phase does not reach; train independent learners, or drop the curriculum"
 )
+#: Why parameter sharing refuses per-agent settings.
+PER_AGENT_NOT_SHARED = (
+    "per_agent: not with parameter sharing (--shared, ps-<algo>): its agents share one model, one set of "
+    "settings; train independent learners, or drop per_agent"
+)
+
+
+def _refuse_for_sharing(exp: ExperimentConfig, shared: bool) -> None:
+    """What parameter sharing cannot train, in one line: a curriculum, per-agent settings."""
+    if shared and exp.curriculum:
+        raise ConfigError(CURRICULUM_NOT_SHARED)
+    if shared and exp.per_agent:
+        raise ConfigError(PER_AGENT_NOT_SHARED)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -158,18 +172,17 @@ def check_buildable(exp: ExperimentConfig, shared: bool = False, fast_observatio
     """Build what training builds, once and without training, so that a bad config fails before any file exists.
 
     Checks in the order training builds them: the env (constructed and reset once), the CNN on the agents'
-    observation, then one model per distinct algorithm on a VecEnv of the agents' spaces. Costs a fraction of a
+    observation, then one model per distinct algorithm on a VecEnv of the agents' spaces (and again with each
+    ``per_agent`` entry's settings). Costs a fraction of a
     second (plus torch's one-time start-up, which training pays anyway) and leaves the global RNGs as they were.
 
     :param exp: a validated experiment
     :param shared: check the parameter-sharing model (one env per agent in one VecEnv) instead
     :param fast_observation: the observation training will use
-    :raises ConfigError: naming the key group at fault: ``env.``, ``extractor.`` or ``<algo>.``
+    :raises ConfigError: naming the key group at fault: ``env.``, ``extractor.`` or ``<algo>.`` (after
+        ``per_agent.<agent>:`` for an agent's own settings)
     """
-    import torch as th
-
-    if shared and exp.curriculum:
-        raise ConfigError(CURRICULUM_NOT_SHARED)
+    _refuse_for_sharing(exp, shared)
     try:
         env = build_env(exp.env_id, exp.env, fast_observation=fast_observation)
         try:
@@ -183,6 +196,26 @@ def check_buildable(exp: ExperimentConfig, shared: bool = False, fast_observatio
         raise ConfigError(
             f"env: highway-env cannot run {exp.env_id} with this env config ({_first_line(exc)})"
         ) from None
+
+    # The experiment's settings, then each agent's own (``per_agent``) as an experiment of their own.
+    views = [("", exp)]
+    for agent, (hyperparams, extractor) in agent_settings(exp).items():
+        if agent in exp.per_agent:
+            algo = exp.algo[int(agent.removeprefix("agent_"))]
+            view = dataclasses.replace(exp, algo=[algo], hyperparams={algo: hyperparams}, extractor=extractor)
+            views.append((f"per_agent.{agent}: ", view))
+    for where, view in views:
+        try:
+            _check_models_build(view, shared, observation_space, action_space)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}{exc}") from None
+
+
+def _check_models_build(
+    exp: ExperimentConfig, shared: bool, observation_space: spaces.Box, action_space: spaces.Space
+) -> None:
+    """:func:`check_buildable`'s model checks: the CNN, then one model per distinct algorithm."""
+    import torch as th
 
     n_envs = exp.n_agents if shared else 1
     algos = [exp.algo[0]] if shared else sorted(set(exp.algo))
@@ -220,12 +253,14 @@ def build_models(
     """One SB3 model per agent, agent i seeded with ``exp.seed + i``, built in agent order.
 
     :param log_dir: agent name -> folder for its SB3 logger (CSV and TensorBoard); None logs nothing
-    :param params: agent -> its own hyperparameters and extractor kwargs, instead of the experiment's per algorithm
+    :param params: agent -> its own hyperparameters and extractor kwargs, instead of the experiment's
+        (:func:`~ind_sb3.experiment.agent_settings`: per algorithm, with the experiment's ``per_agent`` entries)
     """
     models = {}
+    settings = params if params is not None else agent_settings(exp)
     for i, (agent, algo) in enumerate(zip(env.possible_agents, exp.algo, strict=True)):
         vec_env = AgentVecEnv(env.observation_space(agent), env.action_space(agent))
-        hyperparams, extractor = params[agent] if params is not None else (exp.hyperparams.get(algo), exp.extractor)
+        hyperparams, extractor = settings[agent]
         model = build_model(
             algo,
             vec_env,
@@ -359,8 +394,7 @@ def train(
     :param params: agent -> its own hyperparameters and extractor kwargs (independent learners; a tuning trial's)
     :param progress: counters updated in place, so a caller still has them when an exception ends training
     """
-    if shared and exp.curriculum:
-        raise ConfigError(CURRICULUM_NOT_SHARED)
+    _refuse_for_sharing(exp, shared)
     learners: IndependentLearners | SharedLearners = (
         SharedLearners(exp, fast_observation) if shared else IndependentLearners(exp, fast_observation, params)
     )

@@ -140,9 +140,9 @@ def check_export_target(study: optuna.Study, settings: TuneSettings) -> None:
 def export_best(study: optuna.Study, settings: TuneSettings) -> Path | None:
     """Write the best trial as an experiment YAML: the original YAML with algo, hyperparams, extractor, tag.
 
-    With ``--per-agent`` an experiment YAML can only hold one set per algorithm: the file gives every agent
-    the best trial's ``agent_0`` set (a combination the study did not evaluate, said in its header) and lists
-    the per-agent sets in comments. The header records the study and trial (:data:`EXPORT_ORIGIN_PREFIX`).
+    With ``--per-agent`` each agent's set is its ``per_agent`` entry (the top-level sets are ``agent_0``'s), so the
+    file trains exactly the best trial's agents. The header records the study and trial
+    (:data:`EXPORT_ORIGIN_PREFIX`).
     Returns None when no trial completed.
 
     :raises ConfigError: when the file holds another study's export (see :func:`check_export_target`)
@@ -157,6 +157,14 @@ def export_best(study: optuna.Study, settings: TuneSettings) -> Path | None:
     data["hyperparams"] = {settings.algo: dict(best.user_attrs["hyperparams"])}
     data["extractor"] = dict(best.user_attrs["extractor"])
     data["tag"] = "tuned-per-agent" if settings.per_agent else "tuned"
+    if settings.per_agent:
+        data["per_agent"] = {
+            agent: {
+                "hyperparams": dict(best.user_attrs["per_agent_hyperparams"][agent]),
+                "extractor": dict(best.user_attrs["per_agent_extractor"][agent]),
+            }
+            for agent in best.user_attrs["per_agent_hyperparams"]
+        }
     build_experiment(data)  # the file must load: fail here rather than in the user's next run
     exp = settings.experiment_config()
     budget = f"{exp.episodes} training episodes" if exp.episodes is not None else f"{exp.timesteps} timesteps"
@@ -181,18 +189,7 @@ def export_best(study: optuna.Study, settings: TuneSettings) -> Path | None:
         "started": best.datetime_start.isoformat() if best.datetime_start is not None else None,
     }
     if settings.per_agent:
-        lines += [
-            "--per-agent study: an experiment YAML holds one set per algorithm, so every agent gets",
-            "agent_0's set below, a combination the study did not evaluate. The best trial's per-agent sets:",
-        ]
-        per_agent = {
-            agent: {
-                "hyperparams": best.user_attrs["per_agent_hyperparams"][agent],
-                "extractor": best.user_attrs["per_agent_extractor"][agent],
-            }
-            for agent in best.user_attrs["per_agent_hyperparams"]
-        }
-        lines += ["  " + line for line in yaml.safe_dump(per_agent, sort_keys=False).splitlines()]
+        lines.append("--per-agent study: each agent's set is its per_agent entry (the top-level sets are agent_0's).")
     header = "".join(f"# {line}\n" for line in lines) + EXPORT_ORIGIN_PREFIX + json.dumps(origin) + "\n"
     path = Path(settings.export)
     path.parent.mkdir(parents=True, exist_ok=True)
