@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -407,3 +408,25 @@ def test_a_killed_benchmark_cell_resumes_from_its_checkpoint(tmp_path):
     assert summary["resumed_from_episode"] >= 1
     episodes = pd.read_csv(run_dir / "episodes.csv")
     assert len(episodes) == 8 * 3 and not episodes.duplicated(["episode", "agent"]).any()
+
+
+def test_an_n_step_dqn_loads_with_its_n_step_buffer_and_no_warning(tmp_path):
+    """SB3 warns on loading a DQN saved with n_steps > 1 that n_steps "is ignored"; the saved buffer kwargs keep
+    it, so the registry's load silences that one warning and the model keeps its n-step returns."""
+    from stable_baselines3.common.buffers import NStepReplayBuffer
+
+    from ind_sb3.learners.algorithms import ALGORITHMS
+
+    hyperparams = {"dqn": {**CHECKPOINT_HYPERPARAMS["dqn"], "n_steps": 3}}
+    model = train(checkpoint_experiment("dqn", episodes=2, hyperparams=hyperparams)).models["agent_0"]
+    model.save(tmp_path / "model.zip")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        loaded = ALGORITHMS["dqn"].load(tmp_path / "model.zip", device="cpu")
+    assert not [w for w in caught if "is ignored" in str(w.message)]
+    assert loaded.n_steps == 3 and loaded.replay_buffer_class is NStepReplayBuffer
+    assert loaded.replay_buffer_kwargs["n_steps"] == 3 and loaded.replay_buffer_kwargs["gamma"] == loaded.gamma
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        type(model).load(tmp_path / "model.zip", device="cpu")
+    assert [w for w in caught if "is ignored" in str(w.message)]  # the library's own load still warns
