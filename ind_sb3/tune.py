@@ -222,8 +222,8 @@ def _experiment(args: argparse.Namespace, algo: str) -> tuple[dict[str, Any], Ex
     exp = build_experiment(data)
     if not args.report:
         # A trial builds ind_sb3's defaults with the sampled values (validated as sampled), never the YAML's own
-        # hyperparams or extractor: check that the env builds and that those models fit its observation.
-        check_buildable(dataclasses.replace(exp, hyperparams={}, extractor={}))
+        # hyperparams, extractor or per_agent: check that the env builds and that those models fit its observation.
+        check_buildable(dataclasses.replace(exp, hyperparams={}, extractor={}, per_agent={}))
     if args.evals > per_trial_budget(exp):
         raise ConfigError(
             f"--evals ({args.evals}) exceeds the per-trial budget ({per_trial_budget(exp)}); "

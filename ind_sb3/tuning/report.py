@@ -157,6 +157,7 @@ def export_best(study: optuna.Study, settings: TuneSettings) -> Path | None:
     data["hyperparams"] = {settings.algo: dict(best.user_attrs["hyperparams"])}
     data["extractor"] = dict(best.user_attrs["extractor"])
     data["tag"] = "tuned-per-agent" if settings.per_agent else "tuned"
+    data.pop("per_agent", None)  # a trial trains the sampled sets, never the YAML's own per-agent settings
     if settings.per_agent:
         data["per_agent"] = {
             agent: {
