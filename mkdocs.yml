@@ -77,6 +77,7 @@ nav:
       - Merge: boards/merge.md
       - Roundabout: boards/roundabout.md
       - Racetrack: boards/racetrack.md
+      - Racetrack, continuous steering: boards/racetrack_continuous.md
   - Tuning:
       - Tuning with Optuna: tuning.md
       - Many machines (Ray): ray.md
