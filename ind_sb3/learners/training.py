@@ -173,8 +173,8 @@ def check_buildable(exp: ExperimentConfig, shared: bool = False, fast_observatio
 
     Checks in the order training builds them: the env (constructed and reset once), the CNN on the agents'
     observation, then one model per distinct algorithm on a VecEnv of the agents' spaces (and again with each
-    ``per_agent`` entry's settings). Costs a fraction of a
-    second (plus torch's one-time start-up, which training pays anyway) and leaves the global RNGs as they were.
+    ``per_agent`` entry's settings). Costs a fraction of a second (plus torch's one-time start-up, which training
+    pays anyway) and leaves the global RNGs as they were.
 
     :param exp: a validated experiment
     :param shared: check the parameter-sharing model (one env per agent in one VecEnv) instead
