@@ -302,9 +302,10 @@ def headline_markdown(boards: list[tuple[str, pd.DataFrame]], reps: int = BOOTST
     return "\n".join(lines)
 
 
-class _Ranked:
-    """One board ranked by IQM score, for :func:`_headline_rows`: the cells of a ranked method, the probability of
-    improvement of a learner over a baseline."""
+class RankedBoard:
+    """One board ranked by IQM score, for the headline (:func:`_headline_rows`) and the targets
+    (:mod:`ind_sb3.results.targets`): a ranked method's IQMs and cells, and the probability of improvement of a
+    learner over a baseline."""
 
     def __init__(self, df: pd.DataFrame, reps: int, seed: int, baseline_algos: set[str]) -> None:
         self.by_score = summarize(df, "score", reps, seed)
@@ -319,27 +320,30 @@ class _Ranked:
         scores = self.by_score["iqm"].where(mask)
         return int(scores.idxmax()) if scores.notna().any() else None
 
+    def iqm(self, metric: str, i: int) -> float:
+        """Method ``i``'s IQM of ``crash_rate`` or ``success_rate`` (NaN where the board has none)."""
+        r, frame = self.by_score.loc[i], self.others[metric]
+        same = (frame["experiment"] == r["experiment"]) & (frame["algo"] == r["algo"])
+        same &= (frame["config_hash"].astype(str) == str(r["config_hash"])) & (
+            frame["train_budget"] == r["train_budget"]
+        )
+        value = frame.loc[same, "iqm"]
+        return float(value.iloc[0]) if same.any() and pd.notna(value.iloc[0]) else float("nan")
+
     def cells(self, i: int | None) -> list[str]:
         """A method's cells: its label, seeds, training budget, IQM score [CI], crash and success rates."""
         if i is None:
             return [""] * 6
         r = self.by_score.loc[i]
-        rates = []
-        for frame in self.others.values():
-            same = (frame["experiment"] == r["experiment"]) & (frame["algo"] == r["algo"])
-            same &= (frame["config_hash"].astype(str) == str(r["config_hash"])) & (
-                frame["train_budget"] == r["train_budget"]
-            )
-            value = frame.loc[same, "iqm"]
-            rates.append(f"{float(value.iloc[0]):.3f}" if same.any() and pd.notna(value.iloc[0]) else "")
+        rates = [f"{value:.3f}" if pd.notna(value) else "" for value in (self.iqm(m, i) for m in self.others)]
         training = "none" if r["algo"] in self.baseline_algos else str(r["train_budget"])
         score = f"{r['iqm']:.1f} [{r['iqm_ci_low']:.1f}, {r['iqm_ci_high']:.1f}]"
         return [md_escape(self.labels[i]), str(r["n_seeds"]), md_escape(training), score, *rates]
 
-    def probability(self, learner: int | None, baseline: int | None) -> str:
-        """P(learner > baseline) [CI], or empty."""
-        if learner is None or baseline is None or self.pairs is None:
-            return ""
+    def improvement_of(self, learner: int, baseline: int) -> pd.Series | None:
+        """P(learner > baseline) on score with its interval (``probability``, ``ci_low``, ``ci_high``), or None."""
+        if self.pairs is None:
+            return None
         pairs, by_score = self.pairs, self.by_score
         match = pairs[
             (pairs["learner"] == self.labels[learner])
@@ -347,10 +351,12 @@ class _Ranked:
             & (pairs["experiment"] == by_score.loc[learner, "experiment"])
             & (pairs["train_budget"] == by_score.loc[learner, "train_budget"])
         ]
-        if not len(match):
-            return ""
-        m = match.iloc[0]
-        return f"{m['probability']:.2f} [{m['ci_low']:.2f}, {m['ci_high']:.2f}]"
+        return match.iloc[0] if len(match) else None
+
+    def probability(self, learner: int | None, baseline: int | None) -> str:
+        """P(learner > baseline) [CI], or empty."""
+        m = None if learner is None or baseline is None else self.improvement_of(learner, baseline)
+        return "" if m is None else f"{m['probability']:.2f} [{m['ci_low']:.2f}, {m['ci_high']:.2f}]"
 
     def row(self, learner: int | None, baseline: int | None) -> list[str]:
         return [*self.cells(learner), *self.cells(baseline), self.probability(learner, baseline)]
@@ -360,7 +366,7 @@ def _headline_rows(df: pd.DataFrame, reps: int, seed: int) -> list[tuple[str, li
     """One board's rows of :func:`headline_markdown`: (rules, cells) without rules, then behind rules if any."""
     runs = ranked_runs(df)
     rules_of = dict(zip(runs["experiment"], runs["rules"].fillna("").astype(str), strict=True)) if len(runs) else {}
-    ranked = _Ranked(df, reps, seed, set(runs.loc[runs["train_budget"] == NO_TRAINING, "algo"]))
+    ranked = RankedBoard(df, reps, seed, set(runs.loc[runs["train_budget"] == NO_TRAINING, "algo"]))
     by_score = ranked.by_score
     keys = list(zip(by_score["experiment"], set_keys(by_score), strict=True))
     trained = ~by_score["algo"].isin(ranked.baseline_algos)

@@ -16,7 +16,8 @@ from collections.abc import Sequence
 
 import pandas as pd
 
-from ind_sb3.results.ranking import improvement, method_labels, ranked_runs, set_keys, summarize
+from ind_sb3.results.markdown import RankedBoard
+from ind_sb3.results.ranking import ranked_runs, set_keys
 from ind_sb3.results.schema import BOOTSTRAP_REPS, NO_TRAINING
 
 __all__ = ["TARGETS", "Condition", "Target", "TargetCheck", "check_target", "targets_markdown"]
@@ -106,26 +107,19 @@ def _compare(value: float, op: str, bound: float) -> bool:
     return bool(value >= bound if op == ">=" else value > bound if op == ">" else value <= bound)
 
 
-class _Board:
-    """One board frame's rankings, for checking its learner rows."""
+class _Board(RankedBoard):
+    """One board's rankings (the headline's :class:`~ind_sb3.results.markdown.RankedBoard`), for checking its
+    learner rows."""
 
     def __init__(self, df: pd.DataFrame, reps: int, seed: int) -> None:
         runs = ranked_runs(df)
-        self.baselines = set(runs.loc[runs["train_budget"] == NO_TRAINING, "algo"])
-        self.by = {m: summarize(df, m, reps if m == "score" else 1, seed) for m in TARGET_METRICS}
-        self.score = self.by["score"]
-        self.labels = method_labels(self.score)
+        super().__init__(df, reps, seed, set(runs.loc[runs["train_budget"] == NO_TRAINING, "algo"]))
+        self.score = self.by_score
         self.keys = list(zip(self.score["experiment"], set_keys(self.score), strict=True))
-        self.df, self.reps, self.seed = df, reps, seed
-        self._pairs: pd.DataFrame | None = None
 
-    def iqm(self, metric: str, i: int) -> float:
-        r, frame = self.score.loc[i], self.by[metric]
-        same = (frame["experiment"] == r["experiment"]) & (frame["algo"] == r["algo"])
-        same &= frame["config_hash"].astype(str) == str(r["config_hash"])
-        same &= frame["train_budget"] == r["train_budget"]
-        values = frame.loc[same, "iqm"]
-        return float(values.iloc[0]) if len(values) and pd.notna(values.iloc[0]) else float("nan")
+    def value(self, metric: str, i: int) -> float:
+        """Method ``i``'s IQM of ``metric``."""
+        return float(self.score.loc[i, "iqm"]) if metric == "score" else self.iqm(metric, i)
 
     def baseline(self, name: str, i: int) -> int | None:
         """The row of baseline ``name`` in learner row ``i``'s ranking."""
@@ -134,38 +128,27 @@ class _Board:
                 return int(j)
         return None
 
-    def probability(self, learner: int, baseline: int) -> float:
-        if self._pairs is None:
-            self._pairs = improvement(self.df, "score", self.reps, self.seed)
-        pairs, r = self._pairs, self.score.loc[learner]
-        match = pairs[
-            (pairs["learner"] == self.labels[learner])
-            & (pairs["baseline"] == self.labels[baseline])
-            & (pairs["experiment"] == r["experiment"])
-            & (pairs["train_budget"] == r["train_budget"])
-        ]
-        return float(match["probability"].iloc[0]) if len(match) else float("nan")
-
     def holds(self, condition: Condition, i: int) -> bool:
         j = None if condition.baseline is None else self.baseline(condition.baseline, i)
         if condition.baseline is not None and j is None:
             return False
         if condition.kind == "improvement":
             assert j is not None and condition.value is not None
-            return self.probability(i, j) >= condition.value
+            match = self.improvement_of(i, j)
+            return match is not None and float(match["probability"]) >= condition.value
         if condition.kind == "interval":
             assert j is not None
             return bool(self.score.loc[i, "iqm_ci_low"] > self.score.loc[j, "iqm_ci_high"])
-        bound = condition.value if j is None else self.iqm(condition.metric, j)
+        bound = condition.value if j is None else self.value(condition.metric, j)
         assert bound is not None
-        return _compare(self.iqm(condition.metric, i), condition.op, bound)
+        return _compare(self.value(condition.metric, i), condition.op, bound)
 
     def checks(self, target: Target) -> list[TargetCheck]:
         out = []
         for i in self.score.index:
             r = self.score.loc[i]
             ruled = " + rules " in str(r["experiment"])
-            if r["algo"] in self.baselines or ruled or int(r["n_seeds"]) < target.min_seeds:
+            if r["algo"] in self.baseline_algos or ruled or int(r["n_seeds"]) < target.min_seeds:
                 continue
             out.append(
                 TargetCheck(
@@ -173,8 +156,8 @@ class _Board:
                     training=str(r["train_budget"]),
                     seeds=int(r["n_seeds"]),
                     score=(float(r["iqm"]), float(r["iqm_ci_low"]), float(r["iqm_ci_high"])),
-                    crash_rate=self.iqm("crash_rate", i),
-                    success_rate=self.iqm("success_rate", i),
+                    crash_rate=self.value("crash_rate", i),
+                    success_rate=self.value("success_rate", i),
                     missed=[c.text for c in target.conditions if not self.holds(c, i)],
                 )
             )
